@@ -1,0 +1,43 @@
+"""flexjax: flight loads of free-flying elastic aircraft with inertially coupled
+equations of motion, compiled and differentiated with JAX.
+
+Importing flexjax enables 64-bit floats in JAX (`jax_enable_x64`): loads work
+needs float64 throughout.
+"""
+
+import jax as _jax
+
+_jax.config.update("jax_enable_x64", True)
+
+from . import models as models
+from ._beam import beam_stiffness as beam_stiffness
+from ._coupling import (
+    CouplingTensors as CouplingTensors,
+    MassElements as MassElements,
+    coupling_tensors as coupling_tensors,
+    h_term as h_term,
+    h_term_rate as h_term_rate,
+    inertia_tensor as inertia_tensor,
+    inertia_tensor_rate as inertia_tensor_rate,
+    mean_axes_residuals as mean_axes_residuals,
+)
+from ._errors import ModelError as ModelError
+from ._io import load_model as load_model, save_model as save_model
+from ._model import (
+    Model as Model,
+    center_at_cg as center_at_cg,
+    inertia_about_cg as inertia_about_cg,
+)
+from ._modes import Modes as Modes, free_free_modes as free_free_modes
+from ._structure import (
+    AbstractStiffness as AbstractStiffness,
+    DenseStiffness as DenseStiffness,
+    ElementStiffness as ElementStiffness,
+    Structure as Structure,
+    combine_mass_elements as combine_mass_elements,
+    mass_matrix as mass_matrix,
+    rigid_body_modes as rigid_body_modes,
+)
+from ._validate import validate_model as validate_model
+
+__version__ = "0.1.0"

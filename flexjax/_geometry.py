@@ -1,0 +1,30 @@
+"""Small vector-algebra helpers shared by all modules."""
+
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+
+def skew(v: Float[Array, "... 3"]) -> Float[Array, "... 3 3"]:
+    """Skew-symmetric cross-product matrix, `skew(a) @ b == cross(a, b)`.
+
+    This is the seed paper's `sk(.)` (nomenclature).
+    """
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    zero = jnp.zeros_like(x)
+    return jnp.stack(
+        [
+            jnp.stack([zero, -z, y], axis=-1),
+            jnp.stack([z, zero, -x], axis=-1),
+            jnp.stack([-y, x, zero], axis=-1),
+        ],
+        axis=-2,
+    )
+
+
+def parallel_axis(
+    mass: Float[Array, "..."], offset: Float[Array, "... 3"]
+) -> Float[Array, "... 3 3"]:
+    """Steiner term `m (s.s I - s s')` of a point mass at `offset` [kg m^2]."""
+    eye = jnp.eye(3, dtype=offset.dtype)
+    ss = jnp.sum(offset * offset, axis=-1)[..., None, None]
+    return mass[..., None, None] * (ss * eye - offset[..., :, None] * offset[..., None, :])

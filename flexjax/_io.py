@@ -1,0 +1,162 @@
+"""HDF5 model format (h5py).
+
+Layout, format version 1 (file attributes `format = "flexjax.model"`,
+`format_version = 1`, `name`, `units = "SI"`, `axes`):
+
+    /structure/grid_id      (N,)        int64   user grid ids, unique
+    /structure/position     (N, 3)      float64 grid positions, body axes [m]
+    /structure/mass         (N,)        float64 element masses [kg], > 0
+    /structure/mass_offset  (N, 3)      float64 grid -> element c.g. [m]
+    /structure/inertia      (N, 3, 3)   float64 inertia about element c.g. [kg m^2]
+    /modes/shapes           (N, 6, n)   float64 T1 T2 T3 [m] R1 R2 R3 [rad] per grid
+    /modes/frequency_hz     (n,)        float64 [Hz]
+    /modes/damping_ratio    (n,)        float64 [-]
+    /stiffness              optional; attribute kind = "elements" or "dense"
+      kind = "elements":
+      /stiffness/connectivity (E, 2)      int64   grid ids of the element nodes
+      /stiffness/matrices     (E, 12, 12) float64 element K_e in body axes [SI]
+      /stiffness/scale        (E,)        float64 scale factors p_e
+      /stiffness/group        (E,)        int64   index into group_names
+      /stiffness/group_names  (G,)        str     element group names
+      kind = "dense":
+      /stiffness/K_gg         (6N, 6N)    float64
+
+Body axes: x forward, y starboard, z down. A file with modes and no stiffness
+is valid. Every array is written as float64/int64 and read back unchanged, so
+`load_model(save_model(m, p))` equals `m` exactly.
+"""
+
+import os
+
+import h5py
+import jax.numpy as jnp
+import numpy as np
+
+from ._errors import ModelError
+from ._model import Model
+from ._modes import Modes
+from ._structure import DenseStiffness, ElementStiffness, Structure
+from ._validate import check_grid_ids, validate_model
+
+FORMAT = "flexjax.model"
+FORMAT_VERSION = 1
+AXES = "body axes: x forward, y starboard, z down; origin at the body-frame origin"
+
+
+def _write(group: h5py.Group, name: str, data, dtype=np.float64) -> None:
+    group.create_dataset(name, data=np.asarray(data, dtype=dtype))
+
+
+def save_model(model: Model, path: str | os.PathLike) -> None:
+    """Write `model` to an HDF5 file at `path` (overwritten). See module docs."""
+    validate_model(model)
+    s, md = model.structure, model.modes
+    with h5py.File(path, "w") as f:
+        f.attrs.update(
+            format=FORMAT, format_version=FORMAT_VERSION, name=model.name,
+            units="SI", axes=AXES,
+        )
+        g = f.create_group("structure")
+        _write(g, "grid_id", s.grid_id, np.int64)
+        for name in ("position", "mass", "mass_offset", "inertia"):
+            _write(g, name, getattr(s, name))
+        g = f.create_group("modes")
+        for name in ("shapes", "frequency_hz", "damping_ratio"):
+            _write(g, name, getattr(md, name))
+        k = model.stiffness
+        if isinstance(k, ElementStiffness):
+            g = f.create_group("stiffness")
+            g.attrs["kind"] = "elements"
+            ids = np.asarray(s.grid_id)
+            _write(g, "connectivity", ids[np.asarray(k.connectivity)], np.int64)
+            _write(g, "matrices", k.matrices)
+            _write(g, "scale", k.scale)
+            _write(g, "group", k.group, np.int64)
+            g.create_dataset("group_names", data=list(k.group_names), dtype=h5py.string_dtype())
+        elif isinstance(k, DenseStiffness):
+            g = f.create_group("stiffness")
+            g.attrs["kind"] = "dense"
+            _write(g, "K_gg", k.K_gg)
+        elif k is not None:
+            raise TypeError(f"cannot write stiffness of type {type(k).__name__}")
+
+
+def _read(f: h5py.File, path: str, ndim: int, kind: str = "f") -> np.ndarray:
+    if path not in f:
+        raise ModelError(f"{path}: dataset missing from {f.filename}")
+    d = f[path]
+    if not isinstance(d, h5py.Dataset):
+        raise ModelError(f"{path}: expected a dataset, found a group")
+    if d.ndim != ndim:
+        raise ModelError(f"{path} has shape {d.shape}: expected {ndim} dimensions")
+    a = d[()]
+    if kind == "i" and not np.issubdtype(a.dtype, np.integer):
+        raise ModelError(f"{path} has dtype {a.dtype}: expected integers")
+    if kind == "f" and not np.issubdtype(a.dtype, np.number):
+        raise ModelError(f"{path} has dtype {a.dtype}: expected numbers")
+    return a.astype(np.int64 if kind == "i" else np.float64)
+
+
+def load_model(path: str | os.PathLike) -> Model:
+    """Read and validate a model written in the flexjax HDF5 format.
+
+    Raises `ModelError` naming the dataset for a missing dataset, a wrong shape
+    or dtype, and every value `validate_model` rejects.
+    """
+    with h5py.File(path, "r") as f:
+        fmt = f.attrs.get("format")
+        if fmt != FORMAT:
+            raise ModelError(f"{path}: attribute format = {fmt!r}, expected {FORMAT!r}")
+        version = int(f.attrs.get("format_version", -1))
+        if version > FORMAT_VERSION:
+            raise ModelError(
+                f"{path}: format_version {version} is newer than this flexjax "
+                f"reads ({FORMAT_VERSION}); upgrade flexjax"
+            )
+        name = str(f.attrs.get("name", ""))
+        grid_id = check_grid_ids(_read(f, "structure/grid_id", 1, "i"))
+        structure = Structure(
+            jnp.asarray(grid_id),
+            jnp.asarray(_read(f, "structure/position", 2)),
+            jnp.asarray(_read(f, "structure/mass", 1)),
+            jnp.asarray(_read(f, "structure/mass_offset", 2)),
+            jnp.asarray(_read(f, "structure/inertia", 3)),
+        )
+        modes = Modes(
+            jnp.asarray(_read(f, "modes/shapes", 3)),
+            jnp.asarray(_read(f, "modes/frequency_hz", 1)),
+            jnp.asarray(_read(f, "modes/damping_ratio", 1)),
+        )
+        stiffness = None
+        if "stiffness" in f:
+            kind = f["stiffness"].attrs.get("kind")
+            if kind == "elements":
+                ids = _read(f, "stiffness/connectivity", 2, "i")
+                lookup = {int(g): i for i, g in enumerate(grid_id)}
+                unknown = [int(g) for g in ids.ravel() if int(g) not in lookup]
+                if unknown:
+                    raise ModelError(
+                        f"stiffness/connectivity names grid id {unknown[0]}, which "
+                        "is not in structure/grid_id"
+                    )
+                conn = np.vectorize(lookup.__getitem__, otypes=[np.int64])(ids)
+                if "stiffness/group_names" not in f:
+                    raise ModelError("stiffness/group_names: dataset missing")
+                names = tuple(
+                    x.decode() if isinstance(x, bytes) else str(x)
+                    for x in f["stiffness/group_names"][()]
+                )
+                stiffness = ElementStiffness(
+                    jnp.asarray(conn.reshape(ids.shape)),
+                    jnp.asarray(_read(f, "stiffness/matrices", 3)),
+                    jnp.asarray(_read(f, "stiffness/scale", 1)),
+                    jnp.asarray(_read(f, "stiffness/group", 1, "i")),
+                    names,
+                )
+            elif kind == "dense":
+                stiffness = DenseStiffness(jnp.asarray(_read(f, "stiffness/K_gg", 2)))
+            else:
+                raise ModelError(
+                    f"stiffness: attribute kind = {kind!r}, expected 'elements' or 'dense'"
+                )
+    return validate_model(Model(structure, modes, stiffness, name))

@@ -1,0 +1,91 @@
+"""The aircraft model: structure, modes and (optionally) stiffness."""
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+
+from ._errors import ModelError
+from ._modes import Modes
+from ._structure import AbstractStiffness, Structure
+
+
+class Model(eqx.Module):
+    """A free-flying elastic aircraft.
+
+    **Arguments:**
+
+    - `structure`: grids and lumped mass elements (`Structure`).
+    - `modes`: elastic free-free modes at the grids (`Modes`).
+    - `stiffness`: grid stiffness (`ElementStiffness` or `DenseStiffness`), or
+      `None` for a model given by its modes alone.
+    - `name`: a label.
+
+    Every array is a pytree leaf, so `jax.grad` of a function of the model gives
+    derivatives with respect to masses, offsets, inertias, mode shapes and
+    element scale factors. Build derived models with `eqx.tree_at`.
+    """
+
+    structure: Structure
+    modes: Modes
+    stiffness: AbstractStiffness | None = None
+    name: str = eqx.field(static=True, default="")
+
+    def __check_init__(self):
+        if self.modes.shapes.shape[0] != self.structure.n_grids:
+            raise ModelError(
+                f"modes/shapes has {self.modes.shapes.shape[0]} grids, "
+                f"structure/grid_id has {self.structure.n_grids}: the modes "
+                "must be given at every structural grid, in the same order"
+            )
+
+    @property
+    def n_grids(self) -> int:
+        return self.structure.n_grids
+
+    @property
+    def n_modes(self) -> int:
+        return self.modes.n_modes
+
+    def K_gg(self):
+        """Grid stiffness matrix, or `None` for a modes-only model."""
+        return None if self.stiffness is None else self.stiffness.matrix(self.n_grids)
+
+    def summary(self) -> str:
+        """A few lines a loads engineer reads first."""
+        s = self.structure
+        m = float(s.total_mass)
+        cg = np.asarray(s.center_of_gravity)
+        j = np.asarray(inertia_about_cg(s))
+        f = np.asarray(self.modes.frequency_hz)
+        stiff = "none (modes only)" if self.stiffness is None else type(self.stiffness).__name__
+        shown = ", ".join(f"{x:.3f}" for x in f[:8]) + (" ..." if f.size > 8 else "")
+        lines = [
+            f"flexjax.Model {self.name!r}",
+            f"  grids {self.n_grids}, elastic modes {self.n_modes}, stiffness {stiff}",
+            f"  mass {m:,.1f} kg",
+            f"  c.g. [m, body axes about origin] {np.array2string(cg, precision=4)}",
+            "  inertia about c.g. [kg m^2]",
+            f"    Ixx {j[0, 0]:.4e}  Iyy {j[1, 1]:.4e}  Izz {j[2, 2]:.4e}",
+            f"    Ixy {j[0, 1]:.4e}  Ixz {j[0, 2]:.4e}  Iyz {j[1, 2]:.4e}",
+            f"  first frequencies [Hz] {shown}",
+        ]
+        return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        return self.summary()
+
+    __str__ = __repr__
+
+
+def center_at_cg(structure: Structure) -> Structure:
+    """The structure with its origin moved to the c.g. of the undeformed aircraft.
+
+    The seed places the body frame at the c.g.; rigid-body modes, mode shapes
+    (translations and rotations of grids) are unchanged by the shift.
+    """
+    return structure.translated(-structure.center_of_gravity)
+
+
+def inertia_about_cg(structure: Structure) -> jnp.ndarray:
+    """Inertia tensor of the undeformed aircraft about its c.g. [kg m^2]."""
+    return center_at_cg(structure).inertia_about_origin

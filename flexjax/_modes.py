@@ -1,0 +1,158 @@
+"""Free-free normal modes, differentiable with respect to stiffness and mass.
+
+The six rigid-body modes are built from geometry (`rigid_body_modes`) and
+deflated exactly: the elastic problem is solved on the M-orthogonal complement
+of the rigid-body space, so no zero eigenvalue is ever computed, and nothing
+is differentiated through the six-fold zero eigenvalue.
+
+Derivatives. The eigen-solution is differentiated with a custom JVP that only
+involves the retained modes: `d omega_i^2 = phi_i' (dK - omega_i^2 dM) phi_i`
+and the eigenvector derivative uses every other eigenpair of the reduced
+problem, with `1 / (omega_i^2 - omega_j^2)` for `j != i`. It is well defined
+while the retained frequencies are distinct from every other frequency; at a
+repeated (or crossing) retained frequency the eigenvectors are not
+differentiable (they are not even unique) and the derivative is `inf`/`nan`.
+Frequencies stay differentiable there only in the sense of one-sided
+derivatives; use symmetric functions of the modes (e.g. loads summed over the
+degenerate pair) in objectives if a model has such pairs.
+"""
+
+import functools
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+from ._errors import ModelError
+from ._structure import Structure, mass_matrix, rigid_body_modes
+
+
+class Modes(eqx.Module):
+    """Elastic modes of the free-free aircraft at the grids.
+
+    **Arguments:**
+
+    - `shapes`: mode shapes `Phi_gE` per grid, DOFs T1 T2 T3 [m] and R1 R2 R3
+      [rad] per unit modal coordinate, `(N, 6, n)`.
+    - `frequency_hz`: natural frequencies [Hz], `(n,)`.
+    - `damping_ratio`: modal damping ratios `zeta` [-], `(n,)` (seed eq. 44).
+    """
+
+    shapes: Float[Array, "N 6 n"]
+    frequency_hz: Float[Array, " n"]
+    damping_ratio: Float[Array, " n"]
+
+    def __check_init__(self):
+        if self.shapes.ndim != 3 or self.shapes.shape[1] != 6:
+            raise ModelError(
+                f"modes/shapes has shape {self.shapes.shape}, expected (N, 6, n)"
+            )
+        n = self.shapes.shape[2]
+        for name in ("frequency_hz", "damping_ratio"):
+            got = getattr(self, name).shape
+            if got != (n,):
+                raise ModelError(
+                    f"modes/{name} has shape {got}, expected ({n},) for {n} modes "
+                    "in modes/shapes"
+                )
+
+    @property
+    def n_modes(self) -> int:
+        return self.shapes.shape[2]
+
+    @property
+    def omega(self) -> Float[Array, " n"]:
+        """Circular frequencies [rad/s]."""
+        return 2 * jnp.pi * self.frequency_hz
+
+    def truncated(self, n: int) -> "Modes":
+        """The first `n` modes."""
+        return Modes(self.shapes[:, :, :n], self.frequency_hz[:n], self.damping_ratio[:n])
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(1,))
+def _lowest_eigh(a: Float[Array, "m m"], n: int):
+    w, v = jnp.linalg.eigh(a)
+    return w[:n], v[:, :n]
+
+
+@_lowest_eigh.defjvp
+def _lowest_eigh_jvp(n, primals, tangents):
+    (a,), (da,) = primals, tangents
+    w, v = jnp.linalg.eigh(a)
+    vt_da_v = v.T @ da @ v[:, :n]  # (m, n)
+    gap = w[:n][None, :] - w[:, None]  # (m, n): w_i - w_j
+    own = jnp.arange(w.shape[0])[:, None] == jnp.arange(n)[None, :]
+    # Only pairs with a retained mode i enter; j == i is masked out.
+    f = jnp.where(own, 0.0, 1.0 / jnp.where(own, 1.0, gap))
+    dw = jnp.diagonal(vt_da_v[:n])
+    dv = v @ (f * vt_da_v)
+    return (w[:n], v[:, :n]), (dw, dv)
+
+
+def _complement_basis(r: Float[Array, "m 6"]) -> Float[Array, "m m-6"]:
+    """Orthonormal basis of the Euclidean complement of the rigid-body space.
+
+    Only its span matters (the solution is projected M-orthogonally below), and
+    it complements the rigid-body space under small perturbations too, so it
+    carries no derivative.
+    """
+    q, _ = jnp.linalg.qr(jax.lax.stop_gradient(r), mode="complete")
+    return q[:, 6:]
+
+
+@eqx.filter_jit
+def free_free_modes(
+    structure: Structure,
+    K_gg: Float[Array, "6N 6N"],
+    n_modes: int,
+    *,
+    damping_ratio: float | Float[Array, " n"] = 0.02,
+) -> Modes:
+    """Lowest `n_modes` elastic free-free modes of `K phi = omega^2 M phi`.
+
+    The modes are mass-normalised (`Phi' M_gg Phi = I`) and M-orthogonal to the
+    rigid-body modes about the structure's origin (`Phi_R' M_gg Phi = 0`, so
+    `S = H0 = 0`, physics.md). The body frame must be at the c.g. for `c0 = 0`:
+    see `flexjax.center_at_cg`.
+
+    Method: with rigid-body modes `R` and the M-orthogonal projector
+    `P = I - R (R'MR)^-1 R'M` (so `K P = K` for a free structure), the problem is
+    solved on `x = P Q y`, `Q` an orthonormal complement of `R`:
+    `(Q'P'KPQ) y = omega^2 (Q'P'MPQ) y`, a positive-definite pencil.
+
+    **Arguments:**
+
+    - `structure`: grids and mass elements.
+    - `K_gg`: grid stiffness [SI], `(6N, 6N)`.
+    - `n_modes`: number of elastic modes to keep.
+    - `damping_ratio`: modal damping ratio, scalar or per mode.
+
+    **Returns:** `Modes`, frequencies ascending. Each shape is signed so that its
+    largest-magnitude entry is positive.
+    """
+    n_dof = 6 * structure.n_grids
+    if not 0 < n_modes <= n_dof - 6:
+        raise ValueError(
+            f"n_modes = {n_modes}: must be between 1 and {n_dof - 6} "
+            f"(6 x {structure.n_grids} grids - 6 rigid-body modes)"
+        )
+    m = mass_matrix(structure)
+    r = rigid_body_modes(structure).reshape(n_dof, 6)
+    mr = m @ r
+    p = jnp.eye(n_dof, dtype=m.dtype) - r @ jnp.linalg.solve(r.T @ mr, mr.T)
+    pq = p @ _complement_basis(r)
+    k_red = pq.T @ K_gg @ pq
+    m_red = pq.T @ m @ pq
+    chol = jnp.linalg.cholesky(0.5 * (m_red + m_red.T))
+    a = jax.scipy.linalg.solve_triangular(chol, k_red, lower=True)
+    a = jax.scipy.linalg.solve_triangular(chol, a.T, lower=True)
+    omega2, y = _lowest_eigh(0.5 * (a + a.T), n_modes)
+    y = jax.scipy.linalg.solve_triangular(chol.T, y, lower=False)
+    phi = pq @ y  # (6N, n)
+    largest = jnp.take_along_axis(phi, jnp.argmax(jnp.abs(phi), axis=0)[None], axis=0)
+    phi = phi * jnp.sign(largest)
+    frequency_hz = jnp.sqrt(jnp.abs(omega2)) / (2 * jnp.pi) * jnp.sign(omega2)
+    zeta = jnp.broadcast_to(jnp.asarray(damping_ratio, dtype=m.dtype), (n_modes,))
+    return Modes(phi.reshape(structure.n_grids, 6, n_modes), frequency_hz, zeta)

@@ -1,0 +1,244 @@
+"""Lumped-mass structural model: grids, mass elements and stiffness.
+
+Axes and units, used everywhere in flexjax: body axes x forward, y starboard,
+z down; SI units (m, kg, s, N, rad).
+
+One mass element per grid, as a CONM2 card: mass `m_i`, offset `s_i` from the
+grid to the element's own c.g., inertia `J_i` about that c.g. (seed, assumption
+1 and fig. 1). Several cards on one grid are combined exactly with
+`combine_mass_elements` before a `Structure` is built.
+"""
+
+import abc
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float, Int
+
+from ._errors import ModelError
+from ._geometry import parallel_axis, skew
+
+
+class Structure(eqx.Module):
+    """Grids and their lumped mass elements.
+
+    **Arguments:**
+
+    - `grid_id`: user grid ids, unique, shape `(N,)`.
+    - `position`: grid positions `r_i` in body axes about the body-frame origin
+      [m], `(N, 3)`.
+    - `mass`: element masses `m_i` [kg], `(N,)`, each > 0.
+    - `mass_offset`: offset `s_i` from grid to element c.g. (CONM2 X1..X3) [m],
+      `(N, 3)`.
+    - `inertia`: element inertia `J_i` about its own c.g. [kg m^2], `(N, 3, 3)`,
+      symmetric positive definite.
+
+    Shapes are checked here; values (positivity, symmetry, NaN) by
+    `flexjax.validate_model`, so that a `Structure` can also be built from traced
+    arrays inside `jit` or `grad`.
+    """
+
+    grid_id: Int[Array, " N"]
+    position: Float[Array, "N 3"]
+    mass: Float[Array, " N"]
+    mass_offset: Float[Array, "N 3"]
+    inertia: Float[Array, "N 3 3"]
+
+    def __check_init__(self):
+        n = self.grid_id.shape[0]
+        expected = {
+            "position": (n, 3),
+            "mass": (n,),
+            "mass_offset": (n, 3),
+            "inertia": (n, 3, 3),
+        }
+        for name, shape in expected.items():
+            got = getattr(self, name).shape
+            if got != shape:
+                raise ModelError(
+                    f"structure/{name} has shape {got}, expected {shape} "
+                    f"for {n} grids (structure/grid_id)"
+                )
+
+    @property
+    def n_grids(self) -> int:
+        return self.grid_id.shape[0]
+
+    @property
+    def total_mass(self) -> Float[Array, ""]:
+        """Total mass [kg]."""
+        return jnp.sum(self.mass)
+
+    @property
+    def center_of_gravity(self) -> Float[Array, "3"]:
+        """c.g. of the undeformed aircraft in body axes [m]."""
+        rbar = self.position + self.mass_offset
+        return jnp.sum(self.mass[:, None] * rbar, axis=0) / self.total_mass
+
+    @property
+    def inertia_about_origin(self) -> Float[Array, "3 3"]:
+        """Inertia tensor of the undeformed aircraft about the origin [kg m^2]."""
+        rbar = self.position + self.mass_offset
+        return jnp.sum(parallel_axis(self.mass, rbar) + self.inertia, axis=0)
+
+    def index_of(self, grid_ids) -> np.ndarray:
+        """Row indices of the given grid ids; raises `KeyError` for unknown ids."""
+        lookup = {int(g): i for i, g in enumerate(np.asarray(self.grid_id))}
+        try:
+            return np.array([lookup[int(g)] for g in np.atleast_1d(grid_ids)])
+        except KeyError as e:
+            raise KeyError(f"grid id {e.args[0]} is not in structure/grid_id") from None
+
+    def translated(self, shift: Float[Array, "3"]) -> "Structure":
+        """The same structure with grid positions `r_i + shift`."""
+        return eqx.tree_at(lambda s: s.position, self, self.position + shift)
+
+
+@eqx.filter_jit
+def combine_mass_elements(
+    grid_position: Float[Array, "N 3"],
+    grid_index: Int[Array, " K"],
+    masses: Float[Array, " K"],
+    cg_positions: Float[Array, "K 3"],
+    inertias: Float[Array, "K 3 3"],
+) -> tuple[Float[Array, " N"], Float[Array, "N 3"], Float[Array, "N 3 3"]]:
+    """Combine mass elements (CONM2 cards) into one equivalent element per grid.
+
+    Exact for rigidly attached elements: same mass, first and second moments.
+
+    **Arguments:** grid positions [m]; for each of K elements the row of its
+    grid, its mass [kg], c.g. position [m] and inertia about its own c.g.
+    [kg m^2]. Grids without an element get zero mass (which `validate_model`
+    rejects).
+
+    **Returns:** `(mass, mass_offset, inertia)` per grid, as in `Structure`.
+    """
+    n = grid_position.shape[0]
+    m = jax.ops.segment_sum(masses, grid_index, n)
+    first = jax.ops.segment_sum(masses[:, None] * cg_positions, grid_index, n)
+    cg = first / jnp.where(m > 0, m, 1.0)[:, None]
+    steiner = parallel_axis(masses, cg_positions - cg[grid_index])
+    inertia = jax.ops.segment_sum(inertias + steiner, grid_index, n)
+    return m, jnp.where(m[:, None] > 0, cg - grid_position, 0.0), inertia
+
+
+def mass_matrix(structure: Structure) -> Float[Array, "6N 6N"]:
+    """Block-diagonal grid mass matrix `M_gg` (seed section II.B).
+
+    Per grid, with DOFs (T1 T2 T3 R1 R2 R3):
+
+        [ m I        -m sk(s)           ]
+        [ m sk(s)    J + m sk(s)' sk(s) ]
+    """
+    m, s, j = structure.mass, structure.mass_offset, structure.inertia
+    sk = skew(s)
+    eye = jnp.eye(3, dtype=s.dtype)
+    top = jnp.concatenate([m[:, None, None] * eye, -m[:, None, None] * sk], axis=2)
+    jg = j + m[:, None, None] * jnp.swapaxes(sk, 1, 2) @ sk
+    bottom = jnp.concatenate([m[:, None, None] * sk, jg], axis=2)
+    blocks = jnp.concatenate([top, bottom], axis=1)  # (N, 6, 6)
+    n = structure.n_grids
+    eye_n = jnp.eye(n, dtype=s.dtype)
+    return jnp.einsum("ij,iab->iajb", eye_n, blocks).reshape(6 * n, 6 * n)
+
+
+def rigid_body_modes(structure: Structure) -> Float[Array, "N 6 6"]:
+    """Rigid-body modes `Phi_gR` per grid: unit translations and rotations about
+    the body-frame origin (seed eq. 27), built from geometry.
+
+    Grid `i`, rigid DOF `(x, y, z, rx, ry, rz)`:
+    translation `[I, -sk(r_i)]`, rotation `[0, I]`.
+    """
+    r = structure.position
+    n = r.shape[0]
+    eye = jnp.broadcast_to(jnp.eye(3, dtype=r.dtype), (n, 3, 3))
+    zero = jnp.zeros((n, 3, 3), dtype=r.dtype)
+    top = jnp.concatenate([eye, -skew(r)], axis=2)
+    bottom = jnp.concatenate([zero, eye], axis=2)
+    return jnp.concatenate([top, bottom], axis=1)
+
+
+class AbstractStiffness(eqx.Module):
+    """Interface of stiffness data: anything that assembles a grid stiffness."""
+
+    @abc.abstractmethod
+    def matrix(self, n_grids: int) -> Float[Array, "6N 6N"]:
+        """Grid stiffness matrix `K_gg` [N/m, N, N m/rad] in body axes."""
+
+
+class DenseStiffness(AbstractStiffness):
+    """A given dense grid stiffness matrix `K_gg`, `(6N, 6N)`, symmetric."""
+
+    K_gg: Float[Array, "6N 6N"]
+
+    def __check_init__(self):
+        a, b = self.K_gg.shape
+        if a != b or a % 6:
+            raise ModelError(
+                f"stiffness/K_gg has shape {self.K_gg.shape}, expected (6N, 6N)"
+            )
+
+    def matrix(self, n_grids: int) -> Float[Array, "6N 6N"]:
+        if self.K_gg.shape[0] != 6 * n_grids:
+            raise ModelError(
+                f"stiffness/K_gg has shape {self.K_gg.shape}, expected "
+                f"{(6 * n_grids,) * 2} for {n_grids} grids"
+            )
+        return self.K_gg
+
+
+class ElementStiffness(AbstractStiffness):
+    """Two-node element stiffness contributions, `K_gg(p) = sum_e p_e K_e`.
+
+    **Arguments:**
+
+    - `connectivity`: grid *indices* (rows of `Structure`) of the two nodes of
+      each element, `(E, 2)`. In HDF5 these are stored as grid ids.
+    - `matrices`: element stiffness `K_e` in body axes, DOFs (node a T1..R3,
+      node b T1..R3), `(E, 12, 12)`.
+    - `scale`: per-element scale factors `p_e` (design variables for sizing),
+      `(E,)`; 1 for the nominal structure.
+    - `group`: index into `group_names` for each element, `(E,)`.
+    - `group_names`: names of element groups, e.g. `"wing_right"`.
+    """
+
+    connectivity: Int[Array, "E 2"]
+    matrices: Float[Array, "E 12 12"]
+    scale: Float[Array, " E"]
+    group: Int[Array, " E"]
+    group_names: tuple[str, ...] = eqx.field(static=True)
+
+    def __check_init__(self):
+        e = self.connectivity.shape[0]
+        if self.connectivity.shape != (e, 2):
+            raise ModelError(
+                f"stiffness/connectivity has shape {self.connectivity.shape}, "
+                "expected (E, 2)"
+            )
+        for name, shape in {
+            "matrices": (e, 12, 12),
+            "scale": (e,),
+            "group": (e,),
+        }.items():
+            got = getattr(self, name).shape
+            if got != shape:
+                raise ModelError(
+                    f"stiffness/{name} has shape {got}, expected {shape} for "
+                    f"{e} elements"
+                )
+
+    @property
+    def n_elements(self) -> int:
+        return self.connectivity.shape[0]
+
+    def matrix(self, n_grids: int) -> Float[Array, "6N 6N"]:
+        dofs = (6 * self.connectivity[:, :, None] + jnp.arange(6)).reshape(-1, 12)
+        k = jnp.zeros((6 * n_grids, 6 * n_grids), dtype=self.matrices.dtype)
+        contributions = self.scale[:, None, None] * self.matrices
+        return k.at[dofs[:, :, None], dofs[:, None, :]].add(contributions)
+
+    def with_scale(self, scale: Float[Array, " E"]) -> "ElementStiffness":
+        """The same elements with new scale factors `p_e`."""
+        return eqx.tree_at(lambda s: s.scale, self, scale)

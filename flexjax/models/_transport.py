@@ -1,0 +1,275 @@
+"""A generic four-engine long-range transport, in the spirit of the seed's
+example aircraft (seed section V: a large four-engine passenger aircraft).
+
+Stick model: fuselage, wings, horizontal (HTP) and vertical (VTP) tail as 3D
+Euler-Bernoulli beams along their elastic axes with tapered EA/EI/GJ; one
+combined CONM2-style mass element per grid (structure, systems, payload, fuel)
+with chordwise offsets from the elastic axis; four engine+pylon masses with
+local inertias on pylon beams forward of and below the wing, the outer pair at
+65 % semi-span.
+"""
+
+import functools
+from dataclasses import dataclass, field
+
+import jax.numpy as jnp
+import numpy as np
+
+from .._beam import beam_stiffness
+from .._model import Model, center_at_cg
+from .._modes import free_free_modes
+from .._structure import ElementStiffness, Structure, combine_mass_elements
+
+_Z = np.array([0.0, 0.0, 1.0])
+_Y = np.array([0.0, 1.0, 0.0])
+
+
+@dataclass
+class _Builder:
+    """Accumulates grids, mass items and beams; numpy only (preprocessing)."""
+
+    ids: list = field(default_factory=list)
+    positions: list = field(default_factory=list)
+    items: list = field(default_factory=list)  # per grid: [(m, cg, J), ...]
+    beams: list = field(default_factory=list)  # (a, b, ref, EA, EIy, EIz, GJ, group)
+    groups: list = field(default_factory=list)
+
+    def grid(self, grid_id: int, position) -> int:
+        self.ids.append(grid_id)
+        self.positions.append(np.asarray(position, dtype=float))
+        self.items.append([])
+        return len(self.ids) - 1
+
+    def mass(self, node: int, m: float, offset, inertia_diag) -> None:
+        if m > 0:
+            cg = self.positions[node] + np.asarray(offset, dtype=float)
+            self.items[node].append((m, cg, np.diag(inertia_diag)))
+
+    def beam(self, a, b, ref, EA, EIy, EIz, GJ, group: str) -> None:
+        if group not in self.groups:
+            self.groups.append(group)
+        self.beams.append((a, b, ref, EA, EIy, EIz, GJ, self.groups.index(group)))
+
+    def surface(self, root, nodes_y, xyz, chord, props, masses, ref, group, first_id):
+        """A lifting surface: beam from `root` through stations `nodes_y`.
+
+        `xyz(y)` elastic-axis point, `chord(y)` [m], `props(y)` (EA, EIy, EIz,
+        GJ) at segment mid-points, `masses(y0, y1)` list of (mass, chordwise
+        offset / chord, chordwise extent / chord) items of a segment.
+        """
+        chain = [root]
+        for k, y in enumerate(nodes_y):
+            chain.append(self.grid(first_id + k, xyz(y)))
+        ys = np.concatenate([[0.0], nodes_y])
+        for k in range(len(ys) - 1):
+            y0, y1 = ys[k], ys[k + 1]
+            ym = 0.5 * (y0 + y1)
+            self.beam(chain[k], chain[k + 1], ref, *props(ym), group)
+            c, width = chord(ym), y1 - y0
+            for m, dx, extent in masses(y0, y1):
+                # Half of each segment to each end grid; plate-like inertia.
+                j = _plate_inertia(0.5 * m, extent * c, width, 0.12 * c)
+                for node in (chain[k], chain[k + 1]):
+                    self.mass(node, 0.5 * m, (-dx * c, 0.0, 0.0), j)
+        return chain
+
+    def build(self) -> tuple[Structure, ElementStiffness]:
+        positions = np.stack(self.positions)
+        index = np.array([g for g, items in enumerate(self.items) for _ in items])
+        item = lambda k: np.stack([i[k] for items in self.items for i in items])
+        mass, offset, inertia = combine_mass_elements(
+            jnp.asarray(positions), jnp.asarray(index), *(jnp.asarray(item(k)) for k in range(3))
+        )
+        structure = Structure(
+            jnp.asarray(self.ids, dtype=jnp.int64), jnp.asarray(positions), mass, offset, inertia
+        )
+        a = np.array([b[0] for b in self.beams])
+        b = np.array([b[1] for b in self.beams])
+        pos = np.stack(self.positions)
+        cols = [jnp.asarray(np.array([bm[k] for bm in self.beams], dtype=float)) for k in range(3, 7)]
+        matrices = beam_stiffness(
+            jnp.asarray(pos[a]),
+            jnp.asarray(pos[b]),
+            jnp.asarray(np.stack([bm[2] for bm in self.beams])),
+            *cols,
+        )
+        stiffness = ElementStiffness(
+            jnp.asarray(np.stack([a, b], axis=1)),
+            matrices,
+            jnp.ones(len(self.beams)),
+            jnp.asarray([bm[7] for bm in self.beams]),
+            tuple(self.groups),
+        )
+        return structure, stiffness
+
+
+def _plate_inertia(m, chord, width, thickness):
+    """Diagonal inertia of a uniform plate, chord along x, span along y [kg m^2]."""
+    jxx = m * (width**2 + thickness**2) / 12
+    jyy = m * (chord**2 + thickness**2) / 12
+    jzz = m * (chord**2 + width**2) / 12
+    return (jxx, jyy, jzz)
+
+
+def _taper(y, span, root, tip, power):
+    """`root * (c(y)/c_root)^power` for a linear chord taper; stiffness laws."""
+    ratio = 1.0 + (tip / root - 1.0) * y / span
+    return ratio**power
+
+
+@functools.lru_cache(maxsize=8)
+def _generic_transport(
+    n_modes, fuel_mass_kg, payload_mass_kg, engine_mass_kg, damping_ratio,
+    wing_stiffness_scale,
+):
+    b = _Builder()
+    # Aircraft frame for construction: origin at the nose, body axes; the model
+    # is moved to its c.g. at the end.
+    fus_x = -np.array([0, 4, 8, 12, 16, 20, 24, 27, 30, 33, 36, 40, 44, 48, 52, 55, 58, 61, 63.0])
+    length, radius = 63.0, 2.82
+    fus = [b.grid(1001 + k, (x, 0.0, 0.0)) for k, x in enumerate(fus_x)]
+    i_wing, i_vtp, i_htp = 8, 15, 16  # fuselage grids carrying the surfaces
+
+    # Fuselage: structure + systems 62 t (landing gear included), cabin payload.
+    trib = np.gradient(-fus_x) * 1.0
+    trib[[0, -1]] = [2.0, 1.0]
+    shape = 0.6 + 0.4 * np.sin(np.pi * np.clip(-fus_x / length, 0.05, 0.95))
+    structure_mass = 62_000.0 * trib * shape / np.sum(trib * shape)
+    cabin = (-fus_x >= 6) & (-fus_x <= 52)
+    payload = payload_mass_kg * trib * cabin / np.sum(trib * cabin)
+    for k, node in enumerate(fus):
+        L = trib[k]
+        b.mass(node, structure_mass[k], (0, 0, 0),
+               (structure_mass[k] * radius**2,) + (structure_mass[k] * (radius**2 / 2 + L**2 / 12),) * 2)
+        b.mass(node, payload[k], (0, 0, 0.4),
+               (payload[k] * radius**2 / 2,) + (payload[k] * (radius**2 / 4 + L**2 / 12),) * 2)
+    center_fuel = 0.2 * fuel_mass_kg
+    b.mass(fus[i_wing], center_fuel, (-1.0, 0, 0.8), (center_fuel * 4.0, center_fuel * 3.0, center_fuel * 6.0))
+    for k in range(len(fus) - 1):
+        x = -0.5 * (fus_x[k] + fus_x[k + 1])
+        f = 0.3 + 0.7 * np.sin(np.pi * np.clip(x / length, 0.05, 0.95))
+        b.beam(fus[k], fus[k + 1], _Z, 6.0e10 * f, 3.0e10 * f, 4.0e10 * f, 2.0e10 * f, "fuselage")
+
+    # Wings: elastic axis swept 29 deg, dihedral 6 deg, semi-span 30 m.
+    span, sweep, dihedral = 30.0, np.radians(29.0), np.radians(6.0)
+    c_root, c_tip = 10.5, 2.6
+    x_root = fus_x[i_wing]
+    y_nodes = np.array([3.0, 5.5, 8.0, 10.5, 13.0, 15.5, 17.5, 19.5, 22.0, 24.5, 27.0, 30.0])
+    # Spanwise mass laws, normalised over the segments so totals are exact.
+    ys = np.concatenate([[0.0], y_nodes])
+    ym, dy = 0.5 * (ys[1:] + ys[:-1]), np.diff(ys)
+    c_rel = 1 + (c_tip / c_root - 1) * ym / span
+    structure_seg = 15_000.0 * c_rel**1.5 * dy / np.sum(c_rel**1.5 * dy)  # per side
+    fuel_law = c_rel**2 * dy * (ym <= 0.85 * span)
+    fuel_seg = 0.4 * fuel_mass_kg * fuel_law / np.sum(fuel_law)  # per side
+    s = wing_stiffness_scale
+
+    def wing_props(y):
+        t = lambda p: _taper(y, span, c_root, c_tip, p)
+        return 2.0e10 * t(2.0), s * 7.0e9 * t(3.5), 8.0e10 * t(3.0), s * 6.0e9 * t(3.5)
+
+    def wing_masses(y0, y1):
+        k = int(np.argmin(np.abs(ys[:-1] - y0)))
+        # (mass, c.g. aft of elastic axis / chord, chordwise extent / chord)
+        return [(structure_seg[k], 0.05, 1.0), (fuel_seg[k], 0.02, 0.5)]
+
+    chord = lambda y: c_root + (c_tip - c_root) * y / span
+    wings = {}
+    for side, sign, first_id in (("right", 1.0, 2001), ("left", -1.0, 3001)):
+        xyz = lambda y, sign=sign: (x_root - y * np.tan(sweep), sign * y, -y * np.tan(dihedral))
+        wings[side] = b.surface(
+            fus[i_wing], y_nodes, xyz, chord, wing_props, wing_masses, _Z, f"wing_{side}", first_id
+        )
+
+    # Engines on pylons, forward of and below the wing; inner 35 %, outer 65 %.
+    engines = (("inner", 10.5, (4.2, 0.0, 1.9)), ("outer", 19.5, (3.6, 0.0, 1.6)))
+    engine_id = 4001
+    for side in ("right", "left"):
+        for label, y, offset in engines:
+            wing_node = wings[side][1 + int(np.argmin(np.abs(y_nodes - y)))]
+            node = b.grid(engine_id, b.positions[wing_node] + np.asarray(offset))
+            engine_id += 1
+            m = engine_mass_kg
+            b.mass(node, m, (0.3, 0, 0), (0.12 * m, 0.45 * m, 0.45 * m))
+            b.beam(wing_node, node, _Y, 5.0e9, 2.0e8, 3.0e8, 1.5e8, f"pylon_{side}_{label}")
+
+    # Horizontal tail: semi-span 9.5 m, 4 t, sweep 35 deg, dihedral 6 deg.
+    h_span, h_root, h_tip = 9.5, 5.2, 1.8
+
+    def htp_props(y):
+        t = lambda p: _taper(y, h_span, h_root, h_tip, p)
+        return 5.0e9 * t(2.0), 1.5e9 * t(3.5), 1.0e10 * t(3.0), 1.0e9 * t(3.5)
+
+    htp_masses = lambda y0, y1: [(2000.0 * (y1 - y0) / h_span, 0.05, 1.0)]
+    for side, sign, first_id in (("right", 1.0, 5001), ("left", -1.0, 6001)):
+        xyz = lambda y, sign=sign: (fus_x[i_htp] - y * np.tan(np.radians(35)), sign * y, -y * np.tan(np.radians(6)))
+        b.surface(
+            fus[i_htp], np.array([2.5, 5.0, 7.5, 9.5]), xyz,
+            lambda y: h_root + (h_tip - h_root) * y / h_span, htp_props, htp_masses, _Z,
+            f"htp_{side}", first_id,
+        )
+
+    # Vertical tail: height 10 m above the fuselage axis, 2.5 t, sweep 40 deg.
+    v_span, v_root, v_tip = 10.0, 7.0, 2.6
+
+    def vtp_props(z):
+        t = lambda p: _taper(z, v_span, v_root, v_tip, p)
+        return 5.0e9 * t(2.0), 2.0e9 * t(3.5), 1.2e10 * t(3.0), 1.2e9 * t(3.5)
+
+    vtp_masses = lambda z0, z1: [(2500.0 * (z1 - z0) / v_span, 0.05, 1.0)]
+    b.surface(
+        fus[i_vtp], np.array([2.8, 5.2, 7.6, 10.0]),
+        lambda z: (fus_x[i_vtp] - z * np.tan(np.radians(40)), 0.0, -z),
+        lambda z: v_root + (v_tip - v_root) * z / v_span, vtp_props, vtp_masses, _Y, "vtp", 7001,
+    )
+
+    structure, stiffness = b.build()
+    structure = center_at_cg(structure)
+    K_gg = stiffness.matrix(structure.n_grids)
+    modes = free_free_modes(structure, K_gg, n_modes, damping_ratio=damping_ratio)
+    return Model(structure, modes, stiffness, name="generic_transport")
+
+
+def generic_transport(
+    *,
+    n_modes: int = 40,
+    fuel_mass_kg: float = 88_000.0,
+    payload_mass_kg: float = 40_000.0,
+    engine_mass_kg: float = 6_000.0,
+    damping_ratio: float = 0.02,
+    wing_stiffness_scale: float = 1.0,
+) -> Model:
+    """A generic four-engine long-range transport, about 250 t.
+
+    **Arguments:**
+
+    - `n_modes`: elastic free-free modes to keep (default 40).
+    - `fuel_mass_kg`: total fuel [kg]; 20 % in the centre tank, 40 % in each
+      wing up to 85 % semi-span, spanwise as chord squared (box volume).
+    - `payload_mass_kg`: cabin and cargo payload [kg], uniform over the cabin.
+    - `engine_mass_kg`: each engine with nacelle and pylon [kg].
+    - `damping_ratio`: modal damping ratio of every elastic mode.
+    - `wing_stiffness_scale`: factor on wing bending and torsion stiffness.
+
+    **What was chosen and why.** Dimensions of a long-range four-engine
+    aircraft of the seed's class (A340-300-like): fuselage 63 m, span 60 m,
+    wing elastic axis swept 29 deg with 6 deg dihedral, chord 10.5 m to 2.6 m.
+    Masses: fuselage structure and systems 62 t, wing structure 15 t per side,
+    engines 4 x 6 t, HTP 4 t, VTP 2.5 t, payload 40 t and fuel 88 t give
+    MTOW-like 250 t. Wing out-of-plane EI 4e10 N m^2 at the root, tapering
+    as chord^3.5 (thickness x chord^2.5 of a box), so that the first
+    symmetric wing bending mode lies near 1.2 Hz; engines sit on stiff pylon
+    beams 4.2/3.6 m forward of and 1.9/1.6 m below the wing elastic axis at
+    35 % and 65 % semi-span, so pylon loads carry the lateral inertia loads
+    the seed discusses. Structural masses are placed 5 % chord aft of the
+    elastic axis, fuel 2 %, so that bending and torsion couple as on a real
+    wing. The origin is moved to the c.g.; grid ids: fuselage 1001..,
+    right wing 2001.., left wing 3001.., engines 4001..4004 (right inner,
+    right outer, left inner, left outer), HTP 5001../6001.., VTP 7001...
+
+    The model is built once per distinct set of arguments and cached.
+    """
+    return _generic_transport(
+        int(n_modes), float(fuel_mass_kg), float(payload_mass_kg),
+        float(engine_mass_kg), float(damping_ratio), float(wing_stiffness_scale),
+    )
