@@ -9,7 +9,7 @@ import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 
-from . import models as models
+from . import cases as cases, models as models
 from ._beam import beam_stiffness as beam_stiffness
 from ._coupling import (
     CouplingTensors as CouplingTensors,
@@ -21,14 +21,41 @@ from ._coupling import (
     inertia_tensor_rate as inertia_tensor_rate,
     mean_axes_residuals as mean_axes_residuals,
 )
+from ._eom import (
+    AbstractCoupling as AbstractCoupling,
+    EOMSystem as EOMSystem,
+    FullCoupling as FullCoupling,
+    NoCoupling as NoCoupling,
+    PhysicalCoupling as PhysicalCoupling,
+    STANDARD_GRAVITY as STANDARD_GRAVITY,
+    accelerations as accelerations,
+    invariants as invariants,
+    vector_field as vector_field,
+)
 from ._errors import ModelError as ModelError
+from ._external import (
+    AbstractLoads as AbstractLoads,
+    BodyLoads as BodyLoads,
+    GeneralizedLoads as GeneralizedLoads,
+    NodalLoads as NodalLoads,
+    NoLoads as NoLoads,
+    SumOfLoads as SumOfLoads,
+    generalized_from_nodal as generalized_from_nodal,
+)
 from ._io import load_model as load_model, save_model as save_model
+from ._kinematics import (
+    body_to_earth as body_to_earth,
+    euler_from_quaternion as euler_from_quaternion,
+    quaternion_from_euler as quaternion_from_euler,
+)
 from ._model import (
     Model as Model,
     center_at_cg as center_at_cg,
     inertia_about_cg as inertia_about_cg,
 )
 from ._modes import Modes as Modes, free_free_modes as free_free_modes
+from ._simulate import Result as Result, SimulationError as SimulationError, simulate as simulate
+from ._state import State as State
 from ._structure import (
     AbstractStiffness as AbstractStiffness,
     DenseStiffness as DenseStiffness,

@@ -160,7 +160,7 @@ def coupling_tensors(model: Model) -> CouplingTensors:
     if K_gg is None:
         K_EE = jnp.diag(model.modes.omega**2 * jnp.diagonal(M_EE))
     else:
-        phi = model.modes.shapes.reshape(-1, model.n_modes)
+        phi = model.modes.shapes.reshape(6 * model.n_grids, model.n_modes)
         K_EE = phi.T @ K_gg @ phi
     B_EE = jnp.diag(
         2 * model.modes.damping_ratio * jnp.sqrt(jnp.diagonal(M_EE) * jnp.diagonal(K_EE))

@@ -53,3 +53,11 @@ def make_random_model(seed: int, n_grids: int = 7, n_modes: int = 4, *, stiffnes
 @pytest.fixture(scope="session")
 def transport():
     return flexjax.models.generic_transport()
+
+
+def assert_close(actual, desired, rtol):
+    """`|actual - desired| <= rtol |desired|` in the 2-norm (component-wise
+    relative errors of near-zero entries are round-off, not physics)."""
+    actual, desired = np.asarray(actual), np.asarray(desired)
+    err = np.linalg.norm(actual - desired) / np.linalg.norm(desired)
+    assert err <= rtol, f"relative error {err:.3e} > {rtol:.1e}"

@@ -1,0 +1,297 @@
+"""Inertially coupled equations of motion: the one vector field.
+
+Lagrange's equations for quasi-coordinates (seed eq. 1) with the kinetic energy
+of physics.md give, for the accelerations `a = (V_dot, Omega_dot, eta_ddot)`,
+one symmetric positive-definite system (physics.md, "Equations"):
+
+    [ m I     -sk(c)   S    ] [V_dot    ]   [ F - Omega x p_V - Omega x S etad                      ]
+    [ sk(c)    J       H    ] [Omega_dot] = [ M - V x p_V - Omega x p_Om - J_dot Omega - S etad x V ]
+    [ S'       H'      M_EE ] [eta_ddot ]   [ Q - K eta - B etad + dT/deta - H_dot' Omega           ]
+
+with `c = c0 + S eta`, `J = J(eta)`, `H = H(eta)`, momenta
+`p_V = m V + Omega x c + S etad`, `p_Om = J Omega + H etad + c x V` and
+`dT/deta = S'(V x Omega) + 1/2 Omega'J1 Omega + (Omega'J2 Omega) eta + Omega'H1 etad`.
+These are the force, moment and elastic equations (seed eq. 30, 32, 45) with
+every coupling term, for any origin and any modes; for free-free modes with
+the origin at the c.g. (`c0 = S = H0 = 0`) they reduce to the seed's form.
+Gravity enters as `m g_b`, `c x g_b` and `S' g_b` (potential energy, eq. 21).
+
+The coupling options are Modules (`FullCoupling`, `NoCoupling`,
+`PhysicalCoupling`) that assemble the mass matrix and right-hand side; the
+vector field is the same function for all of them.
+"""
+
+import abc
+from typing import ClassVar, Literal
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+from ._coupling import CouplingTensors, MassElements, coupling_tensors
+from ._external import AbstractLoads, GeneralizedLoads, NoLoads
+from ._geometry import skew
+from ._kinematics import body_to_earth, quaternion_rate
+from ._model import Model
+from ._state import State
+from ._structure import rigid_body_modes
+
+STANDARD_GRAVITY = 9.80665  # [m/s^2]
+CouplingName = Literal["full", "none", "physical"]
+
+
+class EOMSystem(eqx.Module):
+    """Everything the vector field needs, derived once from a `Model`.
+
+    `tensors` (modal form), `elements` (physical form), `rigid_modes` and
+    `shapes` (generalised forces from nodal loads, seed eq. 27).
+    """
+
+    tensors: CouplingTensors
+    elements: MassElements
+    rigid_modes: Float[Array, "N 6 6"]
+    shapes: Float[Array, "N 6 n"]
+
+    @classmethod
+    def from_model(cls, model: Model) -> "EOMSystem":
+        return cls(
+            coupling_tensors(model),
+            MassElements.from_model(model),
+            rigid_body_modes(model.structure),
+            model.modes.shapes,
+        )
+
+    @property
+    def n_modes(self) -> int:
+        return self.shapes.shape[2]
+
+
+def _as_system(model: Model | EOMSystem) -> EOMSystem:
+    return model if isinstance(model, EOMSystem) else EOMSystem.from_model(model)
+
+
+def _assemble(m, c, J, S, H, M_EE) -> Float[Array, "k k"]:
+    eye = jnp.eye(3, dtype=J.dtype)
+    top = jnp.concatenate([m * eye, -skew(c), S], axis=1)
+    mid = jnp.concatenate([skew(c), J, H], axis=1)
+    bottom = jnp.concatenate([S.T, H.T, M_EE], axis=1)
+    return jnp.concatenate([top, mid, bottom], axis=0)
+
+
+class AbstractCoupling(eqx.Module):
+    """How the inertial terms are formed.
+
+    `__call__(system, V, Omega, eta, eta_dot, g_b)` returns the generalised
+    mass matrix `(6+n, 6+n)` and the right-hand side `(6+n,)` holding the
+    velocity-dependent inertial terms and gravity (`g_b` [m/s^2], body axes);
+    external loads and structural stiffness and damping are added by the
+    vector field.
+    """
+
+    name: ClassVar[str]
+
+    @abc.abstractmethod
+    def __call__(self, system: EOMSystem, V, Omega, eta, eta_dot, g_b):
+        ...
+
+
+class FullCoupling(AbstractCoupling):
+    """All inertial coupling terms from the modal tensors (physics.md)."""
+
+    name: ClassVar[str] = "full"
+
+    def __call__(self, system, V, Omega, eta, eta_dot, g_b):
+        t = system.tensors
+        c = t.c0 + t.S @ eta
+        J = t.inertia_tensor(eta)
+        J_dot = t.inertia_tensor_rate(eta, eta_dot)
+        H = t.h_matrix(eta)
+        s_etad = t.S @ eta_dot
+        p_V = t.mass * V + jnp.cross(Omega, c) + s_etad
+        p_Om = J @ Omega + H @ eta_dot + jnp.cross(c, V)
+        rhs_V = -jnp.cross(Omega, p_V) - jnp.cross(Omega, s_etad)
+        rhs_Om = (
+            -jnp.cross(V, p_V) - jnp.cross(Omega, p_Om) - J_dot @ Omega - jnp.cross(s_etad, V)
+        )
+        # dT/deta - H_dot' Omega: centrifugal (J1, J2), Coriolis (H1, twice, by
+        # the antisymmetry of H1) and the c.g.-shift term S'(V x Omega).
+        centrifugal = 0.5 * jnp.einsum("jka,j,k->a", t.J1, Omega, Omega) + jnp.einsum(
+            "jkab,j,k,b->a", t.J2, Omega, Omega, eta
+        )
+        coriolis = 2 * jnp.einsum("j,jab,b->a", Omega, t.H1, eta_dot)
+        rhs_eta = t.S.T @ jnp.cross(V, Omega) + centrifugal + coriolis
+        gravity = jnp.concatenate([t.mass * g_b, jnp.cross(c, g_b), t.S.T @ g_b])
+        rhs = jnp.concatenate([rhs_V, rhs_Om, rhs_eta]) + gravity
+        return _assemble(t.mass, c, J, t.S, H, t.M_EE), rhs
+
+
+class NoCoupling(AbstractCoupling):
+    """Classic mean axes (Waszak-Schmidt, what most tools use): the rigid body
+    of the undeformed aircraft (`c = c0`, `J = J0`) and a decoupled elastic
+    equation (`S = 0`, `h = 0`, no Omega terms)."""
+
+    name: ClassVar[str] = "none"
+
+    def __call__(self, system, V, Omega, eta, eta_dot, g_b):
+        t = system.tensors
+        n = t.n_modes
+        p_V = t.mass * V + jnp.cross(Omega, t.c0)
+        p_Om = t.J0 @ Omega + jnp.cross(t.c0, V)
+        rhs = jnp.concatenate([
+            -jnp.cross(Omega, p_V) + t.mass * g_b,
+            -jnp.cross(V, p_V) - jnp.cross(Omega, p_Om) + jnp.cross(t.c0, g_b),
+            jnp.zeros(n, dtype=V.dtype),
+        ])
+        zeros = jnp.zeros((3, n), dtype=V.dtype)
+        return _assemble(t.mass, t.c0, t.J0, zeros, zeros, t.M_EE), rhs
+
+
+class PhysicalCoupling(AbstractCoupling):
+    """The same equations by explicit sums over the mass elements, for
+    validation: each element obeys Newton-Euler with inertial acceleration
+    `a_i = d/dt v_i + Omega x v_i`, projected on the element's virtual
+    displacements `G_i = [I, -sk(p_i), Psi_i]` (translation) and
+    `[0, I, Phi_r,i]` (rotation)."""
+
+    name: ClassVar[str] = "physical"
+
+    def __call__(self, system, V, Omega, eta, eta_dot, g_b):
+        e = system.elements
+        n = system.n_modes
+        p = e.positions(eta)
+        u = e.psi @ eta_dot
+        v = V + jnp.cross(Omega, p) + u
+        w = Omega + e.phi_r @ eta_dot
+        # Element acceleration with all generalised accelerations zero.
+        a0 = jnp.cross(Omega, u) + jnp.cross(Omega, v)
+        N = p.shape[0]
+        eye = jnp.broadcast_to(jnp.eye(3, dtype=p.dtype), (N, 3, 3))
+        G_t = jnp.concatenate([eye, -skew(p), e.psi], axis=2)  # (N, 3, 6+n)
+        G_r = jnp.concatenate([jnp.zeros_like(eye), eye, e.phi_r], axis=2)
+        mass = jnp.einsum("i,ika,ikb->ab", e.mass, G_t, G_t) + jnp.einsum(
+            "ika,ikl,ilb->ab", G_r, e.inertia, G_r
+        )
+        # Local inertias are not rotated (physics.md): their gyroscopic moment
+        # Omega x J_i w_i acts in the moment equation only.
+        gyro = jnp.sum(jnp.cross(Omega, jnp.einsum("ikl,il->ik", e.inertia, w)), axis=0)
+        rhs = jnp.einsum("i,ika,ik->a", e.mass, G_t, g_b - a0)
+        rhs = rhs - jnp.concatenate([jnp.zeros(3), gyro, jnp.zeros(n)])
+        return mass, rhs
+
+
+COUPLINGS: dict[str, type[AbstractCoupling]] = {
+    c.name: c for c in (FullCoupling, NoCoupling, PhysicalCoupling)
+}
+
+
+def get_coupling(coupling: CouplingName | AbstractCoupling) -> AbstractCoupling:
+    """The coupling Module for a name: "full", "none" or "physical"."""
+    if isinstance(coupling, AbstractCoupling):
+        return coupling
+    try:
+        return COUPLINGS[coupling]()
+    except (KeyError, TypeError):
+        raise ValueError(
+            f"coupling = {coupling!r}: must be one of {sorted(COUPLINGS)}"
+        ) from None
+
+
+def _solve_accelerations(coupling, system, V, Omega, eta, eta_dot, g_b, loads: GeneralizedLoads):
+    mass, rhs = coupling(system, V, Omega, eta, eta_dot, g_b)
+    t = system.tensors
+    structural = t.K_EE @ eta + t.B_EE @ eta_dot
+    rhs = rhs + jnp.concatenate([loads.force, loads.moment, loads.modal - structural])
+    acc = jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(mass), rhs)
+    return acc[:3], acc[3:6], acc[6:]
+
+
+def accelerations(
+    model: Model | EOMSystem,
+    V: Float[Array, "3"],
+    Omega: Float[Array, "3"],
+    eta: Float[Array, " n"],
+    eta_dot: Float[Array, " n"],
+    *,
+    force: Float[Array, "3"] | None = None,
+    moment: Float[Array, "3"] | None = None,
+    modal_force: Float[Array, " n"] | None = None,
+    coupling: CouplingName | AbstractCoupling = "full",
+) -> tuple[Float[Array, "3"], Float[Array, "3"], Float[Array, " n"]]:
+    """Accelerations `(V_dot [m/s^2], Omega_dot [rad/s^2], eta_ddot)` in body axes.
+
+    `force` [N] and `moment` about the body-frame origin [N m] in body axes and
+    the modal force `Q_E` are external loads; gravity is not included. Pass an
+    `EOMSystem` instead of the `Model` to avoid rebuilding the tensors.
+    """
+    system = _as_system(model)
+    n = system.n_modes
+    dtype = jnp.result_type(float)
+    loads = GeneralizedLoads(
+        jnp.zeros(3, dtype) if force is None else jnp.asarray(force, dtype),
+        jnp.zeros(3, dtype) if moment is None else jnp.asarray(moment, dtype),
+        jnp.zeros(n, dtype) if modal_force is None else jnp.asarray(modal_force, dtype),
+    )
+    return _solve_accelerations(
+        get_coupling(coupling), system, jnp.asarray(V, dtype), jnp.asarray(Omega, dtype),
+        jnp.asarray(eta, dtype), jnp.asarray(eta_dot, dtype), jnp.zeros(3, dtype), loads,
+    )
+
+
+class VectorFieldArgs(eqx.Module):
+    """Arguments of `vector_field`: all arrays, so that one compilation serves
+    every case of a model; `coupling` and the load model's structure are static."""
+
+    system: EOMSystem
+    coupling: AbstractCoupling
+    loads: AbstractLoads
+    gravity: Float[Array, ""]  # [m/s^2]; 0 for no gravity
+
+
+@eqx.debug.assert_max_traces(max_traces=None)  # counts traces, for tests
+def vector_field(t, y: State, args: VectorFieldArgs) -> State:
+    """Time derivative of the `State` (seed eq. 5, 30, 32, 45)."""
+    R = body_to_earth(y.quaternion)
+    g_b = R.T @ jnp.stack([jnp.zeros_like(args.gravity), jnp.zeros_like(args.gravity), args.gravity])
+    loads = args.loads(t, y, args.system)
+    V_dot, Omega_dot, eta_ddot = _solve_accelerations(
+        args.coupling, args.system, y.V, y.Omega, y.eta, y.eta_dot, g_b, loads
+    )
+    return State(
+        position=R @ y.V,
+        quaternion=quaternion_rate(y.quaternion, y.Omega),
+        V=V_dot,
+        Omega=Omega_dot,
+        eta=y.eta_dot,
+        eta_dot=eta_ddot,
+        aero=jax.tree_util.tree_map(jnp.zeros_like, y.aero),
+        control=jax.tree_util.tree_map(jnp.zeros_like, y.control),
+    )
+
+
+def invariants(system: EOMSystem, y: State, gravity: float | Float[Array, ""] = 0.0) -> dict:
+    """Energy [J], inertial linear momentum [kg m/s] and inertial angular
+    momentum about the c.g. [kg m^2/s] (earth axes) of a state (physics.md,
+    "Invariants"). The energy includes strain energy and the gravity potential.
+    """
+    t = system.tensors
+    V, Om, eta, etad = y.V, y.Omega, y.eta, y.eta_dot
+    c = t.c0 + t.S @ eta
+    J = t.inertia_tensor(eta)
+    h = t.h_term(eta, etad)
+    p_V = t.mass * V + jnp.cross(Om, c) + t.S @ etad
+    p_Om = J @ Om + h + jnp.cross(c, V)
+    kinetic = (
+        0.5 * t.mass * V @ V + V @ jnp.cross(Om, c) + V @ (t.S @ etad)
+        + 0.5 * Om @ J @ Om + Om @ h + 0.5 * etad @ t.M_EE @ etad
+    )
+    R = body_to_earth(y.quaternion)
+    potential = 0.5 * eta @ t.K_EE @ eta - gravity * (t.mass * y.position[2] + (R @ c)[2])
+    return {
+        "energy": kinetic + potential,
+        "kinetic_energy": kinetic,
+        "linear_momentum": R @ p_V,
+        "angular_momentum": R @ (p_Om - jnp.cross(c / t.mass, p_V)),
+    }
+
+

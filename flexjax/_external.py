@@ -1,0 +1,94 @@
+"""External (non-conservative) loads and their generalised forces (seed eq. 24-28).
+
+A load model is an `AbstractLoads` Module called inside the vector field as
+`loads(t, state, system) -> GeneralizedLoads`. Gravity is not a load model: it
+is conservative and enters the equations of motion exactly (physics.md).
+
+Nodal loads `P_g` (N, 6) act at the grids; their generalised forces follow the
+seed's virtual work (eq. 26-28, small deformations): force and moment about the
+body-frame origin from the undeformed grid positions, `[F; M] = Phi_gR' P_g`,
+and `Q_E = Phi_gE' P_g`.
+"""
+
+import abc
+from collections.abc import Callable
+
+import equinox as eqx
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+
+class GeneralizedLoads(eqx.Module):
+    """Loads on the generalised coordinates: `force` [N] and `moment` about the
+    body-frame origin [N m] in body axes, `modal` forces `Q_E` (n,)."""
+
+    force: Float[Array, "3"]
+    moment: Float[Array, "3"]
+    modal: Float[Array, " n"]
+
+    def __add__(self, other: "GeneralizedLoads") -> "GeneralizedLoads":
+        return GeneralizedLoads(
+            self.force + other.force, self.moment + other.moment, self.modal + other.modal
+        )
+
+    @classmethod
+    def zeros(cls, n_modes: int) -> "GeneralizedLoads":
+        return cls(jnp.zeros(3), jnp.zeros(3), jnp.zeros(n_modes))
+
+
+def generalized_from_nodal(
+    P_g: Float[Array, "N 6"], rigid_modes: Float[Array, "N 6 6"], shapes: Float[Array, "N 6 n"]
+) -> GeneralizedLoads:
+    """`[F; M] = Phi_gR' P_g`, `Q_E = Phi_gE' P_g` (seed eq. 27)."""
+    rigid = jnp.einsum("ikr,ik->r", rigid_modes, P_g)
+    return GeneralizedLoads(rigid[:3], rigid[3:], jnp.einsum("ika,ik->a", shapes, P_g))
+
+
+class AbstractLoads(eqx.Module):
+    """A load model: external loads as a function of time and state."""
+
+    @abc.abstractmethod
+    def __call__(self, t, state, system) -> GeneralizedLoads:
+        """Generalised loads at time `t` [s] and `state` for the `EOMSystem`."""
+
+
+class NoLoads(AbstractLoads):
+    """No external loads (free flight in vacuum)."""
+
+    def __call__(self, t, state, system) -> GeneralizedLoads:
+        return GeneralizedLoads.zeros(state.eta.shape[0])
+
+
+class NodalLoads(AbstractLoads):
+    """Nodal loads `P_g = fn(t, state)` of shape (N, 6): forces [N] and moments
+    [N m] at the grids, body axes. Define `fn` once (it is static under jit)."""
+
+    fn: Callable
+
+    def __call__(self, t, state, system) -> GeneralizedLoads:
+        return generalized_from_nodal(self.fn(t, state), system.rigid_modes, system.shapes)
+
+
+class BodyLoads(AbstractLoads):
+    """Body loads `(force, moment) = fn(t, state)`: force [N] and moment about the
+    body-frame origin [N m], body axes."""
+
+    fn: Callable
+
+    def __call__(self, t, state, system) -> GeneralizedLoads:
+        force, moment = self.fn(t, state)
+        return GeneralizedLoads(
+            jnp.asarray(force), jnp.asarray(moment), jnp.zeros(state.eta.shape[0])
+        )
+
+
+class SumOfLoads(AbstractLoads):
+    """The sum of several load models."""
+
+    parts: tuple[AbstractLoads, ...]
+
+    def __call__(self, t, state, system) -> GeneralizedLoads:
+        total = GeneralizedLoads.zeros(state.eta.shape[0])
+        for part in self.parts:
+            total = total + part(t, state, system)
+        return total
