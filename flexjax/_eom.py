@@ -45,21 +45,25 @@ class EOMSystem(eqx.Module):
     """Everything the vector field needs, derived once from a `Model`.
 
     `tensors` (modal form), `elements` (physical form), `rigid_modes` and
-    `shapes` (generalised forces from nodal loads, seed eq. 27).
+    `shapes` (generalised forces from nodal loads, seed eq. 27), and the
+    inverse generalised mass `M_EE_inv` (identity for mass-normalised modes).
     """
 
     tensors: CouplingTensors
     elements: MassElements
     rigid_modes: Float[Array, "N 6 6"]
     shapes: Float[Array, "N 6 n"]
+    M_EE_inv: Float[Array, "n n"]
 
     @classmethod
     def from_model(cls, model: Model) -> "EOMSystem":
+        tensors = coupling_tensors(model)
         return cls(
-            coupling_tensors(model),
+            tensors,
             MassElements.from_model(model),
             rigid_body_modes(model.structure),
             model.modes.shapes,
+            jnp.linalg.inv(tensors.M_EE),
         )
 
     @property
@@ -104,8 +108,10 @@ class FullCoupling(AbstractCoupling):
     def __call__(self, system, V, Omega, eta, eta_dot, g_b):
         t = system.tensors
         c = t.c0 + t.S @ eta
-        J = t.inertia_tensor(eta)
-        J_dot = t.inertia_tensor_rate(eta, eta_dot)
+        # One pass over J2 serves J, dJ/dt and the centrifugal term.
+        J1_eff = t.J1 + jnp.einsum("jkab,b->jka", t.J2, eta)  # J1 + J2.eta
+        J = t.J0 + J1_eff @ eta
+        J_dot = (2 * J1_eff - t.J1) @ eta_dot
         H = t.h_matrix(eta)
         s_etad = t.S @ eta_dot
         p_V = t.mass * V + jnp.cross(Omega, c) + s_etad
@@ -116,9 +122,7 @@ class FullCoupling(AbstractCoupling):
         )
         # dT/deta - H_dot' Omega: centrifugal (J1, J2), Coriolis (H1, twice, by
         # the antisymmetry of H1) and the c.g.-shift term S'(V x Omega).
-        centrifugal = 0.5 * jnp.einsum("jka,j,k->a", t.J1, Omega, Omega) + jnp.einsum(
-            "jkab,j,k,b->a", t.J2, Omega, Omega, eta
-        )
+        centrifugal = jnp.einsum("jka,j,k->a", J1_eff - t.J1 / 2, Omega, Omega)
         coriolis = 2 * jnp.einsum("j,jab,b->a", Omega, t.H1, eta_dot)
         rhs_eta = t.S.T @ jnp.cross(V, Omega) + centrifugal + coriolis
         gravity = jnp.concatenate([t.mass * g_b, jnp.cross(c, g_b), t.S.T @ g_b])
@@ -201,9 +205,16 @@ def _solve_accelerations(coupling, system, V, Omega, eta, eta_dot, g_b, loads: G
     mass, rhs = coupling(system, V, Omega, eta, eta_dot, g_b)
     t = system.tensors
     structural = t.K_EE @ eta + t.B_EE @ eta_dot
-    rhs = rhs + jnp.concatenate([loads.force, loads.moment, loads.modal - structural])
-    acc = jax.scipy.linalg.cho_solve(jax.scipy.linalg.cho_factor(mass), rhs)
-    return acc[:3], acc[3:6], acc[6:]
+    r_rigid = rhs[:6] + jnp.concatenate([loads.force, loads.moment])
+    r_elastic = rhs[6:] + loads.modal - structural
+    # The elastic block of the generalised mass is M_EE in every form, constant:
+    # eliminate it with its precomputed inverse and solve a 6x6 Schur complement.
+    B = mass[:6, 6:]
+    B_Minv = B @ system.M_EE_inv
+    schur = mass[:6, :6] - B_Minv @ B.T
+    a_rigid = jnp.linalg.solve(schur, r_rigid - B_Minv @ r_elastic)
+    a_elastic = system.M_EE_inv @ (r_elastic - B.T @ a_rigid)
+    return a_rigid[:3], a_rigid[3:], a_elastic
 
 
 def accelerations(

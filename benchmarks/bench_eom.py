@@ -1,0 +1,88 @@
+"""Vector-field evaluation time and a 10 s free-flight simulation.
+
+Run: python benchmarks/bench_eom.py [--out benchmarks/results/bench_eom.json]
+
+Model: the embedded generic transport (59 grids) with n = 10, 30, 100 modes,
+coupling "full", "none" and "physical". Vector-field times are per
+evaluation inside a compiled loop of 2000 evaluations on changing states (so
+call overhead is excluded, as inside the integrator); the simulation is a 10 s free flight with
+|Omega| = 0.5 rad/s and elastic excitation, adaptive Tsit5 (rtol 1e-7, atol
+1e-9, the defaults), 201 outputs. Compile times are reported apart.
+"""
+
+import argparse
+import json
+import pathlib
+import platform
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import flexjax
+
+
+LOOP = 2000
+
+
+def per_evaluation(vf_args, y0):
+    """Seconds per vector-field evaluation in a compiled loop, and compile time."""
+
+    def body(i, y):
+        dy = flexjax.vector_field(0.0, y, vf_args)
+        return jax.tree_util.tree_map(lambda a, b: a + 1e-9 * b, y, dy)
+
+    loop = jax.jit(lambda y: jax.lax.fori_loop(0, LOOP, body, y))
+    t0 = time.perf_counter()
+    jax.block_until_ready(loop(y0))
+    compile_s = time.perf_counter() - t0
+    runs = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        jax.block_until_ready(loop(y0))
+        runs.append((time.perf_counter() - t0) / LOOP)
+    return float(np.median(runs)), compile_s
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="benchmarks/results/bench_eom.json")
+    args = parser.parse_args()
+    rows = []
+    for n in (10, 30, 100):
+        model = flexjax.models.generic_transport(n_modes=n)
+        system = flexjax.EOMSystem.from_model(model)
+        rng = np.random.default_rng(0)
+        case = flexjax.cases.FreeFlight(
+            [240.0, 5.0, -3.0], [0.3, -0.3, 0.25], rng.normal(size=n) * 20, rng.normal(size=n) * 20,
+            10.0, gravity=False,
+        )
+        y0 = case.initial_state(system)
+        for coupling in ("full", "none", "physical"):
+            vf_args = flexjax._eom.VectorFieldArgs(
+                system, flexjax._eom.get_coupling(coupling), flexjax.NoLoads(), jnp.asarray(0.0)
+            )
+            vf_s, vf_compile = per_evaluation(vf_args, y0)
+            t0 = time.perf_counter()
+            r = flexjax.simulate(system, case, coupling=coupling)
+            first = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            r = flexjax.simulate(system, case, coupling=coupling)
+            sim_s = time.perf_counter() - t0
+            row = {"n_modes": n, "coupling": coupling, "vector_field_s": vf_s,
+                   "vector_field_compile_s": vf_compile, "simulate_10s_s": sim_s,
+                   "simulate_compile_s": first - sim_s}
+            rows.append(row)
+            print(f"n={n:4d} {coupling:9s} vector field {vf_s * 1e6:8.1f} us (loop compile {vf_compile:5.2f} s)"
+                  f"   10 s flight {sim_s:7.3f} s (compile {first - sim_s:5.2f} s)")
+    out = pathlib.Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    meta = {"machine": platform.machine(), "processor": platform.processor(), "jax": jax.__version__,
+            "devices": [str(d) for d in jax.devices()]}
+    out.write_text(json.dumps({"benchmark": "bench_eom", "meta": meta, "results": rows}, indent=2))
+    print(f"written {out}")
+
+
+if __name__ == "__main__":
+    main()
