@@ -22,15 +22,10 @@ from typing import Literal
 
 import equinox as eqx
 import jax.numpy as jnp
-import numpy as np
 from jaxtyping import Array, Float
 
-from ._geometry import parallel_axis, skew
+from ._geometry import LEVI_CIVITA, parallel_axis, skew
 from ._model import Model
-
-_LEVI_CIVITA = np.zeros((3, 3, 3))
-for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
-    _LEVI_CIVITA[_i, _j, _k], _LEVI_CIVITA[_i, _k, _j] = 1.0, -1.0
 
 Form = Literal["modal", "physical"]
 
@@ -153,7 +148,7 @@ def coupling_tensors(model: Model) -> CouplingTensors:
     H0 = jnp.einsum("i,ijk,ika->ja", m, skew(rbar), psi) + jnp.einsum(
         "ijk,ika->ja", inertia, phi_r
     )
-    H1 = jnp.einsum("i,jkl,ika,ilb->jab", m, _LEVI_CIVITA, psi, psi)
+    H1 = jnp.einsum("i,jkl,ika,ilb->jab", m, LEVI_CIVITA, psi, psi)
     M_EE = psi_psi + jnp.einsum("ika,ikl,ilb->ab", phi_r, inertia, phi_r)
 
     K_gg = model.K_gg()

@@ -1,7 +1,12 @@
 """Small vector-algebra helpers shared by all modules."""
 
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
+
+LEVI_CIVITA = np.zeros((3, 3, 3))
+for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+    LEVI_CIVITA[_i, _j, _k], LEVI_CIVITA[_i, _k, _j] = 1.0, -1.0
 
 
 def skew(v: Float[Array, "... 3"]) -> Float[Array, "... 3 3"]:

@@ -7,6 +7,7 @@ import numpy as np
 from ._errors import ModelError
 from ._modes import Modes
 from ._structure import AbstractStiffness, Structure
+from .aero._loads import AeroModel
 
 
 class Model(eqx.Module):
@@ -18,6 +19,8 @@ class Model(eqx.Module):
     - `modes`: elastic free-free modes at the grids (`Modes`).
     - `stiffness`: grid stiffness (`ElementStiffness` or `DenseStiffness`), or
       `None` for a model given by its modes alone.
+    - `aero`: aerodynamic panels and splines (`flexjax.aero.AeroModel`), or
+      `None` for a structure-only model.
     - `name`: a label.
 
     Every array is a pytree leaf, so `jax.grad` of a function of the model gives
@@ -29,6 +32,7 @@ class Model(eqx.Module):
     modes: Modes
     stiffness: AbstractStiffness | None = None
     name: str = eqx.field(static=True, default="")
+    aero: AeroModel | None = None
 
     def __check_init__(self):
         if self.modes.shapes.shape[0] != self.structure.n_grids:

@@ -19,6 +19,9 @@ from .._beam import beam_stiffness
 from .._model import Model, center_at_cg
 from .._modes import free_free_modes
 from .._structure import ElementStiffness, Structure, combine_mass_elements
+from ..aero._loads import AeroModel
+from ..aero._panels import ControlSurfaceSpec, SurfaceSpec, build_panels
+from ..aero._spline import rigid_spline
 
 _Z = np.array([0.0, 0.0, 1.0])
 _Y = np.array([0.0, 1.0, 0.0])
@@ -117,10 +120,14 @@ def _taper(y, span, root, tip, power):
     return ratio**power
 
 
+# Panels per surface (span x chord): wing per side, HTP per side, VTP.
+_MESHES = {"default": ((22, 8), (10, 6), (10, 6)), "coarse": ((8, 4), (4, 3), (4, 3))}
+
+
 @functools.lru_cache(maxsize=8)
 def _generic_transport(
     n_modes, fuel_mass_kg, payload_mass_kg, engine_mass_kg, damping_ratio,
-    wing_stiffness_scale,
+    wing_stiffness_scale, aero_mesh,
 ):
     b = _Builder()
     # Aircraft frame for construction: origin at the nose, body axes; the model
@@ -224,10 +231,54 @@ def _generic_transport(
     )
 
     structure, stiffness = b.build()
-    structure = center_at_cg(structure)
-    K_gg = stiffness.matrix(structure.n_grids)
-    modes = free_free_modes(structure, K_gg, n_modes, damping_ratio=damping_ratio)
-    return Model(structure, modes, stiffness, name="generic_transport")
+    centered = center_at_cg(structure)
+    shift = centered.position[0] - structure.position[0]
+    K_gg = stiffness.matrix(centered.n_grids)
+    modes = free_free_modes(centered, K_gg, n_modes, damping_ratio=damping_ratio)
+
+    # Lifting surfaces around the elastic axes (at 40 % chord), same frame.
+    (ws, wc), (hs, hc), (vs, vc) = _MESHES[aero_mesh]
+    ea = 0.4
+    wing_le = lambda y, sign: (x_root - y * np.tan(sweep) + ea * chord(y), sign * y, -y * np.tan(dihedral))
+    h_sweep, h_dih = np.radians(35), np.radians(6)
+    h_chord = lambda y: h_root + (h_tip - h_root) * y / h_span
+    htp_le = lambda y, sign: (fus_x[i_htp] - y * np.tan(h_sweep) + ea * h_chord(y), sign * y, -y * np.tan(h_dih))
+    v_chord = lambda z: v_root + (v_tip - v_root) * z / v_span
+    vtp_le = lambda z: (fus_x[i_vtp] - z * np.tan(np.radians(40)) + ea * v_chord(z), 0.0, -z)
+    specs = []
+    for side, sign in (("right", 1.0), ("left", -1.0)):
+        specs.append(SurfaceSpec(
+            f"wing_{side}", wing_le(0.0, sign), chord(0.0), wing_le(span, sign), chord(span), ws, wc,
+            (ControlSurfaceSpec(f"aileron_inboard_{side}", 0.60, 0.76, 0.75),
+             ControlSurfaceSpec(f"aileron_outboard_{side}", 0.78, 0.97, 0.75)),
+        ))
+    for side, sign in (("right", 1.0), ("left", -1.0)):
+        specs.append(SurfaceSpec(
+            f"htp_{side}", htp_le(0.0, sign), h_chord(0.0), htp_le(h_span, sign), h_chord(h_span), hs, hc,
+            (ControlSurfaceSpec(f"elevator_{side}", 0.05, 0.95, 0.70),),
+        ))
+    specs.append(SurfaceSpec(
+        "vtp", vtp_le(2.8), v_chord(2.8), vtp_le(v_span), v_chord(v_span), vs, vc,
+        (ControlSurfaceSpec("rudder", 0.05, 0.95, 0.70),), vertical=True,
+    ))
+    panels = build_panels(specs).translated(shift)
+    ids = np.asarray(centered.grid_id)
+    family = ids // 1000
+    root = lambda i: np.flatnonzero(ids == 1001 + i)
+    candidates = [
+        np.concatenate([np.flatnonzero(family == 2), root(i_wing)]),
+        np.concatenate([np.flatnonzero(family == 3), root(i_wing)]),
+        np.concatenate([np.flatnonzero(family == 5), root(i_htp)]),
+        np.concatenate([np.flatnonzero(family == 6), root(i_htp)]),
+        np.concatenate([np.flatnonzero(family == 7), root(i_vtp)]),
+    ]
+    metric = [np.array([0.0, 1, 1])] * 4 + [np.array([0.0, 0, 1])]
+    group = np.asarray(panels.surface)
+    load = rigid_spline(panels.load_point, centered.position, candidates, group, metric)
+    control = rigid_spline(panels.control_point, centered.position, candidates, group, metric)
+    area = float(np.sum(np.asarray(panels.area)[group <= 1]))
+    aero = AeroModel(panels, load, control, area_m2=area, chord_m=area / (2 * span), span_m=2 * span)
+    return Model(centered, modes, stiffness, name="generic_transport", aero=aero)
 
 
 def generic_transport(
@@ -238,6 +289,7 @@ def generic_transport(
     engine_mass_kg: float = 6_000.0,
     damping_ratio: float = 0.02,
     wing_stiffness_scale: float = 1.0,
+    aero_mesh: str = "default",
 ) -> Model:
     """A generic four-engine long-range transport, about 250 t.
 
@@ -250,6 +302,8 @@ def generic_transport(
     - `engine_mass_kg`: each engine with nacelle and pylon [kg].
     - `damping_ratio`: modal damping ratio of every elastic mode.
     - `wing_stiffness_scale`: factor on wing bending and torsion stiffness.
+    - `aero_mesh`: `"default"` (532 panels) or `"coarse"` (100 panels, for
+      tests).
 
     **What was chosen and why.** Dimensions of a long-range four-engine
     aircraft of the seed's class (A340-300-like): fuselage 63 m, span 60 m,
@@ -267,9 +321,15 @@ def generic_transport(
     right wing 2001.., left wing 3001.., engines 4001..4004 (right inner,
     right outer, left inner, left outer), HTP 5001../6001.., VTP 7001...
 
+    Aerodynamics: wings, HTP and VTP as trapezoidal panel surfaces around the
+    elastic axes (40 % chord; the wing carried through the fuselage, no
+    fuselage panels), inboard ailerons at 60-76 % and outboard ailerons at
+    78-97 % semi-span aft of 75 % chord, elevators and rudder aft of 70 %
+    chord; rigid-arm splines to the stick model (`flexjax.aero`).
+
     The model is built once per distinct set of arguments and cached.
     """
     return _generic_transport(
         int(n_modes), float(fuel_mass_kg), float(payload_mass_kg),
-        float(engine_mass_kg), float(damping_ratio), float(wing_stiffness_scale),
+        float(engine_mass_kg), float(damping_ratio), float(wing_stiffness_scale), str(aero_mesh),
     )

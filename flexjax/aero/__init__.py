@@ -1,0 +1,23 @@
+"""Aerodynamics: panels, influence coefficients (panelaero), splines, gusts."""
+
+from ._aic import aerogrid as aerogrid, dlm_aic as dlm_aic, vlm_aic as vlm_aic
+from ._panels import (
+    ControlSurfaceSpec as ControlSurfaceSpec,
+    PanelGrid as PanelGrid,
+    SurfaceSpec as SurfaceSpec,
+    build_panels as build_panels,
+)
+from ._atmosphere import Atmosphere as Atmosphere, isa as isa
+from ._gust import (
+    OneMinusCosineGust as OneMinusCosineGust,
+    design_gust_velocity as design_gust_velocity,
+    flight_profile_alleviation as flight_profile_alleviation,
+    reference_gust_velocity_eas as reference_gust_velocity_eas,
+)
+from ._loads import (
+    AeroModel as AeroModel,
+    AeroSystem as AeroSystem,
+    QuasiSteadyAerodynamics as QuasiSteadyAerodynamics,
+    Thrust as Thrust,
+)
+from ._spline import RigidSpline as RigidSpline, rigid_spline as rigid_spline

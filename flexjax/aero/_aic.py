@@ -1,0 +1,69 @@
+"""Aerodynamic influence coefficients from panelaero (VLM and DLM).
+
+`Delta cp_j = Q_jj w_j`: pressure coefficient on panel j (force along its
+normal `q A_j Delta cp_j n_j`) from the normalwash `w_j` (relative airflow
+through the panel along its normal, over the airspeed) at the control
+points.
+
+panelaero's conventions, contained here: its axes are x aft, y right, z up
+(the body frame turned 180 deg about y); its reduced frequency is
+`k = omega / V` [1/m] (not Nastran's `omega c/2 / V`); `VLM.calc_Gamma` and
+the induced-velocity routine scale their input grid in place (so a fresh
+copy is passed); importing `panelaero.DLM` sets numpy's global error state
+to "ignore" (restored here, and the DLM runs inside a local `np.errstate`).
+"""
+
+import numpy as np
+
+from ._panels import PanelGrid
+
+_TO_AERO = np.array([-1.0, 1.0, -1.0])
+
+
+def _import_panelaero():
+    saved = np.geterr()
+    try:
+        from panelaero import DLM, VLM
+    finally:
+        np.seterr(**saved)
+    return VLM, DLM
+
+
+def aerogrid(panels: PanelGrid) -> dict:
+    """panelaero's `aerogrid` dict for the panels, in its axes."""
+    c = np.asarray(panels.corners) * _TO_AERO
+    p1, p2, p3, p4 = (c[:, i] for i in range(4))
+    l_m = 0.5 * ((p2 - p1) + (p3 - p4))
+    b1 = p4 - p1
+    return {
+        "offset_j": np.asarray(panels.control_point) * _TO_AERO,
+        "offset_l": np.asarray(panels.load_point) * _TO_AERO,
+        "offset_k": p1 + 0.5 * l_m + 0.5 * b1,
+        "offset_P1": p1 + 0.25 * (p2 - p1),
+        "offset_P3": p4 + 0.25 * (p3 - p4),
+        "N": np.asarray(panels.normal) * _TO_AERO,
+        "A": np.asarray(panels.area).copy(),
+        "l": np.asarray(panels.chord).copy(),
+        "n": panels.n_panels,
+    }
+
+
+def vlm_aic(panels: PanelGrid, mach: float) -> np.ndarray:
+    """Steady VLM influence matrix `Q_jj` (P, P) at Mach `mach`."""
+    if not 0.0 <= mach < 1.0:
+        raise ValueError(f"mach = {mach}: the VLM/DLM are subsonic, 0 <= mach < 1")
+    VLM, _ = _import_panelaero()
+    q, _ = VLM.calc_Qjj(aerogrid(panels), mach)
+    return q
+
+
+def dlm_aic(panels: PanelGrid, mach: float, k_per_m) -> np.ndarray:
+    """Unsteady DLM influence matrices `Q_jj(k)` (K, P, P), complex, at Mach
+    `mach` and reduced frequencies `k = omega / V` [1/m]; `k = 0` gives the VLM."""
+    if not 0.0 <= mach < 1.0:
+        raise ValueError(f"mach = {mach}: the VLM/DLM are subsonic, 0 <= mach < 1")
+    _, DLM = _import_panelaero()
+    k = np.atleast_1d(np.asarray(k_per_m, float))
+    with np.errstate(all="ignore"):
+        q = DLM.calc_Qjjs(aerogrid(panels), [mach], k)
+    return q[0]

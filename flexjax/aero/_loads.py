@@ -1,0 +1,167 @@
+"""Aerodynamic and propulsive load models for the vector field.
+
+Normalwash at each panel's control point (relative airflow along the panel
+normal over the airspeed `U = |V|`), linear in the small quantities:
+
+    w_j = [ - n_j.(V + Omega x r_j)                rigid-body motion (alpha, beta, p, q, r)
+            - V.(theta_j(eta) x n_j)               elastic rotation of the panel
+            - n_j.u_j(eta_dot)                     elastic velocity
+            - V.(sum_c delta_c h_c x n_j)          control-surface rotation about hinge h_c
+            + n_j.v_gust(t, x_j) ] / U             gust, analytic in t, per panel
+
+`Delta cp = Q_jj w`, panel forces `q A_j Delta cp_j n_j` at the 1/4-chord
+load points with `q = rho U^2 / 2`, carried to the grids by the spline and
+projected on the rigid-body and elastic modes by one dense matrix `G`
+(seed eq. 27, 57). Everything is precomputed in `AeroSystem`; the vector
+field only does matrix products.
+"""
+
+from collections.abc import Callable
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float, Int
+
+from .._geometry import LEVI_CIVITA
+from .._external import AbstractLoads, GeneralizedLoads, generalized_from_nodal
+from ._aic import vlm_aic
+from ._atmosphere import isa
+from ._gust import OneMinusCosineGust
+from ._panels import PanelGrid
+from ._spline import RigidSpline
+
+
+class AeroModel(eqx.Module):
+    """The aerodynamic part of a model: panels and their splines to the
+    structure (`load` for the 1/4-chord points, `control` for the 3/4-chord
+    points), and reference values `area_m2`, `chord_m`, `span_m`."""
+
+    panels: PanelGrid
+    load: RigidSpline
+    control: RigidSpline
+    area_m2: float = eqx.field(static=True)
+    chord_m: float = eqx.field(static=True)
+    span_m: float = eqx.field(static=True)
+
+
+def _point_modes(spline: RigidSpline, shapes) -> tuple[Float[Array, "K 3 n"], Float[Array, "K 3 n"]]:
+    """Translations and rotations per unit modal coordinate at spline points."""
+    s = shapes[spline.grid]  # (K, 6, n)
+    trans = s[:, :3] + jnp.einsum("ijk,pja,pk->pia", LEVI_CIVITA, s[:, 3:], spline.arm)
+    return trans, s[:, 3:]
+
+
+class AeroSystem(eqx.Module):
+    """Dense matrices of the quasi-steady panel aerodynamics of one model at
+    one Mach number, built once (`from_model`).
+
+    `Q (P, P)`: steady AIC; `G (6+n, P)`: generalised force per unit Delta cp
+    and unit dynamic pressure (rigid force, moment about the origin, modal);
+    `normal`, `control_point (P, 3)`; `theta_j`, `u_j (P, 3, n)`: rotation and
+    translation of the control points per unit modal coordinate;
+    `control_rotation (C, P, 3)`: `h_c x n_j` on the surface's panels.
+    """
+
+    Q: Float[Array, "P P"]
+    G: Float[Array, "k P"]
+    normal: Float[Array, "P 3"]
+    control_point: Float[Array, "P 3"]
+    theta_j: Float[Array, "P 3 n"]
+    u_j: Float[Array, "P 3 n"]
+    control_rotation: Float[Array, "C P 3"]
+    mach: float = eqx.field(static=True)
+
+    @classmethod
+    def from_model(cls, model, mach: float, Q: np.ndarray | None = None) -> "AeroSystem":
+        if model.aero is None:
+            raise ValueError(f"model {model.name!r} has no aerodynamic panels (model.aero is None)")
+        aero, shapes = model.aero, model.modes.shapes
+        panels = aero.panels
+        Q = vlm_aic(panels, mach) if Q is None else Q
+        # Unit Delta cp on panel j: force A_j n_j at its load point.
+        force = panels.area[:, None] * panels.normal  # (P, 3)
+        r_load = model.structure.position[aero.load.grid] + aero.load.arm
+        trans_l, _ = _point_modes(aero.load, shapes)
+        G = jnp.concatenate([
+            force.T,
+            jnp.cross(r_load, force).T,
+            jnp.einsum("pka,pk->ap", trans_l, force),
+        ])
+        u_j, theta_j = _point_modes(aero.control, shapes)
+        rotation = panels.control_panels[:, :, None] * jnp.cross(
+            panels.hinge_axis[:, None, :], panels.normal[None, :, :]
+        )
+        return cls(jnp.asarray(Q), G, panels.normal, panels.control_point, theta_j, u_j,
+                   rotation, float(mach))
+
+    def normalwash(self, V, Omega, eta, eta_dot, deflection, wind) -> Float[Array, " P"]:
+        """`w_j` [-] (see module docs); `deflection (C,)` [rad], `wind (P, 3)` [m/s]."""
+        U = jnp.linalg.norm(V)
+        rel = V + jnp.cross(Omega, self.control_point) + jnp.einsum("pka,a->pk", self.u_j, eta_dot)
+        theta = jnp.einsum("pka,a->pk", self.theta_j, eta)
+        tilt = jnp.cross(theta, self.normal) + jnp.einsum("c,cpk->pk", deflection, self.control_rotation)
+        return (jnp.sum(self.normal * (wind - rel), axis=1) - tilt @ V) / U
+
+    def generalized(self, dynamic_pressure, cp) -> GeneralizedLoads:
+        f = dynamic_pressure * (self.G @ cp)
+        return GeneralizedLoads(f[:3], f[3:6], f[6:])
+
+
+def _no_controls(t, state):
+    return None
+
+
+class QuasiSteadyAerodynamics(AbstractLoads):
+    """Quasi-steady (k = 0) panel aerodynamics: `Delta cp = Q_jj(0) w`.
+
+    **Arguments:**
+
+    - `system`: `AeroSystem` of the model.
+    - `altitude_m`: flight altitude [m] (ISA density).
+    - `controls`: `fn(t, state) -> (C,)` surface deflections [rad] in the
+      order of `panels.control_names`, or `None` for none.
+    - `gust`: a `OneMinusCosineGust` or `None`.
+    """
+
+    system: AeroSystem
+    density: Float[Array, ""]
+    controls: Callable | None = None
+    gust: OneMinusCosineGust | None = None
+
+    def __init__(self, system, altitude_m=0.0, controls=None, gust=None):
+        self.system = system
+        self.density = isa(altitude_m).density
+        self.controls = controls
+        self.gust = gust
+
+    def inputs(self, t, state):
+        C = self.system.control_rotation.shape[0]
+        deflection = jnp.zeros(C) if self.controls is None else jnp.asarray(self.controls(t, state))
+        if self.gust is None:
+            wind = dwind = jnp.zeros_like(self.system.control_point)
+        else:
+            wind, dwind = self.gust.wind(t, self.system.control_point[:, 0])
+        return deflection, wind, dwind
+
+    def __call__(self, t, state, eom_system) -> GeneralizedLoads:
+        deflection, wind, _ = self.inputs(t, state)
+        s = self.system
+        w = s.normalwash(state.V, state.Omega, state.eta, state.eta_dot, deflection, wind)
+        q = 0.5 * self.density * jnp.sum(state.V**2)
+        return s.generalized(q, s.Q @ w)
+
+
+class Thrust(AbstractLoads):
+    """Engine thrust at grids: `force (E, 3)` [N] body axes at grid rows
+    `grid (E,)`, scaled by `throttle(t, state) -> (E,)` if given."""
+
+    grid: Int[Array, " E"]
+    force: Float[Array, "E 3"]
+    throttle: Callable | None = None
+
+    def __call__(self, t, state, eom_system) -> GeneralizedLoads:
+        f = self.force if self.throttle is None else self.force * jnp.asarray(self.throttle(t, state))[:, None]
+        n_grids = eom_system.shapes.shape[0]
+        P = jnp.zeros((n_grids, 6)).at[self.grid, :3].add(f)
+        return generalized_from_nodal(P, eom_system.rigid_modes, eom_system.shapes)

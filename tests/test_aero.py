@@ -1,0 +1,196 @@
+"""Aerodynamics: panelaero VLM, spline, sign conventions, gusts."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import flexjax
+from flexjax import aero
+
+
+def rectangular_wing(n_span, n_chord, span=10.0, chord=1.0):
+    return aero.build_panels([aero.SurfaceSpec("wing", (0.0, -span / 2, 0.0), chord, (0.0, span / 2, 0.0), chord,
+                                               n_span, n_chord)])
+
+
+def lift_slope(panels):
+    Q = aero.vlm_aic(panels, 0.0)
+    cp = Q @ np.ones(panels.n_panels)  # w = 1 rad everywhere
+    lift = -np.sum(np.asarray(panels.area) * cp * np.asarray(panels.normal)[:, 2])
+    return lift / float(np.sum(panels.area))
+
+
+def test_vlm_lift_slope_of_rectangular_aspect_ratio_10_wing():
+    """Reference: Helmbold's lifting-surface formula CL_a = 2 pi A / (2 + sqrt(A^2 + 4))
+    = 5.151 /rad for A = 10. The VLM converges under mesh refinement (spanwise
+    x2 and chordwise x2 per step) to a value a few per cent below it."""
+    slopes = [lift_slope(rectangular_wing(ns, nc)) for ns, nc in ((10, 2), (20, 4), (40, 8))]
+    diffs = np.abs(np.diff(slopes))
+    assert diffs[1] < 0.6 * diffs[0]  # converging
+    # Richardson extrapolation with the observed order.
+    order = np.log(diffs[0] / diffs[1]) / np.log(2)
+    converged = slopes[-1] + (slopes[-1] - slopes[-2]) / (2**order - 1)
+    helmbold = 2 * np.pi * 10 / (2 + np.sqrt(104))
+    assert abs(slopes[-1] - converged) / converged < 0.02
+    assert 0.92 < converged / helmbold < 0.99, (converged, helmbold)
+
+
+def test_panelaero_error_state_is_contained():
+    before = np.geterr()
+    aero.dlm_aic(rectangular_wing(4, 2), 0.5, [0.1])
+    assert np.geterr() == before
+
+
+def test_dlm_at_zero_frequency_is_vlm():
+    g = rectangular_wing(6, 3)
+    np.testing.assert_allclose(aero.dlm_aic(g, 0.3, [0.0])[0].real, aero.vlm_aic(g, 0.3), rtol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def coarse():
+    return flexjax.models.generic_transport(aero_mesh="coarse", n_modes=12)
+
+
+def test_spline_transfers_force_and_moment_exactly(coarse):
+    spline = coarse.aero.load
+    rng = np.random.default_rng(0)
+    p_k = jnp.asarray(rng.normal(size=(coarse.aero.panels.n_panels, 6)))
+    P_g = spline.grid_loads(p_k, coarse.n_grids)
+    x_k = coarse.aero.panels.load_point
+    x_g = coarse.structure.position
+    np.testing.assert_allclose(P_g[:, :3].sum(0), p_k[:, :3].sum(0), rtol=1e-12)
+    m_k = jnp.sum(jnp.cross(x_k, p_k[:, :3]) + p_k[:, 3:], axis=0)
+    m_g = jnp.sum(jnp.cross(x_g, P_g[:, :3]) + P_g[:, 3:], axis=0)
+    np.testing.assert_allclose(m_g, m_k, rtol=1e-12)
+    # The dense matrix is the same map (P_g = T' P_k).
+    T = spline.matrix(coarse.n_grids)
+    np.testing.assert_allclose((T.T @ p_k.ravel()).reshape(-1, 6), P_g, rtol=1e-12, atol=1e-12)
+
+
+def test_spline_reproduces_rigid_motion_exactly(coarse):
+    spline = coarse.aero.control
+    t, theta, pivot = jnp.array([0.1, -0.2, 0.3]), jnp.array([0.01, 0.02, -0.015]), jnp.array([3.0, 1.0, -2.0])
+    x_g = coarse.structure.position
+    u_g = jnp.concatenate([t + jnp.cross(theta, x_g - pivot), jnp.broadcast_to(theta, x_g.shape)], axis=1)
+    u_k = spline.displacements(u_g)
+    x_k = coarse.aero.panels.control_point
+    np.testing.assert_allclose(u_k[:, :3], t + jnp.cross(theta, x_k - pivot), rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(u_k[:, 3:], jnp.broadcast_to(theta, x_k.shape), rtol=1e-12)
+
+
+def rigid_loads(model, system, V, Omega=(0.0, 0, 0), deflection=None, gust=None):
+    n = model.n_modes
+    C = model.aero.panels.n_controls
+    d = jnp.zeros(C) if deflection is None else jnp.asarray(deflection)
+    qs = aero.QuasiSteadyAerodynamics(system, 0.0, controls=lambda t, y: d, gust=gust)
+    state = flexjax.State(jnp.zeros(3), jnp.array([1.0, 0, 0, 0]), jnp.asarray(V, float),
+                          jnp.asarray(Omega, float), jnp.zeros(n), jnp.zeros(n))
+    return qs(0.0, state, None)
+
+
+def test_sign_conventions(coarse):
+    """Body axes x fwd, y stbd, z down; loads at the c.g. in body axes."""
+    system = aero.AeroSystem.from_model(coarse, mach=0.5)
+    U = 170.0
+    names = coarse.aero.panels.control_names
+    base = rigid_loads(coarse, system, [U, 0, 0])
+    np.testing.assert_allclose(base.force, 0.0, atol=1e-6)  # flat, symmetric: nothing
+    # Positive angle of attack (wind from below) lifts: F_z < 0.
+    alpha = rigid_loads(coarse, system, [U, 0, U * 0.05])
+    assert alpha.force[2] < -1e5
+    # Positive sideslip (wind from starboard): side force to port, nose turns
+    # into the wind (weathercock stability, N > 0).
+    beta = rigid_loads(coarse, system, [U, U * 0.05, 0])
+    assert beta.force[1] < 0 and beta.moment[2] > 0
+    # Damping: roll rate p > 0 gives L < 0, pitch rate q > 0 gives M < 0.
+    assert rigid_loads(coarse, system, [U, 0, 0], Omega=[0.1, 0, 0]).moment[0] < 0
+    assert rigid_loads(coarse, system, [U, 0, 0], Omega=[0, 0.05, 0]).moment[1] < 0
+    def deflect(**angles):
+        d = np.zeros(len(names))
+        for k, v in angles.items():
+            d[names.index(k)] = v
+        return rigid_loads(coarse, system, [U, 0, 0], deflection=d)
+    # Elevators trailing edge down: lift up at the tail, nose-down moment.
+    elev = deflect(elevator_right=0.05, elevator_left=0.05)
+    assert elev.force[2] < 0 and elev.moment[1] < 0
+    # Roll right: right aileron trailing edge up (negative), left down.
+    roll = deflect(aileron_outboard_right=-0.05, aileron_outboard_left=0.05)
+    assert roll.moment[0] > 0
+    # Rudder trailing edge to port: side force to starboard at the tail, nose left.
+    rud = deflect(rudder=0.05)
+    assert rud.force[1] > 0 and rud.moment[2] < 0
+    # An upward gust lifts.
+    gust = aero.OneMinusCosineGust(50.0, 10.0, (0.0, 0.0, -1.0), 0.0, U)
+    up = aero.QuasiSteadyAerodynamics(system, 0.0, gust=gust)
+    state = flexjax.State(jnp.zeros(3), jnp.array([1.0, 0, 0, 0]), jnp.array([U, 0, 0]), jnp.zeros(3),
+                          jnp.zeros(coarse.n_modes), jnp.zeros(coarse.n_modes))
+    assert up(50.0 / U, state, None).force[2] < 0
+
+
+def test_isa_and_design_gust():
+    sl, trop = aero.isa(0.0), aero.isa(11000.0)
+    np.testing.assert_allclose([sl.density, sl.pressure, sl.temperature], [1.225, 101325.0, 288.15], rtol=1e-4)
+    np.testing.assert_allclose([trop.temperature, trop.pressure, trop.density], [216.65, 22632.0, 0.36392], rtol=1e-4)
+    np.testing.assert_allclose(aero.isa(15000.0).density, 0.19367, rtol=1e-3)  # geopotential
+    # U_ds = U_ref F_g (H/107)^(1/6); EAS at sea level.
+    np.testing.assert_allclose(aero.design_gust_velocity(107.0, 0.0), 17.07, rtol=1e-12)
+    np.testing.assert_allclose(aero.design_gust_velocity(9.0, 0.0, 0.8), 17.07 * 0.8 * (9 / 107) ** (1 / 6), rtol=1e-12)
+    tas = aero.design_gust_velocity(107.0, 4572.0)
+    np.testing.assert_allclose(tas, 13.41 * np.sqrt(aero.isa(0.0).density / aero.isa(4572.0).density), rtol=1e-12)
+    f_g = aero.flight_profile_alleviation(250e3, 180e3, 170e3, 12500.0, 0.0)
+    expected = 0.5 * (1 - 12500 / 76200 + np.sqrt(170 / 250 * np.tan(np.pi * 180 / 250 / 4)))
+    np.testing.assert_allclose(f_g, expected, rtol=1e-12)
+    np.testing.assert_allclose(aero.flight_profile_alleviation(250e3, 180e3, 170e3, 12500.0, 12500.0), 1.0)
+
+
+def test_gust_shape_and_rate():
+    g = aero.OneMinusCosineGust(30.0, 12.0, (0.0, 0, -1), 5.0, 100.0)
+    x = jnp.array([5.0, 0.0, -10.0])
+    t = 0.4
+    w, dw = g.wind(t, x)
+    s = 100.0 * t - (5.0 - x)
+    expected = np.where((s >= 0) & (s <= 60), 6.0 * (1 - np.cos(np.pi * s / 30)), 0.0)
+    np.testing.assert_allclose(-w[:, 2], expected, rtol=1e-12)
+    num = jax.jacfwd(lambda tt: g.wind(tt, x)[0])(t)
+    np.testing.assert_allclose(dw, num, rtol=1e-12, atol=1e-12)
+
+
+def pratt_aircraft(chord=2.0, span=16.0, mass=16_000.0):
+    """A rigid straight wing of aspect ratio 8; one mass at the quarter chord,
+    large pitch inertia, so that it plunges as Pratt's airplane does."""
+    panels = aero.build_panels([aero.SurfaceSpec("wing", (0.25 * chord, -span / 2, 0.0), chord,
+                                                 (0.25 * chord, span / 2, 0.0), chord, 24, 6)])
+    s = flexjax.Structure(jnp.array([1]), jnp.zeros((1, 3)), jnp.array([mass]), jnp.zeros((1, 3)),
+                          jnp.diag(jnp.array([1e5, 1e9, 1e5]))[None])
+    spline = lambda pts: aero.RigidSpline(jnp.zeros(panels.n_panels, dtype=int), pts)
+    model = flexjax.Model(s, flexjax.Modes(jnp.zeros((1, 6, 0)), jnp.zeros(0), jnp.zeros(0)), None, "pratt",
+                          aero=aero.AeroModel(panels, spline(panels.load_point), spline(panels.control_point),
+                                              area_m2=chord * span, chord_m=chord, span_m=span))
+    return model
+
+
+def test_quasi_steady_gust_load_factor_against_pratt():
+    """Pratt: dn = K_g rho U V a / (2 W/S), K_g = 0.88 mu / (5.3 + mu),
+    mu = 2 (W/S) / (rho c a g), for a 1-cos gust 25 chords long. Pratt's
+    K_g includes the unsteady lag of lift (Kuessner, Wagner), which the
+    quasi-steady model lacks, so it is conservative: measured +8.5 % at
+    mu = 16 (this test), +11 % at mu = 33, +12 % at mu = 87."""
+    model = pratt_aircraft(mass=3000.0)
+    chord, S, m = 2.0, 32.0, 3000.0
+    U, u_gust, rho = 150.0, 15.0, 1.225
+    system = aero.AeroSystem.from_model(model, mach=0.0)
+    a = float(-np.sum(np.asarray(model.aero.panels.area) * (np.asarray(system.Q) @ np.ones(model.aero.panels.n_panels))
+               * np.asarray(model.aero.panels.normal)[:, 2]) / S)
+    H = 12.5 * chord
+    gust = aero.OneMinusCosineGust(H, u_gust, (0.0, 0, -1), float(model.aero.panels.control_point[:, 0].max()), U)
+    loads = aero.QuasiSteadyAerodynamics(system, 0.0, gust=gust)
+    case = flexjax.cases.FreeFlight([U, 0, 0], [0.0, 0, 0], jnp.zeros(0), jnp.zeros(0), 2 * H / U + 0.5,
+                                    gravity=False, external=loads)
+    r = flexjax.simulate(model, case, n_out=401)
+    dn = float(jnp.max(-r.V_dot[:, 2] - (r.Omega[:, 0] * r.V[:, 1] - r.Omega[:, 1] * r.V[:, 0])) / 9.80665)
+    wing_loading = m * 9.80665 / S
+    mu = 2 * wing_loading / (rho * chord * a * 9.80665)
+    pratt = 0.88 * mu / (5.3 + mu) * rho * u_gust * U * a / (2 * wing_loading)
+    assert 15 < mu < 17
+    assert 1.0 < dn / pratt < 1.10, (dn, pratt, mu)
