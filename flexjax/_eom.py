@@ -207,6 +207,9 @@ def _solve_accelerations(coupling, system, V, Omega, eta, eta_dot, g_b, loads: G
     structural = t.K_EE @ eta + t.B_EE @ eta_dot
     r_rigid = rhs[:6] + jnp.concatenate([loads.force, loads.moment])
     r_elastic = rhs[6:] + loads.modal - structural
+    if loads.added_mass is not None:
+        acc = jnp.linalg.solve(mass + loads.added_mass, jnp.concatenate([r_rigid, r_elastic]))
+        return acc[:3], acc[3:6], acc[6:]
     # The elastic block of the generalised mass is M_EE in every form, constant:
     # eliminate it with its precomputed inverse and solve a 6x6 Schur complement.
     B = mass[:6, 6:]
@@ -275,7 +278,7 @@ def vector_field(t, y: State, args: VectorFieldArgs) -> State:
         Omega=Omega_dot,
         eta=y.eta_dot,
         eta_dot=eta_ddot,
-        aero=jax.tree_util.tree_map(jnp.zeros_like, y.aero),
+        aero=args.loads.state_rate(t, y, args.system, (V_dot, Omega_dot, eta_ddot)),
         control=jax.tree_util.tree_map(jnp.zeros_like, y.control),
     )
 

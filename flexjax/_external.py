@@ -14,21 +14,32 @@ import abc
 from collections.abc import Callable
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 
 class GeneralizedLoads(eqx.Module):
     """Loads on the generalised coordinates: `force` [N] and `moment` about the
-    body-frame origin [N m] in body axes, `modal` forces `Q_E` (n,)."""
+    body-frame origin [N m] in body axes, `modal` forces `Q_E` (n,).
+
+    `added_mass` (6+n, 6+n), if not `None`, is the part of the loads that is
+    proportional to the accelerations `a = (V_dot, Omega_dot, eta_ddot)`:
+    the total load is `(force, moment, modal) - added_mass @ a`. The equations
+    of motion move it to the left-hand side, so that loads depending on
+    accelerations (unsteady aerodynamics) stay explicit.
+    """
 
     force: Float[Array, "3"]
     moment: Float[Array, "3"]
     modal: Float[Array, " n"]
+    added_mass: Float[Array, "k k"] | None = None
 
     def __add__(self, other: "GeneralizedLoads") -> "GeneralizedLoads":
+        masses = [m for m in (self.added_mass, other.added_mass) if m is not None]
         return GeneralizedLoads(
-            self.force + other.force, self.moment + other.moment, self.modal + other.modal
+            self.force + other.force, self.moment + other.moment, self.modal + other.modal,
+            sum(masses[1:], masses[0]) if masses else None,
         )
 
     @classmethod
@@ -45,11 +56,27 @@ def generalized_from_nodal(
 
 
 class AbstractLoads(eqx.Module):
-    """A load model: external loads as a function of time and state."""
+    """A load model: external loads as a function of time and state.
+
+    A load model may carry states of its own (aerodynamic lag states) in
+    `State.aero`: it then overrides `initial_state` and `state_rate`, which
+    gets the accelerations just solved for, so that rates of the downwash are
+    analytic and no state is hidden. At most one part of a `SumOfLoads` may
+    carry states.
+    """
 
     @abc.abstractmethod
     def __call__(self, t, state, system) -> GeneralizedLoads:
         """Generalised loads at time `t` [s] and `state` for the `EOMSystem`."""
+
+    def initial_state(self, system):
+        """Initial `State.aero`, or `None` if the model has no states."""
+        return None
+
+    def state_rate(self, t, state, system, accelerations):
+        """Time derivative of `State.aero`; `accelerations = (V_dot,
+        Omega_dot, eta_ddot)`."""
+        return jax.tree_util.tree_map(jnp.zeros_like, state.aero)
 
 
 class NoLoads(AbstractLoads):
@@ -92,3 +119,19 @@ class SumOfLoads(AbstractLoads):
         for part in self.parts:
             total = total + part(t, state, system)
         return total
+
+    def _stateful(self, system):
+        owners = [p for p in self.parts if p.initial_state(system) is not None]
+        if len(owners) > 1:
+            raise ValueError("SumOfLoads: at most one load model may carry states (State.aero)")
+        return owners[0] if owners else None
+
+    def initial_state(self, system):
+        owner = self._stateful(system)
+        return None if owner is None else owner.initial_state(system)
+
+    def state_rate(self, t, state, system, accelerations):
+        owner = self._stateful(system)
+        if owner is None:
+            return super().state_rate(t, state, system, accelerations)
+        return owner.state_rate(t, state, system, accelerations)

@@ -140,6 +140,9 @@ def simulate(
     case_loads = case.loads if loads is None else SumOfLoads((case.loads, loads))
     args = VectorFieldArgs(system, coupling, case_loads, jnp.asarray(case.gravity, dtype=float))
     y0 = case.initial_state(system)
+    aero0 = case_loads.initial_state(system)
+    if aero0 is not None:
+        y0 = eqx.tree_at(lambda y: y.aero, y0, aero0)
     t1 = jnp.asarray(case.t_end, dtype=float)
     ts = jnp.linspace(0.0, t1, n_out) if t_out is None else jnp.asarray(t_out, dtype=float)
     solver = diffrax.Tsit5() if solver is None else solver

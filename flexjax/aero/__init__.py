@@ -19,5 +19,13 @@ from ._loads import (
     AeroSystem as AeroSystem,
     QuasiSteadyAerodynamics as QuasiSteadyAerodynamics,
     Thrust as Thrust,
+    UnsteadyAerodynamics as UnsteadyAerodynamics,
+)
+from ._rfa import (
+    RationalApproximation as RationalApproximation,
+    default_poles as default_poles,
+    default_reduced_frequencies as default_reduced_frequencies,
+    fit_model_rfa as fit_model_rfa,
+    fit_rfa as fit_rfa,
 )
 from ._spline import RigidSpline as RigidSpline, rigid_spline as rigid_spline

@@ -19,6 +19,7 @@ field only does matrix products.
 from collections.abc import Callable
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
@@ -29,6 +30,7 @@ from ._aic import vlm_aic
 from ._atmosphere import isa
 from ._gust import OneMinusCosineGust
 from ._panels import PanelGrid
+from ._rfa import RationalApproximation
 from ._spline import RigidSpline
 
 
@@ -70,6 +72,8 @@ class AeroSystem(eqx.Module):
     theta_j: Float[Array, "P 3 n"]
     u_j: Float[Array, "P 3 n"]
     control_rotation: Float[Array, "C P 3"]
+    n_dot_u: Float[Array, "P n"]
+    r_cross_n: Float[Array, "P 3"]
     mach: float = eqx.field(static=True)
 
     @classmethod
@@ -93,15 +97,35 @@ class AeroSystem(eqx.Module):
             panels.hinge_axis[:, None, :], panels.normal[None, :, :]
         )
         return cls(jnp.asarray(Q), G, panels.normal, panels.control_point, theta_j, u_j,
-                   rotation, float(mach))
+                   rotation, jnp.einsum("pk,pka->pa", panels.normal, u_j),
+                   jnp.cross(panels.control_point, panels.normal), float(mach))
+
+    def _tilt(self, eta, deflection):
+        """Rotation of each panel normal by elastic rotation and controls."""
+        theta = jnp.einsum("pka,a->pk", self.theta_j, eta)
+        return jnp.cross(theta, self.normal) + jnp.einsum("c,cpk->pk", deflection, self.control_rotation)
 
     def normalwash(self, V, Omega, eta, eta_dot, deflection, wind) -> Float[Array, " P"]:
         """`w_j` [-] (see module docs); `deflection (C,)` [rad], `wind (P, 3)` [m/s]."""
         U = jnp.linalg.norm(V)
-        rel = V + jnp.cross(Omega, self.control_point) + jnp.einsum("pka,a->pk", self.u_j, eta_dot)
-        theta = jnp.einsum("pka,a->pk", self.theta_j, eta)
-        tilt = jnp.cross(theta, self.normal) + jnp.einsum("c,cpk->pk", deflection, self.control_rotation)
-        return (jnp.sum(self.normal * (wind - rel), axis=1) - tilt @ V) / U
+        num = (
+            jnp.sum(self.normal * (wind - V), axis=1) - self.r_cross_n @ Omega
+            - self.n_dot_u @ eta_dot - self._tilt(eta, deflection) @ V
+        )
+        return num / U
+
+    def normalwash_rate(self, V, Omega, eta, eta_dot, deflection, wind, deflection_rate, wind_rate):
+        """`w_dot = W a + w_dot_rest`: the Jacobian `W (P, 6+n)` with respect to
+        `a = (V_dot, Omega_dot, eta_ddot)` and the rest, both analytic."""
+        U = jnp.linalg.norm(V)
+        w = self.normalwash(V, Omega, eta, eta_dot, deflection, wind)
+        dw_dV = (-self.normal - self._tilt(eta, deflection)) / U - w[:, None] * V / U**2
+        W = jnp.concatenate([dw_dV, -self.r_cross_n / U, -self.n_dot_u / U], axis=1)
+        theta_rate = jnp.einsum("pka,a->pk", self.theta_j, eta_dot)
+        tilt_rate = jnp.cross(theta_rate, self.normal) + jnp.einsum(
+            "c,cpk->pk", deflection_rate, self.control_rotation)
+        rest = (jnp.sum(self.normal * wind_rate, axis=1) - tilt_rate @ V) / U
+        return w, W, rest
 
     def generalized(self, dynamic_pressure, cp) -> GeneralizedLoads:
         f = dynamic_pressure * (self.G @ cp)
@@ -150,6 +174,65 @@ class QuasiSteadyAerodynamics(AbstractLoads):
         w = s.normalwash(state.V, state.Omega, state.eta, state.eta_dot, deflection, wind)
         q = 0.5 * self.density * jnp.sum(state.V**2)
         return s.generalized(q, s.Q @ w)
+
+
+class UnsteadyAerodynamics(AbstractLoads):
+    """Unsteady panel aerodynamics in the time domain through a Roger rational
+    function approximation (see `flexjax.aero.fit_rfa`):
+
+        F / q = A0 w + A1 (b/U) w_dot + sum_l x_l,   x_l_dot = -(U/b) beta_l x_l + A_l w_dot
+
+    with `w_dot` analytic: its acceleration part `A1 (b/U) W a` is returned as
+    added mass (moved to the left-hand side of the equations of motion), the
+    lag states live in `State.aero` with shape `(L, 6+n)`. Control rates are
+    the time derivative of `controls(t, state)` at fixed state.
+
+    **Arguments:** as `QuasiSteadyAerodynamics`, plus `rfa` fitted for the
+    same model and Mach number.
+    """
+
+    system: AeroSystem
+    rfa: RationalApproximation
+    density: Float[Array, ""]
+    controls: Callable | None = None
+    gust: OneMinusCosineGust | None = None
+
+    def __init__(self, system, rfa, altitude_m=0.0, controls=None, gust=None):
+        self.system, self.rfa = system, rfa
+        self.density = isa(altitude_m).density
+        self.controls, self.gust = controls, gust
+
+    def initial_state(self, eom_system):
+        return jnp.zeros(self.rfa.A.shape[:2])
+
+    def _inputs(self, t, state):
+        C = self.system.control_rotation.shape[0]
+        if self.controls is None:
+            deflection = deflection_rate = jnp.zeros(C)
+        else:
+            deflection, deflection_rate = jax.jvp(
+                lambda tt: jnp.asarray(self.controls(tt, state), dtype=float), (t,), (jnp.ones_like(t),))
+        if self.gust is None:
+            wind = wind_rate = jnp.zeros_like(self.system.control_point)
+        else:
+            wind, wind_rate = self.gust.wind(t, self.system.control_point[:, 0])
+        return self.system.normalwash_rate(
+            state.V, state.Omega, state.eta, state.eta_dot, deflection, wind, deflection_rate, wind_rate)
+
+    def __call__(self, t, state, eom_system) -> GeneralizedLoads:
+        w, W, rest = self._inputs(t, state)
+        U = jnp.linalg.norm(state.V)
+        q = 0.5 * self.density * U**2
+        b_U = self.rfa.semichord_m / U
+        f = q * (self.rfa.A0 @ w + b_U * (self.rfa.A1 @ rest) + jnp.sum(state.aero, axis=0))
+        return GeneralizedLoads(f[:3], f[3:6], f[6:], added_mass=-q * b_U * (self.rfa.A1 @ W))
+
+    def state_rate(self, t, state, eom_system, accelerations):
+        w, W, rest = self._inputs(t, state)
+        w_dot = rest + W @ jnp.concatenate(accelerations)
+        U = jnp.linalg.norm(state.V)
+        decay = (U / self.rfa.semichord_m) * self.rfa.poles[:, None] * state.aero
+        return -decay + jnp.einsum("lkp,p->lk", self.rfa.A, w_dot)
 
 
 class Thrust(AbstractLoads):

@@ -1,0 +1,98 @@
+"""Unsteady aerodynamics: RFA fit, time domain against the frequency-domain DLM."""
+
+import diffrax
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import flexjax
+from flexjax import aero
+from conftest import assert_close
+
+MACH, U = 0.5, 170.0
+
+
+@pytest.fixture(scope="module")
+def unsteady():
+    model = flexjax.models.generic_transport(aero_mesh="coarse", n_modes=8)
+    system = aero.AeroSystem.from_model(model, MACH)
+    k_fit = aero.default_reduced_frequencies(1.2, 14)
+    b = 0.5 * model.aero.chord_m
+    Q_k = aero.dlm_aic(model.aero.panels, MACH, k_fit / b)
+    rfa = aero.fit_model_rfa(model, system, k_reduced=k_fit, n_poles=16, Q_k=Q_k)
+    return model, system, rfa
+
+
+def test_rfa_error_small_and_exact_at_zero(unsteady):
+    model, system, rfa = unsteady
+    assert rfa.error[0] < 1e-12
+    assert float(np.max(rfa.error)) < 0.02, rfa.error
+    np.testing.assert_allclose(rfa.A0, system.G @ system.Q, rtol=1e-10, atol=1e-10 * float(jnp.abs(rfa.A0).max()))
+    assert rfa.A.shape == (16, 6 + model.n_modes, model.aero.panels.n_panels)  # lags per coordinate
+
+
+@pytest.mark.parametrize("k_reduced", [0.07, 0.3, 0.8])
+def test_harmonic_motion_time_domain_matches_dlm(unsteady, k_reduced):
+    """Prescribed harmonic elastic motion eta = Re(eta_hat e^{i w t}); the
+    time-domain forces (RFA lag states integrated by diffrax) in periodic
+    steady state against q G Q_jj(ik) w_hat from the DLM at that k."""
+    model, system, rfa = unsteady
+    n = model.n_modes
+    b = 0.5 * model.aero.chord_m
+    omega = k_reduced * U / b
+    eta_hat = np.zeros(n, complex)
+    eta_hat[0], eta_hat[2] = 1.0, 0.5j
+    re, im = jnp.asarray(eta_hat.real), jnp.asarray(eta_hat.imag)
+    loads = aero.UnsteadyAerodynamics(system, rfa, altitude_m=0.0)
+    V = jnp.array([U, 0.0, 0.0])
+
+    def motion(t):  # Re(eta_hat e^{i w t}) and its derivatives, in real arithmetic
+        c, s = jnp.cos(omega * t), jnp.sin(omega * t)
+        eta = re * c - im * s
+        return eta, -omega * (re * s + im * c), -omega**2 * eta
+
+    def state(t, x):
+        eta, eta_d, _ = motion(t)
+        return flexjax.State(jnp.zeros(3), jnp.array([1.0, 0, 0, 0]), V, jnp.zeros(3), eta, eta_d, aero=x)
+
+    def rate(t, x, args):
+        _, _, eta_dd = motion(t)
+        return loads.state_rate(t, state(t, x), None, (jnp.zeros(3), jnp.zeros(3), eta_dd))
+
+    period = 2 * np.pi / omega
+    t_settle = 12.0 * b / (U * float(rfa.poles.min())) + 2 * period
+    ts = t_settle + jnp.linspace(0.0, 2 * period, 257)[:-1]
+    sol = diffrax.diffeqsolve(diffrax.ODETerm(rate), diffrax.Tsit5(), 0.0, float(ts[-1]), None,
+                              loads.initial_state(None), saveat=diffrax.SaveAt(ts=ts),
+                              stepsize_controller=diffrax.PIDController(rtol=1e-9, atol=1e-12), max_steps=200_000)
+
+    def total(t, x):
+        g = loads(t, state(t, x), None)
+        acc = jnp.concatenate([jnp.zeros(6), motion(t)[2]])
+        return jnp.concatenate([g.force, g.moment, g.modal]) - g.added_mass @ acc
+
+    F = np.asarray(jax.vmap(total)(ts, sol.ys))
+    F_hat = 2 * np.mean(F * np.exp(-1j * omega * np.asarray(ts))[:, None], axis=0)
+    # Frequency domain: w_hat from the same kinematics, exact DLM matrix.
+    theta_hat = np.einsum("pka,a->pk", np.asarray(system.theta_j), eta_hat)
+    w_hat = (-np.cross(theta_hat, np.asarray(system.normal)) @ np.asarray(V)
+             - np.asarray(system.n_dot_u) @ (1j * omega * eta_hat)) / U
+    Q = aero.dlm_aic(model.aero.panels, MACH, [k_reduced / b])[0]
+    q = 0.5 * float(aero.isa(0.0).density) * U**2
+    F_dlm = q * (np.asarray(system.G) @ (Q @ np.asarray(w_hat)))
+    err = np.linalg.norm(F_hat - F_dlm) / np.linalg.norm(F_dlm)
+    assert err < 0.03, err
+
+
+def test_quasi_steady_limit_equals_vlm(unsteady):
+    """A steady state (no rates, lag states zero) gives the VLM loads."""
+    model, system, rfa = unsteady
+    n = model.n_modes
+    y = flexjax.State(jnp.zeros(3), jnp.array([1.0, 0, 0, 0]), jnp.array([U, 0.0, 8.0]), jnp.zeros(3),
+                      jnp.zeros(n).at[0].set(3.0), jnp.zeros(n), aero=jnp.zeros(rfa.A.shape[:2]))
+    qs = aero.QuasiSteadyAerodynamics(system, 0.0)(0.0, y, None)
+    us = aero.UnsteadyAerodynamics(system, rfa, 0.0)(0.0, y, None)
+    assert_close(us.force, qs.force, 1e-9)
+    assert_close(us.moment, qs.moment, 1e-9)
+    assert_close(us.modal, qs.modal, 1e-9)
