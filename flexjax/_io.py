@@ -21,6 +21,16 @@ Layout, format version 1 (file attributes `format = "flexjax.model"`,
       kind = "dense":
       /stiffness/K_gg         (6N, 6N)    float64
 
+    /aero                   optional; attributes area_m2, chord_m, span_m
+      /aero/panels/{corners (P,4,3), load_point (P,3), control_point (P,3),
+                    normal (P,3), area (P,), chord (P,), surface (P,),
+                    surface_names (S,), control_panels (C,P), hinge_point (C,3),
+                    hinge_axis (C,3), control_names (C,)}        [m, m^2]
+      /aero/spline/{load_grid (P,), control_grid (P,)}  grid ids carrying the
+                    1/4- and 3/4-chord points; {load_arm, control_arm} (P,3) [m]
+      /aero/aic/<i>/{k_per_m (K,), Q_real, Q_imag (K,P,P)}, attribute mach:
+                    cached DLM influence matrices (flexjax.aero.with_aic)
+
 Body axes: x forward, y starboard, z down. A file with modes and no stiffness
 is valid. Every array is written as float64/int64 and read back unchanged, so
 `load_model(save_model(m, p))` equals `m` exactly.
@@ -79,6 +89,74 @@ def save_model(model: Model, path: str | os.PathLike) -> None:
             _write(g, "K_gg", k.K_gg)
         elif k is not None:
             raise TypeError(f"cannot write stiffness of type {type(k).__name__}")
+        if model.aero is not None:
+            _write_aero(f, model.aero, np.asarray(s.grid_id))
+
+
+_PANEL_FIELDS = ("corners", "load_point", "control_point", "normal", "area", "chord",
+                 "control_panels", "hinge_point", "hinge_axis")
+
+
+def _write_aero(f: h5py.File, a, grid_id: np.ndarray) -> None:
+    g = f.create_group("aero")
+    g.attrs.update(area_m2=a.area_m2, chord_m=a.chord_m, span_m=a.span_m)
+    p = g.create_group("panels")
+    for name in _PANEL_FIELDS:
+        _write(p, name, getattr(a.panels, name))
+    _write(p, "surface", a.panels.surface, np.int64)
+    for name in ("surface_names", "control_names"):
+        p.create_dataset(name, data=list(getattr(a.panels, name)), dtype=h5py.string_dtype())
+    sp = g.create_group("spline")
+    for which in ("load", "control"):
+        spline = getattr(a, which)
+        _write(sp, f"{which}_grid", grid_id[np.asarray(spline.grid)], np.int64)
+        _write(sp, f"{which}_arm", spline.arm)
+    aic = g.create_group("aic")
+    for i, table in enumerate(a.aic):
+        t = aic.create_group(str(i))
+        t.attrs["mach"] = table.mach
+        _write(t, "k_per_m", table.k_per_m)
+        _write(t, "Q_real", table.Q.real)
+        _write(t, "Q_imag", table.Q.imag)
+
+
+def _strings(f, path):
+    if path not in f:
+        raise ModelError(f"{path}: dataset missing from {f.filename}")
+    return tuple(x.decode() if isinstance(x, bytes) else str(x) for x in f[path][()])
+
+
+def _read_aero(f: h5py.File, grid_id: np.ndarray):
+    from .aero._loads import AeroModel, AICTable
+    from .aero._panels import PanelGrid
+    from .aero._spline import RigidSpline
+
+    ndims = {"corners": 3, "control_panels": 2, "area": 1, "chord": 1}
+    panels = PanelGrid(
+        **{name: jnp.asarray(_read(f, f"aero/panels/{name}", ndims.get(name, 2))) for name in _PANEL_FIELDS},
+        surface=jnp.asarray(_read(f, "aero/panels/surface", 1, "i")),
+        surface_names=_strings(f, "aero/panels/surface_names"),
+        control_names=_strings(f, "aero/panels/control_names"),
+    )
+    lookup = {int(g): i for i, g in enumerate(grid_id)}
+    splines = []
+    for which in ("load", "control"):
+        ids = _read(f, f"aero/spline/{which}_grid", 1, "i")
+        unknown = [int(g) for g in ids if int(g) not in lookup]
+        if unknown:
+            raise ModelError(f"aero/spline/{which}_grid names grid id {unknown[0]}, not in structure/grid_id")
+        arm = _read(f, f"aero/spline/{which}_arm", 2)
+        if arm.shape != (panels.n_panels, 3) or ids.shape != (panels.n_panels,):
+            raise ModelError(f"aero/spline/{which}_*: expected {panels.n_panels} points, one per panel")
+        splines.append(RigidSpline(jnp.asarray([lookup[int(g)] for g in ids]), jnp.asarray(arm)))
+    tables = []
+    for key in sorted(f["aero/aic"].keys(), key=int) if "aero/aic" in f else []:
+        path = f"aero/aic/{key}"
+        q = _read(f, f"{path}/Q_real", 3) + 1j * _read(f, f"{path}/Q_imag", 3)
+        tables.append(AICTable(float(f[path].attrs["mach"]), _read(f, f"{path}/k_per_m", 1), q))
+    attrs = f["aero"].attrs
+    return AeroModel(panels, splines[0], splines[1], float(attrs["area_m2"]), float(attrs["chord_m"]),
+                     float(attrs["span_m"]), tuple(tables))
 
 
 def _read(f: h5py.File, path: str, ndim: int, kind: str = "f") -> np.ndarray:
@@ -159,4 +237,5 @@ def load_model(path: str | os.PathLike) -> Model:
                 raise ModelError(
                     f"stiffness: attribute kind = {kind!r}, expected 'elements' or 'dense'"
                 )
-    return validate_model(Model(structure, modes, stiffness, name))
+        aero = _read_aero(f, grid_id) if "aero" in f else None
+    return validate_model(Model(structure, modes, stiffness, name, aero=aero))

@@ -126,6 +126,36 @@ def test_sign_conventions(coarse):
     state = flexjax.State(jnp.zeros(3), jnp.array([1.0, 0, 0, 0]), jnp.array([U, 0, 0]), jnp.zeros(3),
                           jnp.zeros(coarse.n_modes), jnp.zeros(coarse.n_modes))
     assert up(50.0 / U, state, None).force[2] < 0
+    # A lateral gust blowing to port (from starboard) pushes the fin to port:
+    # side force Y < 0 and the nose turns right, into the gust (N > 0).
+    side = aero.QuasiSteadyAerodynamics(system, 0.0, gust=aero.OneMinusCosineGust(50.0, 10.0, (0.0, -1.0, 0.0), 0.0, U))
+    lateral = side(0.45, state, None)
+    assert lateral.force[1] < 0 and lateral.moment[2] > 0
+
+
+def test_gust_input_errors():
+    with pytest.raises(ValueError, match="9 to 107 m"):
+        aero.OneMinusCosineGust(5.0, 10.0, (0.0, 0, -1), 0.0, 200.0)
+    with pytest.raises(ValueError, match="unit vector"):
+        aero.OneMinusCosineGust(50.0, 10.0, (0.0, 0, -2), 0.0, 200.0)
+
+
+def test_thrust_at_engines(coarse):
+    """Four engines below the c.g. pushing forward: total force, and a
+    nose-up pitching moment from the thrust line below the c.g."""
+    eom = flexjax.EOMSystem.from_model(coarse)
+    engines = jnp.asarray(coarse.structure.index_of([4001, 4002, 4003, 4004]))
+    thrust = aero.Thrust(engines, jnp.tile(jnp.array([60e3, 0.0, 0.0]), (4, 1)),
+                         throttle=lambda t, y: jnp.full(4, 0.5 + 0.5 * t))
+    n = coarse.n_modes
+    y = flexjax.State(jnp.zeros(3), jnp.array([1.0, 0, 0, 0]), jnp.array([170.0, 0, 0]), jnp.zeros(3),
+                      jnp.zeros(n), jnp.zeros(n))
+    g = thrust(1.0, y, eom)
+    np.testing.assert_allclose(g.force, [240e3, 0.0, 0.0], rtol=1e-14)
+    z = coarse.structure.position[engines, 2]
+    np.testing.assert_allclose(g.moment[1], 60e3 * jnp.sum(z), rtol=1e-12)
+    assert g.moment[1] > 0
+    np.testing.assert_allclose(thrust(0.0, y, eom).force[0], 120e3, rtol=1e-14)
 
 
 def test_isa_and_design_gust():
@@ -194,3 +224,31 @@ def test_quasi_steady_gust_load_factor_against_pratt():
     pratt = 0.88 * mu / (5.3 + mu) * rho * u_gust * U * a / (2 * wing_loading)
     assert 15 < mu < 17
     assert 1.0 < dn / pratt < 1.10, (dn, pratt, mu)
+
+
+def test_coefficient_correction_alpha_beta_terms(coarse):
+    """Delta C_Y = 0.8 beta^2 and Delta C_n = -0.3 alpha beta at Mach 0.5
+    (interpolated between 0.4 and 0.6): forces and the moment about the
+    reference point as the database says, nothing at alpha = beta = 0."""
+    exponents = [[0, 2], [1, 1]]
+    coef = np.zeros((2, 2, 6))
+    coef[:, 0, 1] = [0.6, 1.0]   # C_Y on beta^2: 0.8 at Mach 0.5
+    coef[:, 1, 5] = [-0.2, -0.4]  # C_n on alpha beta: -0.3 at Mach 0.5
+    ref = np.array([1.0, 0.0, 0.0])
+    corr = aero.CoefficientCorrection(exponents, coef, [0.4, 0.6], 0.5, coarse, ref)
+    eom = flexjax.EOMSystem.from_model(coarse)
+    n = coarse.n_modes
+    U, alpha, beta = 170.0, 0.05, 0.04
+    V = U * jnp.array([np.cos(alpha) * np.cos(beta), np.sin(beta), np.sin(alpha) * np.cos(beta)])
+    y = flexjax.State(jnp.zeros(3), jnp.array([1.0, 0, 0, 0]), V, jnp.zeros(3), jnp.zeros(n), jnp.zeros(n))
+    g = corr(0.0, y, eom)
+    q = 0.5 * float(aero.isa(0.0).density) * U**2
+    S, b = coarse.aero.area_m2, coarse.aero.span_m
+    Y = q * S * 0.8 * beta**2
+    np.testing.assert_allclose(g.force, [0.0, Y, 0.0], rtol=1e-12, atol=1e-9)
+    N_ref = q * S * b * (-0.3) * alpha * beta
+    np.testing.assert_allclose(g.moment, np.cross(ref, [0.0, Y, 0.0]) + [0.0, 0.0, N_ref], rtol=1e-10, atol=1e-6)
+    level = flexjax.State(y.position, y.quaternion, jnp.array([U, 0.0, 0.0]), y.Omega, y.eta, y.eta_dot)
+    np.testing.assert_allclose(corr(0.0, level, eom).force, 0.0, atol=1e-12)
+    with pytest.raises(ValueError, match="outside"):
+        aero.CoefficientCorrection(exponents, coef, [0.4, 0.6], 0.8, coarse, ref)

@@ -98,3 +98,17 @@ def test_save_refuses_invalid_model(transport, tmp_path):
     bad = __import__("equinox").tree_at(lambda m: m.structure.mass, transport, transport.structure.mass.at[2].set(-1.0))
     with pytest.raises(flexjax.ModelError, match=r"structure/mass\[2\]"):
         flexjax.save_model(bad, tmp_path / "x.h5")
+
+
+def test_aero_and_cached_aic_round_trip(tmp_path):
+    model = flexjax.models.generic_transport(aero_mesh="coarse", n_modes=6)
+    model = flexjax.aero.with_aic(model, 0.5, [0.0, 0.05])
+    assert model.aero.aic[0].Q.shape == (2, model.aero.panels.n_panels, model.aero.panels.n_panels)
+    path = tmp_path / "aero.h5"
+    flexjax.save_model(model, path)
+    loaded = flexjax.load_model(path)
+    assert_models_equal(model, loaded)
+    assert loaded.aero.panels.control_names == model.aero.panels.control_names
+    assert loaded.aero.aic[0].mach == 0.5
+    np.testing.assert_array_equal(loaded.aero.find_aic(0.5, [0.0, 0.05]), model.aero.aic[0].Q)
+    assert loaded.aero.find_aic(0.6, [0.0, 0.05]) is None

@@ -96,3 +96,32 @@ def test_quasi_steady_limit_equals_vlm(unsteady):
     assert_close(us.force, qs.force, 1e-9)
     assert_close(us.moment, qs.moment, 1e-9)
     assert_close(us.modal, qs.modal, 1e-9)
+
+
+def test_default_aircraft_flies_through_a_vertical_gust(unsteady):
+    """The generic transport (coarse panels) through a CS-25 1-cos gust,
+    H = 107 m at sea level, with unsteady aerodynamics and full coupling:
+    incremental response (gravity balanced by the 1 g trim, not modelled
+    here). The peak load factor lies between the rigid Pratt estimate's
+    neighbourhood and the quasi-steady result, which lacks the lift lag."""
+    model, system, rfa = unsteady
+    n = model.n_modes
+    H = 107.0
+    u_ds = aero.design_gust_velocity(H, 0.0)
+    x_front = float(model.aero.panels.control_point[:, 0].max()) + 5.0
+    gust = aero.OneMinusCosineGust(H, u_ds, (0.0, 0.0, -1.0), x_front, U)
+
+    def peak(loads):
+        case = flexjax.cases.FreeFlight([U, 0, 0], [0.0, 0, 0], jnp.zeros(n), jnp.zeros(n), 2.0,
+                                        gravity=False, external=loads)
+        r = flexjax.simulate(model, case, n_out=201)
+        nz = -(r.V_dot[:, 2] + r.Omega[:, 0] * r.V[:, 1] - r.Omega[:, 1] * r.V[:, 0]) / 9.80665
+        return float(nz.max()), r
+
+    dn_unsteady, r = peak(aero.UnsteadyAerodynamics(system, rfa, 0.0, gust=gust))
+    dn_quasi, _ = peak(aero.QuasiSteadyAerodynamics(system, 0.0, gust=gust))
+    assert r.states.aero.shape == (201,) + rfa.A.shape[:2]
+    assert float(jnp.abs(r.states.aero[0]).max()) == 0.0
+    assert 0.5 < dn_unsteady < dn_quasi < 1.6, (dn_unsteady, dn_quasi)
+    # Elastic modes respond, wing bending first.
+    assert float(jnp.abs(r.eta[:, 0]).max()) > 1.0

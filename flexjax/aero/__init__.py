@@ -15,7 +15,9 @@ from ._gust import (
     reference_gust_velocity_eas as reference_gust_velocity_eas,
 )
 from ._loads import (
+    AICTable as AICTable,
     AeroModel as AeroModel,
+    with_aic as with_aic,
     AeroSystem as AeroSystem,
     QuasiSteadyAerodynamics as QuasiSteadyAerodynamics,
     Thrust as Thrust,
@@ -29,3 +31,4 @@ from ._rfa import (
     fit_rfa as fit_rfa,
 )
 from ._spline import RigidSpline as RigidSpline, rigid_spline as rigid_spline
+from ._corrections import CoefficientCorrection as CoefficientCorrection

@@ -65,6 +65,22 @@ class OneMinusCosineGust(eqx.Module):
     x_front: Float[Array, ""] = eqx.field(converter=lambda x: jnp.asarray(x, dtype=float))
     airspeed: Float[Array, ""] = eqx.field(converter=lambda x: jnp.asarray(x, dtype=float))
 
+    def __check_init__(self):
+        # Values are checked when concrete (not under jit/vmap tracing).
+        try:
+            h = float(self.gradient_m)
+        except Exception:
+            return
+        if not 9.0 <= h <= 107.0:
+            raise ValueError(
+                f"OneMinusCosineGust.gradient_m = {h}: CS/FAR 25.341(a) gust gradients H "
+                "are 9 to 107 m"
+            )
+        if abs(float(jnp.linalg.norm(self.direction)) - 1.0) > 1e-9:
+            raise ValueError("OneMinusCosineGust.direction must be a unit vector (body axes)")
+        if float(self.airspeed) <= 0:
+            raise ValueError(f"OneMinusCosineGust.airspeed = {float(self.airspeed)}: must be > 0 m/s")
+
     def penetration(self, t, x: Float[Array, " P"]) -> Float[Array, " P"]:
         """Distance [m] each point at body x has travelled into the gust."""
         return self.airspeed * t - (self.x_front - x)

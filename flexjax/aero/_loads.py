@@ -34,10 +34,20 @@ from ._rfa import RationalApproximation
 from ._spline import RigidSpline
 
 
+class AICTable(eqx.Module):
+    """Cached DLM influence matrices at one Mach number: `k_per_m (K,)`
+    (panelaero's `omega / U` [1/m]) and `Q (K, P, P)` complex."""
+
+    mach: float = eqx.field(static=True)
+    k_per_m: np.ndarray = eqx.field(converter=np.asarray)
+    Q: np.ndarray = eqx.field(converter=np.asarray)
+
+
 class AeroModel(eqx.Module):
     """The aerodynamic part of a model: panels and their splines to the
     structure (`load` for the 1/4-chord points, `control` for the 3/4-chord
-    points), and reference values `area_m2`, `chord_m`, `span_m`."""
+    points), reference values `area_m2`, `chord_m`, `span_m`, and cached
+    influence matrices `aic` (see `with_aic`)."""
 
     panels: PanelGrid
     load: RigidSpline
@@ -45,6 +55,27 @@ class AeroModel(eqx.Module):
     area_m2: float = eqx.field(static=True)
     chord_m: float = eqx.field(static=True)
     span_m: float = eqx.field(static=True)
+    aic: tuple[AICTable, ...] = ()
+
+    def find_aic(self, mach: float, k_per_m) -> np.ndarray | None:
+        """Cached `Q (K, P, P)` for exactly these Mach and frequencies, or None."""
+        k = np.asarray(k_per_m, float)
+        for table in self.aic:
+            if table.mach == mach and table.k_per_m.shape == k.shape and np.allclose(table.k_per_m, k, rtol=1e-12, atol=0):
+                return table.Q
+        return None
+
+
+def with_aic(model, mach: float, k_per_m):
+    """The model with DLM influence matrices at `mach` and `k_per_m` [1/m]
+    computed (panelaero) and cached in `model.aero.aic`, so that
+    `save_model` stores them and `fit_model_rfa` reuses them."""
+    from ._aic import dlm_aic
+
+    if model.aero.find_aic(mach, k_per_m) is not None:
+        return model
+    table = AICTable(float(mach), np.asarray(k_per_m, float), dlm_aic(model.aero.panels, mach, k_per_m))
+    return eqx.tree_at(lambda m: m.aero.aic, model, model.aero.aic + (table,))
 
 
 def _point_modes(spline: RigidSpline, shapes) -> tuple[Float[Array, "K 3 n"], Float[Array, "K 3 n"]]:
@@ -60,6 +91,7 @@ class AeroSystem(eqx.Module):
 
     `Q (P, P)`: steady AIC; `G (6+n, P)`: generalised force per unit Delta cp
     and unit dynamic pressure (rigid force, moment about the origin, modal);
+    `GQ = G Q`: generalised force per unit normalwash;
     `normal`, `control_point (P, 3)`; `theta_j`, `u_j (P, 3, n)`: rotation and
     translation of the control points per unit modal coordinate;
     `control_rotation (C, P, 3)`: `h_c x n_j` on the surface's panels.
@@ -67,6 +99,7 @@ class AeroSystem(eqx.Module):
 
     Q: Float[Array, "P P"]
     G: Float[Array, "k P"]
+    GQ: Float[Array, "k P"]
     normal: Float[Array, "P 3"]
     control_point: Float[Array, "P 3"]
     theta_j: Float[Array, "P 3 n"]
@@ -96,7 +129,8 @@ class AeroSystem(eqx.Module):
         rotation = panels.control_panels[:, :, None] * jnp.cross(
             panels.hinge_axis[:, None, :], panels.normal[None, :, :]
         )
-        return cls(jnp.asarray(Q), G, panels.normal, panels.control_point, theta_j, u_j,
+        Q = jnp.asarray(Q)
+        return cls(Q, G, G @ Q, panels.normal, panels.control_point, theta_j, u_j,
                    rotation, jnp.einsum("pk,pka->pa", panels.normal, u_j),
                    jnp.cross(panels.control_point, panels.normal), float(mach))
 
@@ -126,10 +160,6 @@ class AeroSystem(eqx.Module):
             "c,cpk->pk", deflection_rate, self.control_rotation)
         rest = (jnp.sum(self.normal * wind_rate, axis=1) - tilt_rate @ V) / U
         return w, W, rest
-
-    def generalized(self, dynamic_pressure, cp) -> GeneralizedLoads:
-        f = dynamic_pressure * (self.G @ cp)
-        return GeneralizedLoads(f[:3], f[3:6], f[6:])
 
 
 def _no_controls(t, state):
@@ -173,7 +203,8 @@ class QuasiSteadyAerodynamics(AbstractLoads):
         s = self.system
         w = s.normalwash(state.V, state.Omega, state.eta, state.eta_dot, deflection, wind)
         q = 0.5 * self.density * jnp.sum(state.V**2)
-        return s.generalized(q, s.Q @ w)
+        f = q * (s.GQ @ w)
+        return GeneralizedLoads(f[:3], f[3:6], f[6:])
 
 
 class UnsteadyAerodynamics(AbstractLoads):

@@ -93,12 +93,15 @@ def fit_model_rfa(model, system, *, k_reduced=None, n_poles: int = 14, Q_k=None)
     """Fit the RFA of `H(k) = G Q_jj(k)` for a model's `AeroSystem`.
 
     The DLM influence matrices `Q_jj(k)` (K, P, P) at `k = k_reduced / b`
-    (b = half the reference chord) are computed with panelaero unless given.
+    (b = half the reference chord) are taken from `Q_k`, else from the
+    model's cache (`flexjax.aero.with_aic`), else computed with panelaero.
     """
     from ._aic import dlm_aic
 
     b = 0.5 * model.aero.chord_m
     k_reduced = default_reduced_frequencies() if k_reduced is None else np.asarray(k_reduced, float)
+    if Q_k is None:
+        Q_k = model.aero.find_aic(system.mach, k_reduced / b)
     if Q_k is None:
         Q_k = dlm_aic(model.aero.panels, system.mach, k_reduced / b)
     H = np.einsum("hp,kpq->khq", np.asarray(system.G), Q_k)

@@ -1,0 +1,99 @@
+"""Aerodynamic corrections from a database (CFD, wind tunnel, flight test).
+
+The seed corrects the panel-method forces with measured or computed data,
+including nonlinear terms such as alpha*beta or beta^2. Here a correction is
+a set of increments of the body-axis force and moment coefficients
+`[C_X, C_Y, C_Z, C_l, C_m, C_n]`, each a polynomial in angle of attack
+`alpha = atan(w/u)`, sideslip `beta = asin(v/U)` [rad] and the control
+deflections [rad]:
+
+    Delta C_i = sum_t c[t, i] alpha^a_t beta^b_t delta_1^d1_t ...
+
+given at several Mach numbers and interpolated linearly at the flight Mach.
+Forces are `q S Delta C_{X,Y,Z}`, moments `q S (b Delta C_l, c Delta C_m,
+b Delta C_n)` about the reference point; they are applied at the grid nearest
+to the reference point (force plus the transfer moment), so their
+generalised forces follow the same virtual work as every nodal load.
+"""
+
+from collections.abc import Callable
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from .._external import AbstractLoads, generalized_from_nodal
+from ._atmosphere import isa
+
+
+class CoefficientCorrection(AbstractLoads):
+    """Polynomial coefficient increments (see module docs).
+
+    **Arguments:**
+
+    - `exponents`: `(T, 2 + C)` integer powers of (alpha, beta, delta_1..C).
+    - `coefficients`: `(M, T, 6)` coefficient of each term at each Mach
+      number of `mach_table (M,)`, for C_X, C_Y, C_Z, C_l, C_m, C_n.
+    - `mach`: the flight Mach number (interpolated once).
+    - `model`: the `Model` (reference area, span, chord; the grid nearest
+      to `reference_point` carries the loads).
+    - `reference_point`: moment reference [m], body axes.
+    - `altitude_m`: for the ISA density.
+    - `controls`: `fn(t, state) -> (C,)` deflections, or `None`.
+    """
+
+    exponents: tuple[tuple[int, ...], ...] = eqx.field(static=True)
+    coefficients: Float[Array, "T 6"]
+    grid: int = eqx.field(static=True)
+    arm: Float[Array, "3"]
+    scale: Float[Array, "6"]
+    density: Float[Array, ""]
+    controls: Callable | None = None
+
+    def __init__(self, exponents, coefficients, mach_table, mach, model, reference_point,
+                 altitude_m=0.0, controls=None):
+        exponents = np.asarray(exponents, dtype=np.int64)
+        coefficients = np.asarray(coefficients, dtype=float)
+        mach_table = np.atleast_1d(np.asarray(mach_table, dtype=float))
+        if coefficients.shape != (len(mach_table), len(exponents), 6):
+            raise ValueError(
+                f"CoefficientCorrection.coefficients has shape {coefficients.shape}, expected "
+                f"(n_mach={len(mach_table)}, n_terms={len(exponents)}, 6)"
+            )
+        if not mach_table.min() <= mach <= mach_table.max():
+            raise ValueError(f"mach = {mach} is outside the correction table's {mach_table.min()}..{mach_table.max()}")
+        interp = np.stack([[np.interp(mach, mach_table, coefficients[:, t, i]) for i in range(6)]
+                           for t in range(len(exponents))]).reshape(len(exponents), 6)
+        pos = np.asarray(model.structure.position)
+        ref = np.asarray(reference_point, dtype=float)
+        self.grid = int(np.argmin(np.sum((pos - ref) ** 2, axis=1)))
+        self.arm = jnp.asarray(ref - pos[self.grid])
+        a = model.aero
+        self.scale = jnp.asarray(a.area_m2 * np.array([1, 1, 1, a.span_m, a.chord_m, a.span_m]))
+        self.exponents = tuple(tuple(int(e) for e in row) for row in exponents)
+        self.coefficients = jnp.asarray(interp)
+        self.density = isa(altitude_m).density
+        self.controls = controls
+
+    def increments(self, t, state) -> Float[Array, "6"]:
+        """`Delta C` (6,) at this state."""
+        u, v, w = state.V
+        U = jnp.linalg.norm(state.V)
+        variables = [jnp.arctan2(w, u), jnp.arcsin(v / U)]
+        n_controls = len(self.exponents[0]) - 2
+        if n_controls:
+            variables += list(jnp.asarray(self.controls(t, state), dtype=float)[:n_controls])
+        monomials = jnp.stack([
+            jnp.prod(jnp.stack([jnp.ones(())] + [x**e for x, e in zip(variables, row) if e]))
+            for row in self.exponents
+        ])
+        return monomials @ self.coefficients
+
+    def __call__(self, t, state, eom_system):
+        q = 0.5 * self.density * jnp.sum(state.V**2)
+        fm = q * self.scale * self.increments(t, state)
+        force, moment = fm[:3], fm[3:] + jnp.cross(self.arm, fm[:3])
+        n_grids = eom_system.shapes.shape[0]
+        P = jnp.zeros((n_grids, 6)).at[self.grid].set(jnp.concatenate([force, moment]))
+        return generalized_from_nodal(P, eom_system.rigid_modes, eom_system.shapes)
