@@ -9,7 +9,7 @@ import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 
-from . import cases as cases, models as models
+from . import aero as aero, cases as cases, loads as loads, models as models
 from ._beam import beam_stiffness as beam_stiffness
 from ._coupling import (
     CouplingTensors as CouplingTensors,

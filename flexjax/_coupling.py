@@ -34,7 +34,8 @@ class MassElements(eqx.Module):
     """Mass-element kinematic data derived from a model (physics.md).
 
     `mass` [kg] `(N,)`, `rbar = r + s` [m] `(N, 3)`, `psi` [m] `(N, 3, n)`,
-    `phi_r` [rad] `(N, 3, n)`, `inertia` [kg m^2] `(N, 3, 3)`.
+    `phi_r` [rad] `(N, 3, n)`, `inertia` [kg m^2] `(N, 3, 3)`, `offset = s`
+    [m] `(N, 3)`.
     """
 
     mass: Float[Array, " N"]
@@ -42,6 +43,7 @@ class MassElements(eqx.Module):
     psi: Float[Array, "N 3 n"]
     phi_r: Float[Array, "N 3 n"]
     inertia: Float[Array, "N 3 3"]
+    offset: Float[Array, "N 3"]
 
     @classmethod
     def from_model(cls, model: Model) -> "MassElements":
@@ -49,7 +51,7 @@ class MassElements(eqx.Module):
         phi_t = model.modes.shapes[:, :3, :]
         phi_r = model.modes.shapes[:, 3:, :]
         psi = phi_t - skew(s.mass_offset) @ phi_r
-        return cls(s.mass, s.position + s.mass_offset, psi, phi_r, s.inertia)
+        return cls(s.mass, s.position + s.mass_offset, psi, phi_r, s.inertia, s.mass_offset)
 
     def positions(self, eta: Float[Array, " n"]) -> Float[Array, "N 3"]:
         """Deformed mass-element positions `p_i(eta)` [m]."""

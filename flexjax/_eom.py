@@ -35,7 +35,7 @@ from ._geometry import skew
 from ._kinematics import body_to_earth, quaternion_rate
 from ._model import Model
 from ._state import State
-from ._structure import rigid_body_modes
+from ._structure import mass_matrix, rigid_body_modes
 
 STANDARD_GRAVITY = 9.80665  # [m/s^2]
 CouplingName = Literal["full", "none", "physical"]
@@ -45,8 +45,10 @@ class EOMSystem(eqx.Module):
     """Everything the vector field needs, derived once from a `Model`.
 
     `tensors` (modal form), `elements` (physical form), `rigid_modes` and
-    `shapes` (generalised forces from nodal loads, seed eq. 27), and the
-    inverse generalised mass `M_EE_inv` (identity for mass-normalised modes).
+    `shapes` (generalised forces from nodal loads, seed eq. 27), the
+    inverse generalised mass `M_EE_inv` (identity for mass-normalised modes),
+    and for loads recovery the grid positions, `MgR = M_gg,i Phi_R,i` per grid
+    and the inverse rigid-body mass matrix `M_RR_inv`.
     """
 
     tensors: CouplingTensors
@@ -54,16 +56,26 @@ class EOMSystem(eqx.Module):
     rigid_modes: Float[Array, "N 6 6"]
     shapes: Float[Array, "N 6 n"]
     M_EE_inv: Float[Array, "n n"]
+    grid_position: Float[Array, "N 3"]
+    MgR: Float[Array, "N 6 6"]
+    M_RR_inv: Float[Array, "6 6"]
 
     @classmethod
     def from_model(cls, model: Model) -> "EOMSystem":
         tensors = coupling_tensors(model)
+        rigid = rigid_body_modes(model.structure)
+        n = model.n_grids
+        blocks = mass_matrix(model.structure).reshape(n, 6, n, 6)[jnp.arange(n), :, jnp.arange(n), :]
+        MgR = blocks @ rigid  # M_gg,i Phi_R,i per grid
         return cls(
             tensors,
             MassElements.from_model(model),
-            rigid_body_modes(model.structure),
+            rigid,
             model.modes.shapes,
             jnp.linalg.inv(tensors.M_EE),
+            model.structure.position,
+            MgR,
+            jnp.linalg.inv(jnp.einsum("nki,nkj->ij", rigid, MgR)),
         )
 
     @property

@@ -73,6 +73,14 @@ class AbstractLoads(eqx.Module):
         """Initial `State.aero`, or `None` if the model has no states."""
         return None
 
+    def nodal(self, t, state, system) -> Float[Array, "N 6"]:
+        """The same loads as nodal forces and moments at the grids (N, 6), for
+        loads recovery; their generalised forces equal `__call__`'s."""
+        raise NotImplementedError(
+            f"{type(self).__name__} has no nodal form, so loads recovery (force summation) "
+            "cannot use it; give the loads as NodalLoads or use a model with a nodal form"
+        )
+
     def state_rate(self, t, state, system, accelerations):
         """Time derivative of `State.aero`; `accelerations = (V_dot,
         Omega_dot, eta_ddot)`."""
@@ -85,6 +93,9 @@ class NoLoads(AbstractLoads):
     def __call__(self, t, state, system) -> GeneralizedLoads:
         return GeneralizedLoads.zeros(state.eta.shape[0])
 
+    def nodal(self, t, state, system):
+        return jnp.zeros((system.shapes.shape[0], 6))
+
 
 class NodalLoads(AbstractLoads):
     """Nodal loads `P_g = fn(t, state)` of shape (N, 6): forces [N] and moments
@@ -94,6 +105,9 @@ class NodalLoads(AbstractLoads):
 
     def __call__(self, t, state, system) -> GeneralizedLoads:
         return generalized_from_nodal(self.fn(t, state), system.rigid_modes, system.shapes)
+
+    def nodal(self, t, state, system):
+        return jnp.asarray(self.fn(t, state))
 
 
 class BodyLoads(AbstractLoads):
@@ -119,6 +133,9 @@ class SumOfLoads(AbstractLoads):
         for part in self.parts:
             total = total + part(t, state, system)
         return total
+
+    def nodal(self, t, state, system):
+        return sum(part.nodal(t, state, system) for part in self.parts)
 
     def _stateful(self, system):
         owners = [p for p in self.parts if p.initial_state(system) is not None]

@@ -31,6 +31,10 @@ Layout, format version 1 (file attributes `format = "flexjax.model"`,
       /aero/aic/<i>/{k_per_m (K,), Q_real, Q_imag (K,P,P)}, attribute mach:
                     cached DLM influence matrices (flexjax.aero.with_aic)
 
+    /stations               optional: monitoring stations
+      /stations/{names (S,), point (S,3) [m], axes (S,3,3), outboard (S,N)}
+                    outboard = 1 for grids whose loads the station sums
+
 Body axes: x forward, y starboard, z down. A file with modes and no stiffness
 is valid. Every array is written as float64/int64 and read back unchanged, so
 `load_model(save_model(m, p))` equals `m` exactly.
@@ -91,6 +95,11 @@ def save_model(model: Model, path: str | os.PathLike) -> None:
             raise TypeError(f"cannot write stiffness of type {type(k).__name__}")
         if model.aero is not None:
             _write_aero(f, model.aero, np.asarray(s.grid_id))
+        if model.stations is not None:
+            st = f.create_group("stations")
+            for name in ("point", "axes", "outboard"):
+                _write(st, name, getattr(model.stations, name))
+            st.create_dataset("names", data=list(model.stations.names), dtype=h5py.string_dtype())
 
 
 _PANEL_FIELDS = ("corners", "load_point", "control_point", "normal", "area", "chord",
@@ -238,4 +247,15 @@ def load_model(path: str | os.PathLike) -> Model:
                     f"stiffness: attribute kind = {kind!r}, expected 'elements' or 'dense'"
                 )
         aero = _read_aero(f, grid_id) if "aero" in f else None
-    return validate_model(Model(structure, modes, stiffness, name, aero=aero))
+        stations = None
+        if "stations" in f:
+            from .loads._stations import Stations
+
+            outboard = _read(f, "stations/outboard", 2)
+            if outboard.shape[1] != len(grid_id):
+                raise ModelError(
+                    f"stations/outboard has {outboard.shape[1]} columns, structure/grid_id has {len(grid_id)}"
+                )
+            stations = Stations(jnp.asarray(_read(f, "stations/point", 2)), jnp.asarray(_read(f, "stations/axes", 3)),
+                                jnp.asarray(outboard), _strings(f, "stations/names"))
+    return validate_model(Model(structure, modes, stiffness, name, aero=aero, stations=stations))

@@ -8,6 +8,7 @@ from ._errors import ModelError
 from ._modes import Modes
 from ._structure import AbstractStiffness, Structure
 from .aero._loads import AeroModel
+from .loads._stations import Stations
 
 
 class Model(eqx.Module):
@@ -21,6 +22,7 @@ class Model(eqx.Module):
       `None` for a model given by its modes alone.
     - `aero`: aerodynamic panels and splines (`flexjax.aero.AeroModel`), or
       `None` for a structure-only model.
+    - `stations`: monitoring stations (`flexjax.loads.Stations`) or `None`.
     - `name`: a label.
 
     Every array is a pytree leaf, so `jax.grad` of a function of the model gives
@@ -33,6 +35,7 @@ class Model(eqx.Module):
     stiffness: AbstractStiffness | None = None
     name: str = eqx.field(static=True, default="")
     aero: AeroModel | None = None
+    stations: Stations | None = None
 
     def __check_init__(self):
         if self.modes.shapes.shape[0] != self.structure.n_grids:

@@ -49,6 +49,7 @@ class Result(eqx.Module):
     J: Float[Array, "T 3 3"]
     h: Float[Array, "T 3"]
     states: State
+    gravity: Float[Array, ""]
     coupling: str = eqx.field(static=True)
     case_name: str = eqx.field(static=True)
     model_name: str = eqx.field(static=True)
@@ -63,7 +64,8 @@ class Result(eqx.Module):
             if f"cases/{name}" in f:
                 del f[f"cases/{name}"]
             g = f.require_group("cases").create_group(name)
-            g.attrs.update(coupling=self.coupling, model=self.model_name, units="SI, body axes x fwd y stbd z down")
+            g.attrs.update(coupling=self.coupling, model=self.model_name, gravity_m_s2=float(self.gravity),
+                           units="SI, body axes x fwd y stbd z down")
             g["time"] = np.asarray(self.t)
             s = g.create_group("states")
             for k in ("position", "quaternion", "euler", "V", "Omega", "eta", "eta_dot",
@@ -158,7 +160,7 @@ def simulate(
         t=ts, position=ys.position, quaternion=ys.quaternion,
         euler=euler_from_quaternion(ys.quaternion), V=ys.V, Omega=ys.Omega,
         eta=ys.eta, eta_dot=ys.eta_dot, V_dot=V_dot, Omega_dot=Omega_dot,
-        eta_ddot=eta_ddot, J=J, h=h, states=ys, coupling=coupling.name,
+        eta_ddot=eta_ddot, J=J, h=h, states=ys, gravity=args.gravity, coupling=coupling.name,
         case_name=name or case.name,
         model_name=model.name if isinstance(model, Model) else "",
     )

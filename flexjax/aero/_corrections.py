@@ -90,10 +90,12 @@ class CoefficientCorrection(AbstractLoads):
         ])
         return monomials @ self.coefficients
 
-    def __call__(self, t, state, eom_system):
+    def nodal(self, t, state, eom_system):
         q = 0.5 * self.density * jnp.sum(state.V**2)
         fm = q * self.scale * self.increments(t, state)
         force, moment = fm[:3], fm[3:] + jnp.cross(self.arm, fm[:3])
         n_grids = eom_system.shapes.shape[0]
-        P = jnp.zeros((n_grids, 6)).at[self.grid].set(jnp.concatenate([force, moment]))
-        return generalized_from_nodal(P, eom_system.rigid_modes, eom_system.shapes)
+        return jnp.zeros((n_grids, 6)).at[self.grid].set(jnp.concatenate([force, moment]))
+
+    def __call__(self, t, state, eom_system):
+        return generalized_from_nodal(self.nodal(t, state, eom_system), eom_system.rigid_modes, eom_system.shapes)

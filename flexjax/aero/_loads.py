@@ -107,6 +107,8 @@ class AeroSystem(eqx.Module):
     control_rotation: Float[Array, "C P 3"]
     n_dot_u: Float[Array, "P n"]
     r_cross_n: Float[Array, "P 3"]
+    load_spline: RigidSpline
+    area: Float[Array, " P"]
     mach: float = eqx.field(static=True)
 
     @classmethod
@@ -132,7 +134,8 @@ class AeroSystem(eqx.Module):
         Q = jnp.asarray(Q)
         return cls(Q, G, G @ Q, panels.normal, panels.control_point, theta_j, u_j,
                    rotation, jnp.einsum("pk,pka->pa", panels.normal, u_j),
-                   jnp.cross(panels.control_point, panels.normal), float(mach))
+                   jnp.cross(panels.control_point, panels.normal), aero.load, panels.area,
+                   float(mach))
 
     def _tilt(self, eta, deflection):
         """Rotation of each panel normal by elastic rotation and controls."""
@@ -206,6 +209,16 @@ class QuasiSteadyAerodynamics(AbstractLoads):
         f = q * (s.GQ @ w)
         return GeneralizedLoads(f[:3], f[3:6], f[6:])
 
+    def nodal(self, t, state, eom_system):
+        """Panel forces `q A_j Delta cp_j n_j` carried to the grids by the spline."""
+        deflection, wind, _ = self.inputs(t, state)
+        s = self.system
+        w = s.normalwash(state.V, state.Omega, state.eta, state.eta_dot, deflection, wind)
+        q = 0.5 * self.density * jnp.sum(state.V**2)
+        force = (q * s.area * (s.Q @ w))[:, None] * s.normal
+        p_k = jnp.concatenate([force, jnp.zeros_like(force)], axis=1)
+        return s.load_spline.grid_loads(p_k, eom_system.shapes.shape[0])
+
 
 class UnsteadyAerodynamics(AbstractLoads):
     """Unsteady panel aerodynamics in the time domain through a Roger rational
@@ -274,8 +287,9 @@ class Thrust(AbstractLoads):
     force: Float[Array, "E 3"]
     throttle: Callable | None = None
 
-    def __call__(self, t, state, eom_system) -> GeneralizedLoads:
+    def nodal(self, t, state, eom_system):
         f = self.force if self.throttle is None else self.force * jnp.asarray(self.throttle(t, state))[:, None]
-        n_grids = eom_system.shapes.shape[0]
-        P = jnp.zeros((n_grids, 6)).at[self.grid, :3].add(f)
-        return generalized_from_nodal(P, eom_system.rigid_modes, eom_system.shapes)
+        return jnp.zeros((eom_system.shapes.shape[0], 6)).at[self.grid, :3].add(f)
+
+    def __call__(self, t, state, eom_system) -> GeneralizedLoads:
+        return generalized_from_nodal(self.nodal(t, state, eom_system), eom_system.rigid_modes, eom_system.shapes)

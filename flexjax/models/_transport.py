@@ -22,6 +22,7 @@ from .._structure import ElementStiffness, Structure, combine_mass_elements
 from ..aero._loads import AeroModel
 from ..aero._panels import ControlSurfaceSpec, SurfaceSpec, build_panels
 from ..aero._spline import rigid_spline
+from ..loads._stations import stations_from_cuts
 
 _Z = np.array([0.0, 0.0, 1.0])
 _Y = np.array([0.0, 1.0, 0.0])
@@ -278,7 +279,25 @@ def _generic_transport(
     control = rigid_spline(panels.control_point, centered.position, candidates, group, metric)
     area = float(np.sum(np.asarray(panels.area)[group <= 1]))
     aero = AeroModel(panels, load, control, area_m2=area, chord_m=area / (2 * span), span_m=2 * span)
-    return Model(centered, modes, stiffness, name="generic_transport", aero=aero)
+    # Monitoring stations: every wing element (12 per side), each pylon, every
+    # fuselage element, HTP and VTP roots; body axes; "outboard" = away from
+    # the fuselage grid at the wing root.
+    group_of = np.asarray(stiffness.group)
+    names = stiffness.group_names
+    elements = lambda g: list(np.flatnonzero(group_of == names.index(g)))
+    conn = np.asarray(stiffness.connectivity)
+    cuts = []
+    for side in ("right", "left"):
+        cuts += [(f"wing_{side}_{k:02d}", e) for k, e in enumerate(elements(f"wing_{side}"))]
+    for side in ("right", "left"):
+        for label_ in ("inner", "outer"):
+            cuts.append((f"pylon_{side}_{label_}", elements(f"pylon_{side}_{label_}")[0]))
+    cuts += [(f"fuselage_{k:02d}", e) for k, e in enumerate(elements("fuselage"))]
+    cuts += [("htp_right_root", elements("htp_right")[0]), ("htp_left_root", elements("htp_left")[0]),
+             ("vtp_root", elements("vtp")[0])]
+    stations = stations_from_cuts(centered.n_grids, conn, np.asarray(centered.position), cuts,
+                                  root=int(root(i_wing)[0]))
+    return Model(centered, modes, stiffness, name="generic_transport", aero=aero, stations=stations)
 
 
 def generic_transport(
@@ -326,6 +345,12 @@ def generic_transport(
     fuselage panels), inboard ailerons at 60-76 % and outboard ailerons at
     78-97 % semi-span aft of 75 % chord, elevators and rudder aft of 70 %
     chord; rigid-arm splines to the stick model (`flexjax.aero`).
+
+    Monitoring stations (`flexjax.loads`): `wing_<side>_00`..`_11` at the
+    inboard grid of each wing element (root to tip), `pylon_<side>_<inner|
+    outer>` at the pylon's wing grid, `fuselage_00`..`_17` (nose to tail),
+    `htp_<side>_root`, `vtp_root`; loads in body axes, summed over the side
+    away from the wing-root fuselage grid.
 
     The model is built once per distinct set of arguments and cached.
     """

@@ -1,0 +1,91 @@
+"""Monitoring stations: integrated (cut) loads.
+
+A station cuts the structure at one element. Its loads are the sum of the
+nodal loads on the outboard side (the side without the root grid) moved to
+the station point, in the station's axes:
+
+    F_s = T_s sum_{i out} F_i,     M_s = T_s sum_{i out} (M_i + (r_i - x_s) x F_i)
+
+with undeformed grid positions `r_i` (linear structure). Components are
+(Fx, Fy, Fz, Mx, My, Mz) [N, N m]; `T_s` rows are the station axes in body
+axes (identity: body axes).
+"""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+COMPONENTS = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
+
+
+class Stations(eqx.Module):
+    """`point (S, 3)` [m], `axes (S, 3, 3)` (rows: station x, y, z in body
+    axes), `outboard (S, N)` 1 for grids on the outboard side, `names`."""
+
+    point: Float[Array, "S 3"]
+    axes: Float[Array, "S 3 3"]
+    outboard: Float[Array, "S N"]
+    names: tuple[str, ...] = eqx.field(static=True)
+
+    @property
+    def n_stations(self) -> int:
+        return self.point.shape[0]
+
+    def index(self, name: str) -> int:
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise KeyError(f"no station {name!r}") from None
+
+    def loads(self, positions: Float[Array, "N 3"], nodal: Float[Array, "N 6"]) -> Float[Array, "S 6"]:
+        """Cut loads (S, 6) from nodal loads (N, 6) at grid positions (N, 3)."""
+        F, M = nodal[:, :3], nodal[:, 3:]
+        arm = positions[None, :, :] - self.point[:, None, :]  # (S, N, 3)
+        force = jnp.einsum("sn,nk->sk", self.outboard, F)
+        moment = jnp.einsum("sn,snk->sk", self.outboard, M[None] + jnp.cross(arm, F[None]))
+        return jnp.concatenate(
+            [jnp.einsum("sij,sj->si", self.axes, force), jnp.einsum("sij,sj->si", self.axes, moment)], axis=1
+        )
+
+    def history(self, positions, nodal: Float[Array, "T N 6"]) -> Float[Array, "T S 6"]:
+        return jax.vmap(lambda p: self.loads(positions, p))(nodal)
+
+
+def stations_from_cuts(
+    n_grids: int, connectivity: np.ndarray, positions: np.ndarray, cuts: list[tuple[str, int]], root: int,
+    axes: np.ndarray | None = None,
+) -> Stations:
+    """Stations cutting the element graph.
+
+    **Arguments:** `n_grids`; element `connectivity (E, 2)` (grid rows);
+    grid `positions (N, 3)`; `cuts` as `(name, element index)`; `root` the
+    grid row that defines "inboard"; optional `axes (S, 3, 3)`.
+    The station point is the cut element's node on the root side.
+    """
+    conn = np.asarray(connectivity)
+    neighbours = [[] for _ in range(n_grids)]
+    for e, (a, b) in enumerate(conn):
+        neighbours[a].append((b, e))
+        neighbours[b].append((a, e))
+    points, masks = [], []
+    for name, cut in cuts:
+        seen = np.zeros(n_grids, bool)
+        seen[root] = True
+        stack = [root]
+        while stack:  # the root side, without the cut element
+            g = stack.pop()
+            for h, e in neighbours[g]:
+                if e != cut and not seen[h]:
+                    seen[h] = True
+                    stack.append(h)
+        a, b = conn[cut]
+        if seen[a] == seen[b]:
+            raise ValueError(f"station {name!r}: element {cut} does not split the structure")
+        points.append(positions[a] if seen[a] else positions[b])
+        masks.append((~seen).astype(float))
+    s = len(cuts)
+    axes = np.broadcast_to(np.eye(3), (s, 3, 3)) if axes is None else np.asarray(axes)
+    return Stations(jnp.asarray(np.array(points)), jnp.asarray(axes), jnp.asarray(np.array(masks)),
+                    tuple(name for name, _ in cuts))
