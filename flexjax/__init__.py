@@ -68,3 +68,4 @@ from ._structure import (
 from ._validate import validate_model as validate_model
 
 __version__ = "0.1.0"
+from ._trim import Trim as Trim, TrimError as TrimError, trim as trim

@@ -10,7 +10,9 @@ normal over the airspeed `U = |V|`), linear in the small quantities:
             + n_j.v_gust(t, x_j) ] / U             gust, analytic in t, per panel
 
 `Delta cp = Q_jj w`, panel forces `q A_j Delta cp_j n_j` at the 1/4-chord
-load points with `q = rho U^2 / 2`, carried to the grids by the spline and
+load points with `q = rho U^2 / 2`, tilted to be normal to the airflow
+(`n_j - (n_j.V) V / U^2`, Kutta-Joukowski; without it, lift at incidence has
+no forward component and trim thrust balances the weight's component along x), carried to the grids by the spline and
 projected on the rigid-body and elastic modes by one dense matrix `G`
 (seed eq. 27, 57). Everything is precomputed in `AeroSystem`; the vector
 field only does matrix products.
@@ -109,6 +111,8 @@ class AeroSystem(eqx.Module):
     r_cross_n: Float[Array, "P 3"]
     load_spline: RigidSpline
     area: Float[Array, " P"]
+    r_load: Float[Array, "P 3"]
+    u_load: Float[Array, "P 3 n"]
     mach: float = eqx.field(static=True)
 
     @classmethod
@@ -135,7 +139,24 @@ class AeroSystem(eqx.Module):
         return cls(Q, G, G @ Q, panels.normal, panels.control_point, theta_j, u_j,
                    rotation, jnp.einsum("pk,pka->pa", panels.normal, u_j),
                    jnp.cross(panels.control_point, panels.normal), aero.load, panels.area,
-                   float(mach))
+                   r_load, trans_l, float(mach))
+
+    def lift_tilt(self, dynamic_pressure, cp, V) -> Float[Array, " k"]:
+        """Generalised force of the tilt of each panel force from its normal to
+        the direction normal to the airflow (Kutta-Joukowski), `f_j = q A_j cp_j
+        (n_j - (n_j.V) V / U^2)`: the part beyond `q A cp n`, i.e.
+        `-q A cp (n.V) V / U^2` at the load points. It gives the forward
+        component of lift at incidence that balances drag-free flight."""
+        a = dynamic_pressure * self.area * cp * (self.normal @ V) / jnp.sum(V**2)  # (P,)
+        force = -jnp.sum(a) * V
+        moment = -jnp.cross(a @ self.r_load, V)
+        modal = -jnp.einsum("p,pka,k->a", a, self.u_load, V)
+        return jnp.concatenate([force, moment, modal])
+
+    def panel_forces(self, dynamic_pressure, cp, V) -> Float[Array, "P 3"]:
+        """Panel forces at the load points, tilt included [N]."""
+        a = dynamic_pressure * self.area * cp
+        return a[:, None] * (self.normal - (self.normal @ V)[:, None] * V / jnp.sum(V**2))
 
     def _tilt(self, eta, deflection):
         """Rotation of each panel normal by elastic rotation and controls."""
@@ -206,16 +227,16 @@ class QuasiSteadyAerodynamics(AbstractLoads):
         s = self.system
         w = s.normalwash(state.V, state.Omega, state.eta, state.eta_dot, deflection, wind)
         q = 0.5 * self.density * jnp.sum(state.V**2)
-        f = q * (s.GQ @ w)
+        f = q * (s.GQ @ w) + s.lift_tilt(q, s.Q @ w, state.V)
         return GeneralizedLoads(f[:3], f[3:6], f[6:])
 
     def nodal(self, t, state, eom_system):
-        """Panel forces `q A_j Delta cp_j n_j` carried to the grids by the spline."""
+        """Panel forces (tilt included) carried to the grids by the spline."""
         deflection, wind, _ = self.inputs(t, state)
         s = self.system
         w = s.normalwash(state.V, state.Omega, state.eta, state.eta_dot, deflection, wind)
         q = 0.5 * self.density * jnp.sum(state.V**2)
-        force = (q * s.area * (s.Q @ w))[:, None] * s.normal
+        force = s.panel_forces(q, s.Q @ w, state.V)
         p_k = jnp.concatenate([force, jnp.zeros_like(force)], axis=1)
         return s.load_spline.grid_loads(p_k, eom_system.shapes.shape[0])
 
@@ -269,6 +290,8 @@ class UnsteadyAerodynamics(AbstractLoads):
         q = 0.5 * self.density * U**2
         b_U = self.rfa.semichord_m / U
         f = q * (self.rfa.A0 @ w + b_U * (self.rfa.A1 @ rest) + jnp.sum(state.aero, axis=0))
+        # The lift tilt (second order) from the quasi-steady pressures.
+        f = f + self.system.lift_tilt(q, self.system.Q @ w, state.V)
         return GeneralizedLoads(f[:3], f[3:6], f[6:], added_mass=-q * b_U * (self.rfa.A1 @ W))
 
     def state_rate(self, t, state, eom_system, accelerations):

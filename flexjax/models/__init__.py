@@ -1,3 +1,3 @@
 """Embedded aircraft models."""
 
-from ._transport import generic_transport as generic_transport
+from ._transport import generic_transport as generic_transport, transport_aero_correction as transport_aero_correction

@@ -358,3 +358,30 @@ def generic_transport(
         int(n_modes), float(fuel_mass_kg), float(payload_mass_kg),
         float(engine_mass_kg), float(damping_ratio), float(wing_stiffness_scale), str(aero_mesh),
     )
+
+
+def transport_aero_correction(model: Model, mach: float, altitude_m: float = 0.0):
+    """A documented example aerodynamic database for the generic transport
+    (seed section IV): increments the panel method lacks, as polynomials in
+    angle of attack and sideslip [rad] (`flexjax.aero.CoefficientCorrection`),
+    the same at Mach 0.2..0.9, about the wing-root fuselage grid:
+
+    - drag, body axes: `Delta C_X = -(0.018 + 1.1 alpha^2)` (C_D0 and
+      induced drag `K C_L^2` with `C_L ~ 5 alpha`, `K ~ 0.045`);
+    - a nonlinear rolling moment `Delta C_l = -0.10 alpha beta`
+      (the dihedral effect growing with incidence);
+    - a side force `Delta C_Y = -0.3 beta |beta|`-like term as `-0.3 beta^2`
+      is not odd in beta, so the example keeps the odd `Delta C_Y = -0.2 beta^3`.
+
+    Illustrative numbers, not data of any aircraft.
+    """
+    from ..aero._corrections import CoefficientCorrection
+
+    exponents = [[0, 0], [2, 0], [1, 1], [0, 3]]
+    coefficients = np.zeros((2, 4, 6))
+    coefficients[:, 0, 0] = -0.018
+    coefficients[:, 1, 0] = -1.1
+    coefficients[:, 2, 3] = -0.10
+    coefficients[:, 3, 1] = -0.2
+    reference = np.asarray(model.structure.position[model.structure.index_of(1009)[0]])
+    return CoefficientCorrection(exponents, coefficients, [0.2, 0.9], mach, model, reference, altitude_m)

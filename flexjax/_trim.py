@@ -1,0 +1,139 @@
+"""Trim: level flight and the steady symmetric pull-up at load factor n_z.
+
+Unknowns: angle of attack `alpha`, elevator deflection (both sides, trailing
+edge down positive), total thrust (along body x at the engines) and, for a
+flexible trim, the static elastic deformation `eta`. Flight path horizontal
+(theta = alpha), wings level, pitch rate `q = g (n_z - cos alpha) / (U cos
+alpha)` so that the load factor `n_z = (q U cos alpha + g cos theta) / g`
+is exactly the one asked for. The equations are the accelerations of the
+equations of motion (the chosen coupling, quasi-steady aerodynamics, gravity,
+thrust): `V_dot_x = V_dot_z = Omega_dot_y = 0` and `eta_ddot = 0`, solved by
+Newton's method (optimistix) with the exact Jacobian.
+"""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+from jaxtyping import Array, Float
+
+from ._eom import EOMSystem, STANDARD_GRAVITY, VectorFieldArgs, get_coupling, vector_field
+from ._external import SumOfLoads
+from ._kinematics import quaternion_from_euler
+from ._state import State
+from .aero._loads import AeroSystem, QuasiSteadyAerodynamics, Thrust
+
+
+class TrimError(RuntimeError):
+    """No trim exists within the limits; the message says which limit."""
+
+
+class Trim(eqx.Module):
+    """A trimmed flight condition.
+
+    `state` (the initial state for a simulation), `alpha` [rad], `controls
+    (C,)` [rad] (every control surface; elevators at trim), `thrust_N`
+    (total), `engines` (grid rows), `airspeed` [m/s], `altitude_m`,
+    `load_factor` achieved, `residual` (max |acceleration residual|), `coupling`.
+    """
+
+    state: State
+    alpha: Float[Array, ""]
+    controls: Float[Array, " C"]
+    thrust_N: Float[Array, ""]
+    engines: Float[Array, " E"]
+    airspeed: float = eqx.field(static=True)
+    altitude_m: float = eqx.field(static=True)
+    load_factor: float = eqx.field(static=True)
+    residual: float = eqx.field(static=True)
+    coupling: str = eqx.field(static=True)
+
+    def thrust_loads(self) -> Thrust:
+        e = self.engines.shape[0]
+        return Thrust(self.engines, jnp.tile(jnp.stack([self.thrust_N / e, 0.0, 0.0]), (e, 1)))
+
+
+def _elevator_map(aero_system: AeroSystem, names, elevators) -> np.ndarray:
+    missing = [e for e in elevators if e not in names]
+    if missing:
+        raise ValueError(f"trim: no control surfaces {missing}; the model has {names}")
+    return np.array([1.0 if n in elevators else 0.0 for n in names])
+
+
+def trim(
+    model,
+    aero_system: AeroSystem,
+    *,
+    airspeed: float,
+    altitude_m: float = 0.0,
+    load_factor: float = 1.0,
+    coupling: str = "full",
+    flexible: bool = True,
+    elevators: tuple[str, ...] = ("elevator_right", "elevator_left"),
+    engines: tuple[int, ...] = (4001, 4002, 4003, 4004),
+    elevator_limit_deg: float = 30.0,
+    alpha_limit_deg: float = 15.0,
+    max_thrust_N: float | None = None,
+    extra_loads=None,
+    eom_system: EOMSystem | None = None,
+) -> Trim:
+    """Trim `model` at `airspeed` [m/s] and `altitude_m` in level flight
+    (`load_factor = 1`) or a steady symmetric pull-up (the seed: 1.67).
+
+    **Raises:** `TrimError` if Newton's method does not converge, or the
+    solution needs more than the elevator, angle-of-attack or thrust limits
+    (`max_thrust_N` default: 40 % of the weight). `extra_loads`: further
+    steady load models in the balance, e.g. a drag correction
+    (`flexjax.models.transport_aero_correction`).
+    """
+    eom = EOMSystem.from_model(model) if eom_system is None else eom_system
+    names = model.aero.panels.control_names
+    elevator = jnp.asarray(_elevator_map(aero_system, names, elevators))
+    rows = jnp.asarray(model.structure.index_of(list(engines)))
+    n = model.n_modes
+    g = STANDARD_GRAVITY
+    weight = float(eom.tensors.mass) * g
+    thrust_ref = 0.1 * weight
+    U = float(airspeed)
+
+    def flight(x):
+        alpha, de, thrust, eta = x[0], x[1], x[2] * thrust_ref, x[3:] if flexible else jnp.zeros(n)
+        q = g * (load_factor - jnp.cos(alpha)) / (U * jnp.cos(alpha))
+        V = U * jnp.stack([jnp.cos(alpha), 0.0, jnp.sin(alpha)])
+        state = State(jnp.zeros(3), quaternion_from_euler(jnp.stack([0.0, alpha, 0.0])), V,
+                      jnp.stack([0.0, q, 0.0]), eta, jnp.zeros(n))
+        controls = de * elevator
+        thrust_model = Thrust(rows, jnp.tile(jnp.stack([thrust / rows.shape[0], 0.0, 0.0]), (rows.shape[0], 1)))
+        aero = QuasiSteadyAerodynamics(aero_system, altitude_m, controls=lambda t, y: controls)
+        parts = (aero, thrust_model) + (() if extra_loads is None else (extra_loads,))
+        return state, controls, thrust, SumOfLoads(parts)
+
+    def residual(x, args):
+        state, _, _, loads = flight(x)
+        d = vector_field(0.0, state, VectorFieldArgs(eom, get_coupling(coupling), loads, jnp.asarray(g)))
+        r = jnp.stack([d.V[0], d.V[2], d.Omega[1] * U])
+        return jnp.concatenate([r, d.eta_dot]) if flexible else r
+
+    x0 = jnp.concatenate([jnp.array([0.05, 0.0, 0.5]), jnp.zeros(n if flexible else 0)])
+    sol = optx.root_find(residual, optx.Newton(rtol=1e-11, atol=1e-9), x0, max_steps=50, throw=False)
+    x = sol.value
+    res = float(jnp.max(jnp.abs(residual(x, None))))
+    alpha, de, thrust = float(x[0]), float(x[1]), float(x[2]) * thrust_ref
+    where = f"n_z = {load_factor}, U = {U} m/s, altitude {altitude_m} m"
+    if sol.result != optx.RESULTS.successful or not np.isfinite(res) or res > 1e-6:
+        raise TrimError(f"trim did not converge at {where}: residual {res:.3e} ({optx.RESULTS[sol.result]})")
+    max_thrust = 0.4 * weight if max_thrust_N is None else max_thrust_N
+    for value, limit, what in (
+        (np.degrees(de), elevator_limit_deg, "elevator [deg]"),
+        (np.degrees(alpha), alpha_limit_deg, "angle of attack [deg]"),
+    ):
+        if abs(value) > limit:
+            raise TrimError(f"no trim within control limits at {where}: {what} {value:.2f} needed, limit +-{limit}")
+    if not -1e-9 * weight <= thrust <= max_thrust:
+        raise TrimError(f"no trim within thrust limits at {where}: {thrust:.0f} N needed, range 0..{max_thrust:.0f} N")
+    state, controls, _, _ = flight(x)
+    q, V = float(state.Omega[1]), state.V
+    n_achieved = float((q * U * np.cos(alpha) + g * np.cos(alpha)) / g)
+    return Trim(state, jnp.asarray(alpha), controls, jnp.asarray(thrust), rows, U, float(altitude_m),
+                n_achieved, res, coupling)
