@@ -54,11 +54,20 @@ class Result(eqx.Module):
     case_name: str = eqx.field(static=True)
     model_name: str = eqx.field(static=True)
 
-    def save(self, path: str | os.PathLike, name: str | None = None, mode: str = "a") -> None:
-        """Write to HDF5 group `/cases/<name>` (default: the case name):
-        `time`, `states/{position,quaternion,euler,V,Omega,eta,eta_dot,V_dot,
-        Omega_dot,eta_ddot}`, `coupling/{J,h}`; attributes `coupling`, `model`,
-        `units`. An existing group of that name is replaced."""
+    def save(self, path: str | os.PathLike, name: str | None = None, mode: str = "a", *,
+             controls=None, control_names=(), station_loads=None, station_names=(),
+             nodal_loads=None, loads_method: str | None = None) -> None:
+        """Write to HDF5 group `/cases/<name>` (default: the case name).
+
+        Layout: `time (T,)` [s]; `states/{position, quaternion, euler, V,
+        Omega, eta, eta_dot, V_dot, Omega_dot, eta_ddot, aero}`;
+        `coupling/{J (T,3,3), h (T,3)}`; optional `controls/deflection (T, C)`
+        [rad] with `controls/names`; `stations/loads (T, S, 6)` [N, N m]
+        (Fx Fy Fz Mx My Mz) with `stations/names`; `nodal_loads (T, N, 6)`.
+        Attributes: `coupling`, `model`, `gravity_m_s2`, `loads_method`,
+        `units`. An existing group of that name is replaced; the rest of the
+        file is kept (write the model first with `save_model` to make the file
+        self-contained: `load_model` reads it back)."""
         name = name or self.case_name
         with h5py.File(path, mode) as f:
             if f"cases/{name}" in f:
@@ -71,8 +80,23 @@ class Result(eqx.Module):
             for k in ("position", "quaternion", "euler", "V", "Omega", "eta", "eta_dot",
                       "V_dot", "Omega_dot", "eta_ddot"):
                 s[k] = np.asarray(getattr(self, k))
+            s["aero"] = np.asarray(self.states.aero)
             c = g.create_group("coupling")
             c["J"], c["h"] = np.asarray(self.J), np.asarray(self.h)
+            if loads_method is not None:
+                g.attrs["loads_method"] = loads_method
+            strings = h5py.string_dtype()
+            if controls is not None:
+                ctl = g.create_group("controls")
+                ctl["deflection"] = np.asarray(controls)
+                ctl.create_dataset("names", data=list(control_names), dtype=strings)
+            if station_loads is not None:
+                st = g.create_group("stations")
+                st["loads"] = np.asarray(station_loads)
+                st.create_dataset("names", data=list(station_names), dtype=strings)
+                st.create_dataset("components", data=["Fx", "Fy", "Fz", "Mx", "My", "Mz"], dtype=strings)
+            if nodal_loads is not None:
+                g["nodal_loads"] = np.asarray(nodal_loads)
 
 
 def _outputs(args: VectorFieldArgs, ts, ys: State):

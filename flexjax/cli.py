@@ -23,6 +23,13 @@ def _info(args) -> int:
     return 0
 
 
+def _demo(args) -> int:
+    from ._demo import run_demo
+
+    run_demo(args.out, aero_mesh="coarse" if args.coarse else "default", n_modes=args.n_modes)
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="flexjax",
@@ -33,6 +40,17 @@ def main(argv=None) -> int:
     p.add_argument("model", nargs="?", help="model HDF5 file (default: the embedded generic transport)")
     p.add_argument("--save", metavar="PATH", help="also write the model to this HDF5 file")
     p.set_defaults(run=_info)
+    p = sub.add_parser(
+        "demo",
+        help="the seed's example: 1.67 g pull-up, CS 25.349 roll, coupled vs uncoupled loads",
+        description="Trim the generic transport at 1.67 g, fly the roll maneuver with full and with no "
+        "inertial coupling, recover loads (coupled and conventional force summation) and write "
+        "results.h5 plus PNG figures.",
+    )
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--coarse", action="store_true", help="coarse panel mesh (100 panels) for a quick run")
+    p.add_argument("--n-modes", type=int, default=30, help="elastic modes (default 30)")
+    p.set_defaults(run=_demo)
     args = parser.parse_args(argv)
     return args.run(args)
 

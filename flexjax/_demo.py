@@ -1,0 +1,167 @@
+"""The seed's example in one call: a 25.349 roll maneuver from a 1.67 g
+pull-up, coupled versus uncoupled, with consistent force-summation loads."""
+
+import pathlib
+import time
+
+import jax.numpy as jnp
+import numpy as np
+
+from . import aero, loads
+from ._eom import EOMSystem
+from ._io import save_model
+from ._simulate import simulate
+from ._trim import trim
+from .cases import roll_maneuver
+from .models import generic_transport, transport_aero_correction
+
+
+def run_demo(out_dir, *, aero_mesh: str = "default", n_modes: int = 30, altitude_m: float = 3000.0,
+             mach: float = 0.55, load_factor: float = 1.67, aileron_deg: float = 15.0,
+             say=print) -> dict:
+    """Trim at `load_factor`, fly the roll maneuver with coupling "full"
+    (loads: coupled FSM) and "none" (loads: conventional FSM), write
+    `results.h5` (the model and both cases) and PNG figures to `out_dir`,
+    print a table of the largest differences; returns a summary dict."""
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+    model = generic_transport(n_modes=n_modes, aero_mesh=aero_mesh)
+    U = mach * float(aero.isa(altitude_m).speed_of_sound)
+    say(f"model: {model.n_grids} grids, {model.n_modes} modes, {model.aero.panels.n_panels} panels; "
+        f"flight: Mach {mach}, {U:.1f} m/s, {altitude_m:.0f} m, n_z {load_factor}")
+    aero_system = aero.AeroSystem.from_model(model, mach)
+    eom = EOMSystem.from_model(model)
+    names = model.aero.panels.control_names
+    correction = transport_aero_correction(model, mach, altitude_m)
+    path = out / "results.h5"
+    save_model(model, path)
+    runs = {}
+    for coupling, method in (("full", "fsm"), ("none", "conventional")):
+        t0 = time.perf_counter()
+        tr = trim(model, aero_system, airspeed=U, altitude_m=altitude_m, load_factor=load_factor,
+                  coupling=coupling, extra_loads=correction, eom_system=eom)
+        case = roll_maneuver(tr, aero_system, names, aileron_deg=aileron_deg, extra=correction,
+                             label=f"roll_{coupling}")
+        r = simulate(eom, case, coupling=coupling, n_out=301)
+        L = loads.nodal_loads(eom, r, loads.external_nodal_loads(case.loads, eom, r), method=method)
+        S = model.stations.history(eom.grid_position, L)
+        res = loads.residuals(eom, r, L)
+        controls = np.stack([np.asarray(case.controls(t)) for t in np.asarray(r.t)])
+        r.save(path, case.name, controls=controls, control_names=names, station_loads=S,
+               station_names=model.stations.names, nodal_loads=L, loads_method=method)
+        runs[coupling] = dict(result=r, nodal=np.asarray(L), stations=np.asarray(S), controls=controls,
+                              residual=res, trim=tr)
+        say(f"{coupling:>4s}: trim alpha {np.degrees(float(tr.alpha)):.2f} deg, elevator "
+            f"{np.degrees(float(tr.controls[names.index('elevator_right')])):.2f} deg, thrust "
+            f"{float(tr.thrust_N) / 1e3:.0f} kN; max roll rate {np.degrees(float(r.Omega[:, 0].max())):.1f} deg/s; "
+            f"{method} identities: elastic {float(res['elastic'].max()):.1e}, rigid {float(res['rigid'].max()):.1e} "
+            f"({time.perf_counter() - t0:.1f} s)")
+    table = _difference_table(model, runs)
+    say("\nlargest coupled-vs-uncoupled differences of peak station loads (|peak| > 5 % of the component's maximum):")
+    say(f"  {'station':22s} {'comp':4s} {'coupled':>12s} {'uncoupled':>12s} {'diff':>8s}")
+    for row in table[:12]:
+        say(f"  {row['station']:22s} {row['component']:4s} {row['coupled']:12.4g} {row['uncoupled']:12.4g} "
+            f"{100 * row['relative']:+7.2f}%")
+    figures = _figures(model, runs, out)
+    say(f"\nwritten {path} and {len(figures)} figures to {out} ({time.perf_counter() - t_start:.0f} s)")
+    return {"results": str(path), "figures": [str(f) for f in figures], "table": table,
+            "residuals": {c: {k: float(v.max()) for k, v in runs[c]["residual"].items()} for c in runs}}
+
+
+def _difference_table(model, runs):
+    comps = loads.COMPONENTS
+    peak = {c: np.abs(runs[c]["stations"]).max(axis=0) for c in runs}  # (S, 6)
+    scale = np.maximum(peak["full"], peak["none"]).max(axis=0)  # per component
+    rows = []
+    for s, name in enumerate(model.stations.names):
+        for k, comp in enumerate(comps):
+            a, b = peak["full"][s, k], peak["none"][s, k]
+            if max(a, b) > 0.05 * scale[k]:
+                rows.append(dict(station=name, component=comp, coupled=float(a), uncoupled=float(b),
+                                 relative=float((a - b) / b)))
+    return sorted(rows, key=lambda r: -abs(r["relative"]))
+
+
+def _figures(model, runs, out):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    style = {"full": dict(color="C0", label="coupled (full)"), "none": dict(color="C3", ls="--", label="uncoupled (mean axes)")}
+    files = []
+
+    def save(fig, name):
+        fig.tight_layout()
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        files.append(out / name)
+
+    names = model.aero.panels.control_names
+    fig, ax = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
+    for c, run in runs.items():
+        r = run["result"]
+        ax[0].plot(r.t, np.degrees(r.Omega[:, 0]), **style[c])
+        ax[1].plot(r.t, np.degrees(r.Omega_dot[:, 0]), **style[c])
+        ax[2].plot(r.t, np.degrees(run["controls"][:, names.index("aileron_outboard_left")]), **style[c])
+    ax[0].set_ylabel("roll rate p [deg/s]")
+    ax[1].set_ylabel("roll acceleration [deg/s^2]")
+    ax[2].set_ylabel("left aileron [deg]\n(trailing edge down)")
+    ax[2].set_xlabel("time [s]")
+    ax[0].legend()
+    ax[0].set_title("CS 25.349 roll maneuver from a 1.67 g pull-up")
+    save(fig, "roll_rate_acceleration_aileron.png")
+
+    fig, ax = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+    for c, run in runs.items():
+        r = run["result"]
+        ax[0].plot(r.t, r.J[:, 0, 1], **style[c])
+        ax[1].plot(r.t, r.J[:, 1, 2], **style[c])
+    ax[0].set_ylabel("J_xy [kg m^2]")
+    ax[1].set_ylabel("J_yz [kg m^2]")
+    ax[1].set_xlabel("time [s]")
+    ax[0].legend()
+    ax[0].set_title("inertia tensor of the deformed aircraft (uncoupled: J0)")
+    save(fig, "inertia_products.png")
+
+    engine = int(model.structure.index_of(4002)[0])
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for c, run in runs.items():
+        ax.plot(run["result"].t, run["nodal"][:, engine, 1] / 1e3, **style[c])
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("lateral nodal force Fy [kN]")
+    ax.set_title("outer pylon node (right outer engine, grid 4002)")
+    ax.legend()
+    save(fig, "outer_pylon_lateral_force.png")
+
+    st = model.stations
+    wing = [i for i, n in enumerate(st.names) if n.startswith("wing_right_")]
+    y = np.asarray(st.point)[wing, 1]
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
+    for k, comp in ((0, 1), (1, 2)):
+        for c, run in runs.items():
+            s = run["stations"][:, wing, comp] / 1e3
+            ax[k].plot(y, s.max(0), marker="o", ms=3, **style[c])
+            ax[k].plot(y, s.min(0), marker="v", ms=3, **{**style[c], "label": None})
+        ax[k].set_xlabel("station y [m] (right wing)")
+        ax[k].set_ylabel(f"{loads.COMPONENTS[comp]} envelope [kN] (max, min)")
+        ax[k].grid(alpha=0.3)
+    ax[0].set_title("wing shear Fy")
+    ax[1].set_title("wing shear Fz")
+    ax[0].legend()
+    save(fig, "wing_shear_envelopes.png")
+
+    peak = {c: np.abs(run["nodal"][:, :, :3]).max(axis=0) for c, run in runs.items()}
+    rel = (peak["full"] - peak["none"]) / np.maximum(peak["none"], 1e-3 * peak["none"].max(axis=0))
+    ids = np.asarray(model.structure.grid_id)
+    fig, ax = plt.subplots(figsize=(12, 4))
+    x = np.arange(len(ids))
+    for k, comp in enumerate(("Fx", "Fy", "Fz")):
+        ax.bar(x + (k - 1) * 0.28, 100 * rel[:, k], width=0.28, label=comp)
+    ax.set_xticks(x[::2], ids[::2], rotation=90, fontsize=7)
+    ax.set_ylabel("max nodal force: coupled vs uncoupled [%]")
+    ax.set_xlabel("grid id (1xxx fuselage, 2xxx/3xxx wings, 4xxx engines, 5-7xxx tails)")
+    ax.legend()
+    save(fig, "nodal_force_differences.png")
+    return files
