@@ -73,9 +73,10 @@ class AbstractLoads(eqx.Module):
         """Initial `State.aero`, or `None` if the model has no states."""
         return None
 
-    def nodal(self, t, state, system) -> Float[Array, "N 6"]:
+    def nodal(self, t, state, system, accelerations=None) -> Float[Array, "N 6"]:
         """The same loads as nodal forces and moments at the grids (N, 6), for
-        loads recovery; their generalised forces equal `__call__`'s."""
+        loads recovery; their generalised forces equal `__call__`'s (with the
+        added-mass part evaluated at `accelerations`)."""
         raise NotImplementedError(
             f"{type(self).__name__} has no nodal form, so loads recovery (force summation) "
             "cannot use it; give the loads as NodalLoads or use a model with a nodal form"
@@ -93,7 +94,7 @@ class NoLoads(AbstractLoads):
     def __call__(self, t, state, system) -> GeneralizedLoads:
         return GeneralizedLoads.zeros(state.eta.shape[0])
 
-    def nodal(self, t, state, system):
+    def nodal(self, t, state, system, accelerations=None):
         return jnp.zeros((system.shapes.shape[0], 6))
 
 
@@ -106,7 +107,7 @@ class NodalLoads(AbstractLoads):
     def __call__(self, t, state, system) -> GeneralizedLoads:
         return generalized_from_nodal(self.fn(t, state), system.rigid_modes, system.shapes)
 
-    def nodal(self, t, state, system):
+    def nodal(self, t, state, system, accelerations=None):
         return jnp.asarray(self.fn(t, state))
 
 
@@ -134,8 +135,8 @@ class SumOfLoads(AbstractLoads):
             total = total + part(t, state, system)
         return total
 
-    def nodal(self, t, state, system):
-        return sum(part.nodal(t, state, system) for part in self.parts)
+    def nodal(self, t, state, system, accelerations=None):
+        return sum(part.nodal(t, state, system, accelerations) for part in self.parts)
 
     def _stateful(self, system):
         owners = [p for p in self.parts if p.initial_state(system) is not None]

@@ -125,3 +125,34 @@ def test_default_aircraft_flies_through_a_vertical_gust(unsteady):
     assert 0.5 < dn_unsteady < dn_quasi < 1.6, (dn_unsteady, dn_quasi)
     # Elastic modes respond, wing bending first.
     assert float(jnp.abs(r.eta[:, 0]).max()) > 1.0
+
+
+def test_nodal_rfa_gives_consistent_unsteady_loads(unsteady):
+    """A nodal RFA (lag states per grid DOF): its generalised matrices are the
+    projections of the generalised fit, and force summation with unsteady
+    aerodynamics satisfies both identities."""
+    model, system, rfa = unsteady
+    k_fit = np.asarray(rfa.k_reduced)
+    b = 0.5 * model.aero.chord_m
+    Q_k = aero.dlm_aic(model.aero.panels, MACH, k_fit / b)
+    nodal = aero.fit_model_rfa(model, system, k_reduced=k_fit, n_poles=16, Q_k=Q_k, nodal=True)
+    assert nodal.A.shape == (16, 6 * model.n_grids, model.aero.panels.n_panels)
+    for a, g in ((nodal.A0, rfa.A0), (nodal.A1, rfa.A1), (nodal.A[3], rfa.A[3])):
+        assert_close(nodal.projection @ a, g, 1e-10)
+    eom = flexjax.EOMSystem.from_model(model)
+    n = model.n_modes
+    gust = aero.OneMinusCosineGust(30.0, 10.0, (0.0, 0.0, -1.0), float(model.aero.panels.control_point[:, 0].max()), U)
+    loads_model = aero.UnsteadyAerodynamics(system, nodal, 0.0, gust=gust)
+    case = flexjax.cases.FreeFlight([U, 0, 0], [0.0, 0, 0], jnp.zeros(n), jnp.zeros(n), 0.6, gravity=False,
+                                    external=loads_model)
+    r = flexjax.simulate(eom, case, n_out=13)
+    ext = flexjax.loads.external_nodal_loads(loads_model, eom, r)
+    res = flexjax.loads.residuals(eom, r, flexjax.loads.nodal_loads(eom, r, ext))
+    assert float(res["elastic"].max()) < 1e-8 and float(res["rigid"].max()) < 1e-8
+    # The generalised-row RFA flies the same trajectory.
+    r_gen = flexjax.simulate(eom, flexjax.cases.FreeFlight([U, 0, 0], [0.0, 0, 0], jnp.zeros(n), jnp.zeros(n), 0.6,
+                                                           gravity=False, external=aero.UnsteadyAerodynamics(system, rfa, 0.0, gust=gust)),
+                             n_out=13)
+    assert_close(r.eta, r_gen.eta, 1e-6)
+    with pytest.raises(NotImplementedError, match="nodal=True"):
+        aero.UnsteadyAerodynamics(system, rfa, 0.0).nodal(0.0, r.states, eom, (r.V_dot[0], r.Omega_dot[0], r.eta_ddot[0]))

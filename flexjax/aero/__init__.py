@@ -29,6 +29,7 @@ from ._rfa import (
     default_reduced_frequencies as default_reduced_frequencies,
     fit_model_rfa as fit_model_rfa,
     fit_rfa as fit_rfa,
+    nodal_pressure_matrix as nodal_pressure_matrix,
 )
 from ._spline import RigidSpline as RigidSpline, rigid_spline as rigid_spline
 from ._corrections import CoefficientCorrection as CoefficientCorrection

@@ -90,7 +90,7 @@ class CoefficientCorrection(AbstractLoads):
         ])
         return monomials @ self.coefficients
 
-    def nodal(self, t, state, eom_system):
+    def nodal(self, t, state, eom_system, accelerations=None):
         q = 0.5 * self.density * jnp.sum(state.V**2)
         fm = q * self.scale * self.increments(t, state)
         force, moment = fm[:3], fm[3:] + jnp.cross(self.arm, fm[:3])

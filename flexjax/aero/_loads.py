@@ -230,7 +230,7 @@ class QuasiSteadyAerodynamics(AbstractLoads):
         f = q * (s.GQ @ w) + s.lift_tilt(q, s.Q @ w, state.V)
         return GeneralizedLoads(f[:3], f[3:6], f[6:])
 
-    def nodal(self, t, state, eom_system):
+    def nodal(self, t, state, eom_system, accelerations=None):
         """Panel forces (tilt included) carried to the grids by the spline."""
         deflection, wind, _ = self.inputs(t, state)
         s = self.system
@@ -249,8 +249,14 @@ class UnsteadyAerodynamics(AbstractLoads):
 
     with `w_dot` analytic: its acceleration part `A1 (b/U) W a` is returned as
     added mass (moved to the left-hand side of the equations of motion), the
-    lag states live in `State.aero` with shape `(L, 6+n)`. Control rates are
+    lag states live in `State.aero` with shape `(L, rows)`. Control rates are
     the time derivative of `controls(t, state)` at fixed state.
+
+    The RFA rows are either the generalised coordinates (`fit_model_rfa`, 6+n
+    rows: fastest) or the grid DOFs (`fit_model_rfa(..., nodal=True)`, 6N
+    rows): then `nodal` gives the unsteady grid loads for force summation and
+    the generalised forces are their projection `Phi' F`, so the loads
+    identities hold exactly.
 
     **Arguments:** as `QuasiSteadyAerodynamics`, plus `rfa` fitted for the
     same model and Mach number.
@@ -263,9 +269,16 @@ class UnsteadyAerodynamics(AbstractLoads):
     gust: OneMinusCosineGust | None = None
 
     def __init__(self, system, rfa, altitude_m=0.0, controls=None, gust=None):
+        rows, k = rfa.A0.shape[0], system.G.shape[0]
+        if (rfa.projection is None and rows != k) or (rfa.projection is not None and rfa.projection.shape[0] != k):
+            raise ValueError(f"UnsteadyAerodynamics: the RFA's {rows} rows do not fit this model ({k} coordinates)")
         self.system, self.rfa = system, rfa
         self.density = isa(altitude_m).density
         self.controls, self.gust = controls, gust
+
+    @property
+    def projection(self):
+        return self.rfa.projection
 
     def initial_state(self, eom_system):
         return jnp.zeros(self.rfa.A.shape[:2])
@@ -284,15 +297,41 @@ class UnsteadyAerodynamics(AbstractLoads):
         return self.system.normalwash_rate(
             state.V, state.Omega, state.eta, state.eta_dot, deflection, wind, deflection_rate, wind_rate)
 
-    def __call__(self, t, state, eom_system) -> GeneralizedLoads:
+    def _rows(self, t, state):
+        """Row forces without the acceleration part, and its matrix."""
         w, W, rest = self._inputs(t, state)
         U = jnp.linalg.norm(state.V)
         q = 0.5 * self.density * U**2
         b_U = self.rfa.semichord_m / U
         f = q * (self.rfa.A0 @ w + b_U * (self.rfa.A1 @ rest) + jnp.sum(state.aero, axis=0))
+        return f, q * b_U * (self.rfa.A1 @ W), q, w
+
+    def __call__(self, t, state, eom_system) -> GeneralizedLoads:
+        f, f_per_acc, q, w = self._rows(t, state)
+        if self.projection is not None:
+            f, f_per_acc = self.projection @ f, self.projection @ f_per_acc
         # The lift tilt (second order) from the quasi-steady pressures.
         f = f + self.system.lift_tilt(q, self.system.Q @ w, state.V)
-        return GeneralizedLoads(f[:3], f[3:6], f[6:], added_mass=-q * b_U * (self.rfa.A1 @ W))
+        return GeneralizedLoads(f[:3], f[3:6], f[6:], added_mass=-f_per_acc)
+
+    def nodal(self, t, state, eom_system, accelerations=None):
+        """Unsteady grid loads (N, 6) (nodal RFA only), including the part
+        proportional to the accelerations (pass them: `(V_dot, Omega_dot,
+        eta_ddot)`)."""
+        if self.projection is None:
+            raise NotImplementedError(
+                "UnsteadyAerodynamics: this RFA has generalised rows only; fit it with "
+                "fit_model_rfa(..., nodal=True) to recover nodal and station loads"
+            )
+        if accelerations is None:
+            raise ValueError("UnsteadyAerodynamics.nodal needs the accelerations (V_dot, Omega_dot, eta_ddot)")
+        f, f_per_acc, q, w = self._rows(t, state)
+        f = f + f_per_acc @ jnp.concatenate(accelerations)
+        s = self.system
+        tilt = s.panel_forces(q, s.Q @ w, state.V) - (q * s.area * (s.Q @ w))[:, None] * s.normal
+        n_grids = eom_system.shapes.shape[0]
+        p_k = jnp.concatenate([tilt, jnp.zeros_like(tilt)], axis=1)
+        return f.reshape(n_grids, 6) + s.load_spline.grid_loads(p_k, n_grids)
 
     def state_rate(self, t, state, eom_system, accelerations):
         w, W, rest = self._inputs(t, state)
@@ -310,7 +349,7 @@ class Thrust(AbstractLoads):
     force: Float[Array, "E 3"]
     throttle: Callable | None = None
 
-    def nodal(self, t, state, eom_system):
+    def nodal(self, t, state, eom_system, accelerations=None):
         f = self.force if self.throttle is None else self.force * jnp.asarray(self.throttle(t, state))[:, None]
         return jnp.zeros((eom_system.shapes.shape[0], 6)).at[self.grid, :3].add(f)
 

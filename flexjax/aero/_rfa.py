@@ -32,7 +32,9 @@ class RationalApproximation(eqx.Module):
     """Fitted Roger approximation: `A0 (k, P)`, `A1 (k, P)`, lag matrices
     `A (L, k, P)`, reduced `poles (L,)`, `semichord_m` [m], fitted reduced
     frequencies `k_reduced (K,)` and the relative fit error per frequency
-    `error (K,)` (Frobenius norm of the misfit over that of `H(k)`)."""
+    `error (K,)` (Frobenius norm of the misfit over that of `H(k)`);
+    `projection (6+n, R)` maps the rows to generalised forces when they are
+    grid DOFs (a nodal RFA), else `None`."""
 
     A0: Float[Array, "k P"]
     A1: Float[Array, "k P"]
@@ -41,6 +43,7 @@ class RationalApproximation(eqx.Module):
     semichord_m: float = eqx.field(static=True)
     k_reduced: Float[Array, " K"] = eqx.field(converter=np.asarray)
     error: Float[Array, " K"] = eqx.field(converter=np.asarray)
+    projection: Float[Array, "k R"] | None = None
 
     @property
     def n_poles(self) -> int:
@@ -89,8 +92,28 @@ def default_reduced_frequencies(k_max: float = 1.2, n: int = 14) -> np.ndarray:
     return np.concatenate([[0.0], np.geomspace(0.01 * k_max, k_max, n)])
 
 
-def fit_model_rfa(model, system, *, k_reduced=None, n_poles: int = 14, Q_k=None) -> RationalApproximation:
+def nodal_pressure_matrix(model) -> np.ndarray:
+    """Grid loads per unit Delta cp and unit dynamic pressure, `(6N, P)`: the
+    panel force `A_j n_j` at the load point, carried by the rigid-arm spline."""
+    panels, spline = model.aero.panels, model.aero.load
+    force = np.asarray(panels.area)[:, None] * np.asarray(panels.normal)
+    moment = np.cross(np.asarray(spline.arm), force)
+    T = np.zeros((model.n_grids, 6, panels.n_panels))
+    cols = np.arange(panels.n_panels)
+    grid = np.asarray(spline.grid)
+    T[grid, :3, cols] = force
+    T[grid, 3:, cols] = moment
+    return T.reshape(6 * model.n_grids, panels.n_panels)
+
+
+def fit_model_rfa(model, system, *, k_reduced=None, n_poles: int = 14, Q_k=None,
+                  nodal: bool = False) -> RationalApproximation:
     """Fit the RFA of `H(k) = G Q_jj(k)` for a model's `AeroSystem`.
+
+    With `nodal=True` the rows are the grid loads `T_g Q_jj(k)` (6N rows)
+    instead: lag states per grid DOF, needed to recover nodal (and station)
+    loads with unsteady aerodynamics; the generalised forces are their exact
+    projections (`G = Phi' T_g`, and least squares is linear).
 
     The DLM influence matrices `Q_jj(k)` (K, P, P) at `k = k_reduced / b`
     (b = half the reference chord) are taken from `Q_k`, else from the
@@ -104,5 +127,13 @@ def fit_model_rfa(model, system, *, k_reduced=None, n_poles: int = 14, Q_k=None)
         Q_k = model.aero.find_aic(system.mach, k_reduced / b)
     if Q_k is None:
         Q_k = dlm_aic(model.aero.panels, system.mach, k_reduced / b)
-    H = np.einsum("hp,kpq->khq", np.asarray(system.G), Q_k)
-    return fit_rfa(H, k_reduced, b, n_poles=n_poles)
+    rows = nodal_pressure_matrix(model) if nodal else np.asarray(system.G)
+    H = np.einsum("hp,kpq->khq", rows, Q_k)
+    rfa = fit_rfa(H, k_reduced, b, n_poles=n_poles)
+    if not nodal:
+        return rfa
+    from .._structure import rigid_body_modes
+
+    phi = jnp.concatenate([rigid_body_modes(model.structure), model.modes.shapes], axis=2)
+    return eqx.tree_at(lambda r: r.projection, rfa, phi.reshape(6 * model.n_grids, -1).T,
+                       is_leaf=lambda x: x is None)

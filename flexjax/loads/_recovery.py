@@ -102,7 +102,8 @@ def nodal_loads(system: "EOMSystem", result, external: Float[Array, "T N 6"] | N
 
 def external_nodal_loads(loads, system: "EOMSystem", result) -> Float[Array, "T N 6"]:
     """External nodal loads `P_ext (T, N, 6)` of a load model along a result."""
-    return jax.vmap(lambda t, y: loads.nodal(t, y, system))(result.t, result.states)
+    return jax.vmap(lambda t, y, *a: loads.nodal(t, y, system, a))(
+        result.t, result.states, result.V_dot, result.Omega_dot, result.eta_ddot)
 
 
 def residuals(system: "EOMSystem", result, L_g: Float[Array, "T N 6"]) -> dict[str, Float[Array, " T"]]:
@@ -117,7 +118,8 @@ def residuals(system: "EOMSystem", result, L_g: Float[Array, "T N 6"]) -> dict[s
     target = result.eta @ t.K_EE.T + result.eta_dot @ t.B_EE.T
     scale_e = jnp.linalg.norm(jnp.einsum("nka,tnk->ta", jnp.abs(system.shapes), jnp.abs(L_g)), axis=1)
     scale_r = jnp.linalg.norm(jnp.einsum("nkr,tnk->tr", jnp.abs(system.rigid_modes), jnp.abs(L_g)), axis=1)
+    ratio = lambda num, den: jnp.where(den > 0, num / jnp.where(den > 0, den, 1.0), 0.0)  # no loads: 0
     return {
-        "elastic": jnp.linalg.norm(elastic - target, axis=1) / scale_e,
-        "rigid": jnp.linalg.norm(rigid, axis=1) / scale_r,
+        "elastic": ratio(jnp.linalg.norm(elastic - target, axis=1), scale_e),
+        "rigid": ratio(jnp.linalg.norm(rigid, axis=1), scale_r),
     }
