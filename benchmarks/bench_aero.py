@@ -11,35 +11,14 @@ with unsteady aerodynamics and the preprocessing times (DLM, RFA fit).
 """
 
 import argparse
-import json
-import pathlib
-import platform
 import time
 
-import jax
 import jax.numpy as jnp
 import numpy as np
+from _common import per_evaluation, write_result
 
 import flexjax
 from flexjax import aero
-
-LOOP = 500
-
-
-def per_evaluation(args, y0):
-    def body(i, y):
-        dy = flexjax.vector_field(0.0 + i * 1e-3, y, args)
-        return jax.tree_util.tree_map(lambda a, b: a + 1e-9 * b, y, dy)
-
-    loop = jax.jit(lambda y: jax.lax.fori_loop(0, LOOP, body, y))
-    jax.block_until_ready(loop(y0))
-    runs = []
-    for _ in range(5):
-        t0 = time.perf_counter()
-        jax.block_until_ready(loop(y0))
-        runs.append((time.perf_counter() - t0) / LOOP)
-    return float(np.median(runs))
-
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -72,7 +51,7 @@ def main():
     times = {}
     for name, loads in variants.items():
         vf_args = flexjax._eom.VectorFieldArgs(eom, flexjax.FullCoupling(), loads, jnp.asarray(0.0))
-        times[name] = per_evaluation(vf_args, y0)
+        times[name] = per_evaluation(vf_args, y0, loop=500)[0]
         print(f"{name:15s} {times[name] * 1e6:9.1f} us per vector-field evaluation")
     case = flexjax.cases.FreeFlight([U, 0, 0], [0.0, 0, 0], jnp.zeros(n), jnp.zeros(n), 3.0, gravity=False,
                                     external=variants["unsteady_rfa"])
@@ -85,10 +64,7 @@ def main():
     print(f"3 s gust, unsteady: {sim_s:.2f} s (compile {first - sim_s:.2f} s); preprocessing: VLM "
           f"{vlm_s:.2f} s, DLM {len(k_red)} k {dlm_s:.2f} s, RFA fit {fit_s:.2f} s (max error "
           f"{float(np.max(rfa.error)):.4f})")
-    result = {
-        "benchmark": "bench_aero",
-        "meta": {"machine": platform.machine(), "jax": jax.__version__,
-                 "devices": [str(d) for d in jax.devices()]},
+    write_result(args.out, "bench_aero", {
         "model": {"n_panels": model.aero.panels.n_panels, "n_modes": n, "n_poles": rfa.n_poles,
                   "n_lag_states": int(np.prod(rfa.A.shape[:2]))},
         "vector_field_s": times,
@@ -96,11 +72,7 @@ def main():
         "gust_3s_unsteady_s": sim_s, "gust_compile_s": first - sim_s,
         "preprocessing_s": {"vlm": vlm_s, "dlm": dlm_s, "rfa_fit": fit_s},
         "rfa_max_error": float(np.max(rfa.error)),
-    }
-    out = pathlib.Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2))
-    print(f"written {out}")
+    })
 
 
 if __name__ == "__main__":

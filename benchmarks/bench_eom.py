@@ -11,38 +11,13 @@ call overhead is excluded, as inside the integrator); the simulation is a 10 s f
 """
 
 import argparse
-import json
-import pathlib
-import platform
 import time
 
-import jax
 import jax.numpy as jnp
 import numpy as np
+from _common import per_evaluation, write_result
 
 import flexjax
-
-
-LOOP = 2000
-
-
-def per_evaluation(vf_args, y0):
-    """Seconds per vector-field evaluation in a compiled loop, and compile time."""
-
-    def body(i, y):
-        dy = flexjax.vector_field(0.0, y, vf_args)
-        return jax.tree_util.tree_map(lambda a, b: a + 1e-9 * b, y, dy)
-
-    loop = jax.jit(lambda y: jax.lax.fori_loop(0, LOOP, body, y))
-    t0 = time.perf_counter()
-    jax.block_until_ready(loop(y0))
-    compile_s = time.perf_counter() - t0
-    runs = []
-    for _ in range(5):
-        t0 = time.perf_counter()
-        jax.block_until_ready(loop(y0))
-        runs.append((time.perf_counter() - t0) / LOOP)
-    return float(np.median(runs)), compile_s
 
 
 def main():
@@ -76,12 +51,7 @@ def main():
             rows.append(row)
             print(f"n={n:4d} {coupling:9s} vector field {vf_s * 1e6:8.1f} us (loop compile {vf_compile:5.2f} s)"
                   f"   10 s flight {sim_s:7.3f} s (compile {first - sim_s:5.2f} s)")
-    out = pathlib.Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    meta = {"machine": platform.machine(), "processor": platform.processor(), "jax": jax.__version__,
-            "devices": [str(d) for d in jax.devices()]}
-    out.write_text(json.dumps({"benchmark": "bench_eom", "meta": meta, "results": rows}, indent=2))
-    print(f"written {out}")
+    write_result(args.out, "bench_eom", {"results": rows})
 
 
 if __name__ == "__main__":

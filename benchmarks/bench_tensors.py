@@ -10,14 +10,13 @@ amortised), medians of repeated calls; compile time is reported apart.
 """
 
 import argparse
-import json
-import pathlib
-import platform
 import time
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+from _common import write_result
 
 import flexjax
 
@@ -76,12 +75,7 @@ def main():
             f"J modal {row['J_modal_s'] * 1e6:8.1f} us  physical {row['J_physical_s'] * 1e6:8.1f} us  "
             f"h modal {row['h_modal_s'] * 1e6:8.1f} us  physical {row['h_physical_s'] * 1e6:8.1f} us"
         )
-    out = pathlib.Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    meta = {"machine": platform.machine(), "processor": platform.processor(), "jax": jax.__version__,
-            "devices": [str(d) for d in jax.devices()]}
-    out.write_text(json.dumps({"benchmark": "bench_tensors", "meta": meta, "results": rows}, indent=2))
-    print(f"written {out}")
+    write_result(args.out, "bench_tensors", {"results": rows})
 
 
 if __name__ == "__main__":

@@ -1,0 +1,42 @@
+"""Shared helpers of the benchmark scripts: timing inside a compiled loop and
+the JSON record (machine, JAX version and devices beside the figures)."""
+
+import json
+import pathlib
+import platform
+import time
+
+import jax
+import numpy as np
+
+import flexjax
+
+
+def per_evaluation(vf_args, y0, loop: int = 2000, repeat: int = 5) -> tuple[float, float]:
+    """Seconds per vector-field evaluation in a compiled loop of `loop`
+    evaluations on changing states (call overhead excluded, as inside the
+    integrator), and the loop's compile time."""
+
+    def body(i, y):
+        dy = flexjax.vector_field(1e-3 * i, y, vf_args)
+        return jax.tree_util.tree_map(lambda a, b: a + 1e-9 * b, y, dy)
+
+    run = jax.jit(lambda y: jax.lax.fori_loop(0, loop, body, y))
+    t0 = time.perf_counter()
+    jax.block_until_ready(run(y0))
+    compile_s = time.perf_counter() - t0
+    runs = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        jax.block_until_ready(run(y0))
+        runs.append((time.perf_counter() - t0) / loop)
+    return float(np.median(runs)), compile_s
+
+
+def write_result(path, benchmark: str, payload: dict) -> None:
+    out = pathlib.Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    meta = {"machine": platform.machine(), "processor": platform.processor(), "jax": jax.__version__,
+            "devices": [str(d) for d in jax.devices()]}
+    out.write_text(json.dumps({"benchmark": benchmark, "meta": meta, **payload}, indent=2))
+    print(f"written {out}")
