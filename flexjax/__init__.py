@@ -69,3 +69,4 @@ from ._validate import validate_model as validate_model
 
 __version__ = "0.1.0"
 from ._trim import Trim as Trim, TrimError as TrimError, trim as trim
+from ._sweep import envelope as envelope, stack_cases as stack_cases, sweep as sweep

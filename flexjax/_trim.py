@@ -36,6 +36,7 @@ class Trim(eqx.Module):
     (C,)` [rad] (every control surface; elevators at trim), `thrust_N`
     (total), `engines` (grid rows), `airspeed` [m/s], `altitude_m`,
     `load_factor` achieved, `residual` (max |acceleration residual|), `coupling`.
+    Numbers are arrays, so trims of one model stack along a case axis.
     """
 
     state: State
@@ -43,10 +44,10 @@ class Trim(eqx.Module):
     controls: Float[Array, " C"]
     thrust_N: Float[Array, ""]
     engines: Float[Array, " E"]
-    airspeed: float = eqx.field(static=True)
-    altitude_m: float = eqx.field(static=True)
-    load_factor: float = eqx.field(static=True)
-    residual: float = eqx.field(static=True)
+    airspeed: Float[Array, ""]
+    altitude_m: Float[Array, ""]
+    load_factor: Float[Array, ""]
+    residual: Float[Array, ""]
     coupling: str = eqx.field(static=True)
 
     def thrust_loads(self) -> Thrust:
@@ -135,5 +136,6 @@ def trim(
     state, controls, _, _ = flight(x)
     q, V = float(state.Omega[1]), state.V
     n_achieved = float((q * U * np.cos(alpha) + g * np.cos(alpha)) / g)
-    return Trim(state, jnp.asarray(alpha), controls, jnp.asarray(thrust), rows, U, float(altitude_m),
-                n_achieved, res, coupling)
+    as_array = lambda x: jnp.asarray(x, dtype=float)
+    return Trim(state, as_array(alpha), controls, as_array(thrust), rows, as_array(U), as_array(altitude_m),
+                as_array(n_achieved), as_array(res), coupling)

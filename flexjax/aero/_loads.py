@@ -61,7 +61,7 @@ class AeroModel(eqx.Module):
 
     def find_aic(self, mach: float, k_per_m) -> np.ndarray | None:
         """Cached `Q (K, P, P)` for exactly these Mach and frequencies, or None."""
-        k = np.asarray(k_per_m, float)
+        k, mach = np.asarray(k_per_m, float), float(mach)
         for table in self.aic:
             if table.mach == mach and table.k_per_m.shape == k.shape and np.allclose(table.k_per_m, k, rtol=1e-12, atol=0):
                 return table.Q
@@ -113,7 +113,7 @@ class AeroSystem(eqx.Module):
     area: Float[Array, " P"]
     r_load: Float[Array, "P 3"]
     u_load: Float[Array, "P 3 n"]
-    mach: float = eqx.field(static=True)
+    mach: Float[Array, ""]
 
     @classmethod
     def from_model(cls, model, mach: float, Q: np.ndarray | None = None) -> "AeroSystem":
@@ -139,7 +139,7 @@ class AeroSystem(eqx.Module):
         return cls(Q, G, G @ Q, panels.normal, panels.control_point, theta_j, u_j,
                    rotation, jnp.einsum("pk,pka->pa", panels.normal, u_j),
                    jnp.cross(panels.control_point, panels.normal), aero.load, panels.area,
-                   r_load, trans_l, float(mach))
+                   r_load, trans_l, jnp.asarray(mach, dtype=float))
 
     def lift_tilt(self, dynamic_pressure, cp, V) -> Float[Array, " k"]:
         """Generalised force of the tilt of each panel force from its normal to

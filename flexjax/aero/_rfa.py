@@ -124,9 +124,9 @@ def fit_model_rfa(model, system, *, k_reduced=None, n_poles: int = 14, Q_k=None,
     b = 0.5 * model.aero.chord_m
     k_reduced = default_reduced_frequencies() if k_reduced is None else np.asarray(k_reduced, float)
     if Q_k is None:
-        Q_k = model.aero.find_aic(system.mach, k_reduced / b)
+        Q_k = model.aero.find_aic(float(system.mach), k_reduced / b)
     if Q_k is None:
-        Q_k = dlm_aic(model.aero.panels, system.mach, k_reduced / b)
+        Q_k = dlm_aic(model.aero.panels, float(system.mach), k_reduced / b)
     rows = nodal_pressure_matrix(model) if nodal else np.asarray(system.G)
     H = np.einsum("hp,kpq->khq", rows, Q_k)
     rfa = fit_rfa(H, k_reduced, b, n_poles=n_poles)

@@ -147,7 +147,7 @@ def gust_encounter(trim: Trim, aero_system: AeroSystem, names, *, gradient_m: fl
     vertical (upward) or lateral (from starboard), gradient 9-107 m, design
     velocity `U_ref F_g (H/107)^(1/6)` at the trim altitude. The gust front is
     `lead_m` ahead of the foremost panel at t = 0."""
-    U = trim.airspeed
+    U = float(trim.airspeed)
     direction = (0.0, -1.0, 0.0) if lateral else (0.0, 0.0, -1.0)
     x_front = float(jnp.max(aero_system.control_point[:, 0])) + lead_m
     gust = OneMinusCosineGust(gradient_m, design_gust_velocity(gradient_m, trim.altitude_m, alleviation),

@@ -2,6 +2,7 @@
 
 from ._recovery import (
     external_nodal_loads as external_nodal_loads,
+    force_summation as force_summation,
     inertial_nodal_loads as inertial_nodal_loads,
     nodal_loads as nodal_loads,
     residuals as residuals,

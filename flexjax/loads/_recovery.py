@@ -87,17 +87,24 @@ def nodal_loads(system: "EOMSystem", result, external: Float[Array, "T N 6"] | N
     if method not in ("fsm", "conventional"):
         raise ValueError(f"method = {method!r}: must be 'fsm', 'conventional' or 'mdm'")
     g = jnp.asarray(result.gravity if gravity is None else gravity, dtype=float)
-
-    def one(q, V, Om, eta, eta_d, V_d, Om_d, eta_dd, ext):
-        g_b = body_to_earth(q).T @ jnp.stack([jnp.zeros_like(g), jnp.zeros_like(g), g])
-        inertia = inertial_nodal_loads(system, V, Om, eta, eta_d, V_d, Om_d, eta_dd, g_b,
-                                       coupled=method == "fsm")
-        return ext - inertia
-
     T, N = len(result.t), system.shapes.shape[0]
     ext = jnp.zeros((T, N, 6)) if external is None else external
-    return jax.vmap(one)(result.quaternion, result.V, result.Omega, result.eta, result.eta_dot,
-                         result.V_dot, result.Omega_dot, result.eta_ddot, ext)
+    return force_summation(system, result.states, (result.V_dot, result.Omega_dot, result.eta_ddot), ext, g,
+                           coupled=method == "fsm")
+
+
+def force_summation(system: "EOMSystem", states, accelerations, external, gravity, coupled: bool = True):
+    """`L_g = P_ext - I_g` (T, N, 6) from a `State` history (leaves with a
+    leading time axis), accelerations `(V_dot, Omega_dot, eta_ddot)` (T, .),
+    external nodal loads (T, N, 6) and gravity [m/s^2]."""
+    g = jnp.asarray(gravity, dtype=float)
+
+    def one(y, V_d, Om_d, eta_dd, ext):
+        g_b = body_to_earth(y.quaternion).T @ jnp.stack([jnp.zeros_like(g), jnp.zeros_like(g), g])
+        return ext - inertial_nodal_loads(system, y.V, y.Omega, y.eta, y.eta_dot, V_d, Om_d, eta_dd, g_b,
+                                          coupled=coupled)
+
+    return jax.vmap(one)(states, *accelerations, external)
 
 
 def external_nodal_loads(loads, system: "EOMSystem", result) -> Float[Array, "T N 6"]:

@@ -1,0 +1,88 @@
+"""Batch sweeps: equal to single runs, resumable, sharded, and the envelope."""
+
+import h5py
+import jax
+import numpy as np
+import pytest
+
+import flexjax
+from flexjax import aero
+
+DT = 4e-3
+
+
+@pytest.fixture(scope="module")
+def gusts():
+    model = flexjax.models.generic_transport(aero_mesh="coarse", n_modes=8)
+    mach = 0.5
+    U = mach * float(aero.isa(0.0).speed_of_sound)
+    system = aero.AeroSystem.from_model(model, mach)
+    eom = flexjax.EOMSystem.from_model(model)
+    drag = flexjax.models.transport_aero_correction(model, mach)
+    tr = flexjax.trim(model, system, airspeed=U, load_factor=1.0, extra_loads=drag, eom_system=eom)
+    names = model.aero.panels.control_names
+    cases = [flexjax.cases.gust_encounter(tr, system, names, gradient_m=H, lateral=lat, extra=drag,
+                                          duration=1.2, label="gust")
+             for H in (9.0, 40.0, 107.0) for lat in (False, True)]
+    return model, eom, cases
+
+
+def run(gusts, path, **kwargs):
+    model, eom, cases = gusts
+    out = flexjax.sweep(eom, cases, model.stations, path, chunk_size=2, n_out=31, dt=DT, progress=False, **kwargs)
+    with h5py.File(path) as f:
+        return out, {k: f[f"sweep/{k}"][()] for k in ("station_loads", "time", "status")}
+
+
+def test_swept_case_equals_its_single_run(gusts, tmp_path):
+    model, eom, cases = gusts
+    out, data = run(gusts, tmp_path / "s.h5")
+    assert out["failed"] == [] and (data["status"] == 1).all()
+    for i in (0, 3, 5):
+        r = flexjax.simulate(eom, cases[i], n_out=31, dt=DT)
+        L = flexjax.loads.nodal_loads(eom, r, flexjax.loads.external_nodal_loads(cases[i].loads, eom, r))
+        S = np.asarray(model.stations.history(eom.grid_position, L))
+        np.testing.assert_allclose(data["station_loads"][i], S, rtol=1e-9, atol=1e-9 * np.abs(S).max())
+        np.testing.assert_allclose(data["time"][i], r.t, rtol=1e-14)
+
+
+def test_interrupted_sweep_resumes_to_the_same_file(gusts, tmp_path):
+    _, whole = run(gusts, tmp_path / "whole.h5")
+    out, partial = run(gusts, tmp_path / "part.h5", stop_after_chunks=1)
+    assert out["pending"] == 4 and (partial["status"][:2] == 1).all() and (partial["status"][2:] == 0).all()
+    out, resumed = run(gusts, tmp_path / "part.h5")
+    assert out["pending"] == 0
+    for k in whole:
+        np.testing.assert_array_equal(resumed[k], whole[k])
+
+
+def test_sharded_equals_unsharded(gusts, tmp_path):
+    assert len(jax.devices()) == 2  # tests run with two CPU devices (conftest)
+    _, sharded = run(gusts, tmp_path / "a.h5")
+    _, single = run(gusts, tmp_path / "b.h5", devices=jax.devices()[:1])
+    np.testing.assert_allclose(sharded["station_loads"], single["station_loads"], rtol=1e-12,
+                               atol=1e-12 * np.abs(single["station_loads"]).max())
+
+
+def test_resume_refuses_a_different_sweep(gusts, tmp_path):
+    model, eom, cases = gusts
+    run(gusts, tmp_path / "s.h5", stop_after_chunks=1)
+    with pytest.raises(ValueError, match="different sweep"):
+        flexjax.sweep(eom, cases, model.stations, tmp_path / "s.h5", chunk_size=2, n_out=21, dt=DT, progress=False)
+
+
+def test_envelope_finds_a_planted_extreme():
+    rng = np.random.default_rng(0)
+    S = rng.normal(size=(7, 11, 4, 6))
+    time = np.tile(np.linspace(0, 1, 11), (7, 1))
+    S[4, 6, 2, 3] = 50.0  # station 2, Mx, case 4, t = 0.6
+    S[1, 2, 0, 1] = -40.0  # station 0, Fy minimum, case 1, t = 0.2
+    env = flexjax.envelope(S, time, ["a", "b", "c", "d"])
+    assert env["max"]["value"][2, 3] == 50.0 and env["max"]["case"][2, 3] == 4
+    assert env["max"]["time"][2, 3] == pytest.approx(0.6)
+    np.testing.assert_array_equal(env["max"]["correlated"][2, 3], S[4, 6, 2])
+    assert env["min"]["value"][0, 1] == -40.0 and env["min"]["case"][0, 1] == 1
+    np.testing.assert_array_equal(env["min"]["correlated"][0, 1], S[1, 2, 0])
+    # A failed case (invalid) is left out.
+    env = flexjax.envelope(S, time, ["a", "b", "c", "d"], valid=np.arange(7) != 4)
+    assert env["max"]["value"][2, 3] < 50.0
