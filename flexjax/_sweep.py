@@ -40,9 +40,15 @@ def stack_cases(cases: Sequence):
     matrices) stay unbatched. **Returns:** `(leaves, treedef, axes)`, with
     `axes[i]` 0 for a stacked leaf and `None` for a shared one.
     """
-    label = getattr(cases[0], "label", None)
+    def relabel(c, label):
+        if isinstance(c, tuple):
+            return tuple(relabel(x, label) for x in c)
+        return dataclasses.replace(c, label=label) if getattr(c, "label", label) != label else c
+
+    first = cases[0][-1] if isinstance(cases[0], tuple) else cases[0]
+    label = getattr(first, "label", None)
     if label is not None:
-        cases = [dataclasses.replace(c, label=label) if c.label != label else c for c in cases]
+        cases = [relabel(c, label) for c in cases]
     flat = [jax.tree_util.tree_flatten(c) for c in cases]
     leaves0, tree0 = flat[0]
     for i, (_, tree) in enumerate(flat[1:], 1):
@@ -61,9 +67,9 @@ def stack_cases(cases: Sequence):
 
 
 @eqx.filter_jit
-def _run_chunk(system, leaves, treedef, axes, coupling, stations, n_out, solver, controller, dt0, max_steps, method):
+def _run_chunk(leaves, treedef, axes, coupling, n_out, solver, controller, dt0, max_steps, method):
     def one(*case_leaves):
-        case = jax.tree_util.tree_unflatten(treedef, case_leaves)
+        system, stations, case = jax.tree_util.tree_unflatten(treedef, case_leaves)
         loads = case.loads
         args = VectorFieldArgs(system, coupling, loads, jnp.asarray(case.gravity, dtype=float))
         y0 = case.initial_state(system)
@@ -93,9 +99,9 @@ def _signature(n_cases, chunk, n_out, stations, coupling, method) -> str:
 
 
 def sweep(
-    system: EOMSystem,
+    system: EOMSystem | Sequence[EOMSystem],
     cases: Sequence,
-    stations: Stations,
+    stations: Stations | Sequence[Stations],
     path: str | os.PathLike,
     *,
     coupling: str = "full",
@@ -114,8 +120,11 @@ def sweep(
 
     **Arguments:**
 
-    - `system`: the model's `EOMSystem`; `cases`: a sequence of cases of one
-      structure (e.g. `flexjax.cases.gust_encounter(...)`); `stations`.
+    - `system`: the model's `EOMSystem`, or one per case (mass cases: models
+      of the same size, each with its own modes, swept together); `cases`: a
+      sequence of cases of one structure (e.g. `gust_encounter(...)`, each
+      with the trim and aerodynamics of its own mass case); `stations`, or
+      one per case (each mass case's model has its origin at its own c.g.).
     - `path`: HDF5 file (group `/sweep`, see module docs). If it holds an
       unfinished sweep with the same signature, finished chunks are kept and
       the sweep resumes; a finished one is returned as it is.
@@ -135,7 +144,14 @@ def sweep(
     devices = list(jax.devices() if devices is None else devices)
     chunk = int(np.ceil(max(1, min(chunk_size, n)) / len(devices)) * len(devices))
     method = "fsm" if coupling == "full" else "conventional"
-    leaves, treedef, axes = stack_cases(list(cases))
+    systems = [system] * n if isinstance(system, EOMSystem) else list(system)
+    if len(systems) != n:
+        raise ValueError(f"sweep: {len(systems)} systems for {n} cases")
+    station_list = [stations] * n if isinstance(stations, Stations) else list(stations)
+    if len(station_list) != n or len({st.names for st in station_list}) != 1:
+        raise ValueError("sweep: give one Stations, or one per case with the same station names")
+    stations = station_list[0]
+    leaves, treedef, axes = stack_cases([(sy, st, c) for sy, st, c in zip(systems, station_list, cases)])
     n_stations = stations.n_stations
     sig = _signature(n, chunk, n_out, stations, coupling, method)
     solver = diffrax.Tsit5()
@@ -180,7 +196,7 @@ def sweep(
         idx = jnp.asarray(np.minimum(np.arange(start, start + chunk), n - 1))  # pad the last chunk
         part = [x if a is None else x[idx] for x, a in zip(leaves, axes)]
         part = [x if a is None else jax.device_put(x, sharding) for x, a in zip(part, axes)]
-        ts, S, ok = _run_chunk(system, part, treedef, axes, coupling_module, stations, n_out, solver,
+        ts, S, ok = _run_chunk(part, treedef, axes, coupling_module, n_out, solver,
                                controller, dt0, max_steps, method)
         m = min(chunk, n - start)
         ts, S, ok = np.asarray(ts)[:m], np.asarray(S)[:m], np.asarray(ok)[:m]

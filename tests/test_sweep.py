@@ -86,3 +86,33 @@ def test_envelope_finds_a_planted_extreme():
     # A failed case (invalid) is left out.
     env = flexjax.envelope(S, time, ["a", "b", "c", "d"], valid=np.arange(7) != 4)
     assert env["max"]["value"][2, 3] < 50.0
+
+
+def test_mass_cases_sweep_together(gusts, tmp_path):
+    """Two mass cases (full and light fuel) of one size, each with its own
+    modes, trim and aerodynamics, in one sweep; each equals its own run."""
+    model, eom, _ = gusts
+    light = flexjax.models.generic_transport(aero_mesh="coarse", n_modes=8, fuel_mass_kg=20_000.0)
+    runs = []
+    for m in (model, light):
+        mach = 0.5
+        U = mach * float(aero.isa(0.0).speed_of_sound)
+        system = aero.AeroSystem.from_model(m, mach)
+        e = flexjax.EOMSystem.from_model(m)
+        drag = flexjax.models.transport_aero_correction(m, mach)
+        tr = flexjax.trim(m, system, airspeed=U, load_factor=1.0, extra_loads=drag, eom_system=e)
+        case = flexjax.cases.gust_encounter(tr, system, m.aero.panels.control_names, gradient_m=40.0, extra=drag,
+                                            duration=1.2, label="gust")
+        runs.append((m, e, case))
+    out = flexjax.sweep([e for _, e, _ in runs], [c for *_, c in runs], [m.stations for m, *_ in runs], tmp_path / "m.h5",
+                        chunk_size=2, n_out=31, dt=DT, progress=False)
+    assert out["failed"] == []
+    with h5py.File(tmp_path / "m.h5") as f:
+        S = f["sweep/station_loads"][()]
+    for i, (m, e, case) in enumerate(runs):
+        r = flexjax.simulate(e, case, n_out=31, dt=DT)
+        L = flexjax.loads.nodal_loads(e, r, flexjax.loads.external_nodal_loads(case.loads, e, r))
+        ref = np.asarray(m.stations.history(e.grid_position, L))
+        np.testing.assert_allclose(S[i], ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
+    root = model.stations.index("wing_right_00")
+    assert not np.allclose(S[0, :, root], S[1, :, root])  # the mass cases differ
