@@ -30,6 +30,27 @@ def _demo(args) -> int:
     return 0
 
 
+def _floats(text):
+    return tuple(float(x) for x in text.split(","))
+
+
+def _gust_sweep(args) -> int:
+    from ._gust_sweep import run_gust_sweep
+
+    run_gust_sweep(args.out, gradients=_floats(args.gradients), altitudes=_floats(args.altitudes),
+                   mass_cases=tuple(args.mass_cases.split(",")), mach=args.mach,
+                   aero_mesh="coarse" if args.coarse else "default", n_modes=args.n_modes,
+                   chunk_size=args.chunk)
+    return 0
+
+
+def _envelope(args) -> int:
+    from ._gust_sweep import write_envelope
+
+    write_envelope(args.file, args.out or str(__import__("pathlib").Path(args.file).parent))
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="flexjax",
@@ -51,6 +72,28 @@ def main(argv=None) -> int:
     p.add_argument("--coarse", action="store_true", help="coarse panel mesh (100 panels) for a quick run")
     p.add_argument("--n-modes", type=int, default=30, help="elastic modes (default 30)")
     p.set_defaults(run=_demo)
+    p = sub.add_parser(
+        "gust-sweep",
+        help="CS 25.341(a) 1-cos gusts over gradient x direction x altitude x mass case, with envelope",
+        description="Trim each mass case at each altitude (1 g), sweep vertical and lateral, positive and "
+        "negative gusts of each gradient, stream the station loads to DIR/sweep.h5 (resumable), then "
+        "write the envelope and figures.",
+    )
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--gradients", default="9,30,60,107", help="gust gradients H [m], comma separated")
+    p.add_argument("--altitudes", default="0,6000", help="altitudes [m], comma separated")
+    p.add_argument("--mass-cases", default="mtow,mzfw", help="mass cases: mtow, mzfw, oew")
+    p.add_argument("--mach", type=float, default=0.6, help="Mach number (default 0.6)")
+    p.add_argument("--coarse", action="store_true", help="coarse panel mesh (100 panels)")
+    p.add_argument("--n-modes", type=int, default=20, help="elastic modes (default 20)")
+    p.add_argument("--chunk", type=int, default=16, help="cases per compiled chunk (default 16)")
+    p.set_defaults(run=_gust_sweep)
+    p = sub.add_parser("envelope", help="envelope and figures from a sweep file",
+                       description="Compute the envelope of a sweep HDF5 file (written into its /envelope group) "
+                       "and draw the spanwise envelope and correlated-load plots.")
+    p.add_argument("file", help="sweep HDF5 file")
+    p.add_argument("--out", help="folder for the figures (default: the file's folder)")
+    p.set_defaults(run=_envelope)
     args = parser.parse_args(argv)
     return args.run(args)
 

@@ -141,18 +141,20 @@ def yaw_maneuver(trim: Trim, aero_system: AeroSystem, names, *, rudder_deg: floa
 
 
 def gust_encounter(trim: Trim, aero_system: AeroSystem, names, *, gradient_m: float, lateral: bool = False,
-                   alleviation: float = 1.0, lead_m: float = 10.0, duration: float | None = None,
-                   label: str | None = None, **kwargs) -> Maneuver:
+                   negative: bool = False, alleviation: float = 1.0, lead_m: float = 10.0,
+                   duration: float | None = None, label: str | None = None, **kwargs) -> Maneuver:
     """CS/FAR 25.341(a) discrete 1-cos gust from the trim, controls fixed:
-    vertical (upward) or lateral (from starboard), gradient 9-107 m, design
-    velocity `U_ref F_g (H/107)^(1/6)` at the trim altitude. The gust front is
+    vertical (upward; `negative`: downward) or lateral (from starboard;
+    `negative`: from port), gradient 9-107 m, design velocity
+    `U_ref F_g (H/107)^(1/6)` at the trim altitude. The gust front is
     `lead_m` ahead of the foremost panel at t = 0."""
     U = float(trim.airspeed)
-    direction = (0.0, -1.0, 0.0) if lateral else (0.0, 0.0, -1.0)
+    sign = -1.0 if negative else 1.0
+    direction = (0.0, -sign, 0.0) if lateral else (0.0, 0.0, -sign)
     x_front = float(jnp.max(aero_system.control_point[:, 0])) + lead_m
     gust = OneMinusCosineGust(gradient_m, design_gust_velocity(gradient_m, trim.altitude_m, alleviation),
                               direction, x_front, U)
     duration = (lead_m + 2 * gradient_m + 60.0) / U + 1.0 if duration is None else duration
-    label = label or f"gust_{'lateral' if lateral else 'vertical'}_H{gradient_m:g}"
+    label = label or f"gust_{'lateral' if lateral else 'vertical'}{'_neg' if negative else ''}_H{gradient_m:g}"
     schedule = _schedule(names, [0.0, 1.0], {})
     return Maneuver(trim, schedule, aero_system, duration, gust=gust, label=label, **kwargs)
