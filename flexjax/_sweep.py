@@ -67,7 +67,7 @@ def stack_cases(cases: Sequence):
 
 
 @eqx.filter_jit
-def _run_chunk(leaves, treedef, axes, coupling, n_out, solver, controller, dt0, max_steps, method):
+def _run_chunk(leaves, treedef, axes, size, coupling, n_out, solver, controller, dt0, max_steps, method):
     def one(*case_leaves):
         system, stations, case = jax.tree_util.tree_unflatten(treedef, case_leaves)
         loads = case.loads
@@ -90,7 +90,7 @@ def _run_chunk(leaves, treedef, axes, coupling, n_out, solver, controller, dt0, 
         ok = (sol.result == diffrax.RESULTS.successful) & jnp.all(jnp.isfinite(S))
         return ts, S, ok
 
-    return jax.vmap(one, in_axes=axes)(*leaves)
+    return jax.vmap(one, in_axes=axes, axis_size=size)(*leaves)
 
 
 def _signature(n_cases, chunk, n_out, stations, coupling, method) -> str:
@@ -196,7 +196,7 @@ def sweep(
         idx = jnp.asarray(np.minimum(np.arange(start, start + chunk), n - 1))  # pad the last chunk
         part = [x if a is None else x[idx] for x, a in zip(leaves, axes)]
         part = [x if a is None else jax.device_put(x, sharding) for x, a in zip(part, axes)]
-        ts, S, ok = _run_chunk(part, treedef, axes, coupling_module, n_out, solver,
+        ts, S, ok = _run_chunk(part, treedef, axes, chunk, coupling_module, n_out, solver,
                                controller, dt0, max_steps, method)
         m = min(chunk, n - start)
         ts, S, ok = np.asarray(ts)[:m], np.asarray(S)[:m], np.asarray(ok)[:m]

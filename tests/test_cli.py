@@ -23,3 +23,22 @@ def test_demo_writes_results_and_figures(capsys, tmp_path):
         assert {"roll_full", "roll_none"} <= set(f["cases"])
         assert f["cases/roll_full"].attrs["loads_method"] == "fsm"
         assert "structure" in f and "stations" in f
+
+
+@pytest.mark.slow
+def test_gust_sweep_and_envelope_commands(capsys, tmp_path):
+    assert main(["gust-sweep", "--out", str(tmp_path), "--coarse", "--gradients", "30", "--altitudes", "0",
+                 "--mass-cases", "mtow,oew", "--n-modes", "6", "--chunk", "8"]) == 0
+    with h5py.File(tmp_path / "sweep.h5") as f:
+        assert f["sweep/station_loads"].shape[0] == 8  # 1 gradient x 2 directions x 2 signs x 2 masses
+        assert (f["sweep/status"][()] == 1).all()
+        assert f["envelope/max/value"].shape == (49, 6)
+        assert set(f["sweep/parameters"]) == {"gradient_m", "lateral", "negative", "altitude_m", "mass_case"}
+    assert len(list(tmp_path.glob("*.png"))) == 3
+    (tmp_path / "figs").mkdir()
+    assert main(["envelope", str(tmp_path / "sweep.h5"), "--out", str(tmp_path / "figs")]) == 0
+    assert len(list((tmp_path / "figs").glob("*.png"))) == 3
+    empty = tmp_path / "empty.h5"
+    h5py.File(empty, "w").close()
+    with pytest.raises(ValueError, match="no /sweep group"):
+        main(["envelope", str(empty)])

@@ -116,3 +116,9 @@ def test_mass_cases_sweep_together(gusts, tmp_path):
         np.testing.assert_allclose(S[i], ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
     root = model.stations.index("wing_right_00")
     assert not np.allclose(S[0, :, root], S[1, :, root])  # the mass cases differ
+
+
+def test_single_case_sweep(gusts, tmp_path):
+    model, eom, cases = gusts
+    out = flexjax.sweep(eom, cases[:1], model.stations, tmp_path / "one.h5", n_out=11, dt=DT, progress=False)
+    assert out["failed"] == [] and out["pending"] == 0
