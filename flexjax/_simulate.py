@@ -124,6 +124,24 @@ def _integrate(args, y0, t1, ts, solver, controller, dt0, max_steps):
     return sol.ys, sol.result, sol.stats["num_steps"], _outputs(args, ts, sol.ys)
 
 
+def prepare(system: EOMSystem, case: AbstractCase, coupling: AbstractCoupling, loads: AbstractLoads):
+    """Vector-field arguments, initial state (with the load model's own
+    states) and end time of a case."""
+    args = VectorFieldArgs(system, coupling, loads, jnp.asarray(case.gravity, dtype=float))
+    y0 = case.initial_state(system)
+    aero0 = loads.initial_state(system)
+    if aero0 is not None:
+        y0 = eqx.tree_at(lambda y: y.aero, y0, aero0)
+    return args, y0, jnp.asarray(case.t_end, dtype=float)
+
+
+def stepping(dt, rtol, atol):
+    """Step-size controller and initial step: adaptive (PID) or fixed `dt`."""
+    if dt is None:
+        return diffrax.PIDController(rtol=rtol, atol=atol), None
+    return diffrax.ConstantStepSize(), jnp.asarray(dt, dtype=float)
+
+
 def simulate(
     model: Model | EOMSystem,
     case: AbstractCase,
@@ -164,18 +182,10 @@ def simulate(
     system = _as_system(model)
     coupling = get_coupling(coupling)
     case_loads = case.loads if loads is None else SumOfLoads((case.loads, loads))
-    args = VectorFieldArgs(system, coupling, case_loads, jnp.asarray(case.gravity, dtype=float))
-    y0 = case.initial_state(system)
-    aero0 = case_loads.initial_state(system)
-    if aero0 is not None:
-        y0 = eqx.tree_at(lambda y: y.aero, y0, aero0)
-    t1 = jnp.asarray(case.t_end, dtype=float)
+    args, y0, t1 = prepare(system, case, coupling, case_loads)
     ts = jnp.linspace(0.0, t1, n_out) if t_out is None else jnp.asarray(t_out, dtype=float)
     solver = diffrax.Tsit5() if solver is None else solver
-    if dt is None:
-        controller, dt0 = diffrax.PIDController(rtol=rtol, atol=atol), None
-    else:
-        controller, dt0 = diffrax.ConstantStepSize(), jnp.asarray(dt, dtype=float)
+    controller, dt0 = stepping(dt, rtol, atol)
     ys, result, n_steps, (V_dot, Omega_dot, eta_ddot, J, h) = _integrate(
         args, y0, t1, ts, solver, controller, dt0, max_steps
     )

@@ -28,7 +28,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ._eom import EOMSystem, VectorFieldArgs, get_coupling, vector_field
+from ._eom import EOMSystem, get_coupling, vector_field
+from ._simulate import prepare, stepping
 from .loads._recovery import force_summation
 from .loads._stations import Stations
 
@@ -71,12 +72,7 @@ def _run_chunk(leaves, treedef, axes, size, coupling, n_out, solver, controller,
     def one(*case_leaves):
         system, stations, case = jax.tree_util.tree_unflatten(treedef, case_leaves)
         loads = case.loads
-        args = VectorFieldArgs(system, coupling, loads, jnp.asarray(case.gravity, dtype=float))
-        y0 = case.initial_state(system)
-        aero0 = loads.initial_state(system)
-        if aero0 is not None:
-            y0 = eqx.tree_at(lambda y: y.aero, y0, aero0)
-        t1 = jnp.asarray(case.t_end, dtype=float)
+        args, y0, t1 = prepare(system, case, coupling, loads)
         ts = jnp.linspace(0.0, t1, n_out)
         sol = diffrax.diffeqsolve(diffrax.ODETerm(vector_field), solver, 0.0, t1, dt0, y0, args=args,
                                   saveat=diffrax.SaveAt(ts=ts), stepsize_controller=controller,
@@ -155,10 +151,7 @@ def sweep(
     n_stations = stations.n_stations
     sig = _signature(n, chunk, n_out, stations, coupling, method)
     solver = diffrax.Tsit5()
-    if dt is None:
-        controller, dt0 = diffrax.PIDController(rtol=rtol, atol=atol), None
-    else:
-        controller, dt0 = diffrax.ConstantStepSize(), jnp.asarray(dt, dtype=float)
+    controller, dt0 = stepping(dt, rtol, atol)
     if len(devices) > 1:
         sharding = NamedSharding(Mesh(np.array(devices), ("case",)), PartitionSpec("case"))
     else:

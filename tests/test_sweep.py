@@ -11,15 +11,20 @@ from flexjax import aero
 DT = 4e-3
 
 
-@pytest.fixture(scope="module")
-def gusts():
-    model = flexjax.models.generic_transport(aero_mesh="coarse", n_modes=8)
-    mach = 0.5
+def trimmed(model, mach=0.5):
+    """Aerodynamics, EOM system, drag correction and the 1 g trim at sea level."""
     U = mach * float(aero.isa(0.0).speed_of_sound)
     system = aero.AeroSystem.from_model(model, mach)
     eom = flexjax.EOMSystem.from_model(model)
     drag = flexjax.models.transport_aero_correction(model, mach)
     tr = flexjax.trim(model, system, airspeed=U, load_factor=1.0, extra_loads=drag, eom_system=eom)
+    return system, eom, drag, tr
+
+
+@pytest.fixture(scope="module")
+def gusts():
+    model = flexjax.models.generic_transport(aero_mesh="coarse", n_modes=8)
+    system, eom, drag, tr = trimmed(model)
     names = model.aero.panels.control_names
     cases = [flexjax.cases.gust_encounter(tr, system, names, gradient_m=H, lateral=lat, extra=drag,
                                           duration=1.2, label="gust")
@@ -95,12 +100,7 @@ def test_mass_cases_sweep_together(gusts, tmp_path):
     light = flexjax.models.generic_transport(aero_mesh="coarse", n_modes=8, fuel_mass_kg=20_000.0)
     runs = []
     for m in (model, light):
-        mach = 0.5
-        U = mach * float(aero.isa(0.0).speed_of_sound)
-        system = aero.AeroSystem.from_model(m, mach)
-        e = flexjax.EOMSystem.from_model(m)
-        drag = flexjax.models.transport_aero_correction(m, mach)
-        tr = flexjax.trim(m, system, airspeed=U, load_factor=1.0, extra_loads=drag, eom_system=e)
+        system, e, drag, tr = trimmed(m)
         case = flexjax.cases.gust_encounter(tr, system, m.aero.panels.control_names, gradient_m=40.0, extra=drag,
                                             duration=1.2, label="gust")
         runs.append((m, e, case))
