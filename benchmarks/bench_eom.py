@@ -40,10 +40,10 @@ def main():
             )
             vf_s, vf_compile = per_evaluation(vf_args, y0)
             t0 = time.perf_counter()
-            r = flexjax.simulate(system, case, coupling=coupling)
+            flexjax.simulate(system, case, coupling=coupling)
             first = time.perf_counter() - t0
             t0 = time.perf_counter()
-            r = flexjax.simulate(system, case, coupling=coupling)
+            flexjax.simulate(system, case, coupling=coupling)
             sim_s = time.perf_counter() - t0
             row = {"n_modes": n, "coupling": coupling, "vector_field_s": vf_s,
                    "vector_field_compile_s": vf_compile, "simulate_10s_s": sim_s,

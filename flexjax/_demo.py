@@ -4,7 +4,6 @@ pull-up, coupled versus uncoupled, with consistent force-summation loads."""
 import pathlib
 import time
 
-import jax.numpy as jnp
 import numpy as np
 
 from . import aero, loads

@@ -30,7 +30,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from ._coupling import CouplingTensors, MassElements, coupling_tensors
-from ._external import AbstractLoads, GeneralizedLoads, NoLoads
+from ._external import AbstractLoads, GeneralizedLoads
 from ._geometry import skew
 from ._kinematics import body_to_earth, quaternion_rate
 from ._model import Model

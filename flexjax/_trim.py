@@ -12,7 +12,6 @@ Newton's method (optimistix) with the exact Jacobian.
 """
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
@@ -134,7 +133,7 @@ def trim(
     if not -1e-9 * weight <= thrust <= max_thrust:
         raise TrimError(f"no trim within thrust limits at {where}: {thrust:.0f} N needed, range 0..{max_thrust:.0f} N")
     state, controls, _, _ = flight(x)
-    q, V = float(state.Omega[1]), state.V
+    q = float(state.Omega[1])
     n_achieved = float((q * U * np.cos(alpha) + g * np.cos(alpha)) / g)
     as_array = lambda x: jnp.asarray(x, dtype=float)
     return Trim(state, as_array(alpha), controls, as_array(thrust), rows, as_array(U), as_array(altitude_m),

@@ -28,7 +28,6 @@ def lagrangian_accelerations(model, V, Om, eta, etad, F, M, Q):
     def momenta(V, Om, eta, etad):
         return jax.grad(kinetic, argnums=(0, 1, 3))(V, Om, eta, etad)
 
-    n = eta.shape[0]
     vel = jnp.concatenate([V, Om, etad])
     split = lambda x: (x[:3], x[3:6], x[6:])
     mom = lambda vel, eta: jnp.concatenate(momenta(*split(vel)[:2], eta, split(vel)[2]))

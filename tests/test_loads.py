@@ -1,6 +1,5 @@
 """Trim, maneuvers and force-summation loads."""
 
-import equinox as eqx
 import h5py
 import jax
 import jax.numpy as jnp

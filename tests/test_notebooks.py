@@ -1,6 +1,5 @@
 """Notebooks run top to bottom (coarse settings)."""
 
-import os
 import pathlib
 
 import nbformat

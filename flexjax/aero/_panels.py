@@ -125,7 +125,7 @@ def _mesh(spec: SurfaceSpec):
 
 def build_panels(specs: list[SurfaceSpec]) -> PanelGrid:
     """Mesh the surfaces into a `PanelGrid` (uniform spacing)."""
-    corners, surf, controls = [], [], []
+    corners, surf = [], []
     hinge_points, hinge_axes, control_names = [], [], []
     masks = []
     offset = 0

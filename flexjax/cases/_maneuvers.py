@@ -12,7 +12,6 @@ surfaces, trailing edge to port on the rudder. A roll command `+1` (roll to
 starboard) moves the right ailerons trailing edge up and the left down.
 """
 
-from collections.abc import Callable
 
 import equinox as eqx
 import jax
