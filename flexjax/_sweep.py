@@ -3,6 +3,13 @@ chunk of cases, the case axis sharded over all JAX devices, results streamed
 to HDF5 chunk by chunk (an interrupted sweep keeps every finished chunk and
 resumes where it stopped).
 
+Several hosts: start every process with `jax.distributed.initialize(...)` and
+call `sweep` with the same arguments on each. The case axis is then sharded
+over the devices of all processes (each process builds only its own shards,
+with `jax.make_array_from_callback`), the chunk results are gathered with
+`process_allgather`, and only process 0 touches the HDF5 file; the others
+learn its resume state by broadcast. `path` need only exist on process 0.
+
 Cases in one sweep must have the same structure (same kind of case and load
 model; same static fields): they differ only in their numbers, e.g. gust
 gradient, direction, velocity, trim state. Their leaves are stacked along a
@@ -26,6 +33,7 @@ import h5py
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.experimental import multihost_utils
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ._eom import EOMSystem, get_coupling, vector_field
@@ -152,33 +160,42 @@ def sweep(
     sig = _signature(n, chunk, n_out, stations, coupling, method)
     solver = diffrax.Tsit5()
     controller, dt0 = stepping(dt, rtol, atol)
-    if len(devices) > 1:
-        sharding = NamedSharding(Mesh(np.array(devices), ("case",)), PartitionSpec("case"))
-    else:
-        sharding = jax.sharding.SingleDeviceSharding(devices[0])
+    mesh = Mesh(np.array(devices), ("case",))
+    by_case, replicated = NamedSharding(mesh, PartitionSpec("case")), NamedSharding(mesh, PartitionSpec())
     coupling_module = get_coupling(coupling)
+    writer = jax.process_index() == 0
+    # Shared leaves (aerodynamic matrices, one system for all cases) go to every device once.
+    leaves = [_global(x, replicated) if a is None else np.asarray(x) for x, a in zip(leaves, axes)]
 
-    with h5py.File(path, "a") as f:
-        g = f.get("sweep")
-        if g is not None and g.attrs.get("signature") != sig:
-            raise ValueError(f"{path}: /sweep holds a different sweep (cases, chunking, stations or coupling); "
-                             "use another file or delete the group")
-        if g is None:
-            g = f.create_group("sweep")
-            g.attrs.update(signature=sig, coupling=coupling, loads_method=method, n_cases=n, chunk_size=chunk)
-            g.create_dataset("station_loads", (n, n_out, n_stations, 6), dtype="f8", fillvalue=np.nan,
-                             chunks=(min(chunk, n), n_out, n_stations, 6))
-            g.create_dataset("time", (n, n_out), dtype="f8", fillvalue=np.nan)
-            g.create_dataset("status", (n,), dtype="i1", fillvalue=0)
-            g.create_dataset("station_names", data=list(stations.names), dtype=h5py.string_dtype())
-            p = g.create_group("parameters")
-            for key, values in (parameters or {}).items():
-                p[key] = np.asarray(values)
-        status = g["status"][()]
+    status = np.zeros(n, np.int8)
+    other = False
+    if writer:
+        with h5py.File(path, "a") as f:
+            g = f.get("sweep")
+            other = g is not None and g.attrs.get("signature") != sig
+            if g is None:
+                g = f.create_group("sweep")
+                g.attrs.update(signature=sig, coupling=coupling, loads_method=method, n_cases=n, chunk_size=chunk)
+                g.create_dataset("station_loads", (n, n_out, n_stations, 6), dtype="f8", fillvalue=np.nan,
+                                 chunks=(min(chunk, n), n_out, n_stations, 6))
+                g.create_dataset("time", (n, n_out), dtype="f8", fillvalue=np.nan)
+                g.create_dataset("status", (n,), dtype="i1", fillvalue=0)
+                g.create_dataset("station_names", data=list(stations.names), dtype=h5py.string_dtype())
+                p = g.create_group("parameters")
+                for key, values in (parameters or {}).items():
+                    p[key] = np.asarray(values)
+            if not other:
+                status = g["status"][()]
+    if jax.process_count() > 1:
+        other, status = multihost_utils.broadcast_one_to_all((np.int8(other), status))
+        other, status = bool(other), np.array(status, np.int8)
+    if other:
+        raise ValueError(f"{path}: /sweep holds a different sweep (cases, chunking, stations or coupling); "
+                         "use another file or delete the group")
 
     starts = [s for s in range(0, n, chunk) if (status[s:s + chunk] == 0).any()]
     bar = None
-    if progress:
+    if progress and writer:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=n, initial=n - sum(min(chunk, n - s) for s in starts), unit="case", desc="sweep")
@@ -186,26 +203,41 @@ def sweep(
     for k, start in enumerate(starts):
         if stop_after_chunks is not None and k >= stop_after_chunks:
             break
-        idx = jnp.asarray(np.minimum(np.arange(start, start + chunk), n - 1))  # pad the last chunk
-        part = [x if a is None else x[idx] for x, a in zip(leaves, axes)]
-        part = [x if a is None else jax.device_put(x, sharding) for x, a in zip(part, axes)]
+        idx = np.minimum(np.arange(start, start + chunk), n - 1)  # pad the last chunk
+        part = [x if a is None else _global(x[idx], by_case) for x, a in zip(leaves, axes)]
         ts, S, ok = _run_chunk(part, treedef, axes, chunk, coupling_module, n_out, solver,
                                controller, dt0, max_steps, method)
+        ts, S, ok = _to_host((ts, S, ok))
         m = min(chunk, n - start)
-        ts, S, ok = np.asarray(ts)[:m], np.asarray(S)[:m], np.asarray(ok)[:m]
-        with h5py.File(path, "a") as f:  # one write per chunk, closed at once: safe on interruption
-            g = f["sweep"]
-            g["station_loads"][start:start + m] = np.where(ok[:, None, None, None], S, np.nan)
-            g["time"][start:start + m] = ts
-            g["status"][start:start + m] = np.where(ok, 1, -1)
+        ts, S, ok = ts[:m], S[:m], ok[:m]
+        status[start:start + m] = np.where(ok, 1, -1)
+        if writer:
+            with h5py.File(path, "a") as f:  # one write per chunk, closed at once: safe on interruption
+                g = f["sweep"]
+                g["station_loads"][start:start + m] = np.where(ok[:, None, None, None], S, np.nan)
+                g["time"][start:start + m] = ts
+                g["status"][start:start + m] = status[start:start + m]
         if bar is not None:
             bar.update(m)
     if bar is not None:
         bar.close()
-    with h5py.File(path, "r") as f:
-        status = f["sweep/status"][()]
     return {"path": str(path), "n_cases": n, "failed": np.flatnonzero(status == -1).tolist(),
             "pending": int((status == 0).sum()), "seconds": time.perf_counter() - t0}
+
+
+def _global(x, sharding: NamedSharding):
+    """`x` as a global array with `sharding`; each process fills only its own devices."""
+    if not isinstance(x, (jax.Array, np.ndarray)):
+        return x
+    x = np.asarray(x)
+    return jax.make_array_from_callback(x.shape, sharding, lambda index: x[index])
+
+
+def _to_host(tree):
+    """Numpy copies of (possibly multi-process) sharded results, on every process."""
+    if jax.process_count() > 1:
+        return multihost_utils.process_allgather(tree, tiled=True)
+    return jax.tree.map(np.asarray, tree)
 
 
 def envelope(station_loads: np.ndarray, time: np.ndarray, station_names, valid=None) -> dict:

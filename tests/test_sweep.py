@@ -1,5 +1,11 @@
 """Batch sweeps: equal to single runs, resumable, sharded, and the envelope."""
 
+import os
+import pathlib
+import socket
+import subprocess
+import sys
+
 import h5py
 import jax
 import numpy as np
@@ -122,3 +128,31 @@ def test_single_case_sweep(gusts, tmp_path):
     model, eom, cases = gusts
     out = flexjax.sweep(eom, cases[:1], model.stations, tmp_path / "one.h5", n_out=11, dt=DT, progress=False)
     assert out["failed"] == [] and out["pending"] == 0
+
+
+@pytest.mark.slow
+def test_two_processes_equal_one(tmp_path):
+    """`jax.distributed` on localhost: two processes of one CPU device each,
+    interrupted and resumed, write the same file as one process with two
+    devices; only process 0 writes."""
+    from multihost_sweep import SWEEP, free_flights
+
+    with socket.socket() as s:
+        s.bind(("localhost", 0))
+        port = s.getsockname()[1]
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=1")
+    script = pathlib.Path(__file__).with_name("multihost_sweep.py")
+    procs = [subprocess.Popen([sys.executable, str(script), str(port), str(i), str(tmp_path / f"p{i}.h5")],
+                              env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+             for i in range(2)]
+    logs = [p.communicate(timeout=600)[0] for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], "\n".join(logs)
+    assert not (tmp_path / "p1.h5").exists()
+
+    model, eom, cases = free_flights()
+    flexjax.sweep(eom, cases, model.stations, tmp_path / "one.h5", **SWEEP)
+    with h5py.File(tmp_path / "p0.h5") as two, h5py.File(tmp_path / "one.h5") as one:
+        assert (two["sweep/status"][()] == 1).all()
+        ref = one["sweep/station_loads"][()]
+        np.testing.assert_allclose(two["sweep/station_loads"][()], ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+        np.testing.assert_array_equal(two["sweep/time"][()], one["sweep/time"][()])

@@ -1,0 +1,41 @@
+"""One process of a two-process `flexjax.sweep` on localhost (run by test_sweep).
+
+Usage: python multihost_sweep.py PORT PROCESS_ID PATH
+Each process has one CPU device; the case axis spans both. The sweep is
+interrupted after one chunk and resumed, as a batch job would be. Only
+process 0 writes PATH.
+"""
+
+import sys
+
+import jax
+
+SWEEP = dict(chunk_size=2, n_out=11, dt=5e-3, progress=False)
+
+
+def free_flights(n_modes=6):
+    """Four free flights of the coarse transport with different initial rates."""
+    import flexjax
+
+    model = flexjax.models.generic_transport(aero_mesh="coarse", n_modes=n_modes)
+    eta = [0.0] * n_modes
+    cases = [flexjax.cases.FreeFlight([200.0, 0.0, 0.0], [0.0, 0.02 * k, 0.05 - 0.01 * k], eta,
+                                      [0.05 * (k + 1)] + eta[1:], 0.5)
+             for k in range(4)]
+    return model, flexjax.EOMSystem.from_model(model), cases
+
+
+if __name__ == "__main__":
+    port, pid, path = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+    # Before flexjax is imported: it creates arrays, which starts the backend.
+    jax.distributed.initialize(coordinator_address=f"localhost:{port}", num_processes=2, process_id=pid,
+                               local_device_ids=[0])
+    import flexjax
+
+    assert jax.process_count() == 2 and len(jax.devices()) == 2 and len(jax.local_devices()) == 1
+    model, eom, cases = free_flights()
+    first = flexjax.sweep(eom, cases, model.stations, path, stop_after_chunks=1, **SWEEP)
+    assert first["pending"] == 2, first
+    out = flexjax.sweep(eom, cases, model.stations, path, **SWEEP)
+    assert out["pending"] == 0 and out["failed"] == [], out
+    print(f"process {pid}: done")
