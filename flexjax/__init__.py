@@ -68,5 +68,5 @@ from ._structure import (
 from ._validate import validate_model as validate_model
 
 __version__ = "0.1.0"
-from ._trim import Trim as Trim, TrimError as TrimError, trim as trim
+from ._trim import Trim as Trim, TrimError as TrimError, trim as trim, trim_solution as trim_solution
 from ._sweep import envelope as envelope, stack_cases as stack_cases, sweep as sweep

@@ -75,24 +75,37 @@ def stack_cases(cases: Sequence):
     return leaves, tree0, tuple(axes)
 
 
+def case_station_loads(system: EOMSystem, stations: Stations, case, coupling, *, n_out: int, solver,
+                       controller, dt0, max_steps: int, method: str = "fsm",
+                       adjoint: diffrax.AbstractAdjoint = diffrax.RecursiveCheckpointAdjoint()):
+    """One case's station loads, traceable (no Python control flow on values).
+
+    **Returns:** `(t (T,), station_loads (T, S, 6), ok)`, `ok` false if the
+    solver failed or a load is not finite. `adjoint`: diffrax's; the default
+    checkpointed reverse mode, `diffrax.ForwardMode()` for `jax.jvp`.
+    """
+    loads = case.loads
+    args, y0, t1 = prepare(system, case, coupling, loads)
+    ts = jnp.linspace(0.0, t1, n_out)
+    sol = diffrax.diffeqsolve(diffrax.ODETerm(vector_field), solver, 0.0, t1, dt0, y0, args=args,
+                              saveat=diffrax.SaveAt(ts=ts), stepsize_controller=controller,
+                              max_steps=max_steps, throw=False, adjoint=adjoint)
+    ys = sol.ys
+    dys = jax.vmap(lambda t, y: vector_field(t, y, args))(ts, ys)
+    acc = (dys.V, dys.Omega, dys.eta_dot)
+    ext = jax.vmap(lambda t, y, *a: loads.nodal(t, y, system, a))(ts, ys, *acc)
+    L = force_summation(system, ys, acc, ext, args.gravity, coupled=method == "fsm")
+    S = stations.history(system.grid_position, L)
+    ok = (sol.result == diffrax.RESULTS.successful) & jnp.all(jnp.isfinite(S))
+    return ts, S, ok
+
+
 @eqx.filter_jit
 def _run_chunk(leaves, treedef, axes, size, coupling, n_out, solver, controller, dt0, max_steps, method):
     def one(*case_leaves):
         system, stations, case = jax.tree_util.tree_unflatten(treedef, case_leaves)
-        loads = case.loads
-        args, y0, t1 = prepare(system, case, coupling, loads)
-        ts = jnp.linspace(0.0, t1, n_out)
-        sol = diffrax.diffeqsolve(diffrax.ODETerm(vector_field), solver, 0.0, t1, dt0, y0, args=args,
-                                  saveat=diffrax.SaveAt(ts=ts), stepsize_controller=controller,
-                                  max_steps=max_steps, throw=False)
-        ys = sol.ys
-        dys = jax.vmap(lambda t, y: vector_field(t, y, args))(ts, ys)
-        acc = (dys.V, dys.Omega, dys.eta_dot)
-        ext = jax.vmap(lambda t, y, *a: loads.nodal(t, y, system, a))(ts, ys, *acc)
-        L = force_summation(system, ys, acc, ext, args.gravity, coupled=method == "fsm")
-        S = stations.history(system.grid_position, L)
-        ok = (sol.result == diffrax.RESULTS.successful) & jnp.all(jnp.isfinite(S))
-        return ts, S, ok
+        return case_station_loads(system, stations, case, coupling, n_out=n_out, solver=solver,
+                                  controller=controller, dt0=dt0, max_steps=max_steps, method=method)
 
     return jax.vmap(one, in_axes=axes, axis_size=size)(*leaves)
 

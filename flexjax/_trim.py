@@ -86,15 +86,61 @@ def trim(
     (`max_thrust_N` default: 40 % of the weight). `extra_loads`: further
     steady load models in the balance, e.g. a drag correction
     (`flexjax.models.transport_aero_correction`).
+
+    Inside `jit` or `grad` use `trim_solution`, the same solve without the
+    checks (its derivatives come from the implicit function theorem).
     """
     eom = EOMSystem.from_model(model) if eom_system is None else eom_system
+    tr, result = trim_solution(model, aero_system, eom, airspeed=airspeed, altitude_m=altitude_m,
+                               load_factor=load_factor, coupling=coupling, flexible=flexible,
+                               elevators=elevators, engines=engines, extra_loads=extra_loads)
+    weight = float(eom.tensors.mass) * STANDARD_GRAVITY
+    res, alpha, thrust = float(tr.residual), float(tr.alpha), float(tr.thrust_N)
+    elevator = _elevator_map(aero_system, model.aero.panels.control_names, elevators)
+    de = float(np.asarray(tr.controls)[np.argmax(elevator)])
+    where = f"n_z = {load_factor}, U = {float(airspeed)} m/s, altitude {altitude_m} m"
+    if result != optx.RESULTS.successful or not np.isfinite(res) or res > 1e-6:
+        raise TrimError(f"trim did not converge at {where}: residual {res:.3e} ({optx.RESULTS[result]})")
+    max_thrust = 0.4 * weight if max_thrust_N is None else max_thrust_N
+    for value, limit, what in (
+        (np.degrees(de), elevator_limit_deg, "elevator [deg]"),
+        (np.degrees(alpha), alpha_limit_deg, "angle of attack [deg]"),
+    ):
+        if abs(value) > limit:
+            raise TrimError(f"no trim within control limits at {where}: {what} {value:.2f} needed, limit +-{limit}")
+    if not -1e-9 * weight <= thrust <= max_thrust:
+        raise TrimError(f"no trim within thrust limits at {where}: {thrust:.0f} N needed, range 0..{max_thrust:.0f} N")
+    return tr
+
+
+def trim_solution(
+    model,
+    aero_system: AeroSystem,
+    eom: EOMSystem,
+    *,
+    airspeed: float,
+    altitude_m: float = 0.0,
+    load_factor: float = 1.0,
+    coupling: str = "full",
+    flexible: bool = True,
+    elevators: tuple[str, ...] = ("elevator_right", "elevator_left"),
+    engines: tuple[int, ...] = (4001, 4002, 4003, 4004),
+    extra_loads=None,
+) -> tuple[Trim, optx.RESULTS]:
+    """The trim solve of `trim` as a traceable function: no Python control
+    flow on values, no checks. `model` supplies only the control names and
+    engine rows; everything that depends on mass and stiffness comes from
+    `eom` and `aero_system`, so derivatives with respect to them flow
+    (Newton's method is differentiated implicitly by optimistix).
+
+    **Returns:** `(Trim, result)`, `result` optimistix's success flag.
+    """
     names = model.aero.panels.control_names
     elevator = jnp.asarray(_elevator_map(aero_system, names, elevators))
     rows = jnp.asarray(model.structure.index_of(list(engines)))
-    n = model.n_modes
+    n = eom.n_modes
     g = STANDARD_GRAVITY
-    weight = float(eom.tensors.mass) * g
-    thrust_ref = 0.1 * weight
+    thrust_ref = 0.1 * eom.tensors.mass * g
     U = float(airspeed)
 
     def flight(x):
@@ -118,23 +164,10 @@ def trim(
     x0 = jnp.concatenate([jnp.array([0.05, 0.0, 0.5]), jnp.zeros(n if flexible else 0)])
     sol = optx.root_find(residual, optx.Newton(rtol=1e-11, atol=1e-9), x0, max_steps=50, throw=False)
     x = sol.value
-    res = float(jnp.max(jnp.abs(residual(x, None))))
-    alpha, de, thrust = float(x[0]), float(x[1]), float(x[2]) * thrust_ref
-    where = f"n_z = {load_factor}, U = {U} m/s, altitude {altitude_m} m"
-    if sol.result != optx.RESULTS.successful or not np.isfinite(res) or res > 1e-6:
-        raise TrimError(f"trim did not converge at {where}: residual {res:.3e} ({optx.RESULTS[sol.result]})")
-    max_thrust = 0.4 * weight if max_thrust_N is None else max_thrust_N
-    for value, limit, what in (
-        (np.degrees(de), elevator_limit_deg, "elevator [deg]"),
-        (np.degrees(alpha), alpha_limit_deg, "angle of attack [deg]"),
-    ):
-        if abs(value) > limit:
-            raise TrimError(f"no trim within control limits at {where}: {what} {value:.2f} needed, limit +-{limit}")
-    if not -1e-9 * weight <= thrust <= max_thrust:
-        raise TrimError(f"no trim within thrust limits at {where}: {thrust:.0f} N needed, range 0..{max_thrust:.0f} N")
-    state, controls, _, _ = flight(x)
-    q = float(state.Omega[1])
-    n_achieved = float((q * U * np.cos(alpha) + g * np.cos(alpha)) / g)
+    res = jnp.max(jnp.abs(residual(x, None)))
+    state, controls, thrust, _ = flight(x)
+    alpha = x[0]
+    n_achieved = (state.Omega[1] * U * jnp.cos(alpha) + g * jnp.cos(alpha)) / g
     as_array = lambda x: jnp.asarray(x, dtype=float)
-    return Trim(state, as_array(alpha), controls, as_array(thrust), rows, as_array(U), as_array(altitude_m),
-                as_array(n_achieved), as_array(res), coupling)
+    tr = Trim(state, alpha, controls, thrust, rows, as_array(U), as_array(altitude_m), n_achieved, res, coupling)
+    return tr, sol.result
