@@ -70,3 +70,12 @@ from ._validate import validate_model as validate_model
 __version__ = "0.1.0"
 from ._trim import Trim as Trim, TrimError as TrimError, trim as trim, trim_solution as trim_solution
 from ._sweep import envelope as envelope, stack_cases as stack_cases, sweep as sweep
+from ._design import MassItems as MassItems, Parameters as Parameters, parametrized_model as parametrized_model
+from ._sensitivity import (
+    FlightCondition as FlightCondition,
+    LoadsProblem as LoadsProblem,
+    PeakLoad as PeakLoad,
+    ks_max as ks_max,
+    peak_load as peak_load,
+    sensitivities as sensitivities,
+)

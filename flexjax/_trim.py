@@ -91,12 +91,12 @@ def trim(
     checks (its derivatives come from the implicit function theorem).
     """
     eom = EOMSystem.from_model(model) if eom_system is None else eom_system
-    tr, result = trim_solution(model, aero_system, eom, airspeed=airspeed, altitude_m=altitude_m,
-                               load_factor=load_factor, coupling=coupling, flexible=flexible,
-                               elevators=elevators, engines=engines, extra_loads=extra_loads)
+    elevator = _elevator_map(aero_system, model.aero.panels.control_names, elevators)
+    tr, result = trim_solution(eom, aero_system, elevator=elevator, engine_rows=model.structure.index_of(list(engines)),
+                               airspeed=airspeed, altitude_m=altitude_m, load_factor=load_factor,
+                               coupling=coupling, flexible=flexible, extra_loads=extra_loads)
     weight = float(eom.tensors.mass) * STANDARD_GRAVITY
     res, alpha, thrust = float(tr.residual), float(tr.alpha), float(tr.thrust_N)
-    elevator = _elevator_map(aero_system, model.aero.panels.control_names, elevators)
     de = float(np.asarray(tr.controls)[np.argmax(elevator)])
     where = f"n_z = {load_factor}, U = {float(airspeed)} m/s, altitude {altitude_m} m"
     if result != optx.RESULTS.successful or not np.isfinite(res) or res > 1e-6:
@@ -114,30 +114,28 @@ def trim(
 
 
 def trim_solution(
-    model,
-    aero_system: AeroSystem,
     eom: EOMSystem,
+    aero_system: AeroSystem,
     *,
+    elevator: Float[Array, " C"],
+    engine_rows: Array,
     airspeed: float,
     altitude_m: float = 0.0,
     load_factor: float = 1.0,
     coupling: str = "full",
     flexible: bool = True,
-    elevators: tuple[str, ...] = ("elevator_right", "elevator_left"),
-    engines: tuple[int, ...] = (4001, 4002, 4003, 4004),
     extra_loads=None,
 ) -> tuple[Trim, optx.RESULTS]:
     """The trim solve of `trim` as a traceable function: no Python control
-    flow on values, no checks. `model` supplies only the control names and
-    engine rows; everything that depends on mass and stiffness comes from
-    `eom` and `aero_system`, so derivatives with respect to them flow
-    (Newton's method is differentiated implicitly by optimistix).
+    flow on values, no checks; everything that depends on mass and stiffness
+    comes from `eom` and `aero_system`, so derivatives with respect to them
+    flow (Newton's method is differentiated implicitly by optimistix).
+    `elevator (C,)`: 1 for the surfaces that trim, 0 else; `engine_rows`:
+    grid rows of the engines.
 
     **Returns:** `(Trim, result)`, `result` optimistix's success flag.
     """
-    names = model.aero.panels.control_names
-    elevator = jnp.asarray(_elevator_map(aero_system, names, elevators))
-    rows = jnp.asarray(model.structure.index_of(list(engines)))
+    elevator, rows = jnp.asarray(elevator, dtype=float), jnp.asarray(engine_rows)
     n = eom.n_modes
     g = STANDARD_GRAVITY
     thrust_ref = 0.1 * eom.tensors.mass * g

@@ -16,6 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._beam import beam_stiffness
+from .._design import MassItems
 from .._model import Model, center_at_cg
 from .._modes import free_free_modes
 from .._structure import ElementStiffness, Structure, combine_mass_elements
@@ -35,6 +36,7 @@ class _Builder:
     ids: list = field(default_factory=list)
     positions: list = field(default_factory=list)
     items: list = field(default_factory=list)  # per grid: [(m, cg, J), ...]
+    structural: list = field(default_factory=list)  # (grid, m, cg, J, element) of surface structure
     beams: list = field(default_factory=list)  # (a, b, ref, EA, EIy, EIz, GJ, group)
     groups: list = field(default_factory=list)
 
@@ -44,10 +46,12 @@ class _Builder:
         self.items.append([])
         return len(self.ids) - 1
 
-    def mass(self, node: int, m: float, offset, inertia_diag) -> None:
+    def mass(self, node: int, m: float, offset, inertia_diag, element: int | None = None) -> None:
         if m > 0:
             cg = self.positions[node] + np.asarray(offset, dtype=float)
             self.items[node].append((m, cg, np.diag(inertia_diag)))
+            if element is not None:
+                self.structural.append((node, m, cg, np.diag(inertia_diag), element))
 
     def beam(self, a, b, ref, EA, EIy, EIz, GJ, group: str) -> None:
         if group not in self.groups:
@@ -59,7 +63,8 @@ class _Builder:
 
         `xyz(y)` elastic-axis point, `chord(y)` [m], `props(y)` (EA, EIy, EIz,
         GJ) at segment mid-points, `masses(y0, y1)` list of (mass, chordwise
-        offset / chord, chordwise extent / chord) items of a segment.
+        offset / chord, chordwise extent / chord) items of a segment; the
+        first is the segment's structure (recorded in `structural`).
         """
         chain = [root]
         for k, y in enumerate(nodes_y):
@@ -70,11 +75,11 @@ class _Builder:
             ym = 0.5 * (y0 + y1)
             self.beam(chain[k], chain[k + 1], ref, *props(ym), group)
             c, width = chord(ym), y1 - y0
-            for m, dx, extent in masses(y0, y1):
+            for i, (m, dx, extent) in enumerate(masses(y0, y1)):
                 # Half of each segment to each end grid; plate-like inertia.
                 j = _plate_inertia(0.5 * m, extent * c, width, 0.12 * c)
                 for node in (chain[k], chain[k + 1]):
-                    self.mass(node, 0.5 * m, (-dx * c, 0.0, 0.0), j)
+                    self.mass(node, 0.5 * m, (-dx * c, 0.0, 0.0), j, len(self.beams) - 1 if i == 0 else None)
         return chain
 
     def build(self) -> tuple[Structure, ElementStiffness]:
@@ -297,7 +302,11 @@ def _generic_transport(
              ("vtp_root", elements("vtp")[0])]
     stations = stations_from_cuts(centered.n_grids, conn, np.asarray(centered.position), cuts,
                                   root=int(root(i_wing)[0]))
-    return Model(centered, modes, stiffness, name="generic_transport", aero=aero, stations=stations)
+    model = Model(centered, modes, stiffness, name="generic_transport", aero=aero, stations=stations)
+    grid, m, cg, J, element = (np.array([item[k] for item in b.structural]) for k in range(5))
+    items = MassItems(jnp.asarray(grid), jnp.asarray(m), jnp.asarray(cg + np.asarray(shift)), jnp.asarray(J),
+                      jnp.asarray(element))
+    return model, items
 
 
 def generic_transport(
@@ -353,11 +362,33 @@ def generic_transport(
     away from the wing-root fuselage grid.
 
     The model is built once per distinct set of arguments and cached.
+    `transport_structural_masses` gives the structural mass of each surface
+    element, for sizing.
     """
     return _generic_transport(
         int(n_modes), float(fuel_mass_kg), float(payload_mass_kg),
         float(engine_mass_kg), float(damping_ratio), float(wing_stiffness_scale), str(aero_mesh),
-    )
+    )[0]
+
+
+def transport_structural_masses(**kwargs) -> MassItems:
+    """The structural masses of the lifting surfaces of
+    `generic_transport(**kwargs)` (same arguments) as `MassItems`, each
+    tagged with its beam element (half of each element's structure at each
+    end grid, 5 % chord aft of the elastic axis, in the model's c.g. frame).
+    They are already in the model's lumped masses; design parameters scale
+    them (`flexjax.parametrized_model`). The wing structure is 15 t per side.
+    """
+    defaults = dict(n_modes=40, fuel_mass_kg=88_000.0, payload_mass_kg=40_000.0, engine_mass_kg=6_000.0,
+                    damping_ratio=0.02, wing_stiffness_scale=1.0, aero_mesh="default")
+    unknown = set(kwargs) - set(defaults)
+    if unknown:
+        raise TypeError(f"transport_structural_masses: unknown arguments {sorted(unknown)}")
+    a = {**defaults, **kwargs}
+    return _generic_transport(
+        int(a["n_modes"]), float(a["fuel_mass_kg"]), float(a["payload_mass_kg"]), float(a["engine_mass_kg"]),
+        float(a["damping_ratio"]), float(a["wing_stiffness_scale"]), str(a["aero_mesh"]),
+    )[1]
 
 
 def transport_aero_correction(model: Model, mach: float, altitude_m: float = 0.0):
