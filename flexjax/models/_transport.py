@@ -10,6 +10,7 @@ local inertias on pylon beams forward of and below the wing, the outer pair at
 """
 
 import functools
+from typing import NamedTuple
 from dataclasses import dataclass, field
 
 import jax.numpy as jnp
@@ -37,6 +38,7 @@ class _Builder:
     positions: list = field(default_factory=list)
     items: list = field(default_factory=list)  # per grid: [(m, cg, J), ...]
     structural: list = field(default_factory=list)  # (grid, m, cg, J, element) of surface structure
+    sections: list = field(default_factory=list)  # (element, chord, out-of-plane EI) of surface beams
     beams: list = field(default_factory=list)  # (a, b, ref, EA, EIy, EIz, GJ, group)
     groups: list = field(default_factory=list)
 
@@ -75,6 +77,7 @@ class _Builder:
             ym = 0.5 * (y0 + y1)
             self.beam(chain[k], chain[k + 1], ref, *props(ym), group)
             c, width = chord(ym), y1 - y0
+            self.sections.append((len(self.beams) - 1, c, props(ym)[1]))
             for i, (m, dx, extent) in enumerate(masses(y0, y1)):
                 # Half of each segment to each end grid; plate-like inertia.
                 j = _plate_inertia(0.5 * m, extent * c, width, 0.12 * c)
@@ -110,6 +113,12 @@ class _Builder:
             tuple(self.groups),
         )
         return structure, stiffness
+
+
+class _Built(NamedTuple):
+    model: Model
+    items: MassItems
+    sections: dict
 
 
 def _plate_inertia(m, chord, width, thickness):
@@ -306,7 +315,8 @@ def _generic_transport(
     grid, m, cg, J, element = (np.array([item[k] for item in b.structural]) for k in range(5))
     items = MassItems(jnp.asarray(grid), jnp.asarray(m), jnp.asarray(cg + np.asarray(shift)), jnp.asarray(J),
                       jnp.asarray(element))
-    return model, items
+    element, chord_m, EI = (np.array([sec[k] for sec in b.sections]) for k in range(3))
+    return _Built(model, items, {"element": element, "chord_m": chord_m, "EI_Nm2": EI})
 
 
 def generic_transport(
@@ -338,9 +348,10 @@ def generic_transport(
     wing elastic axis swept 29 deg with 6 deg dihedral, chord 10.5 m to 2.6 m.
     Masses: fuselage structure and systems 62 t, wing structure 15 t per side,
     engines 4 x 6 t, HTP 4 t, VTP 2.5 t, payload 40 t and fuel 88 t give
-    MTOW-like 250 t. Wing out-of-plane EI 4e10 N m^2 at the root, tapering
-    as chord^3.5 (thickness x chord^2.5 of a box), so that the first
-    symmetric wing bending mode lies near 1.2 Hz; engines sit on stiff pylon
+    MTOW-like 250 t. Wing out-of-plane EI 7e9 N m^2 at the root (in-plane
+    8e10, torsion GJ 6e9), out-of-plane and torsion tapering as chord^3.5
+    (thickness x chord^2.5 of a box), so that the first symmetric wing
+    bending mode lies near 1.3 Hz; engines sit on stiff pylon
     beams 4.2/3.6 m forward of and 1.9/1.6 m below the wing elastic axis at
     35 % and 65 % semi-span, so pylon loads carry the lateral inertia loads
     the seed discusses. Structural masses are placed 5 % chord aft of the
@@ -368,7 +379,7 @@ def generic_transport(
     return _generic_transport(
         int(n_modes), float(fuel_mass_kg), float(payload_mass_kg),
         float(engine_mass_kg), float(damping_ratio), float(wing_stiffness_scale), str(aero_mesh),
-    )[0]
+    ).model
 
 
 def transport_structural_masses(**kwargs) -> MassItems:
@@ -379,16 +390,28 @@ def transport_structural_masses(**kwargs) -> MassItems:
     They are already in the model's lumped masses; design parameters scale
     them (`flexjax.parametrized_model`). The wing structure is 15 t per side.
     """
+    return _built("transport_structural_masses", kwargs).items
+
+
+def transport_sections(**kwargs) -> dict:
+    """Beam sections of the lifting surfaces of `generic_transport(**kwargs)`:
+    `element (K,)` beam element index, `chord_m (K,)` at the element's
+    mid-span, `EI_Nm2 (K,)` its out-of-plane bending stiffness. The box depth
+    is 12 % of the chord (the thickness used for the mass inertias)."""
+    return dict(_built("transport_sections", kwargs).sections)
+
+
+def _built(caller: str, kwargs: dict) -> _Built:
     defaults = dict(n_modes=40, fuel_mass_kg=88_000.0, payload_mass_kg=40_000.0, engine_mass_kg=6_000.0,
                     damping_ratio=0.02, wing_stiffness_scale=1.0, aero_mesh="default")
     unknown = set(kwargs) - set(defaults)
     if unknown:
-        raise TypeError(f"transport_structural_masses: unknown arguments {sorted(unknown)}")
+        raise TypeError(f"{caller}: unknown arguments {sorted(unknown)}")
     a = {**defaults, **kwargs}
     return _generic_transport(
         int(a["n_modes"]), float(a["fuel_mass_kg"]), float(a["payload_mass_kg"]), float(a["engine_mass_kg"]),
         float(a["damping_ratio"]), float(a["wing_stiffness_scale"]), str(a["aero_mesh"]),
-    )[1]
+    )
 
 
 def transport_aero_correction(model: Model, mach: float, altitude_m: float = 0.0):

@@ -1,0 +1,235 @@
+"""Gradient-based sizing of the wing box against a gust loads envelope.
+
+One design variable `x_k` per spanwise wing segment `k`, shared by the
+right and left wing (symmetric design), scales the segment's skin thickness:
+its beam stiffness (`p_e = x_k`, every term of the element matrix), its
+structural mass (`MassItems` scale `x_k`) and its section modulus
+(`Z_k = x_k Z0_k`) together, as for a thin-walled box whose walls thicken.
+
+Objective: wing structural mass `sum_k x_k m_k` [kg] (both wings).
+Constraints: per segment, the stress-like measure `|M_b| / Z` (out-of-plane
+bending moment over the section modulus) at the segment's inboard station,
+aggregated over all cases and times by KS (`flexjax.ks_max`, conservative
+by at most `ln(n) / rho`), below the allowable: `r_k(x) <= 1`. The loads,
+and so the constraints, depend on `x` through the stiffness (modes, static
+aeroelastic trim, dynamic response) and the mass (inertia relief, trim),
+all differentiated exactly (`flexjax.LoadsProblem`).
+
+Optimiser: SciPy's SLSQP with the JAX gradients (the objective is linear;
+the constraint Jacobian `(K, K)` by forward mode, one tangent per segment).
+"""
+
+import dataclasses
+import time
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float, Int
+
+from ._design import Parameters
+from ._sensitivity import LoadsProblem, _check, ks_max
+
+YOUNGS_MODULUS_PA = 70e9  # aluminium alloy
+DEPTH_RATIO = 0.12  # wing box depth over chord
+
+
+class WingSizing(eqx.Module):
+    """A sizing problem on a `LoadsProblem` (see module docs).
+
+    `element_segment (E,)` and `item_segment (I,)`: design segment of each
+    stiffness element and mass item, -1 if not designed; `segment_mass_kg
+    (K,)` nominal structural mass of each segment; `stations (K,)` the
+    segments' station rows; `bending_axis (K, 3)` unit vector of the
+    out-of-plane bending moment per station, body axes; `section_modulus_m3
+    (K,)` nominal `Z0`; `allowable_Pa`; KS `rho`; bounds on `x`.
+    """
+
+    problem: LoadsProblem
+    element_segment: Int[Array, " E"]
+    item_segment: Int[Array, " I"]
+    segment_mass_kg: Float[Array, " K"]
+    stations: tuple[int, ...] = eqx.field(static=True)
+    bending_axis: Float[Array, "K 3"]
+    section_modulus_m3: Float[Array, " K"]
+    allowable_Pa: float = eqx.field(static=True)
+    rho: float = eqx.field(static=True, default=200.0)
+    bounds: tuple[float, float] = eqx.field(static=True, default=(0.25, 4.0))
+
+    @property
+    def n_segments(self) -> int:
+        return len(self.stations)
+
+    def parameters(self, x: Float[Array, " K"]) -> Parameters:
+        """Design parameters of thickness factors `x (K,)`."""
+        p0 = self.problem.nominal_parameters()
+        xe = jnp.concatenate([x, jnp.ones(1)])  # index -1: not designed
+        return eqx.tree_at(lambda p: (p.stiffness_scale, p.item_scale), p0,
+                           (p0.stiffness_scale * xe[self.element_segment], p0.item_scale * xe[self.item_segment]))
+
+    def wing_mass(self, x) -> Float[Array, ""]:
+        """Wing structural mass [kg]."""
+        return jnp.dot(self.segment_mass_kg, x)
+
+    def stress(self, x, station_loads: Float[Array, "C T S 6"]) -> Float[Array, "C T K"]:
+        """Bending stress-like measure `M_b / (x Z0)` [Pa] per case, time, segment."""
+        M = station_loads[:, :, jnp.asarray(self.stations), 3:]
+        return jnp.einsum("ctka,ka->ctk", M, self.bending_axis) / (x * self.section_modulus_m3)
+
+    def stress_ratio(self, x, station_loads, *, smooth: bool = True) -> Float[Array, " K"]:
+        """KS (or, `smooth=False`, the true max) of `|stress| / allowable` per segment."""
+        r = jnp.abs(self.stress(x, station_loads)) / self.allowable_Pa
+        r = r.reshape(-1, self.n_segments)
+        return ks_max(r, self.rho, axis=0) if smooth else jnp.max(r, axis=0)
+
+    def constraints(self, x) -> tuple[Float[Array, " K"], Array]:
+        """`(r (K,), ok (C,))`: the KS stress ratios of design `x`."""
+        _, S, ok = self.problem.station_loads(self.parameters(x), forward_mode=True)
+        return self.stress_ratio(x, S), ok
+
+
+def transport_wing_sizing(problem: LoadsProblem, sections: dict, *, allowable_Pa: float,
+                          youngs_modulus_Pa: float = YOUNGS_MODULUS_PA, rho: float = 200.0,
+                          bounds=(0.25, 4.0)) -> WingSizing:
+    """`WingSizing` of the generic transport's wing: 12 segments (one per
+    wing element, right and left together), constraints at the stations
+    `wing_right_00..11`. `sections` from `flexjax.models.transport_sections`
+    (same model arguments): `Z0 = 2 EI / (E h)` with the box depth
+    `h = 0.12 c` (a box whose bending stiffness is carried by its covers).
+    """
+    model, items = problem.model, problem.items
+    if items is None:
+        raise ValueError("transport_wing_sizing: the LoadsProblem needs items="
+                         "flexjax.models.transport_structural_masses(...) (the wing structure scales)")
+    group = np.asarray(model.stiffness.group)
+    names = model.stiffness.group_names
+    right = np.flatnonzero(group == names.index("wing_right"))
+    left = np.flatnonzero(group == names.index("wing_left"))
+    element_segment = -np.ones(model.stiffness.n_elements, int)
+    element_segment[right] = np.arange(right.size)
+    element_segment[left] = np.arange(left.size)
+    item_segment = element_segment[np.asarray(items.element)]
+    mass = np.asarray(items.mass)
+    segment_mass = np.array([mass[item_segment == k].sum() for k in range(right.size)])
+    row = {int(e): i for i, e in enumerate(sections["element"])}
+    chord = np.array([sections["chord_m"][row[int(e)]] for e in right])
+    EI = np.array([sections["EI_Nm2"][row[int(e)]] for e in right])
+    Z0 = 2 * EI / (youngs_modulus_Pa * DEPTH_RATIO * chord)
+    # Out-of-plane bending axis: in the wing plane, normal to the element.
+    conn, pos = np.asarray(model.stiffness.connectivity), np.asarray(model.structure.position)
+    span = pos[conn[right, 1]] - pos[conn[right, 0]]
+    span /= np.linalg.norm(span, axis=1, keepdims=True)
+    normal = np.array([0.0, 0.0, 1.0]) - span[:, 2:3] * span
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    axis = np.cross(normal, span)
+    stations = tuple(problem.stations.index(f"wing_right_{k:02d}") for k in range(right.size))
+    return WingSizing(problem, jnp.asarray(element_segment), jnp.asarray(item_segment), jnp.asarray(segment_mass),
+                      stations, jnp.asarray(axis), jnp.asarray(Z0), float(allowable_Pa), float(rho),
+                      tuple(float(b) for b in bounds))
+
+
+@eqx.filter_jit
+def _ratio_and_jacobian(sizing: WingSizing, x):
+    def f(x):
+        r, ok = sizing.constraints(x)
+        return r, (r, ok)
+
+    jac, (r, ok) = jax.jacfwd(f, has_aux=True)(x)
+    return r, ok, jac
+
+
+@dataclasses.dataclass
+class SizingResult:
+    """Outcome of `size`: final `x`, `wing_mass_kg`, KS stress ratios
+    `ratio` and true maxima `ratio_max` per segment; the start `x0`,
+    `wing_mass0_kg`, `ratio0`; per-iteration `history` (`x`, `wing_mass_kg`,
+    `max_ratio`); SLSQP's `success`, `message`, `iterations`, and
+    `evaluations` (loads + Jacobian), `seconds`."""
+
+    x: np.ndarray
+    wing_mass_kg: float
+    ratio: np.ndarray
+    ratio_max: np.ndarray
+    x0: np.ndarray
+    wing_mass0_kg: float
+    ratio0: np.ndarray
+    history: dict
+    success: bool
+    message: str
+    iterations: int
+    evaluations: int
+    seconds: float
+
+    def save(self, path, group: str = "sizing") -> None:
+        """Write every field to HDF5 group `group` of `path`."""
+        import h5py
+
+        with h5py.File(path, "a") as f:
+            if group in f:
+                del f[group]
+            g = f.create_group(group)
+            for k, v in dataclasses.asdict(self).items():
+                if k == "history":
+                    h = g.create_group("history")
+                    for hk, hv in v.items():
+                        h[hk] = np.asarray(hv)
+                elif isinstance(v, str):
+                    g.attrs[k] = v
+                else:
+                    g[k] = np.asarray(v)
+
+
+def size(sizing: WingSizing, x0=None, *, max_iterations: int = 40, tolerance: float = 1e-5,
+         progress: bool = True) -> SizingResult:
+    """Minimise the wing mass subject to `stress_ratio <= 1` (SLSQP).
+
+    **Raises:** `SimulationError` if a case fails at some design (the
+    bounds keep the design away from that).
+    """
+    from scipy.optimize import minimize
+
+    k = sizing.n_segments
+    x0 = np.ones(k) if x0 is None else np.asarray(x0, float)
+    cache: dict = {}
+
+    def evaluate(x):
+        key = np.asarray(x, float).tobytes()
+        if key not in cache:
+            r, ok, jac = _ratio_and_jacobian(sizing, jnp.asarray(x, float))
+            _check(ok, sizing.problem)
+            cache.clear()
+            cache[key] = (np.asarray(r), np.asarray(jac))
+            evaluate.count += 1
+        return cache[key]
+
+    evaluate.count = 0
+    m = np.asarray(sizing.segment_mass_kg)
+    history = {"x": [], "wing_mass_kg": [], "max_ratio": []}
+
+    def record(x):
+        r, _ = evaluate(x)
+        history["x"].append(np.array(x))
+        history["wing_mass_kg"].append(float(m @ x))
+        history["max_ratio"].append(float(r.max()))
+        if progress:
+            print(f"iteration {len(history['x']) - 1:3d}: wing mass {m @ x:9.1f} kg, max stress ratio {r.max():.4f}")
+
+    t0 = time.perf_counter()
+    record(x0)
+    ratio0 = evaluate(x0)[0]
+    out = minimize(
+        lambda x: float(m @ x) / float(m.sum()), x0, jac=lambda x: m / m.sum(), method="SLSQP",
+        bounds=[sizing.bounds] * k, callback=record,
+        constraints=[{"type": "ineq", "fun": lambda x: 1.0 - evaluate(x)[0], "jac": lambda x: -evaluate(x)[1]}],
+        options={"maxiter": max_iterations, "ftol": tolerance},
+    )
+    x = np.asarray(out.x)
+    _, S, ok = sizing.problem.station_loads(sizing.parameters(jnp.asarray(x)))
+    _check(ok, sizing.problem)
+    ratio_max = np.asarray(sizing.stress_ratio(jnp.asarray(x), S, smooth=False))
+    return SizingResult(
+        x, float(m @ x), evaluate(x)[0], ratio_max, x0, float(m @ x0), ratio0,
+        {key: np.asarray(v) for key, v in history.items()}, bool(out.success), str(out.message),
+        int(out.nit), evaluate.count, time.perf_counter() - t0,
+    )
