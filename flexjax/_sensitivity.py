@@ -7,7 +7,7 @@ The chain (all JAX, one compiled function per problem):
     custom JVP) -> coupling tensors, EOMSystem -> aerodynamic projection G
     (the AIC is fixed) -> flexible trim (Newton, differentiated implicitly)
     -> every case, vmapped: diffrax with a fixed step and a checkpointed
-    reverse-mode adjoint -> coupled force summation -> station loads
+    reverse-mode adjoint (a checkpoint per step) -> coupled force summation -> station loads
     (C, T, S, 6) -> metric (KS over cases and times).
 
 Decisions, written down:
@@ -179,7 +179,10 @@ def _station_loads(problem: LoadsProblem, parameters: Parameters, forward_mode: 
     eom = EOMSystem.from_model(model)
     coupling = get_coupling(problem.coupling)
     controller, dt0 = stepping(problem.dt, 1e-6, 1e-8)
-    adjoint = diffrax.ForwardMode() if forward_mode else diffrax.RecursiveCheckpointAdjoint()
+    # A checkpoint at every step: the state is a few hundred numbers, and
+    # with log(n) checkpoints (diffrax's default) the reverse pass would
+    # recompute the forward solve several times.
+    adjoint = diffrax.ForwardMode() if forward_mode else diffrax.RecursiveCheckpointAdjoint(problem.max_steps)
     method = "fsm" if problem.coupling == "full" else "conventional"
     out = []
     for cond, tpl in zip(problem.conditions, problem.templates):

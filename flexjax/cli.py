@@ -51,6 +51,15 @@ def _envelope(args) -> int:
     return 0
 
 
+def _size_wing(args) -> int:
+    from ._size_wing import run_wing_sizing
+
+    _, result = run_wing_sizing(args.out, aero_mesh="coarse" if args.coarse else "default", n_modes=args.n_modes,
+                                gradients=_floats(args.gradients), allowable_Pa=args.allowable_mpa * 1e6,
+                                max_iterations=args.max_iterations)
+    return 0 if result.success else 1
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="flexjax",
@@ -94,6 +103,20 @@ def main(argv=None) -> int:
     p.add_argument("file", help="sweep HDF5 file")
     p.add_argument("--out", help="folder for the figures (default: the file's folder)")
     p.set_defaults(run=_envelope)
+    p = sub.add_parser(
+        "size-wing", help="gradient-based wing sizing against a gust envelope (load sensitivities by autodiff)",
+        description="Size the generic transport's wing box (one thickness factor per spanwise segment, scaling "
+        "stiffness, structural mass and section modulus) for minimum mass with the KS bending stress of every "
+        "segment over vertical 1-cos gusts below the allowable; SLSQP with JAX gradients. Writes DIR/sizing.h5 "
+        "and figures.",
+    )
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--coarse", action="store_true", help="coarse panel mesh (100 panels)")
+    p.add_argument("--n-modes", type=int, default=20, help="elastic modes (default 20)")
+    p.add_argument("--gradients", default="30,60,107", help="gust gradients H [m], comma separated")
+    p.add_argument("--allowable-mpa", type=float, default=150.0, help="allowable bending stress [MPa]")
+    p.add_argument("--max-iterations", type=int, default=40, help="SLSQP iterations (default 40)")
+    p.set_defaults(run=_size_wing)
     args = parser.parse_args(argv)
     return args.run(args)
 

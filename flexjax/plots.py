@@ -70,3 +70,50 @@ def correlated_loads(station_loads: np.ndarray, station: int, name: str, pair: t
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return pathlib.Path(path)
+
+
+def sizing_history(result, path):
+    """Wing mass and largest stress ratio per SLSQP iteration."""
+    plt = _plt()
+    h = result.history
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    it = np.arange(len(h["wing_mass_kg"]))
+    ax[0].plot(it, np.asarray(h["wing_mass_kg"]) / 1e3, "o-")
+    ax[0].set_ylabel("wing structural mass [t]")
+    ax[1].plot(it, h["max_ratio"], "o-")
+    ax[1].axhline(1.0, color="k", lw=0.8, ls="--")
+    ax[1].set_ylabel("largest KS stress ratio [-]")
+    for a in ax:
+        a.set_xlabel("iteration")
+        a.grid(alpha=0.3)
+    fig.suptitle("wing sizing against the gust envelope (SLSQP, JAX gradients)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return pathlib.Path(path)
+
+
+def sizing_distribution(result, station_y: np.ndarray, EI_Nm2: np.ndarray, path):
+    """Thickness factors, out-of-plane bending stiffness and stress ratios
+    along the span, start against result."""
+    plt = _plt()
+    fig, ax = plt.subplots(1, 3, figsize=(15, 4))
+    ax[0].step(station_y, result.x0, where="post", label="start")
+    ax[0].step(station_y, result.x, where="post", label="sized")
+    ax[0].set_ylabel("thickness factor x [-]")
+    ax[1].semilogy(station_y, EI_Nm2 * result.x0, "o-", label="start")
+    ax[1].semilogy(station_y, EI_Nm2 * result.x, "s-", label="sized")
+    ax[1].set_ylabel("out-of-plane EI [N m^2]")
+    ax[2].plot(station_y, result.ratio0, "o-", label="start")
+    ax[2].plot(station_y, result.ratio_max, "s-", label="sized (true max)")
+    ax[2].axhline(1.0, color="k", lw=0.8, ls="--")
+    ax[2].set_ylabel("stress ratio |M_b| / (Z sigma_allow) [-]")
+    for a in ax:
+        a.set_xlabel("station y [m]")
+        a.grid(alpha=0.3)
+        a.legend()
+    fig.suptitle(f"wing mass {result.wing_mass0_kg / 1e3:.2f} t -> {result.wing_mass_kg / 1e3:.2f} t")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return pathlib.Path(path)

@@ -1,0 +1,59 @@
+"""Wing sizing: the design map, the constraint Jacobian, and a converged sizing."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import flexjax
+from flexjax._size_wing import wing_sizing_problem
+from flexjax._sizing import _ratio_and_jacobian, size
+
+
+@pytest.fixture(scope="module")
+def sizing():
+    return wing_sizing_problem(aero_mesh="coarse", n_modes=6, gradients=(40.0,), duration=0.6, n_out=31)
+
+
+def test_design_map(sizing):
+    model = sizing.problem.model
+    x = jnp.linspace(0.5, 1.6, sizing.n_segments)
+    p = sizing.parameters(x)
+    group, names = np.asarray(model.stiffness.group), model.stiffness.group_names
+    for side in ("wing_right", "wing_left"):
+        np.testing.assert_allclose(p.stiffness_scale[group == names.index(side)], x, rtol=1e-15)
+    others = ~np.isin(group, [names.index("wing_right"), names.index("wing_left")])
+    np.testing.assert_array_equal(p.stiffness_scale[others], 1.0)
+    assert float(jnp.sum(sizing.segment_mass_kg)) == pytest.approx(30_000.0, rel=1e-12)  # 15 t per wing
+    assert float(sizing.wing_mass(x)) == pytest.approx(float(jnp.sum(p.item_scale * sizing.problem.items.mass))
+                                                       - 6_500.0, rel=1e-12)  # HTP and VTP stay (4 t + 2.5 t)
+    # The bending axis lies in the wing plane, normal to each element.
+    conn, pos = np.asarray(model.stiffness.connectivity), np.asarray(model.structure.position)
+    e = np.flatnonzero(group == names.index("wing_right"))
+    span = pos[conn[e, 1]] - pos[conn[e, 0]]
+    np.testing.assert_allclose(np.einsum("ka,ka->k", span, np.asarray(sizing.bending_axis)), 0.0, atol=1e-12)
+
+
+def test_constraint_jacobian_matches_central_differences(sizing):
+    x = jnp.full(sizing.n_segments, 1.0).at[3].set(0.8)
+    r, ok, jac = _ratio_and_jacobian(sizing, x)
+    assert bool(ok.all())
+    v = jnp.asarray(np.random.default_rng(3).normal(size=sizing.n_segments))
+    h = 1e-4
+    rp, rm = (_ratio_and_jacobian(sizing, x + s * h * v)[0] for s in (1.0, -1.0))
+    fd = (rp - rm) / (2 * h)
+    np.testing.assert_allclose(jac @ v, fd, rtol=1e-4, atol=1e-4 * float(jnp.max(jnp.abs(fd))))
+    # A thicker segment carries its bending at a lower stress.
+    assert float(jac[3, 3]) < 0
+
+
+@pytest.mark.slow
+def test_sizing_converges_to_a_feasible_lighter_wing(sizing):
+    result = size(sizing, max_iterations=40, progress=False)
+    assert result.success, result.message
+    assert result.ratio0.max() > 1.0  # the start violates the allowable
+    assert result.ratio_max.max() <= 1.0 + 1e-3 and result.ratio.max() <= 1.0 + 1e-6
+    assert result.wing_mass_kg < result.wing_mass0_kg
+    # Fully stressed where the strength governs: the inboard half is at its allowable.
+    assert np.all(result.ratio[:5] > 0.99)
+    h = result.history
+    assert h["x"].shape == (len(h["wing_mass_kg"]), sizing.n_segments)
