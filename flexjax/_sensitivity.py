@@ -21,6 +21,15 @@ Decisions, written down:
   refused. Extra load models (e.g. a drag correction) must not capture the
   modes: they receive the current `EOMSystem` at each call.
 - The c.g. may move with the design; the origin stays (see `flexjax._design`).
+- Repeated or crossing elastic frequencies. The loads do not depend on the
+  sign or, for equal damping, the basis of the modes, so they stay smooth
+  where two retained modes cross; the eigenvector derivative does not exist
+  there (`1 / (omega_i^2 - omega_j^2)`, `flexjax._modes`) and the gradient
+  becomes inf/nan close to exact degeneracy. A retained mode crossing the
+  first discarded one changes the truncated basis itself, and the loads
+  jump. Symmetric models have no such pairs between their symmetric and
+  antisymmetric families unless the frequencies coincide; if a sizing run
+  meets one, keep more modes so that the crossing lies inside the basis.
 - Each condition's cases must be flown from the same trim and aerodynamics
   (built by `FlightCondition.cases` from the objects it is given): those are
   recomputed from the design and substituted; everything else in the cases
@@ -145,6 +154,10 @@ class LoadsProblem(eqx.Module):
                 if getattr(c, "trim", None) is not tr or getattr(c, "aero_system", None) is not aero:
                     raise ValueError(f"FlightCondition {k}, case {i}: build every case from the trim and "
                                      "aero_system that `cases` is given (they are recomputed per design)")
+                if getattr(c, "extra", None) is not cond.extra_loads:
+                    raise ValueError(f"FlightCondition {k}, case {i}: the case's extra loads are not the "
+                                     "condition's extra_loads, so the trim would not balance them; pass the "
+                                     "same object to both")
                 if c.rfa is not None:
                     raise ValueError(f"FlightCondition {k}, case {i}: unsteady (RFA) aerodynamics depend on "
                                      "the modes and are not refitted per design; use quasi-steady cases")
@@ -154,7 +167,12 @@ class LoadsProblem(eqx.Module):
             templates.append(_Template(leaves, treedef, axes, aero.Q, jnp.asarray(elevator), rows, len(cases)))
             names += [f"{k}/{c.name}" for c in cases]
             durations += [float(c.t_end) for c in cases]
-        self.model, self.conditions, self.templates = model, tuple(conditions), tuple(templates)
+        # The `cases` builders are not needed any more; without them, equal
+        # problems share their compiled functions.
+        self.conditions = tuple(FlightCondition(c.mach, c.altitude_m, None, load_factor=c.load_factor,
+                                                elevators=c.elevators, engines=c.engines, extra_loads=c.extra_loads)
+                                for c in conditions)
+        self.model, self.templates = model, tuple(templates)
         self.items, self.stations, self.coupling = items, stations, coupling
         self.dt, self.n_out = float(dt), int(n_out)
         self.max_steps = math.ceil(max(durations) / dt) + 2

@@ -35,10 +35,21 @@ def wing_sizing_problem(*, aero_mesh: str = "default", n_modes: int = 20, mach: 
     return transport_wing_sizing(problem, models.transport_sections(**kw), allowable_Pa=allowable_Pa)
 
 
+def segment_geometry(sizing) -> tuple[np.ndarray, np.ndarray]:
+    """Spanwise ends `y (K+1,)` [m] of the sized segments (right wing, root to
+    tip) and their nominal out-of-plane `EI (K,)` [N m^2]."""
+    model = sizing.problem.model
+    names = model.stiffness.group_names
+    right = np.flatnonzero(np.asarray(model.stiffness.group) == names.index("wing_right"))
+    conn, pos = np.asarray(model.stiffness.connectivity), np.asarray(model.structure.position)
+    edges = np.append(pos[conn[right, 0], 1], pos[conn[right[-1], 1], 1])
+    return edges, np.asarray(sizing.EI_Nm2)
+
+
 def run_wing_sizing(out, *, max_iterations: int = 40, **kwargs):
     """Size the wing, write `out/sizing.h5` and two figures, print a table.
     **Returns:** `(sizing, result)`."""
-    from . import models, plots
+    from . import plots
 
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -47,15 +58,10 @@ def run_wing_sizing(out, *, max_iterations: int = 40, **kwargs):
           f"allowable {sizing.allowable_Pa / 1e6:.0f} MPa")
     result = size(sizing, max_iterations=max_iterations)
     result.save(out / "sizing.h5")
-    model = sizing.problem.model
-    y = np.asarray(model.stations.point)[list(sizing.stations), 1]
-    sections = models.transport_sections(aero_mesh=kwargs.get("aero_mesh", "default"),
-                                         n_modes=kwargs.get("n_modes", 20))
-    row = {int(e): i for i, e in enumerate(sections["element"])}
-    right = np.flatnonzero(np.asarray(model.stiffness.group) == model.stiffness.group_names.index("wing_right"))
-    EI = np.array([sections["EI_Nm2"][row[int(e)]] for e in right])
+    edges, EI = segment_geometry(sizing)
     plots.sizing_history(result, out / "sizing_history.png")
-    plots.sizing_distribution(result, y, EI, out / "sizing_distribution.png")
+    plots.sizing_distribution(result, edges, EI, out / "sizing_distribution.png")
+    y = edges[:-1]
     print(f"{'segment':>7} {'y [m]':>7} {'x start':>8} {'x sized':>8} {'ratio start':>12} {'ratio sized':>12}")
     for k in range(sizing.n_segments):
         print(f"{k:7d} {y[k]:7.2f} {result.x0[k]:8.3f} {result.x[k]:8.3f} {result.ratio0[k]:12.4f} "

@@ -43,7 +43,8 @@ class WingSizing(eqx.Module):
     (K,)` nominal structural mass of each segment; `stations (K,)` the
     segments' station rows; `bending_axis (K, 3)` unit vector of the
     out-of-plane bending moment per station, body axes; `section_modulus_m3
-    (K,)` nominal `Z0`; `allowable_Pa`; KS `rho`; bounds on `x`.
+    (K,)` nominal `Z0` and `EI_Nm2 (K,)` nominal out-of-plane bending
+    stiffness; `allowable_Pa`; KS `rho`; bounds on `x`.
     """
 
     problem: LoadsProblem
@@ -53,6 +54,7 @@ class WingSizing(eqx.Module):
     stations: tuple[int, ...] = eqx.field(static=True)
     bending_axis: Float[Array, "K 3"]
     section_modulus_m3: Float[Array, " K"]
+    EI_Nm2: Float[Array, " K"]
     allowable_Pa: float = eqx.field(static=True)
     rho: float = eqx.field(static=True, default=200.0)
     bounds: tuple[float, float] = eqx.field(static=True, default=(0.25, 4.0))
@@ -125,7 +127,7 @@ def transport_wing_sizing(problem: LoadsProblem, sections: dict, *, allowable_Pa
     axis = np.cross(normal, span)
     stations = tuple(problem.stations.index(f"wing_right_{k:02d}") for k in range(right.size))
     return WingSizing(problem, jnp.asarray(element_segment), jnp.asarray(item_segment), jnp.asarray(segment_mass),
-                      stations, jnp.asarray(axis), jnp.asarray(Z0), float(allowable_Pa), float(rho),
+                      stations, jnp.asarray(axis), jnp.asarray(Z0), jnp.asarray(EI), float(allowable_Pa), float(rho),
                       tuple(float(b) for b in bounds))
 
 

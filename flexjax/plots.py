@@ -9,12 +9,24 @@ from .loads._stations import COMPONENTS
 
 
 def _plt():
+    import sys
+
     import matplotlib
 
-    matplotlib.use("Agg")
+    if "ipykernel" not in sys.modules:  # files from scripts; notebooks keep their inline backend
+        matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def _finish(fig, path):
+    """Save to `path` and close (returns the path), or return the figure (`path=None`)."""
+    if path is None:
+        return fig
+    fig.savefig(path, dpi=110)
+    _plt().close(fig)
+    return pathlib.Path(path)
 
 
 def spanwise_envelope(env: dict, station_y: np.ndarray, stations: list[int], path, components=(2, 3)):
@@ -72,7 +84,7 @@ def correlated_loads(station_loads: np.ndarray, station: int, name: str, pair: t
     return pathlib.Path(path)
 
 
-def sizing_history(result, path):
+def sizing_history(result, path=None):
     """Wing mass and largest stress ratio per SLSQP iteration."""
     plt = _plt()
     h = result.history
@@ -88,18 +100,18 @@ def sizing_history(result, path):
         a.grid(alpha=0.3)
     fig.suptitle("wing sizing against the gust envelope (SLSQP, JAX gradients)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return pathlib.Path(path)
+    return _finish(fig, path)
 
 
-def sizing_distribution(result, station_y: np.ndarray, EI_Nm2: np.ndarray, path):
+def sizing_distribution(result, edges_y: np.ndarray, EI_Nm2: np.ndarray, path=None):
     """Thickness factors, out-of-plane bending stiffness and stress ratios
-    along the span, start against result."""
+    along the span, start against result; `edges_y (K+1,)` [m] segment ends,
+    root to tip (the stations are at the inboard ends)."""
     plt = _plt()
     fig, ax = plt.subplots(1, 3, figsize=(15, 4))
-    ax[0].step(station_y, result.x0, where="post", label="start")
-    ax[0].step(station_y, result.x, where="post", label="sized")
+    station_y = edges_y[:-1]
+    ax[0].stairs(result.x0, edges_y, label="start")
+    ax[0].stairs(result.x, edges_y, label="sized")
     ax[0].set_ylabel("thickness factor x [-]")
     ax[1].semilogy(station_y, EI_Nm2 * result.x0, "o-", label="start")
     ax[1].semilogy(station_y, EI_Nm2 * result.x, "s-", label="sized")
@@ -114,6 +126,4 @@ def sizing_distribution(result, station_y: np.ndarray, EI_Nm2: np.ndarray, path)
         a.legend()
     fig.suptitle(f"wing mass {result.wing_mass0_kg / 1e3:.2f} t -> {result.wing_mass_kg / 1e3:.2f} t")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return pathlib.Path(path)
+    return _finish(fig, path)

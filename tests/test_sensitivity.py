@@ -139,5 +139,9 @@ def test_problem_refuses_cases_it_cannot_differentiate(problem):
     foreign = lambda tr, aero: [flexjax.cases.gust_encounter(other, aero, names, gradient_m=30.0, duration=0.5)]
     with pytest.raises(ValueError, match="build every case from the trim"):
         flexjax.LoadsProblem(model, [flexjax.FlightCondition(0.5, 0.0, foreign)])
+    drag = flexjax.models.transport_aero_correction(model, 0.5)
+    unbalanced = lambda tr, aero: [flexjax.cases.gust_encounter(tr, aero, names, gradient_m=30.0, extra=drag)]
+    with pytest.raises(ValueError, match="trim would not balance"):
+        flexjax.LoadsProblem(model, [flexjax.FlightCondition(0.5, 0.0, unbalanced)])
     with pytest.raises(ValueError, match="mode"):
         flexjax.sensitivities(problem, lambda S: S.sum(), mode="sideways")

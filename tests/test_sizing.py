@@ -1,17 +1,20 @@
 """Wing sizing: the design map, the constraint Jacobian, and a converged sizing."""
 
+import h5py
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import flexjax
-from flexjax._size_wing import wing_sizing_problem
-from flexjax._sizing import _ratio_and_jacobian, size
+from flexjax._size_wing import run_wing_sizing, wing_sizing_problem
+from flexjax._sizing import _ratio_and_jacobian
+
+
+SMALL = dict(aero_mesh="coarse", n_modes=6, gradients=(40.0,), duration=0.6, n_out=31)
 
 
 @pytest.fixture(scope="module")
 def sizing():
-    return wing_sizing_problem(aero_mesh="coarse", n_modes=6, gradients=(40.0,), duration=0.6, n_out=31)
+    return wing_sizing_problem(**SMALL)
 
 
 def test_design_map(sizing):
@@ -47,8 +50,9 @@ def test_constraint_jacobian_matches_central_differences(sizing):
 
 
 @pytest.mark.slow
-def test_sizing_converges_to_a_feasible_lighter_wing(sizing):
-    result = size(sizing, max_iterations=40, progress=False)
+def test_sizing_converges_to_a_feasible_lighter_wing(sizing, tmp_path):
+    """`run_wing_sizing` (what `flexjax size-wing` runs) on the fixture's problem."""
+    _, result = run_wing_sizing(tmp_path, max_iterations=40, **SMALL)
     assert result.success, result.message
     assert result.ratio0.max() > 1.0  # the start violates the allowable
     assert result.ratio_max.max() <= 1.0 + 1e-3 and result.ratio.max() <= 1.0 + 1e-6
@@ -57,3 +61,8 @@ def test_sizing_converges_to_a_feasible_lighter_wing(sizing):
     assert np.all(result.ratio[:5] > 0.99)
     h = result.history
     assert h["x"].shape == (len(h["wing_mass_kg"]), sizing.n_segments)
+    with h5py.File(tmp_path / "sizing.h5") as f:
+        np.testing.assert_array_equal(f["sizing/x"][()], result.x)
+        assert f["sizing"].attrs["message"] == result.message
+    assert (tmp_path / "sizing_history.png").stat().st_size > 0
+    assert (tmp_path / "sizing_distribution.png").stat().st_size > 0
