@@ -77,13 +77,14 @@ def stack_cases(cases: Sequence):
 
 def case_station_loads(system: EOMSystem, stations: Stations, case, coupling, *, n_out: int, solver,
                        controller, dt0, max_steps: int, method: str = "fsm",
-                       adjoint: diffrax.AbstractAdjoint = diffrax.RecursiveCheckpointAdjoint()):
+                       adjoint: diffrax.AbstractAdjoint | None = None):
     """One case's station loads, traceable (no Python control flow on values).
 
     **Returns:** `(t (T,), station_loads (T, S, 6), ok)`, `ok` false if the
     solver failed or a load is not finite. `adjoint`: diffrax's; the default
-    checkpointed reverse mode, `diffrax.ForwardMode()` for `jax.jvp`.
+    checkpointed reverse mode (None), `diffrax.ForwardMode()` for `jax.jvp`.
     """
+    adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
     loads = case.loads
     args, y0, t1 = prepare(system, case, coupling, loads)
     ts = jnp.linspace(0.0, t1, n_out)

@@ -17,7 +17,13 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import Array, Float
 
-from ._eom import EOMSystem, STANDARD_GRAVITY, VectorFieldArgs, get_coupling, vector_field
+from ._eom import (
+    STANDARD_GRAVITY,
+    EOMSystem,
+    VectorFieldArgs,
+    get_coupling,
+    vector_field,
+)
 from ._external import SumOfLoads
 from ._kinematics import quaternion_from_euler
 from ._state import State

@@ -8,7 +8,6 @@ import pytest
 from flexjax._size_wing import run_wing_sizing, wing_sizing_problem
 from flexjax._sizing import _ratio_and_jacobian
 
-
 SMALL = dict(aero_mesh="coarse", n_modes=6, gradients=(40.0,), duration=0.6, n_out=31)
 
 
