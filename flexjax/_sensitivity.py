@@ -6,7 +6,7 @@ The chain (all JAX, one compiled function per problem):
     Parameters -> M_gg, K_gg -> free-free modes (rigid-body modes deflated,
     custom JVP) -> coupling tensors, EOMSystem -> aerodynamic projection G
     (the AIC is fixed) -> flexible trim (Newton, differentiated implicitly)
-    -> every case, vmapped: diffrax with a fixed step and a checkpointed
+    (and the projection of a nodal RFA) -> every case, vmapped: diffrax with a fixed step and a checkpointed
     reverse-mode adjoint (a checkpoint per step) -> coupled force summation -> station loads
     (C, T, S, 6) -> metric (KS over cases and times).
 
@@ -16,10 +16,13 @@ Decisions, written down:
   on the parameters discontinuously, and the gradient is that of a
   different discretisation each time; with a fixed step the gradient is the
   exact derivative of the computed loads, which finite differences confirm.
-- Quasi-steady aerodynamics only: an RFA's matrices contain the mode shapes
-  (`G Q(k)`) and would have to be refitted per design; cases with `rfa` are
-  refused. Extra load models (e.g. a drag correction) must not capture the
-  modes: they receive the current `EOMSystem` at each call.
+- Aerodynamics: quasi-steady, or unsteady with a *nodal* RFA
+  (`fit_model_rfa(..., nodal=True)`): its rows are grid loads, independent
+  of the design, and only its projection on the modes is recomputed. A
+  generalised-row RFA (`G Q(k)`, the mode shapes inside) would need a refit
+  per design and is refused. Extra load models (e.g. a drag correction)
+  must not capture the modes: they receive the current `EOMSystem` at each
+  call.
 - The c.g. may move with the design; the origin stays (see `flexjax._design`).
 - Repeated or crossing elastic frequencies. The loads do not depend on the
   sign or, for equal damping, the basis of the modes, so they stay smooth
@@ -158,9 +161,12 @@ class LoadsProblem(eqx.Module):
                     raise ValueError(f"FlightCondition {k}, case {i}: the case's extra loads are not the "
                                      "condition's extra_loads, so the trim would not balance them; pass the "
                                      "same object to both")
-                if c.rfa is not None:
-                    raise ValueError(f"FlightCondition {k}, case {i}: unsteady (RFA) aerodynamics depend on "
-                                     "the modes and are not refitted per design; use quasi-steady cases")
+                if c.rfa is not None and c.rfa.projection is None:
+                    raise ValueError(f"FlightCondition {k}, case {i}: this RFA has generalised rows, which hold "
+                                     "the mode shapes; fit it with fit_model_rfa(..., nodal=True) (grid rows, "
+                                     "the same for every design) or use quasi-steady cases")
+                if c.rfa is not cases[0].rfa:
+                    raise ValueError(f"FlightCondition {k}, case {i}: all cases of a condition must share one RFA")
             leaves, treedef, axes = stack_cases([(eom, stations, c) for c in cases])
             elevator = np.array([float(n in cond.elevators) for n in model.aero.panels.control_names])
             rows = jnp.asarray(model.structure.index_of(list(cond.engines)))
@@ -210,6 +216,9 @@ def _station_loads(problem: LoadsProblem, parameters: Parameters, forward_mode: 
                               coupling=problem.coupling, extra_loads=cond.extra_loads)
         first = jax.tree_util.tree_unflatten(tpl.treedef, [x if a is None else x[0] for x, a in zip(tpl.leaves, tpl.axes)])
         case = eqx.tree_at(lambda c: (c.trim, c.aero_system), first[2], (tr, aero))
+        if case.rfa is not None:  # a nodal RFA: only its projection on the modes changes
+            phi = jnp.concatenate([eom.rigid_modes, eom.shapes], axis=2)
+            case = eqx.tree_at(lambda c: c.rfa.projection, case, phi.reshape(-1, phi.shape[2]).T)
         new, treedef = jax.tree_util.tree_flatten((eom, problem.stations, case))
         if treedef != tpl.treedef:
             raise ValueError("LoadsProblem: the design's trim or system has a different structure from the nominal")

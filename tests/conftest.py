@@ -1,3 +1,4 @@
+import gc
 import os
 
 # Two CPU devices so that sharding is exercised without a GPU.
@@ -48,6 +49,17 @@ def make_random_model(seed: int, n_grids: int = 7, n_modes: int = 4, *, stiffnes
     )
     modes = flexjax.free_free_modes(structure, k.matrix(n_grids), n_modes)
     return flexjax.Model(structure, modes, k, name=f"random{seed}")
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _release_compiled_code():
+    """Free compiled code after each test module. XLA's CPU executables stay
+    memory-mapped (thousands of maps for a gradient through a simulation)
+    while cached; the whole suite in one process would pass the kernel's
+    `vm.max_map_count` (65530) and abort inside a later compilation."""
+    yield
+    jax.clear_caches()
+    gc.collect()
 
 
 @pytest.fixture(scope="session")

@@ -145,3 +145,27 @@ def test_problem_refuses_cases_it_cannot_differentiate(problem):
         flexjax.LoadsProblem(model, [flexjax.FlightCondition(0.5, 0.0, unbalanced)])
     with pytest.raises(ValueError, match="mode"):
         flexjax.sensitivities(problem, lambda S: S.sum(), mode="sideways")
+
+
+def test_unsteady_gradient_matches_central_differences(problem):
+    """A gust with unsteady aerodynamics (nodal RFA: grid rows, the same for
+    every design; only its projection on the modes is recomputed)."""
+    model = problem.model
+    names = model.aero.panels.control_names
+    system = flexjax.aero.AeroSystem.from_model(model, 0.5)
+    rfa = flexjax.aero.fit_model_rfa(model, system, n_poles=4, nodal=True)
+
+    def gust(tr, aero):
+        return [flexjax.cases.gust_encounter(tr, aero, names, gradient_m=40.0, duration=0.5, lead_m=5.0,
+                                             rfa=rfa, label="gust")]
+
+    unsteady = flexjax.LoadsProblem(model, [flexjax.FlightCondition(0.5, 0.0, gust)], dt=5e-3, n_out=26)
+    response = flexjax.peak_load(unsteady, "wing_right_00", "Mx")
+    value, g = flexjax.sensitivities(unsteady, response)
+    p0 = unsteady.nominal_parameters()
+    v = np.random.default_rng(11).normal(size=p0.stiffness_scale.shape)
+    f = lambda s: float(response(unsteady.station_loads(
+        eqx.tree_at(lambda p: p.stiffness_scale, p0, p0.stiffness_scale + s * STEP * v))[1]))
+    fd = (f(1.0) - f(-1.0)) / (2 * STEP)
+    assert abs(fd) > 1e-3 * float(value)
+    assert float(jnp.dot(g.stiffness_scale, v)) == pytest.approx(fd, rel=1e-4)
