@@ -1,4 +1,4 @@
-"""The command line: `flexjax info` and `flexjax demo`."""
+"""The command line: every command answers --help; info, demo, gust-sweep and envelope run."""
 
 import h5py
 import pytest
@@ -42,3 +42,11 @@ def test_gust_sweep_and_envelope_commands(capsys, tmp_path):
     h5py.File(empty, "w").close()
     with pytest.raises(ValueError, match="no /sweep group"):
         main(["envelope", str(empty)])
+
+
+@pytest.mark.parametrize("command", ["info", "demo", "gust-sweep", "envelope", "size-wing"])
+def test_every_command_has_help(command, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main([command, "--help"])
+    assert exit_.value.code == 0
+    assert "usage: flexjax " + command in capsys.readouterr().out
