@@ -51,13 +51,6 @@ class MassItems(eqx.Module):
     def n_items(self) -> int:
         return self.mass.shape[0]
 
-    def for_elements(self, elements) -> "MassItems":
-        """The items that belong to the given element indices."""
-        import numpy as np
-
-        keep = np.isin(np.asarray(self.element), np.asarray(elements))
-        return MassItems(*(x[keep] for x in (self.grid, self.mass, self.cg, self.inertia, self.element)))
-
 
 class Parameters(eqx.Module):
     """Design parameters (see module docs); `nominal(model)` reproduces it.

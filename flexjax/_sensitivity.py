@@ -54,7 +54,7 @@ from ._eom import EOMSystem, get_coupling
 from ._model import Model
 from ._simulate import SimulationError, stepping
 from ._sweep import case_station_loads, stack_cases
-from ._trim import trim, trim_solution
+from ._trim import _elevator_map, trim, trim_solution
 from .aero._atmosphere import isa
 from .aero._loads import AeroSystem
 from .loads._stations import COMPONENTS, Stations
@@ -168,7 +168,7 @@ class LoadsProblem(eqx.Module):
                 if c.rfa is not cases[0].rfa:
                     raise ValueError(f"FlightCondition {k}, case {i}: all cases of a condition must share one RFA")
             leaves, treedef, axes = stack_cases([(eom, stations, c) for c in cases])
-            elevator = np.array([float(n in cond.elevators) for n in model.aero.panels.control_names])
+            elevator = _elevator_map(aero, model.aero.panels.control_names, cond.elevators)
             rows = jnp.asarray(model.structure.index_of(list(cond.engines)))
             templates.append(_Template(leaves, treedef, axes, aero.Q, jnp.asarray(elevator), rows, len(cases)))
             names += [f"{k}/{c.name}" for c in cases]

@@ -5,7 +5,7 @@ import pathlib
 import numpy as np
 
 from ._sensitivity import FlightCondition, LoadsProblem
-from ._sizing import size, transport_wing_sizing
+from ._sizing import size, transport_wing_sizing, wing_elements
 
 
 def wing_sizing_problem(*, aero_mesh: str = "default", n_modes: int = 20, mach: float = 0.6,
@@ -39,8 +39,7 @@ def segment_geometry(sizing) -> tuple[np.ndarray, np.ndarray]:
     """Spanwise ends `y (K+1,)` [m] of the sized segments (right wing, root to
     tip) and their nominal out-of-plane `EI (K,)` [N m^2]."""
     model = sizing.problem.model
-    names = model.stiffness.group_names
-    right = np.flatnonzero(np.asarray(model.stiffness.group) == names.index("wing_right"))
+    right = wing_elements(model, "right")
     conn, pos = np.asarray(model.stiffness.connectivity), np.asarray(model.structure.position)
     edges = np.append(pos[conn[right, 0], 1], pos[conn[right[-1], 1], 1])
     return edges, np.asarray(sizing.EI_Nm2)

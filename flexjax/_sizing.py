@@ -91,6 +91,12 @@ class WingSizing(eqx.Module):
         return self.stress_ratio(x, S), ok
 
 
+def wing_elements(model, side: str) -> np.ndarray:
+    """Indices of the elements of stiffness group `wing_<side>`, root to tip."""
+    names = model.stiffness.group_names
+    return np.flatnonzero(np.asarray(model.stiffness.group) == names.index(f"wing_{side}"))
+
+
 def transport_wing_sizing(problem: LoadsProblem, sections: dict, *, allowable_Pa: float,
                           youngs_modulus_Pa: float = YOUNGS_MODULUS_PA, rho: float = 200.0,
                           bounds=(0.25, 4.0)) -> WingSizing:
@@ -104,10 +110,7 @@ def transport_wing_sizing(problem: LoadsProblem, sections: dict, *, allowable_Pa
     if items is None:
         raise ValueError("transport_wing_sizing: the LoadsProblem needs items="
                          "flexjax.models.transport_structural_masses(...) (the wing structure scales)")
-    group = np.asarray(model.stiffness.group)
-    names = model.stiffness.group_names
-    right = np.flatnonzero(group == names.index("wing_right"))
-    left = np.flatnonzero(group == names.index("wing_left"))
+    right, left = wing_elements(model, "right"), wing_elements(model, "left")
     element_segment = -np.ones(model.stiffness.n_elements, int)
     element_segment[right] = np.arange(right.size)
     element_segment[left] = np.arange(left.size)

@@ -56,8 +56,13 @@ class Trim(eqx.Module):
     coupling: str = eqx.field(static=True)
 
     def thrust_loads(self) -> Thrust:
-        e = self.engines.shape[0]
-        return Thrust(self.engines, jnp.tile(jnp.stack([self.thrust_N / e, 0.0, 0.0]), (e, 1)))
+        return _engine_thrust(self.engines, self.thrust_N)
+
+
+def _engine_thrust(rows, thrust) -> Thrust:
+    """Total `thrust` [N] shared by the engines at grid `rows`, along body x."""
+    e = rows.shape[0]
+    return Thrust(rows, jnp.tile(jnp.stack([thrust / e, 0.0, 0.0]), (e, 1)))
 
 
 def _elevator_map(aero_system: AeroSystem, names, elevators) -> np.ndarray:
@@ -154,7 +159,7 @@ def trim_solution(
         state = State(jnp.zeros(3), quaternion_from_euler(jnp.stack([0.0, alpha, 0.0])), V,
                       jnp.stack([0.0, q, 0.0]), eta, jnp.zeros(n))
         controls = de * elevator
-        thrust_model = Thrust(rows, jnp.tile(jnp.stack([thrust / rows.shape[0], 0.0, 0.0]), (rows.shape[0], 1)))
+        thrust_model = _engine_thrust(rows, thrust)
         aero = QuasiSteadyAerodynamics(aero_system, altitude_m, controls=lambda t, y: controls)
         parts = (aero, thrust_model) + (() if extra_loads is None else (extra_loads,))
         return state, controls, thrust, SumOfLoads(parts)
