@@ -10,8 +10,8 @@ import jax as _jax
 _jax.config.update("jax_enable_x64", True)
 
 from . import aero as aero, cases as cases, loads as loads, models as models
-from ._beam import beam_stiffness as beam_stiffness
-from ._coupling import (
+from ._model._beam import beam_stiffness as beam_stiffness
+from ._dynamics._coupling import (
     CouplingTensors as CouplingTensors,
     MassElements as MassElements,
     coupling_tensors as coupling_tensors,
@@ -21,7 +21,7 @@ from ._coupling import (
     inertia_tensor_rate as inertia_tensor_rate,
     mean_axes_residuals as mean_axes_residuals,
 )
-from ._eom import (
+from ._dynamics._eom import (
     AbstractCoupling as AbstractCoupling,
     EOMSystem as EOMSystem,
     FullCoupling as FullCoupling,
@@ -33,7 +33,7 @@ from ._eom import (
     vector_field as vector_field,
 )
 from ._errors import ModelError as ModelError
-from ._external import (
+from ._forcing import (
     AbstractLoads as AbstractLoads,
     BodyLoads as BodyLoads,
     GeneralizedLoads as GeneralizedLoads,
@@ -42,21 +42,21 @@ from ._external import (
     SumOfLoads as SumOfLoads,
     generalized_from_nodal as generalized_from_nodal,
 )
-from ._io import load_model as load_model, save_model as save_model
+from ._model._io import load_model as load_model, save_model as save_model
 from ._kinematics import (
     body_to_earth as body_to_earth,
     euler_from_quaternion as euler_from_quaternion,
     quaternion_from_euler as quaternion_from_euler,
 )
-from ._model import (
+from ._model._model import (
     Model as Model,
     center_at_cg as center_at_cg,
     inertia_about_cg as inertia_about_cg,
 )
-from ._modes import Modes as Modes, free_free_modes as free_free_modes
-from ._simulate import Result as Result, SimulationError as SimulationError, simulate as simulate
+from ._model._modes import Modes as Modes, free_free_modes as free_free_modes
+from ._dynamics._simulate import Result as Result, SimulationError as SimulationError, simulate as simulate
 from ._state import State as State
-from ._structure import (
+from ._model._structure import (
     AbstractStiffness as AbstractStiffness,
     DenseStiffness as DenseStiffness,
     ElementStiffness as ElementStiffness,
@@ -65,13 +65,13 @@ from ._structure import (
     mass_matrix as mass_matrix,
     rigid_body_modes as rigid_body_modes,
 )
-from ._validate import validate_model as validate_model
+from ._model._validate import validate_model as validate_model
 
 __version__ = "0.1.0"
-from ._trim import Trim as Trim, TrimError as TrimError, trim as trim, trim_solution as trim_solution
-from ._sweep import envelope as envelope, stack_cases as stack_cases, sweep as sweep
-from ._design import MassItems as MassItems, Parameters as Parameters, parametrized_model as parametrized_model
-from ._sensitivity import (
+from .cases._trim import Trim as Trim, TrimError as TrimError, trim as trim, trim_solution as trim_solution
+from ._batch._sweep import envelope as envelope, stack_cases as stack_cases, sweep as sweep
+from ._design._parameters import MassItems as MassItems, Parameters as Parameters, parametrized_model as parametrized_model
+from ._design._sensitivity import (
     FlightCondition as FlightCondition,
     LoadsProblem as LoadsProblem,
     PeakLoad as PeakLoad,

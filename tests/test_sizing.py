@@ -5,8 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from flexjax._size_wing import run_wing_sizing, wing_sizing_problem
-from flexjax._sizing import _ratio_and_jacobian
+from flexjax._apps._size_wing import run_wing_sizing, wing_sizing_problem
+from flexjax._design._sizing import _ratio_and_jacobian
 
 SMALL = dict(aero_mesh="coarse", n_modes=6, gradients=(40.0,), duration=0.6, n_out=31)
 

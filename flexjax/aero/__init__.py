@@ -1,7 +1,7 @@
 """Aerodynamics: panels, influence coefficients (panelaero), splines, gusts."""
 
 from ._aic import aerogrid as aerogrid, dlm_aic as dlm_aic, vlm_aic as vlm_aic
-from ._panels import (
+from .._model._panels import (
     ControlSurfaceSpec as ControlSurfaceSpec,
     PanelGrid as PanelGrid,
     SurfaceSpec as SurfaceSpec,
@@ -14,10 +14,9 @@ from ._gust import (
     flight_profile_alleviation as flight_profile_alleviation,
     reference_gust_velocity_eas as reference_gust_velocity_eas,
 )
-from ._loads import (
-    AICTable as AICTable,
-    AeroModel as AeroModel,
-    with_aic as with_aic,
+from .._model._aero import AICTable as AICTable, AeroModel as AeroModel
+from ._aic import with_aic as with_aic
+from ._forces import (
     AeroSystem as AeroSystem,
     QuasiSteadyAerodynamics as QuasiSteadyAerodynamics,
     Thrust as Thrust,
@@ -31,5 +30,5 @@ from ._rfa import (
     fit_rfa as fit_rfa,
     nodal_pressure_matrix as nodal_pressure_matrix,
 )
-from ._spline import RigidSpline as RigidSpline, rigid_spline as rigid_spline
+from .._model._spline import RigidSpline as RigidSpline, rigid_spline as rigid_spline
 from ._corrections import CoefficientCorrection as CoefficientCorrection

@@ -13,9 +13,11 @@ copy is passed); importing `panelaero.DLM` sets numpy's global error state
 to "ignore" (restored here, and the DLM runs inside a local `np.errstate`).
 """
 
+import equinox as eqx
 import numpy as np
 
-from ._panels import PanelGrid
+from .._model._aero import AICTable
+from .._model._panels import PanelGrid
 
 _TO_AERO = np.array([-1.0, 1.0, -1.0])
 
@@ -67,3 +69,13 @@ def dlm_aic(panels: PanelGrid, mach: float, k_per_m) -> np.ndarray:
     with np.errstate(all="ignore"):
         q = DLM.calc_Qjjs(aerogrid(panels), [mach], k)
     return q[0]
+
+
+def with_aic(model, mach: float, k_per_m):
+    """The model with DLM influence matrices at `mach` and `k_per_m` [1/m]
+    computed (panelaero) and cached in `model.aero.aic`, so that
+    `save_model` stores them and `fit_model_rfa` reuses them."""
+    if model.aero.find_aic(mach, k_per_m) is not None:
+        return model
+    table = AICTable(float(mach), np.asarray(k_per_m, float), dlm_aic(model.aero.panels, mach, k_per_m))
+    return eqx.tree_at(lambda m: m.aero.aic, model, model.aero.aic + (table,))

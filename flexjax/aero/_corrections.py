@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from .._external import AbstractLoads, generalized_from_nodal
+from .._forcing import AbstractLoads, generalized_from_nodal
 from ._atmosphere import isa
 
 

@@ -132,7 +132,7 @@ def fit_model_rfa(model, system, *, k_reduced=None, n_poles: int = 14, Q_k=None,
     rfa = fit_rfa(H, k_reduced, b, n_poles=n_poles)
     if not nodal:
         return rfa
-    from .._structure import rigid_body_modes
+    from .._model._structure import rigid_body_modes
 
     phi = jnp.concatenate([rigid_body_modes(model.structure), model.modes.shapes], axis=2)
     return eqx.tree_at(lambda r: r.projection, rfa, phi.reshape(6 * model.n_grids, -1).T,

@@ -1,6 +1,6 @@
 """Load cases: equinox Modules that define the initial state and loads."""
 
-from ._base import AbstractCase as AbstractCase
+from .._dynamics._case import AbstractCase as AbstractCase
 from ._free_flight import FreeFlight as FreeFlight
 from ._maneuvers import (
     ControlSchedule as ControlSchedule,

@@ -4,11 +4,11 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from .._eom import STANDARD_GRAVITY, EOMSystem
-from .._external import AbstractLoads, NoLoads
+from .._dynamics._eom import STANDARD_GRAVITY, EOMSystem
+from .._forcing import AbstractLoads, NoLoads
 from .._kinematics import quaternion_from_euler
 from .._state import State
-from ._base import AbstractCase
+from .._dynamics._case import AbstractCase
 
 _f64 = lambda x: jnp.asarray(x, dtype=float)
 

@@ -19,12 +19,12 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from .._external import AbstractLoads, SumOfLoads
-from .._trim import Trim
+from .._forcing import AbstractLoads, SumOfLoads
+from ._trim import Trim
 from ..aero._gust import OneMinusCosineGust, design_gust_velocity
-from ..aero._loads import AeroSystem, QuasiSteadyAerodynamics, UnsteadyAerodynamics
+from ..aero._forces import AeroSystem, QuasiSteadyAerodynamics, UnsteadyAerodynamics
 from ..aero._rfa import RationalApproximation
-from ._base import AbstractCase
+from .._dynamics._case import AbstractCase
 
 
 class ControlSchedule(eqx.Module):

@@ -7,4 +7,4 @@ from ._recovery import (
     nodal_loads as nodal_loads,
     residuals as residuals,
 )
-from ._stations import COMPONENTS as COMPONENTS, Stations as Stations, stations_from_cuts as stations_from_cuts
+from .._model._stations import COMPONENTS as COMPONENTS, Stations as Stations, stations_from_cuts as stations_from_cuts

@@ -35,21 +35,20 @@ Mode displacement method: `L_g = K_gg Phi eta`, the elastic forces, for
 models with stiffness.
 """
 
-from typing import TYPE_CHECKING, Literal
+from typing import Literal
 
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from .._dynamics._eom import EOMSystem
 from .._kinematics import body_to_earth
 
-if TYPE_CHECKING:  # the EOM module imports the model, which imports stations
-    from .._eom import EOMSystem
 
 Method = Literal["fsm", "conventional", "mdm"]
 
 
-def inertial_nodal_loads(system: "EOMSystem", V, Omega, eta, eta_dot, V_dot, Omega_dot, eta_ddot, g_b,
+def inertial_nodal_loads(system: EOMSystem, V, Omega, eta, eta_dot, V_dot, Omega_dot, eta_ddot, g_b,
                          coupled: bool = True) -> Float[Array, "N 6"]:
     """Nodal inertial minus gravity loads `I_g (N, 6)` (see module docs)."""
     e = system.elements
@@ -70,7 +69,7 @@ def inertial_nodal_loads(system: "EOMSystem", V, Omega, eta, eta_dot, V_dot, Ome
     return jnp.concatenate([f, moment], axis=1)
 
 
-def nodal_loads(system: "EOMSystem", result, external: Float[Array, "T N 6"] | None = None, *,
+def nodal_loads(system: EOMSystem, result, external: Float[Array, "T N 6"] | None = None, *,
                 method: Method = "fsm", K_gg=None, gravity=None) -> Float[Array, "T N 6"]:
     """Nodal loads `L_g (T, N, 6)` along a `Result`.
 
@@ -93,7 +92,7 @@ def nodal_loads(system: "EOMSystem", result, external: Float[Array, "T N 6"] | N
                            coupled=method == "fsm")
 
 
-def force_summation(system: "EOMSystem", states, accelerations, external, gravity, coupled: bool = True):
+def force_summation(system: EOMSystem, states, accelerations, external, gravity, coupled: bool = True):
     """`L_g = P_ext - I_g` (T, N, 6) from a `State` history (leaves with a
     leading time axis), accelerations `(V_dot, Omega_dot, eta_ddot)` (T, .),
     external nodal loads (T, N, 6) and gravity [m/s^2]."""
@@ -107,13 +106,13 @@ def force_summation(system: "EOMSystem", states, accelerations, external, gravit
     return jax.vmap(one)(states, *accelerations, external)
 
 
-def external_nodal_loads(loads, system: "EOMSystem", result) -> Float[Array, "T N 6"]:
+def external_nodal_loads(loads, system: EOMSystem, result) -> Float[Array, "T N 6"]:
     """External nodal loads `P_ext (T, N, 6)` of a load model along a result."""
     return jax.vmap(lambda t, y, *a: loads.nodal(t, y, system, a))(
         result.t, result.states, result.V_dot, result.Omega_dot, result.eta_ddot)
 
 
-def residuals(system: "EOMSystem", result, L_g: Float[Array, "T N 6"]) -> dict[str, Float[Array, " T"]]:
+def residuals(system: EOMSystem, result, L_g: Float[Array, "T N 6"]) -> dict[str, Float[Array, " T"]]:
     """Relative residuals of the loads identities at every output time:
     `elastic = |Phi_E' L_g - (K eta + B eta_dot)| / scale`,
     `rigid = |Phi_R' L_g| / scale`, with `scale` the norm of the projections

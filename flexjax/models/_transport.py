@@ -16,15 +16,15 @@ from dataclasses import dataclass, field
 import jax.numpy as jnp
 import numpy as np
 
-from .._beam import beam_stiffness
-from .._design import MassItems
-from .._model import Model, center_at_cg
-from .._modes import free_free_modes
-from .._structure import ElementStiffness, Structure, combine_mass_elements
-from ..aero._loads import AeroModel
-from ..aero._panels import ControlSurfaceSpec, SurfaceSpec, build_panels
-from ..aero._spline import rigid_spline
-from ..loads._stations import stations_from_cuts
+from .._model._beam import beam_stiffness
+from .._design._parameters import MassItems
+from .._model._model import Model, center_at_cg
+from .._model._modes import free_free_modes
+from .._model._structure import ElementStiffness, Structure, combine_mass_elements
+from .._model._aero import AeroModel
+from .._model._panels import ControlSurfaceSpec, SurfaceSpec, build_panels
+from .._model._spline import rigid_spline
+from .._model._stations import stations_from_cuts
 
 _Z = np.array([0.0, 0.0, 1.0])
 _Y = np.array([0.0, 1.0, 0.0])

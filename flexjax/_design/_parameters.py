@@ -22,9 +22,9 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 
-from ._model import Model
-from ._modes import free_free_modes
-from ._structure import ElementStiffness, Structure, combine_mass_elements
+from .._model._model import Model
+from .._model._modes import free_free_modes
+from .._model._structure import ElementStiffness, Structure, combine_mass_elements
 
 
 class MassItems(eqx.Module):

@@ -6,7 +6,7 @@ because a model may also be built from traced arrays inside `jit` or `grad`.
 
 import numpy as np
 
-from ._errors import ModelError
+from .._errors import ModelError
 from ._model import Model
 from ._structure import DenseStiffness, ElementStiffness
 

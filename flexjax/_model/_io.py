@@ -46,7 +46,11 @@ import h5py
 import jax.numpy as jnp
 import numpy as np
 
-from ._errors import ModelError
+from .._errors import ModelError
+from ._aero import AeroModel, AICTable
+from ._panels import PanelGrid
+from ._spline import RigidSpline
+from ._stations import Stations
 from ._model import Model
 from ._modes import Modes
 from ._structure import DenseStiffness, ElementStiffness, Structure
@@ -136,10 +140,6 @@ def _strings(f, path):
 
 
 def _read_aero(f: h5py.File, grid_id: np.ndarray):
-    from .aero._loads import AeroModel, AICTable
-    from .aero._panels import PanelGrid
-    from .aero._spline import RigidSpline
-
     ndims = {"corners": 3, "control_panels": 2, "area": 1, "chord": 1}
     panels = PanelGrid(
         **{name: jnp.asarray(_read(f, f"aero/panels/{name}", ndims.get(name, 2))) for name in _PANEL_FIELDS},
@@ -249,8 +249,6 @@ def load_model(path: str | os.PathLike) -> Model:
         aero = _read_aero(f, grid_id) if "aero" in f else None
         stations = None
         if "stations" in f:
-            from .loads._stations import Stations
-
             outboard = _read(f, "stations/outboard", 2)
             if outboard.shape[1] != len(grid_id):
                 raise ModelError(

@@ -49,15 +49,15 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from ._design import MassItems, Parameters, parametrized_model
-from ._eom import EOMSystem, get_coupling
-from ._model import Model
-from ._simulate import SimulationError, stepping
-from ._sweep import case_station_loads, stack_cases
-from ._trim import _elevator_map, trim, trim_solution
-from .aero._atmosphere import isa
-from .aero._loads import AeroSystem
-from .loads._stations import COMPONENTS, Stations
+from ._parameters import MassItems, Parameters, parametrized_model
+from .._dynamics._eom import EOMSystem, get_coupling
+from .._model._model import Model
+from .._dynamics._simulate import SimulationError, stepping
+from .._batch._sweep import case_station_loads, stack_cases
+from ..cases._trim import _elevator_map, trim, trim_solution
+from ..aero._atmosphere import isa
+from ..aero._forces import AeroSystem
+from .._model._stations import COMPONENTS, Stations
 
 
 class FlightCondition(eqx.Module):

@@ -17,17 +17,17 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import Array, Float
 
-from ._eom import (
+from .._dynamics._eom import (
     STANDARD_GRAVITY,
     EOMSystem,
     VectorFieldArgs,
     get_coupling,
     vector_field,
 )
-from ._external import SumOfLoads
-from ._kinematics import quaternion_from_euler
-from ._state import State
-from .aero._loads import AeroSystem, QuasiSteadyAerodynamics, Thrust
+from .._forcing import SumOfLoads
+from .._kinematics import quaternion_from_euler
+from .._state import State
+from ..aero._forces import AeroSystem, QuasiSteadyAerodynamics, Thrust
 
 
 class TrimError(RuntimeError):

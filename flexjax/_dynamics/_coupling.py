@@ -24,8 +24,8 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from ._geometry import LEVI_CIVITA, parallel_axis, skew
-from ._model import Model
+from .._geometry import LEVI_CIVITA, parallel_axis, skew
+from .._model._model import Model
 
 Form = Literal["modal", "physical"]
 

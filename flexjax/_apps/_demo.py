@@ -6,13 +6,13 @@ import time
 
 import numpy as np
 
-from . import aero, loads
-from ._eom import EOMSystem
-from ._io import save_model
-from ._simulate import simulate
-from ._trim import trim
-from .cases import roll_maneuver
-from .models import generic_transport, transport_aero_correction
+from .. import aero, loads
+from .._dynamics._eom import EOMSystem
+from .._model._io import save_model
+from .._dynamics._simulate import simulate
+from ..cases._trim import trim
+from ..cases import roll_maneuver
+from ..models import generic_transport, transport_aero_correction
 
 
 def run_demo(out_dir, *, aero_mesh: str = "default", n_modes: int = 30, altitude_m: float = 3000.0,

@@ -30,12 +30,12 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from ._coupling import CouplingTensors, MassElements, coupling_tensors
-from ._external import AbstractLoads, GeneralizedLoads
-from ._geometry import skew
-from ._kinematics import body_to_earth, quaternion_rate
-from ._model import Model
-from ._state import State
-from ._structure import mass_matrix, rigid_body_modes
+from .._forcing import AbstractLoads, GeneralizedLoads
+from .._geometry import skew
+from .._kinematics import body_to_earth, quaternion_rate
+from .._model._model import Model
+from .._state import State
+from .._model._structure import mass_matrix, rigid_body_modes
 
 STANDARD_GRAVITY = 9.80665  # [m/s^2]
 CouplingName = Literal["full", "none", "physical"]

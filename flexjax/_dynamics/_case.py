@@ -4,8 +4,8 @@ import abc
 
 import equinox as eqx
 
-from .._eom import EOMSystem
-from .._external import AbstractLoads
+from ._eom import EOMSystem
+from .._forcing import AbstractLoads
 from .._state import State
 
 

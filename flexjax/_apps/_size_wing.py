@@ -4,8 +4,8 @@ import pathlib
 
 import numpy as np
 
-from ._sensitivity import FlightCondition, LoadsProblem
-from ._sizing import size, transport_wing_sizing, wing_elements
+from .._design._sensitivity import FlightCondition, LoadsProblem
+from .._design._sizing import size, transport_wing_sizing, wing_elements
 
 
 def wing_sizing_problem(*, aero_mesh: str = "default", n_modes: int = 20, mach: float = 0.6,
@@ -18,7 +18,7 @@ def wing_sizing_problem(*, aero_mesh: str = "default", n_modes: int = 20, mach: 
     `allowable_Pa` (150 MPa: about the nominal root stress of this model's
     box under these gusts, so that the inboard wing is critical and the
     outboard wing has margin to give)."""
-    from . import cases, models
+    from .. import cases, models
 
     kw = dict(aero_mesh=aero_mesh, n_modes=n_modes)
     model = models.generic_transport(**kw)
@@ -48,7 +48,7 @@ def segment_geometry(sizing) -> tuple[np.ndarray, np.ndarray]:
 def run_wing_sizing(out, *, max_iterations: int = 40, **kwargs):
     """Size the wing, write `out/sizing.h5` and two figures, print a table.
     **Returns:** `(sizing, result)`."""
-    from . import plots
+    from . import _plots as plots
 
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -14,11 +14,11 @@ from ._eom import (
     AbstractCoupling, CouplingName, EOMSystem, VectorFieldArgs, _as_system, get_coupling,
     vector_field,
 )
-from ._external import AbstractLoads, SumOfLoads
-from ._kinematics import euler_from_quaternion
-from ._model import Model
-from ._state import State
-from .cases import AbstractCase
+from .._forcing import AbstractLoads, SumOfLoads
+from .._kinematics import euler_from_quaternion
+from .._model._model import Model
+from .._state import State
+from ._case import AbstractCase
 
 
 class SimulationError(RuntimeError):

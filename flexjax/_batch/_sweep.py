@@ -36,10 +36,10 @@ import numpy as np
 from jax.experimental import multihost_utils
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from ._eom import EOMSystem, get_coupling, vector_field
-from ._simulate import prepare, stepping
-from .loads._recovery import force_summation
-from .loads._stations import Stations
+from .._dynamics._eom import EOMSystem, get_coupling, vector_field
+from .._dynamics._simulate import prepare, stepping
+from ..loads._recovery import force_summation
+from .._model._stations import Stations
 
 
 def stack_cases(cases: Sequence):

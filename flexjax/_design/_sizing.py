@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
-from ._design import Parameters
+from ._parameters import Parameters
 from ._sensitivity import LoadsProblem, _check, ks_max
 
 YOUNGS_MODULUS_PA = 70e9  # aluminium alloy

@@ -4,11 +4,11 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-from ._errors import ModelError
+from .._errors import ModelError
 from ._modes import Modes
 from ._structure import AbstractStiffness, Structure
-from .aero._loads import AeroModel
-from .loads._stations import Stations
+from ._aero import AeroModel
+from ._stations import Stations
 
 
 class Model(eqx.Module):

@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from ._errors import ModelError
+from .._errors import ModelError
 from ._structure import Structure, mass_matrix, rigid_body_modes
 
 

@@ -6,14 +6,14 @@ import pathlib
 import h5py
 import numpy as np
 
-from . import aero
-from ._eom import EOMSystem
-from ._io import save_model
-from ._sweep import envelope, sweep
-from ._trim import trim
-from .cases import gust_encounter
-from .models import generic_transport, transport_aero_correction
-from .plots import correlated_loads, spanwise_envelope
+from .. import aero
+from .._dynamics._eom import EOMSystem
+from .._model._io import save_model
+from .._batch._sweep import envelope, sweep
+from ..cases._trim import trim
+from ..cases import gust_encounter
+from ..models import generic_transport, transport_aero_correction
+from ._plots import correlated_loads, spanwise_envelope
 
 # Mass cases of the generic transport: (fuel [kg], payload [kg]).
 MASS_CASES = {"mtow": (88_000.0, 40_000.0), "mzfw": (6_000.0, 40_000.0), "oew": (6_000.0, 0.0)}

@@ -17,8 +17,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
-from ._errors import ModelError
-from ._geometry import parallel_axis, skew
+from .._errors import ModelError
+from .._geometry import parallel_axis, skew
 
 
 class Structure(eqx.Module):

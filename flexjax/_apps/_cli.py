@@ -1,0 +1,125 @@
+"""The `flexjax` command line."""
+
+import argparse
+import sys
+
+import numpy as np
+
+
+def _info(args) -> int:
+    import flexjax
+
+    model = flexjax.load_model(args.model) if args.model else flexjax.models.generic_transport()
+    print(model.summary())
+    res = flexjax.mean_axes_residuals(model)
+    print("  mean-axes residuals (relative): " + ", ".join(f"{k} {v:.1e}" for k, v in res.items()))
+    f = np.asarray(model.modes.frequency_hz)
+    print("  mode  frequency [Hz]  damping [-]")
+    for a in range(len(f)):
+        print(f"  {a:4d}  {f[a]:14.4f}  {float(model.modes.damping_ratio[a]):11.4f}")
+    if args.save:
+        flexjax.save_model(model, args.save)
+        print(f"  written to {args.save}")
+    return 0
+
+
+def _demo(args) -> int:
+    from ._demo import run_demo
+
+    run_demo(args.out, aero_mesh="coarse" if args.coarse else "default", n_modes=args.n_modes)
+    return 0
+
+
+def _floats(text):
+    return tuple(float(x) for x in text.split(","))
+
+
+def _gust_sweep(args) -> int:
+    from ._gust_sweep import run_gust_sweep
+
+    run_gust_sweep(args.out, gradients=_floats(args.gradients), altitudes=_floats(args.altitudes),
+                   mass_cases=tuple(args.mass_cases.split(",")), mach=args.mach,
+                   aero_mesh="coarse" if args.coarse else "default", n_modes=args.n_modes,
+                   chunk_size=args.chunk)
+    return 0
+
+
+def _envelope(args) -> int:
+    from ._gust_sweep import write_envelope
+
+    write_envelope(args.file, args.out or str(__import__("pathlib").Path(args.file).parent))
+    return 0
+
+
+def _size_wing(args) -> int:
+    from ._size_wing import run_wing_sizing
+
+    _, result = run_wing_sizing(args.out, aero_mesh="coarse" if args.coarse else "default", n_modes=args.n_modes,
+                                gradients=_floats(args.gradients), allowable_Pa=args.allowable_mpa * 1e6,
+                                max_iterations=args.max_iterations)
+    return 0 if result.success else 1
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="flexjax",
+        description="Flight loads of free-flying elastic aircraft with inertially coupled equations of motion.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("info", help="summary of a model: mass, c.g., inertia, modes")
+    p.add_argument("model", nargs="?", help="model HDF5 file (default: the embedded generic transport)")
+    p.add_argument("--save", metavar="PATH", help="also write the model to this HDF5 file")
+    p.set_defaults(run=_info)
+    p = sub.add_parser(
+        "demo",
+        help="the seed's example: 1.67 g pull-up, CS 25.349 roll, coupled vs uncoupled loads",
+        description="Trim the generic transport at 1.67 g, fly the roll maneuver with full and with no "
+        "inertial coupling, recover loads (coupled and conventional force summation) and write "
+        "results.h5 plus PNG figures.",
+    )
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--coarse", action="store_true", help="coarse panel mesh (100 panels) for a quick run")
+    p.add_argument("--n-modes", type=int, default=30, help="elastic modes (default 30)")
+    p.set_defaults(run=_demo)
+    p = sub.add_parser(
+        "gust-sweep",
+        help="CS 25.341(a) 1-cos gusts over gradient x direction x altitude x mass case, with envelope",
+        description="Trim each mass case at each altitude (1 g), sweep vertical and lateral, positive and "
+        "negative gusts of each gradient, stream the station loads to DIR/sweep.h5 (resumable), then "
+        "write the envelope and figures.",
+    )
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--gradients", default="9,30,60,107", help="gust gradients H [m], comma separated")
+    p.add_argument("--altitudes", default="0,6000", help="altitudes [m], comma separated")
+    p.add_argument("--mass-cases", default="mtow,mzfw", help="mass cases: mtow, mzfw, oew")
+    p.add_argument("--mach", type=float, default=0.6, help="Mach number (default 0.6)")
+    p.add_argument("--coarse", action="store_true", help="coarse panel mesh (100 panels)")
+    p.add_argument("--n-modes", type=int, default=20, help="elastic modes (default 20)")
+    p.add_argument("--chunk", type=int, default=16, help="cases per compiled chunk (default 16)")
+    p.set_defaults(run=_gust_sweep)
+    p = sub.add_parser("envelope", help="envelope and figures from a sweep file",
+                       description="Compute the envelope of a sweep HDF5 file (written into its /envelope group) "
+                       "and draw the spanwise envelope and correlated-load plots.")
+    p.add_argument("file", help="sweep HDF5 file")
+    p.add_argument("--out", help="folder for the figures (default: the file's folder)")
+    p.set_defaults(run=_envelope)
+    p = sub.add_parser(
+        "size-wing", help="gradient-based wing sizing against a gust envelope (load sensitivities by autodiff)",
+        description="Size the generic transport's wing box (one thickness factor per spanwise segment, scaling "
+        "stiffness, structural mass and section modulus) for minimum mass with the KS bending stress of every "
+        "segment over vertical 1-cos gusts below the allowable; SLSQP with JAX gradients. Writes DIR/sizing.h5 "
+        "and figures.",
+    )
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--coarse", action="store_true", help="coarse panel mesh (100 panels)")
+    p.add_argument("--n-modes", type=int, default=20, help="elastic modes (default 20)")
+    p.add_argument("--gradients", default="30,60,107", help="gust gradients H [m], comma separated")
+    p.add_argument("--allowable-mpa", type=float, default=150.0, help="allowable bending stress [MPa]")
+    p.add_argument("--max-iterations", type=int, default=40, help="SLSQP iterations (default 40)")
+    p.set_defaults(run=_size_wing)
+    args = parser.parse_args(argv)
+    return args.run(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,129 @@
+"""Figures of loads envelopes: spanwise envelopes and correlated-load
+("potato") plots. matplotlib, written to PNG files."""
+
+import pathlib
+
+import numpy as np
+
+from .._model._stations import COMPONENTS
+
+
+def _plt():
+    import sys
+
+    import matplotlib
+
+    if "ipykernel" not in sys.modules:  # files from scripts; notebooks keep their inline backend
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _finish(fig, path):
+    """Save to `path` and close (returns the path), or return the figure (`path=None`)."""
+    if path is None:
+        return fig
+    fig.savefig(path, dpi=110)
+    _plt().close(fig)
+    return pathlib.Path(path)
+
+
+def spanwise_envelope(env: dict, station_y: np.ndarray, stations: list[int], path, components=(2, 3)):
+    """Max/min envelope of `components` (default Fz, Mx) along the stations
+    (e.g. one wing, root to tip) at their y [m]."""
+    plt = _plt()
+    fig, ax = plt.subplots(1, len(components), figsize=(5.5 * len(components), 4))
+    ax = np.atleast_1d(ax)
+    scale = {c: (1e3, "kN") if c < 3 else (1e3, "kN m") for c in components}
+    for a, c in zip(ax, components):
+        div, unit = scale[c]
+        a.plot(station_y, env["max"]["value"][stations, c] / div, "o-", label="max")
+        a.plot(station_y, env["min"]["value"][stations, c] / div, "v-", label="min")
+        a.set_xlabel("station y [m]")
+        a.set_ylabel(f"{COMPONENTS[c]} [{unit}]")
+        a.grid(alpha=0.3)
+        a.legend()
+    fig.suptitle("spanwise loads envelope over all cases and times")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return pathlib.Path(path)
+
+
+def correlated_loads(station_loads: np.ndarray, station: int, name: str, pair: tuple[int, int], path, valid=None):
+    """The 2-D correlated-load envelope ("potato") of one station: every
+    (case, time) point of the component pair, their convex hull, and the
+    extremes of each component."""
+    from scipy.spatial import ConvexHull
+
+    plt = _plt()
+    S = np.asarray(station_loads)
+    if valid is not None:
+        S = S[np.asarray(valid, bool)]
+    pts = S[:, :, station, list(pair)].reshape(-1, 2)
+    pts = pts[np.all(np.isfinite(pts), axis=1)] / 1e3
+    hull = ConvexHull(pts)
+    fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    ax.plot(pts[:, 0], pts[:, 1], ".", ms=1.5, alpha=0.3, color="0.5")
+    ring = np.append(hull.vertices, hull.vertices[0])
+    ax.plot(pts[ring, 0], pts[ring, 1], "-", color="C0", lw=1.5, label="convex hull")
+    for k in (0, 1):
+        for pick in (np.argmax, np.argmin):
+            i = pick(pts[:, k])
+            ax.plot(*pts[i], "o", color="C3", ms=4)
+    unit = lambda c: "kN" if c < 3 else "kN m"
+    ax.set_xlabel(f"{COMPONENTS[pair[0]]} [{unit(pair[0])}]")
+    ax.set_ylabel(f"{COMPONENTS[pair[1]]} [{unit(pair[1])}]")
+    ax.set_title(f"correlated loads at {name}")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return pathlib.Path(path)
+
+
+def sizing_history(result, path=None):
+    """Wing mass and largest stress ratio per SLSQP iteration."""
+    plt = _plt()
+    h = result.history
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    it = np.arange(len(h["wing_mass_kg"]))
+    ax[0].plot(it, np.asarray(h["wing_mass_kg"]) / 1e3, "o-")
+    ax[0].set_ylabel("wing structural mass [t]")
+    ax[1].plot(it, h["max_ratio"], "o-")
+    ax[1].axhline(1.0, color="k", lw=0.8, ls="--")
+    ax[1].set_ylabel("largest KS stress ratio [-]")
+    for a in ax:
+        a.set_xlabel("iteration")
+        a.grid(alpha=0.3)
+    fig.suptitle("wing sizing against the gust envelope (SLSQP, JAX gradients)")
+    fig.tight_layout()
+    return _finish(fig, path)
+
+
+def sizing_distribution(result, edges_y: np.ndarray, EI_Nm2: np.ndarray, path=None):
+    """Thickness factors, out-of-plane bending stiffness and stress ratios
+    along the span, start against result; `edges_y (K+1,)` [m] segment ends,
+    root to tip (the stations are at the inboard ends)."""
+    plt = _plt()
+    fig, ax = plt.subplots(1, 3, figsize=(15, 4))
+    station_y = edges_y[:-1]
+    ax[0].stairs(result.x0, edges_y, label="start")
+    ax[0].stairs(result.x, edges_y, label="sized")
+    ax[0].set_ylabel("thickness factor x [-]")
+    ax[1].semilogy(station_y, EI_Nm2 * result.x0, "o-", label="start")
+    ax[1].semilogy(station_y, EI_Nm2 * result.x, "s-", label="sized")
+    ax[1].set_ylabel("out-of-plane EI [N m^2]")
+    ax[2].plot(station_y, result.ratio0, "o-", label="start")
+    ax[2].plot(station_y, result.ratio_max, "s-", label="sized (true max)")
+    ax[2].axhline(1.0, color="k", lw=0.8, ls="--")
+    ax[2].set_ylabel("stress ratio |M_b| / (Z sigma_allow) [-]")
+    for a in ax:
+        a.set_xlabel("station y [m]")
+        a.grid(alpha=0.3)
+        a.legend()
+    fig.suptitle(f"wing mass {result.wing_mass0_kg / 1e3:.2f} t -> {result.wing_mass_kg / 1e3:.2f} t")
+    fig.tight_layout()
+    return _finish(fig, path)
