@@ -20,6 +20,7 @@ from _common import per_evaluation, write_result
 import flexjax
 from flexjax import aero
 
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="benchmarks/results/bench_aero.json")
@@ -50,7 +51,7 @@ def main():
     }
     times = {}
     for name, loads in variants.items():
-        vf_args = flexjax._dynamics._eom.VectorFieldArgs(eom, flexjax.FullCoupling(), loads, jnp.asarray(0.0))
+        vf_args = flexjax.VectorFieldArgs(eom, flexjax.FullCoupling(), loads, jnp.asarray(0.0))
         times[name] = per_evaluation(vf_args, y0, loop=500)[0]
         print(f"{name:15s} {times[name] * 1e6:9.1f} us per vector-field evaluation")
     case = flexjax.cases.FreeFlight([U, 0, 0], [0.0, 0, 0], jnp.zeros(n), jnp.zeros(n), 3.0, gravity=False,

@@ -35,9 +35,8 @@ def main():
         )
         y0 = case.initial_state(system)
         for coupling in ("full", "none", "physical"):
-            vf_args = flexjax._dynamics._eom.VectorFieldArgs(
-                system, flexjax._dynamics._eom.get_coupling(coupling), flexjax.NoLoads(), jnp.asarray(0.0)
-            )
+            vf_args = flexjax.VectorFieldArgs(system, flexjax.get_coupling(coupling), flexjax.NoLoads(),
+                                              jnp.asarray(0.0))
             vf_s, vf_compile = per_evaluation(vf_args, y0)
             t0 = time.perf_counter()
             flexjax.simulate(system, case, coupling=coupling)

@@ -26,17 +26,15 @@ import flexjax
 
 def problem_for(model, items, n_cases, duration):
     mach = 0.6
-    drag = flexjax.models.transport_aero_correction(model, mach)
-    names = model.aero.panels.control_names
+    condition = flexjax.FlightCondition(model, mach, extra_loads=flexjax.models.transport_aero_correction(model, mach))
     gradients = np.linspace(9.0, 107.0, max(1, n_cases // 2))
 
-    def gusts(tr, aero):
-        return [flexjax.cases.gust_encounter(tr, aero, names, gradient_m=float(H), negative=negative, extra=drag,
-                                             duration=duration, label="gust")
+    def gusts(trim):
+        return [flexjax.cases.gust_encounter(trim, gradient_m=float(H), negative=negative, duration=duration,
+                                             label="gust")
                 for H in gradients for negative in (False, True)][:n_cases]
 
-    condition = flexjax.FlightCondition(mach, 0.0, gusts, extra_loads=drag)
-    return flexjax.LoadsProblem(model, [condition], items=items, dt=5e-3, n_out=101)
+    return flexjax.LoadsProblem([condition], gusts, items=items, dt=5e-3, n_out=101)
 
 
 def timed(fn, repeat=3):

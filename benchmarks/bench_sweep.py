@@ -19,28 +19,21 @@ import numpy as np
 from _common import write_result
 
 import flexjax
-from flexjax import aero
 
 
 def gust_cases(model, n):
     mach = 0.6
-    U = mach * float(aero.isa(0.0).speed_of_sound)
-    system = aero.AeroSystem.from_model(model, mach)
-    eom = flexjax.EOMSystem.from_model(model)
-    drag = flexjax.models.transport_aero_correction(model, mach)
-    tr = flexjax.trim(model, system, airspeed=U, extra_loads=drag, eom_system=eom)
-    names = model.aero.panels.control_names
+    condition = flexjax.FlightCondition(model, mach, extra_loads=flexjax.models.transport_aero_correction(model, mach))
+    tr = flexjax.trim(condition)
     H = np.linspace(9.0, 107.0, n)
-    cases = [flexjax.cases.gust_encounter(tr, system, names, gradient_m=float(h), lateral=bool(i % 2), extra=drag,
-                                          duration=2.0, label="gust") for i, h in enumerate(H)]
-    return eom, cases
+    return [flexjax.cases.gust_encounter(tr, gradient_m=float(h), lateral=bool(i % 2), duration=2.0, label="gust")
+            for i, h in enumerate(H)]
 
 
-def timed_sweep(eom, cases, stations, chunk):
+def timed_sweep(cases, chunk):
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
-        out = flexjax.sweep(eom, cases, stations, pathlib.Path(d) / "s.h5", chunk_size=chunk, n_out=101, dt=5e-3,
-                            progress=False)
+        out = flexjax.sweep(cases, pathlib.Path(d) / "s.h5", chunk_size=chunk, n_out=101, dt=5e-3, progress=False)
         assert not out["failed"]
         return time.perf_counter() - t0
 
@@ -53,17 +46,17 @@ def main():
     args = parser.parse_args()
     model = flexjax.models.generic_transport(n_modes=20, aero_mesh="coarse" if args.coarse else "default")
     sizes = [int(s) for s in args.sizes.split(",")]
-    eom, all_cases = gust_cases(model, max(sizes))
+    all_cases = gust_cases(model, max(sizes))
     rows = []
     for n in sizes:
         cases = all_cases[:n]
         chunk = min(n, 64)
-        first = timed_sweep(eom, cases[:chunk], model.stations, chunk)  # compiles this chunk shape
-        warm = timed_sweep(eom, cases[:chunk], model.stations, chunk)
-        total = warm if n == chunk else timed_sweep(eom, cases, model.stations, chunk)
+        first = timed_sweep(cases[:chunk], chunk)  # compiles this chunk shape
+        warm = timed_sweep(cases[:chunk], chunk)
+        total = warm if n == chunk else timed_sweep(cases, chunk)
         m = min(n, 8)
-        timed_sweep(eom, cases[:1], model.stations, 1)  # compile the single-case shape
-        loop = timed_sweep(eom, cases[:m], model.stations, 1) / m * n
+        timed_sweep(cases[:1], 1)  # compile the single-case shape
+        loop = timed_sweep(cases[:m], 1) / m * n
         row = {"n_cases": n, "chunk": chunk, "sweep_s": total, "sweep_cases_per_s": n / total,
                "loop_s_estimated": loop, "loop_cases_per_s": n / loop, "compile_s": first - warm,
                "speedup": loop / total}

@@ -1,8 +1,20 @@
 """flexjax: flight loads of free-flying elastic aircraft with inertially coupled
 equations of motion, compiled and differentiated with JAX.
 
-Importing flexjax enables 64-bit floats in JAX (`jax_enable_x64`): loads work
-needs float64 throughout.
+The pipeline, one layer per subpackage, each depending only on those before
+it: model (`Model`, `ControlSetup`, HDF5 format) -> aerodynamics
+(`flexjax.aero`) -> dynamics (coupling tensors, the one vector field,
+`simulate`) -> cases (`FlightCondition`, `trim`, `flexjax.cases`) -> loads
+(`run_case`, `flexjax.loads`) -> batch (`sweep`, `envelope`, `SweepFile`)
+-> design (`LoadsProblem`, `sensitivities`, wing sizing). The command line
+and the example jobs live apart (`flexjax.cli`, `flexjax.plots`). The theory
+is in `docs/theory.md`; docstrings cite its sections as "theory §n" and
+Reschke's paper, *Flight Loads Analysis with Inertially Coupled Equations of
+Motion* (its references list), as "[R]".
+
+Importing flexjax enables 64-bit floats in JAX (`jax_enable_x64`, a global
+JAX setting): loads work needs float64 throughout, and mixing float32 arrays
+made before the import with flexjax's is not supported.
 """
 
 import jax as _jax
@@ -10,7 +22,27 @@ import jax as _jax
 _jax.config.update("jax_enable_x64", True)
 
 from . import aero as aero, cases as cases, loads as loads, models as models
-from ._model._beam import beam_stiffness as beam_stiffness
+from ._batch._envelope import envelope as envelope
+from ._batch._file import SweepFile as SweepFile
+from ._batch._sweep import stack_cases as stack_cases, sweep as sweep
+from ._design._parameters import (
+    MassItems as MassItems,
+    Parameters as Parameters,
+    parametrized_model as parametrized_model,
+)
+from ._design._sensitivity import (
+    LoadsProblem as LoadsProblem,
+    PeakLoad as PeakLoad,
+    ks_max as ks_max,
+    peak_load as peak_load,
+    sensitivities as sensitivities,
+)
+from ._design._sizing import (
+    SizingResult as SizingResult,
+    WingSizing as WingSizing,
+    size_wing as size_wing,
+    wing_sizing as wing_sizing,
+)
 from ._dynamics._coupling import (
     CouplingTensors as CouplingTensors,
     MassElements as MassElements,
@@ -22,19 +54,23 @@ from ._dynamics._coupling import (
     mean_axes_residuals as mean_axes_residuals,
 )
 from ._dynamics._eom import (
+    STANDARD_GRAVITY as STANDARD_GRAVITY,
     AbstractCoupling as AbstractCoupling,
     EOMSystem as EOMSystem,
     FullCoupling as FullCoupling,
     NoCoupling as NoCoupling,
     PhysicalCoupling as PhysicalCoupling,
-    STANDARD_GRAVITY as STANDARD_GRAVITY,
+    VectorFieldArgs as VectorFieldArgs,
     accelerations as accelerations,
+    get_coupling as get_coupling,
     invariants as invariants,
     vector_field as vector_field,
 )
+from ._dynamics._simulate import Result as Result, SimulationError as SimulationError, simulate as simulate
 from ._errors import ModelError as ModelError
 from ._forcing import (
     AbstractLoads as AbstractLoads,
+    AbstractStatelessLoads as AbstractStatelessLoads,
     BodyLoads as BodyLoads,
     GeneralizedLoads as GeneralizedLoads,
     NodalLoads as NodalLoads,
@@ -42,20 +78,16 @@ from ._forcing import (
     SumOfLoads as SumOfLoads,
     generalized_from_nodal as generalized_from_nodal,
 )
-from ._model._io import load_model as load_model, save_model as save_model
 from ._kinematics import (
     body_to_earth as body_to_earth,
     euler_from_quaternion as euler_from_quaternion,
     quaternion_from_euler as quaternion_from_euler,
 )
-from ._model._model import (
-    Model as Model,
-    center_at_cg as center_at_cg,
-    inertia_about_cg as inertia_about_cg,
-)
+from ._model._beam import beam_stiffness as beam_stiffness
+from ._model._controls import ControlSetup as ControlSetup
+from ._model._io import load_model as load_model, save_model as save_model
+from ._model._model import Model as Model, center_at_cg as center_at_cg, inertia_about_cg as inertia_about_cg
 from ._model._modes import Modes as Modes, free_free_modes as free_free_modes
-from ._dynamics._simulate import Result as Result, SimulationError as SimulationError, simulate as simulate
-from ._state import State as State
 from ._model._structure import (
     AbstractStiffness as AbstractStiffness,
     DenseStiffness as DenseStiffness,
@@ -66,16 +98,9 @@ from ._model._structure import (
     rigid_body_modes as rigid_body_modes,
 )
 from ._model._validate import validate_model as validate_model
-
-__version__ = "0.1.0"
+from ._state import State as State
+from .cases._condition import FlightCondition as FlightCondition
 from .cases._trim import Trim as Trim, TrimError as TrimError, trim as trim, trim_solution as trim_solution
-from ._batch._sweep import envelope as envelope, stack_cases as stack_cases, sweep as sweep
-from ._design._parameters import MassItems as MassItems, Parameters as Parameters, parametrized_model as parametrized_model
-from ._design._sensitivity import (
-    FlightCondition as FlightCondition,
-    LoadsProblem as LoadsProblem,
-    PeakLoad as PeakLoad,
-    ks_max as ks_max,
-    peak_load as peak_load,
-    sensitivities as sensitivities,
-)
+from .loads._case_loads import CaseResult as CaseResult, run_case as run_case
+
+__version__ = "0.2.0"

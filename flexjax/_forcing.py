@@ -1,11 +1,11 @@
-"""External (non-conservative) loads and their generalised forces (seed eq. 24-28).
+"""External (non-conservative) loads and their generalised forces ([R] eq. 24-28).
 
 A load model is an `AbstractLoads` Module called inside the vector field as
 `loads(t, state, system) -> GeneralizedLoads`. Gravity is not a load model: it
-is conservative and enters the equations of motion exactly (physics.md).
+is conservative and enters the equations of motion exactly (theory §3).
 
 Nodal loads `P_g` (N, 6) act at the grids; their generalised forces follow the
-seed's virtual work (eq. 26-28, small deformations): force and moment about the
+virtual work of [R] (eq. 26-28, small deformations): force and moment about the
 body-frame origin from the undeformed grid positions, `[F; M] = Phi_gR' P_g`,
 and `Q_E = Phi_gE' P_g`.
 """
@@ -50,7 +50,7 @@ class GeneralizedLoads(eqx.Module):
 def generalized_from_nodal(
     P_g: Float[Array, "N 6"], rigid_modes: Float[Array, "N 6 6"], shapes: Float[Array, "N 6 n"]
 ) -> GeneralizedLoads:
-    """`[F; M] = Phi_gR' P_g`, `Q_E = Phi_gE' P_g` (seed eq. 27)."""
+    """`[F; M] = Phi_gR' P_g`, `Q_E = Phi_gE' P_g` ([R] eq. 27)."""
     rigid = jnp.einsum("ikr,ik->r", rigid_modes, P_g)
     return GeneralizedLoads(rigid[:3], rigid[3:], jnp.einsum("ika,ik->a", shapes, P_g))
 
@@ -59,36 +59,51 @@ class AbstractLoads(eqx.Module):
     """A load model: external loads as a function of time and state.
 
     A load model may carry states of its own (aerodynamic lag states) in
-    `State.aero`: it then overrides `initial_state` and `state_rate`, which
-    gets the accelerations just solved for, so that rates of the downwash are
-    analytic and no state is hidden. At most one part of a `SumOfLoads` may
-    carry states.
+    `State.aero`: `initial_state` gives them and `state_rate` their rate,
+    which gets the accelerations just solved for, so that rates of the
+    downwash are analytic and no state is hidden. At most one part of a
+    `SumOfLoads` may carry states. Load models without states derive from
+    `AbstractStatelessLoads`.
     """
 
     @abc.abstractmethod
     def __call__(self, t, state, system) -> GeneralizedLoads:
         """Generalised loads at time `t` [s] and `state` for the `EOMSystem`."""
 
-    def initial_state(self, system):
-        """Initial `State.aero`, or `None` if the model has no states."""
-        return None
-
+    @abc.abstractmethod
     def nodal(self, t, state, system, accelerations=None) -> Float[Array, "N 6"]:
         """The same loads as nodal forces and moments at the grids (N, 6), for
         loads recovery; their generalised forces equal `__call__`'s (with the
         added-mass part evaluated at `accelerations`)."""
-        raise NotImplementedError(
-            f"{type(self).__name__} has no nodal form, so loads recovery (force summation) "
-            "cannot use it; give the loads as NodalLoads or use a model with a nodal form"
-        )
 
+    @abc.abstractmethod
+    def initial_state(self, system):
+        """Initial `State.aero`, or `None` if the model has no states."""
+
+    @abc.abstractmethod
     def state_rate(self, t, state, system, accelerations):
         """Time derivative of `State.aero`; `accelerations = (V_dot,
         Omega_dot, eta_ddot)`."""
+
+
+class AbstractStatelessLoads(AbstractLoads):
+    """A load model without states of its own."""
+
+    def initial_state(self, system):
+        return None
+
+    def state_rate(self, t, state, system, accelerations):
         return jax.tree_util.tree_map(jnp.zeros_like, state.aero)
 
 
-class NoLoads(AbstractLoads):
+def no_nodal_form(loads: AbstractLoads):
+    return NotImplementedError(
+        f"{type(loads).__name__} has no nodal form, so loads recovery (force summation) "
+        "cannot use it; give the loads as NodalLoads or use a model with a nodal form"
+    )
+
+
+class NoLoads(AbstractStatelessLoads):
     """No external loads (free flight in vacuum)."""
 
     def __call__(self, t, state, system) -> GeneralizedLoads:
@@ -98,7 +113,7 @@ class NoLoads(AbstractLoads):
         return jnp.zeros((system.shapes.shape[0], 6))
 
 
-class NodalLoads(AbstractLoads):
+class NodalLoads(AbstractStatelessLoads):
     """Nodal loads `P_g = fn(t, state)` of shape (N, 6): forces [N] and moments
     [N m] at the grids, body axes. Define `fn` once (it is static under jit)."""
 
@@ -111,7 +126,7 @@ class NodalLoads(AbstractLoads):
         return jnp.asarray(self.fn(t, state))
 
 
-class BodyLoads(AbstractLoads):
+class BodyLoads(AbstractStatelessLoads):
     """Body loads `(force, moment) = fn(t, state)`: force [N] and moment about the
     body-frame origin [N m], body axes."""
 
@@ -122,6 +137,9 @@ class BodyLoads(AbstractLoads):
         return GeneralizedLoads(
             jnp.asarray(force), jnp.asarray(moment), jnp.zeros(state.eta.shape[0])
         )
+
+    def nodal(self, t, state, system, accelerations=None):
+        raise no_nodal_form(self)
 
 
 class SumOfLoads(AbstractLoads):
@@ -151,5 +169,5 @@ class SumOfLoads(AbstractLoads):
     def state_rate(self, t, state, system, accelerations):
         owner = self._stateful(system)
         if owner is None:
-            return super().state_rate(t, state, system, accelerations)
+            return jax.tree_util.tree_map(jnp.zeros_like, state.aero)
         return owner.state_rate(t, state, system, accelerations)

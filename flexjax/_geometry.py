@@ -12,7 +12,7 @@ for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
 def skew(v: Float[Array, "... 3"]) -> Float[Array, "... 3 3"]:
     """Skew-symmetric cross-product matrix, `skew(a) @ b == cross(a, b)`.
 
-    This is the seed paper's `sk(.)` (nomenclature).
+    This is `sk(.)` of [R] (nomenclature).
     """
     x, y, z = v[..., 0], v[..., 1], v[..., 2]
     zero = jnp.zeros_like(x)
@@ -30,6 +30,6 @@ def parallel_axis(
     mass: Float[Array, "..."], offset: Float[Array, "... 3"]
 ) -> Float[Array, "... 3 3"]:
     """Steiner term `m (s.s I - s s')` of a point mass at `offset` [kg m^2]."""
-    eye = jnp.eye(3, dtype=offset.dtype)
+    eye = jnp.broadcast_to(jnp.eye(3, dtype=offset.dtype), offset.shape[:-1] + (3, 3))
     ss = jnp.sum(offset * offset, axis=-1)[..., None, None]
     return mass[..., None, None] * (ss * eye - offset[..., :, None] * offset[..., None, :])

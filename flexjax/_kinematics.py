@@ -1,7 +1,7 @@
-"""Attitude kinematics: quaternions and Euler angles (seed eq. 5-6).
+"""Attitude kinematics: quaternions and Euler angles ([R] eq. 5-6).
 
 The attitude quaternion `q = (q0, q1, q2, q3)`, scalar first, rotates body axes
-into earth axes (x north, y east, z down): `R(q) = T_be'` of seed eq. (6). A
+into earth axes (x north, y east, z down): `R(q) = T_be'` of [R] eq. (6). A
 quaternion has no gimbal lock; Euler angles (phi, theta, psi) are reported.
 """
 

@@ -16,7 +16,6 @@ class State(eqx.Module):
     - `Omega`: angular velocity in body axes, `Omega_b` [rad/s].
     - `eta`, `eta_dot`: elastic modal coordinates and rates.
     - `aero`: aerodynamic lag states (a pytree; empty until a load model adds them).
-    - `control`: controller states (a pytree; empty until a controller adds them).
     """
 
     position: Float[Array, "3"]
@@ -26,4 +25,3 @@ class State(eqx.Module):
     eta: Float[Array, " n"]
     eta_dot: Float[Array, " n"]
     aero: PyTree = eqx.field(default_factory=lambda: jnp.zeros(0))
-    control: PyTree = eqx.field(default_factory=lambda: jnp.zeros(0))

@@ -22,7 +22,15 @@ def free_flights(n_modes=6):
     cases = [flexjax.cases.FreeFlight([200.0, 0.0, 0.0], [0.0, 0.02 * k, 0.05 - 0.01 * k], eta,
                                       [0.05 * (k + 1)] + eta[1:], 0.5)
              for k in range(4)]
-    return model, flexjax.EOMSystem.from_model(model), cases
+    return model, cases
+
+
+class Interrupt(Exception):
+    pass
+
+
+def stop(done, total):
+    raise Interrupt
 
 
 if __name__ == "__main__":
@@ -33,9 +41,11 @@ if __name__ == "__main__":
     import flexjax
 
     assert jax.process_count() == 2 and len(jax.devices()) == 2 and len(jax.local_devices()) == 1
-    model, eom, cases = free_flights()
-    first = flexjax.sweep(eom, cases, model.stations, path, stop_after_chunks=1, **SWEEP)
-    assert first["pending"] == 2, first
-    out = flexjax.sweep(eom, cases, model.stations, path, **SWEEP)
+    model, cases = free_flights()
+    try:  # interrupted after the first chunk, as a killed batch job would be
+        flexjax.sweep(cases, path, system=model, **{**SWEEP, "progress": stop})
+    except Interrupt:
+        pass
+    out = flexjax.sweep(cases, path, system=model, **SWEEP)
     assert out["pending"] == 0 and out["failed"] == [], out
     print(f"process {pid}: done")

@@ -47,11 +47,6 @@ def test_dlm_at_zero_frequency_is_vlm():
     np.testing.assert_allclose(aero.dlm_aic(g, 0.3, [0.0])[0].real, aero.vlm_aic(g, 0.3), rtol=1e-12)
 
 
-@pytest.fixture(scope="module")
-def coarse():
-    return flexjax.models.generic_transport(aero_mesh="coarse", n_modes=12)
-
-
 def test_spline_transfers_force_and_moment_exactly(coarse):
     spline = coarse.aero.load
     rng = np.random.default_rng(0)
@@ -72,10 +67,11 @@ def test_spline_reproduces_rigid_motion_exactly(coarse):
     spline = coarse.aero.control
     t, theta, pivot = jnp.array([0.1, -0.2, 0.3]), jnp.array([0.01, 0.02, -0.015]), jnp.array([3.0, 1.0, -2.0])
     x_g = coarse.structure.position
-    u_g = jnp.concatenate([t + jnp.cross(theta, x_g - pivot), jnp.broadcast_to(theta, x_g.shape)], axis=1)
+    rigid = lambda x: t[None] + jnp.cross(jnp.broadcast_to(theta, x.shape), x - pivot[None])
+    u_g = jnp.concatenate([rigid(x_g), jnp.broadcast_to(theta, x_g.shape)], axis=1)
     u_k = spline.displacements(u_g)
     x_k = coarse.aero.panels.control_point
-    np.testing.assert_allclose(u_k[:, :3], t + jnp.cross(theta, x_k - pivot), rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(u_k[:, :3], rigid(x_k), rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(u_k[:, 3:], jnp.broadcast_to(theta, x_k.shape), rtol=1e-12)
 
 

@@ -3,13 +3,15 @@
 import h5py
 import pytest
 
+import flexjax
 from flexjax.cli import main
 
 
 def test_info_prints_the_model_and_saves_it(capsys, tmp_path):
     assert main(["info", "--save", str(tmp_path / "m.h5")]) == 0
     out = capsys.readouterr().out
-    assert "mass 250,500.0 kg" in out and "first frequencies [Hz]" in out
+    model = flexjax.models.generic_transport()
+    assert f"mass {float(model.structure.total_mass):,.1f} kg" in out and "first frequencies [Hz]" in out
     assert main(["info", str(tmp_path / "m.h5")]) == 0
 
 
@@ -32,11 +34,13 @@ def test_gust_sweep_and_envelope_commands(capsys, tmp_path):
     with h5py.File(tmp_path / "sweep.h5") as f:
         assert f["sweep/station_loads"].shape[0] == 8  # 1 gradient x 2 directions x 2 signs x 2 masses
         assert (f["sweep/status"][()] == 1).all()
-        assert f["envelope/max/value"].shape == (49, 6)
+        stations = flexjax.models.generic_transport(aero_mesh="coarse", n_modes=6).stations
+        assert f["envelope/max/value"].shape == (stations.n_stations, 6)
         assert set(f["sweep/parameters"]) == {"gradient_m", "lateral", "negative", "altitude_m", "mass_case"}
     assert len(list(tmp_path.glob("*.png"))) == 3
     (tmp_path / "figs").mkdir()
-    assert main(["envelope", str(tmp_path / "sweep.h5"), "--out", str(tmp_path / "figs")]) == 0
+    assert main(["envelope", str(tmp_path / "sweep.h5"), "--out", str(tmp_path / "figs"),
+                 "--stations", "fuselage_00,fuselage_04,fuselage_08", "--correlated", "vtp_root"]) == 0
     assert len(list((tmp_path / "figs").glob("*.png"))) == 3
     empty = tmp_path / "empty.h5"
     h5py.File(empty, "w").close()

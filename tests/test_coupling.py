@@ -2,9 +2,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import make_random_model
 
 import flexjax
-from conftest import make_random_model
 
 
 def models(transport):
@@ -58,7 +58,7 @@ def test_rates_are_time_derivatives(name, transport):
 @pytest.mark.parametrize("name", ["transport", "random_free_free_off_cg", "random_arbitrary_shapes"])
 def test_kinetic_energy_from_tensors_equals_element_sum(name, transport):
     """T = 1/2 m V.V + V.(Om x c) + V.S etad + 1/2 Om'J Om + Om'h + 1/2 etad'M etad
-    (physics.md) against the kinetic energy of every mass element."""
+    (theory §3) against the kinetic energy of every mass element."""
     model = models(transport)[name]
     t = flexjax.coupling_tensors(model)
     rng = np.random.default_rng(2)
@@ -68,8 +68,9 @@ def test_kinetic_energy_from_tensors_equals_element_sum(name, transport):
     phi_t, phi_r = model.modes.shapes[:, :3], model.modes.shapes[:, 3:]
     # Element c.g. in the deformed state, with the linearised rotation of the offset.
     p = s.position + phi_t @ eta + s.mass_offset + jnp.cross(phi_r @ eta, s.mass_offset)
-    v = V + jnp.cross(Om, p) + phi_t @ eta_dot + jnp.cross(phi_r @ eta_dot, s.mass_offset)
-    w = Om + phi_r @ eta_dot
+    Om_i = jnp.broadcast_to(Om, p.shape)
+    v = V[None] + jnp.cross(Om_i, p) + phi_t @ eta_dot + jnp.cross(phi_r @ eta_dot, s.mass_offset)
+    w = Om_i + phi_r @ eta_dot
     T_elements = 0.5 * jnp.sum(s.mass * jnp.sum(v * v, 1)) + 0.5 * jnp.einsum("ni,nij,nj->", w, s.inertia, w)
     c = t.c0 + t.S @ eta
     T_tensors = (

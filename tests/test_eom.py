@@ -6,13 +6,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import assert_close, make_random_model
 
 import flexjax
-from conftest import assert_close, make_random_model
 
 
 def lagrangian_accelerations(model, V, Om, eta, etad, F, M, Q):
-    """Lagrange's equations for quasi-coordinates (seed eq. 1) with the kinetic
+    """Lagrange's equations for quasi-coordinates ([R] eq. 1) with the kinetic
     energy of every mass element written from the nodal data, differentiated
     by jax; structural stiffness and damping from the model's modal matrices."""
     s, md = model.structure, model.modes
@@ -21,8 +21,9 @@ def lagrangian_accelerations(model, V, Om, eta, etad, F, M, Q):
 
     def kinetic(V, Om, eta, etad):
         p = r + phi_t @ eta + off + jnp.cross(phi_r @ eta, off)
-        v = V + jnp.cross(Om, p) + phi_t @ etad + jnp.cross(phi_r @ etad, off)
-        w = Om + phi_r @ etad
+        Om_i = jnp.broadcast_to(Om, p.shape)
+        v = V[None, :] + jnp.cross(Om_i, p) + phi_t @ etad + jnp.cross(phi_r @ etad, off)
+        w = Om_i + phi_r @ etad
         return 0.5 * jnp.sum(m * jnp.sum(v * v, 1)) + 0.5 * jnp.einsum("ni,nij,nj->", w, Ji, w)
 
     def momenta(V, Om, eta, etad):
@@ -150,7 +151,7 @@ def test_spin_about_intermediate_axis_is_unstable():
 
 @pytest.fixture(scope="module")
 def undamped():
-    return flexjax.models.generic_transport(damping_ratio=0.0, n_modes=20)
+    return flexjax.models.generic_transport(aero_mesh="coarse", damping_ratio=0.0, n_modes=8)
 
 
 def tumbling_elastic_case(model, t_end=10.0):
@@ -183,7 +184,7 @@ def test_free_flight_conserves_energy_and_momenta(undamped):
     assert max_rel_drift(angular) < 1e-9
     # The elastic motion is large enough to couple: J changes visibly and the
     # relative angular momentum h is a fair part of the total.
-    assert float(jnp.abs(r.J - r.J[0]).max() / jnp.abs(r.J[0]).max()) > 5e-4
+    assert float(jnp.abs(r.J - r.J[0][None]).max() / jnp.abs(r.J[0]).max()) > 5e-4
     h_ratio = jnp.linalg.norm(r.h, axis=1).max() / jnp.linalg.norm(r.J[0] @ r.Omega[0])
     assert float(h_ratio) > 1e-4, float(h_ratio)  # 5 orders above the tolerance
 
@@ -202,8 +203,8 @@ def test_uncoupled_form_breaks_angular_momentum_conservation(undamped):
     assert max_rel_drift(invariant_histories(system, r0)[2]) < 1e-9
 
 
-def test_physical_trajectory_equals_full():
-    model = flexjax.models.generic_transport(n_modes=12)
+def test_physical_trajectory_equals_full(coarse):
+    model = coarse
     system = flexjax.EOMSystem.from_model(model)
     case = tumbling_elastic_case(model, t_end=2.0)
     full = flexjax.simulate(system, case, rtol=1e-12, atol=1e-12)
@@ -213,10 +214,10 @@ def test_physical_trajectory_equals_full():
         assert float(jnp.abs(a - b).max() / jnp.abs(b).max()) < 1e-9, k
 
 
-def test_gravity_free_fall_and_energy(transport):
+def test_gravity_free_fall_and_energy(undamped):
     """With gravity and no loads, the c.g. falls at g in earth axes whatever the
     attitude, and total energy (with the gravity potential) is constant."""
-    model = flexjax.models.generic_transport(damping_ratio=0.0, n_modes=8)
+    model = undamped
     system = flexjax.EOMSystem.from_model(model)
     n = model.n_modes
     case = flexjax.cases.FreeFlight([200.0, 0, 0], [0.1, 0.2, -0.1], jnp.zeros(n).at[0].set(20.0),
@@ -229,36 +230,44 @@ def test_gravity_free_fall_and_energy(transport):
     np.testing.assert_allclose(p[:, :2], np.broadcast_to(p[0, :2], p[:, :2].shape), rtol=1e-9, atol=1e-8)
 
 
-def test_vector_field_traced_once_for_many_initial_conditions():
-    model = flexjax.models.generic_transport(n_modes=6)
-    system = flexjax.EOMSystem.from_model(model)
+def test_vector_field_traced_once_for_many_initial_conditions(coarse, monkeypatch):
+    """Cases that differ only in their numbers reuse one compilation: the
+    vector field (wrapped here to count its traces) is traced once."""
+    import flexjax._dynamics._simulate as simulate_module
+
+    counted = eqx.debug.assert_max_traces(flexjax.vector_field, max_traces=None)
+    monkeypatch.setattr(simulate_module, "vector_field", counted)
+    system = flexjax.EOMSystem.from_model(coarse)
+    n = coarse.n_modes
     rng = np.random.default_rng(7)
+
     def case():
         return flexjax.cases.FreeFlight(rng.normal(size=3) * 100, rng.normal(size=3) * 0.3,
-                                        rng.normal(size=6), rng.normal(size=6), float(rng.uniform(0.5, 1.0)),
-                                        gravity=bool(rng.integers(2)), euler0=rng.normal(size=3) * 0.2)
+                                        rng.normal(size=n), rng.normal(size=n), float(rng.uniform(0.5, 1.0)),
+                                        gravity=True, euler0=rng.normal(size=3) * 0.2)
     flexjax.simulate(system, case(), n_out=11)
-    traces = eqx.debug.get_num_traces(flexjax.vector_field)
+    traces = eqx.debug.get_num_traces(counted)
+    assert traces >= 1
     for _ in range(5):
         flexjax.simulate(system, case(), n_out=11)
-    assert eqx.debug.get_num_traces(flexjax.vector_field) == traces
+    assert eqx.debug.get_num_traces(counted) == traces
 
 
-def test_failed_solve_raises_with_time_and_reason():
-    model = flexjax.models.generic_transport(n_modes=4)
+def test_failed_solve_raises_with_time_and_reason(coarse):
+    model, n = coarse, coarse.n_modes
     nan_after = flexjax.BodyLoads(lambda t, y: (jnp.where(t > 0.3, jnp.nan, 0.0) * jnp.ones(3), jnp.zeros(3)))
-    case = flexjax.cases.FreeFlight([200.0, 0, 0], [0.0, 0, 0], jnp.zeros(4), jnp.zeros(4), 1.0,
+    case = flexjax.cases.FreeFlight([200.0, 0, 0], [0.0, 0, 0], jnp.zeros(n), jnp.zeros(n), 1.0,
                                     external=nan_after)
     with pytest.raises(flexjax.SimulationError, match=r"after t = 0\.[23] s .*maximum number of solver steps"):
         flexjax.simulate(model, case, t_out=jnp.linspace(0, 1, 11), max_steps=500)
-    ok = flexjax.cases.FreeFlight([200.0, 0, 0], [0.0, 0, 0], jnp.ones(4), jnp.zeros(4), 1.0)
+    ok = flexjax.cases.FreeFlight([200.0, 0, 0], [0.0, 0, 0], jnp.ones(n), jnp.zeros(n), 1.0)
     with pytest.raises(flexjax.SimulationError, match="maximum number of solver steps"):
         flexjax.simulate(model, ok, max_steps=3)
 
 
-def test_fixed_step_matches_adaptive():
-    model = flexjax.models.generic_transport(n_modes=6)
-    case = flexjax.cases.FreeFlight([200.0, 0, 0], [0.1, 0.2, 0.0], jnp.ones(6) * 5, jnp.zeros(6), 1.0)
+def test_fixed_step_matches_adaptive(coarse):
+    model, n = coarse, coarse.n_modes
+    case = flexjax.cases.FreeFlight([200.0, 0, 0], [0.1, 0.2, 0.0], jnp.ones(n) * 5, jnp.zeros(n), 1.0)
     a = flexjax.simulate(model, case, rtol=1e-10, atol=1e-10, n_out=11)
     b = flexjax.simulate(model, case, dt=2e-3, n_out=11)
     np.testing.assert_allclose(b.eta, a.eta, atol=1e-6 * float(jnp.abs(a.eta).max()))
@@ -278,15 +287,16 @@ def test_nodal_loads_enter_as_generalized_forces(transport):
     np.testing.assert_allclose(g.modal, transport.modes.shapes[k].T @ P[k], rtol=1e-14)
 
 
-def test_result_saves_to_hdf5(tmp_path):
+def test_result_saves_to_hdf5(coarse, tmp_path):
     import h5py
-    model = flexjax.models.generic_transport(n_modes=4)
-    case = flexjax.cases.FreeFlight([200.0, 0, 0], [0.1, 0, 0], jnp.ones(4), jnp.zeros(4), 0.5)
-    r = flexjax.simulate(model, case, n_out=6, name="roll")
-    r.save(tmp_path / "out.h5")
+    n = coarse.n_modes
+    case = flexjax.cases.FreeFlight([200.0, 0, 0], [0.1, 0, 0], jnp.ones(n), jnp.zeros(n), 0.5)
+    run = flexjax.run_case(coarse, case, n_out=6, name="roll")
+    r = run.result
+    run.save(tmp_path / "out.h5")
     with h5py.File(tmp_path / "out.h5") as f:
         g = f["cases/roll"]
-        assert g.attrs["coupling"] == "full" and g.attrs["model"] == "generic_transport"
+        assert g.attrs["coupling"] == "full" and g.attrs["loads_method"] == "fsm"
         np.testing.assert_array_equal(g["time"][()], r.t)
         np.testing.assert_array_equal(g["states/eta_ddot"][()], r.eta_ddot)
         np.testing.assert_array_equal(g["coupling/J"][()], r.J)

@@ -1,9 +1,9 @@
 import h5py
 import numpy as np
 import pytest
+from conftest import make_random_model
 
 import flexjax
-from conftest import make_random_model
 
 
 def assert_models_equal(a, b):

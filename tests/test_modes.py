@@ -2,9 +2,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import make_random_model
 
 import flexjax
-from conftest import make_random_model
 
 
 def uniform_beam(n_el=60, L=20.0, EI=5.0e6, rho_A=30.0):
@@ -58,7 +58,7 @@ def test_modes_are_free_free_and_mass_normalised(which, transport):
     M, K = flexjax.mass_matrix(model.structure), model.K_gg()
     omega2 = model.modes.omega**2
     # Eigen-residual relative to the stiffness forces of the mode.
-    res = jnp.linalg.norm(K @ phi - M @ phi * omega2, axis=0) / jnp.linalg.norm(K @ phi, axis=0)
+    res = jnp.linalg.norm(K @ phi - M @ phi * omega2[None], axis=0) / jnp.linalg.norm(K @ phi, axis=0)
     assert float(res.max()) < 1e-9
     np.testing.assert_allclose(t.K_EE, np.diag(omega2), rtol=1e-9, atol=1e-9 * float(omega2.max()))
     R = flexjax.rigid_body_modes(model.structure).reshape(-1, 6)
@@ -114,7 +114,9 @@ def test_n_modes_out_of_range_is_an_error():
 def test_generic_transport_is_a_large_four_engine_transport(transport):
     s = transport.structure
     ids = np.asarray(s.grid_id)
-    assert 240e3 < float(s.total_mass) < 260e3
+    # The documented mass budget: fuselage 62 t, wings 2 x 15 t, engines
+    # 4 x 6 t, HTP 4 t, VTP 2.5 t, payload 40 t and fuel 88 t.
+    np.testing.assert_allclose(float(s.total_mass), 62e3 + 2 * 15e3 + 4 * 6e3 + 4e3 + 2.5e3 + 40e3 + 88e3, rtol=1e-12)
     np.testing.assert_allclose(s.center_of_gravity, 0.0, atol=1e-9)
     assert transport.n_modes >= 30
     # First symmetric wing bending: lowest mode with both wing tips moving
@@ -125,7 +127,7 @@ def test_generic_transport_is_a_large_four_engine_transport(transport):
     sym = [
         a for a in range(transport.n_modes)
         if shapes[tip_r, 2, a] * shapes[tip_l, 2, a] > 0
-        and abs(shapes[tip_r, 2, a]) == np.abs(shapes[wing, 2, a]).max()
+        and wing[np.argmax(np.abs(shapes[wing, 2, a]))] in (tip_r, tip_l)
     ]
     assert 1.0 <= float(transport.modes.frequency_hz[sym[0]]) <= 1.5
     # Four engines with local inertia, forward of and below the wing, the outer

@@ -18,18 +18,20 @@ import flexjax
 STEP = 1e-4
 
 
+REDUCED = dict(aero_mesh="coarse", n_modes=6)
+
+
 @pytest.fixture(scope="module")
 def problem():
     """Reduced model: coarse panels, 6 modes, two 0.6 s vertical gusts."""
-    model = flexjax.models.generic_transport(aero_mesh="coarse", n_modes=6)
-    items = flexjax.models.transport_structural_masses(aero_mesh="coarse", n_modes=6)
-    names = model.aero.panels.control_names
+    model = flexjax.models.generic_transport(**REDUCED)
+    items = flexjax.models.transport_structural_masses(**REDUCED)
 
-    def gusts(tr, aero):
-        return [flexjax.cases.gust_encounter(tr, aero, names, gradient_m=H, duration=0.6, lead_m=5.0, label="gust")
+    def gusts(trim):
+        return [flexjax.cases.gust_encounter(trim, gradient_m=H, duration=0.6, lead_m=5.0, label="gust")
                 for H in (20.0, 60.0)]
 
-    return flexjax.LoadsProblem(model, [flexjax.FlightCondition(0.5, 0.0, gusts)], items=items, dt=5e-3, n_out=41)
+    return flexjax.LoadsProblem([flexjax.FlightCondition(model, 0.5)], gusts, items=items, dt=5e-3, n_out=41)
 
 
 @pytest.fixture(scope="module")
@@ -134,15 +136,13 @@ def test_ks_max_bounds():
 
 def test_problem_refuses_cases_it_cannot_differentiate(problem):
     model = problem.model
-    names = model.aero.panels.control_names
-    other = flexjax.trim(model, flexjax.aero.AeroSystem.from_model(model, 0.5), airspeed=150.0)
-    foreign = lambda tr, aero: [flexjax.cases.gust_encounter(other, aero, names, gradient_m=30.0, duration=0.5)]
+    other = flexjax.trim(flexjax.FlightCondition(model, 0.44))
+    foreign = lambda trim: [flexjax.cases.gust_encounter(other, gradient_m=30.0, duration=0.5)]
     with pytest.raises(ValueError, match="build every case from the trim"):
-        flexjax.LoadsProblem(model, [flexjax.FlightCondition(0.5, 0.0, foreign)])
-    drag = flexjax.models.transport_aero_correction(model, 0.5)
-    unbalanced = lambda tr, aero: [flexjax.cases.gust_encounter(tr, aero, names, gradient_m=30.0, extra=drag)]
-    with pytest.raises(ValueError, match="trim would not balance"):
-        flexjax.LoadsProblem(model, [flexjax.FlightCondition(0.5, 0.0, unbalanced)])
+        flexjax.LoadsProblem([flexjax.FlightCondition(model, 0.5)], foreign)
+    light = flexjax.models.generic_transport(fuel_mass_kg=10_000.0, **REDUCED)
+    with pytest.raises(ValueError, match="the same Model"):
+        flexjax.LoadsProblem([flexjax.FlightCondition(model, 0.5), flexjax.FlightCondition(light, 0.5)], foreign)
     with pytest.raises(ValueError, match="mode"):
         flexjax.sensitivities(problem, lambda S: S.sum(), mode="sideways")
 
@@ -151,15 +151,13 @@ def test_unsteady_gradient_matches_central_differences(problem):
     """A gust with unsteady aerodynamics (nodal RFA: grid rows, the same for
     every design; only its projection on the modes is recomputed)."""
     model = problem.model
-    names = model.aero.panels.control_names
-    system = flexjax.aero.AeroSystem.from_model(model, 0.5)
-    rfa = flexjax.aero.fit_model_rfa(model, system, n_poles=4, nodal=True)
+    condition = flexjax.FlightCondition(model, 0.5)
+    rfa = flexjax.aero.fit_model_rfa(model, condition.aero, n_poles=4, nodal=True)
 
-    def gust(tr, aero):
-        return [flexjax.cases.gust_encounter(tr, aero, names, gradient_m=40.0, duration=0.5, lead_m=5.0,
-                                             rfa=rfa, label="gust")]
+    def gust(trim):
+        return [flexjax.cases.gust_encounter(trim, gradient_m=40.0, duration=0.5, lead_m=5.0, rfa=rfa, label="gust")]
 
-    unsteady = flexjax.LoadsProblem(model, [flexjax.FlightCondition(0.5, 0.0, gust)], dt=5e-3, n_out=26)
+    unsteady = flexjax.LoadsProblem([condition], gust, dt=5e-3, n_out=26)
     response = flexjax.peak_load(unsteady, "wing_right_00", "Mx")
     value, g = flexjax.sensitivities(unsteady, response)
     p0 = unsteady.nominal_parameters()

@@ -5,15 +5,15 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from flexjax._apps._size_wing import run_wing_sizing, wing_sizing_problem
-from flexjax._design._sizing import _ratio_and_jacobian
+import flexjax
+from flexjax._apps._size_wing import run_wing_sizing
 
 SMALL = dict(aero_mesh="coarse", n_modes=6, gradients=(40.0,), duration=0.6, n_out=31)
 
 
 @pytest.fixture(scope="module")
 def sizing():
-    return wing_sizing_problem(**SMALL)
+    return flexjax.models.transport_wing_sizing_problem(**SMALL)
 
 
 def test_design_map(sizing):
@@ -37,11 +37,11 @@ def test_design_map(sizing):
 
 def test_constraint_jacobian_matches_central_differences(sizing):
     x = jnp.full(sizing.n_segments, 1.0).at[3].set(0.8)
-    r, ok, jac = _ratio_and_jacobian(sizing, x)
+    r, ok, jac = sizing.constraints_and_jacobian(x)
     assert bool(ok.all())
     v = jnp.asarray(np.random.default_rng(3).normal(size=sizing.n_segments))
     h = 1e-4
-    rp, rm = (_ratio_and_jacobian(sizing, x + s * h * v)[0] for s in (1.0, -1.0))
+    rp, rm = (sizing.constraints(x + s * h * v)[0] for s in (1.0, -1.0))
     fd = (rp - rm) / (2 * h)
     np.testing.assert_allclose(jac @ v, fd, rtol=1e-4, atol=1e-4 * float(jnp.max(jnp.abs(fd))))
     # A thicker segment carries its bending at a lower stress.
@@ -51,7 +51,7 @@ def test_constraint_jacobian_matches_central_differences(sizing):
 @pytest.mark.slow
 def test_sizing_converges_to_a_feasible_lighter_wing(sizing, tmp_path):
     """`run_wing_sizing` (what `flexjax size-wing` runs) on the fixture's problem."""
-    _, result = run_wing_sizing(tmp_path, max_iterations=40, **SMALL)
+    _, result = run_wing_sizing(tmp_path, max_iterations=40, sizing=sizing)
     assert result.success, result.message
     assert result.ratio0.max() > 1.0  # the start violates the allowable
     assert result.ratio_max.max() <= 1.0 + 1e-3 and result.ratio.max() <= 1.0 + 1e-6

@@ -1,8 +1,8 @@
 import jax.numpy as jnp
 import numpy as np
+from conftest import make_random_model
 
 import flexjax
-from conftest import make_random_model
 
 
 def test_mass_matrix_kinetic_energy_matches_element_sum():

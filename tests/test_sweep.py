@@ -12,55 +12,49 @@ import numpy as np
 import pytest
 
 import flexjax
-from flexjax import aero
 
 DT = 4e-3
 
 
-def trimmed(model, mach=0.5):
-    """Aerodynamics, EOM system, drag correction and the 1 g trim at sea level."""
-    U = mach * float(aero.isa(0.0).speed_of_sound)
-    system = aero.AeroSystem.from_model(model, mach)
-    eom = flexjax.EOMSystem.from_model(model)
-    drag = flexjax.models.transport_aero_correction(model, mach)
-    tr = flexjax.trim(model, system, airspeed=U, load_factor=1.0, extra_loads=drag, eom_system=eom)
-    return system, eom, drag, tr
-
-
 @pytest.fixture(scope="module")
-def gusts():
-    model = flexjax.models.generic_transport(aero_mesh="coarse", n_modes=8)
-    system, eom, drag, tr = trimmed(model)
-    names = model.aero.panels.control_names
-    cases = [flexjax.cases.gust_encounter(tr, system, names, gradient_m=H, lateral=lat, extra=drag,
-                                          duration=1.2, label="gust")
-             for H in (9.0, 40.0, 107.0) for lat in (False, True)]
-    return model, eom, cases
+def gusts(coarse_trim):
+    return [flexjax.cases.gust_encounter(coarse_trim, gradient_m=H, lateral=lat, duration=1.2, label="gust")
+            for H in (9.0, 40.0, 107.0) for lat in (False, True)]
 
 
-def run(gusts, path, **kwargs):
-    model, eom, cases = gusts
-    out = flexjax.sweep(eom, cases, model.stations, path, chunk_size=2, n_out=31, dt=DT, progress=False, **kwargs)
+def run(cases, path, **kwargs):
+    out = flexjax.sweep(cases, path, chunk_size=2, n_out=31, dt=DT, **{"progress": False, **kwargs})
     with h5py.File(path) as f:
         return out, {k: f[f"sweep/{k}"][()] for k in ("station_loads", "time", "status")}
 
 
 def test_swept_case_equals_its_single_run(gusts, tmp_path):
-    model, eom, cases = gusts
     out, data = run(gusts, tmp_path / "s.h5")
     assert out["failed"] == [] and (data["status"] == 1).all()
     for i in (0, 3, 5):
-        r = flexjax.simulate(eom, cases[i], n_out=31, dt=DT)
-        L = flexjax.loads.nodal_loads(eom, r, flexjax.loads.external_nodal_loads(cases[i].loads, eom, r))
-        S = np.asarray(model.stations.history(eom.grid_position, L))
+        single = flexjax.run_case(gusts[i], n_out=31, dt=DT)
+        S = np.asarray(single.station_loads)
         np.testing.assert_allclose(data["station_loads"][i], S, rtol=1e-9, atol=1e-9 * np.abs(S).max())
-        np.testing.assert_allclose(data["time"][i], r.t, rtol=1e-14)
+        np.testing.assert_allclose(data["time"][i], single.t, rtol=1e-14)
+    read = flexjax.SweepFile.read(tmp_path / "s.h5")
+    assert read.station_names == gusts[0].trim.condition.model.stations.names
+    assert read.coupling == "full" and read.loads_method == "fsm" and read.valid.all()
+
+
+class Interrupt(Exception):
+    pass
+
+
+def stop_after_first_chunk(done, total):
+    raise Interrupt  # as a user's Ctrl-C or a killed job would, after the first chunk was written
 
 
 def test_interrupted_sweep_resumes_to_the_same_file(gusts, tmp_path):
     _, whole = run(gusts, tmp_path / "whole.h5")
-    out, partial = run(gusts, tmp_path / "part.h5", stop_after_chunks=1)
-    assert out["pending"] == 4 and (partial["status"][:2] == 1).all() and (partial["status"][2:] == 0).all()
+    with pytest.raises(Interrupt):
+        run(gusts, tmp_path / "part.h5", progress=stop_after_first_chunk)
+    partial = flexjax.SweepFile.read(tmp_path / "part.h5")
+    assert (partial.status[:2] == 1).all() and (partial.status[2:] == 0).all()
     out, resumed = run(gusts, tmp_path / "part.h5")
     assert out["pending"] == 0
     for k in whole:
@@ -76,10 +70,26 @@ def test_sharded_equals_unsharded(gusts, tmp_path):
 
 
 def test_resume_refuses_a_different_sweep(gusts, tmp_path):
-    model, eom, cases = gusts
-    run(gusts, tmp_path / "s.h5", stop_after_chunks=1)
+    with pytest.raises(Interrupt):
+        run(gusts, tmp_path / "s.h5", progress=stop_after_first_chunk)
     with pytest.raises(ValueError, match="different sweep"):
-        flexjax.sweep(eom, cases, model.stations, tmp_path / "s.h5", chunk_size=2, n_out=21, dt=DT, progress=False)
+        flexjax.sweep(gusts, tmp_path / "s.h5", chunk_size=2, n_out=21, dt=DT, progress=False)
+
+
+def test_physical_coupling_sweeps_with_the_coupled_force_summation(coarse, gusts, tmp_path):
+    """`coupling="physical"` solves the same equations as "full" by grid sums
+    and owns the same (coupled) loads: identical station loads, and nodal
+    loads that satisfy the identities."""
+    out = flexjax.sweep(gusts[:2], tmp_path / "p.h5", coupling="physical", chunk_size=2, n_out=31, dt=DT,
+                        progress=False)
+    assert out["failed"] == []
+    physical = flexjax.SweepFile.read(tmp_path / "p.h5")
+    assert physical.loads_method == "fsm"
+    _, full = run(gusts[:2], tmp_path / "f.h5")
+    np.testing.assert_allclose(physical.station_loads, full["station_loads"], rtol=1e-9,
+                               atol=1e-9 * np.abs(full["station_loads"]).max())
+    single = flexjax.run_case(gusts[0], coupling="physical", n_out=31, dt=DT)
+    assert float(single.residual_elastic.max()) < 1e-8 and float(single.residual_rigid.max()) < 1e-8
 
 
 def test_envelope_finds_a_planted_extreme():
@@ -99,34 +109,26 @@ def test_envelope_finds_a_planted_extreme():
     assert env["max"]["value"][2, 3] < 50.0
 
 
-def test_mass_cases_sweep_together(gusts, tmp_path):
+def test_mass_cases_sweep_together(coarse, coarse_trim, tmp_path):
     """Two mass cases (full and light fuel) of one size, each with its own
     modes, trim and aerodynamics, in one sweep; each equals its own run."""
-    model, eom, _ = gusts
     light = flexjax.models.generic_transport(aero_mesh="coarse", n_modes=8, fuel_mass_kg=20_000.0)
-    runs = []
-    for m in (model, light):
-        system, e, drag, tr = trimmed(m)
-        case = flexjax.cases.gust_encounter(tr, system, m.aero.panels.control_names, gradient_m=40.0, extra=drag,
-                                            duration=1.2, label="gust")
-        runs.append((m, e, case))
-    out = flexjax.sweep([e for _, e, _ in runs], [c for *_, c in runs], [m.stations for m, *_ in runs], tmp_path / "m.h5",
-                        chunk_size=2, n_out=31, dt=DT, progress=False)
+    condition = flexjax.FlightCondition(light, 0.5, 0.0,
+                                        extra_loads=flexjax.models.transport_aero_correction(light, 0.5))
+    cases = [flexjax.cases.gust_encounter(tr, gradient_m=40.0, duration=1.2, label="gust")
+             for tr in (coarse_trim, flexjax.trim(condition))]
+    out = flexjax.sweep(cases, tmp_path / "m.h5", chunk_size=2, n_out=31, dt=DT, progress=False)
     assert out["failed"] == []
-    with h5py.File(tmp_path / "m.h5") as f:
-        S = f["sweep/station_loads"][()]
-    for i, (m, e, case) in enumerate(runs):
-        r = flexjax.simulate(e, case, n_out=31, dt=DT)
-        L = flexjax.loads.nodal_loads(e, r, flexjax.loads.external_nodal_loads(case.loads, e, r))
-        ref = np.asarray(m.stations.history(e.grid_position, L))
+    S = flexjax.SweepFile.read(tmp_path / "m.h5").station_loads
+    for i, case in enumerate(cases):
+        ref = np.asarray(flexjax.run_case(case, n_out=31, dt=DT).station_loads)
         np.testing.assert_allclose(S[i], ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
-    root = model.stations.index("wing_right_00")
+    root = coarse.stations.index("wing_right_00")
     assert not np.allclose(S[0, :, root], S[1, :, root])  # the mass cases differ
 
 
 def test_single_case_sweep(gusts, tmp_path):
-    model, eom, cases = gusts
-    out = flexjax.sweep(eom, cases[:1], model.stations, tmp_path / "one.h5", n_out=11, dt=DT, progress=False)
+    out = flexjax.sweep(gusts[:1], tmp_path / "one.h5", n_out=11, dt=DT, progress=False)
     assert out["failed"] == [] and out["pending"] == 0
 
 
@@ -149,8 +151,8 @@ def test_two_processes_equal_one(tmp_path):
     assert [p.returncode for p in procs] == [0, 0], "\n".join(logs)
     assert not (tmp_path / "p1.h5").exists()
 
-    model, eom, cases = free_flights()
-    flexjax.sweep(eom, cases, model.stations, tmp_path / "one.h5", **SWEEP)
+    model, cases = free_flights()
+    flexjax.sweep(cases, tmp_path / "one.h5", system=model, **SWEEP)
     with h5py.File(tmp_path / "p0.h5") as two, h5py.File(tmp_path / "one.h5") as one:
         assert (two["sweep/status"][()] == 1).all()
         ref = one["sweep/station_loads"][()]

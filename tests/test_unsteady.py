@@ -5,17 +5,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import assert_close
 
 import flexjax
 from flexjax import aero
-from conftest import assert_close
 
 MACH, U = 0.5, 170.0
 
 
 @pytest.fixture(scope="module")
-def unsteady():
-    model = flexjax.models.generic_transport(aero_mesh="coarse", n_modes=8)
+def unsteady(coarse):
+    model = coarse
     system = aero.AeroSystem.from_model(model, MACH)
     k_fit = aero.default_reduced_frequencies(1.2, 14)
     b = 0.5 * model.aero.chord_m
@@ -145,14 +145,16 @@ def test_nodal_rfa_gives_consistent_unsteady_loads(unsteady):
     loads_model = aero.UnsteadyAerodynamics(system, nodal, 0.0, gust=gust)
     case = flexjax.cases.FreeFlight([U, 0, 0], [0.0, 0, 0], jnp.zeros(n), jnp.zeros(n), 0.6, gravity=False,
                                     external=loads_model)
-    r = flexjax.simulate(eom, case, n_out=13)
-    ext = flexjax.loads.external_nodal_loads(loads_model, eom, r)
-    res = flexjax.loads.residuals(eom, r, flexjax.loads.nodal_loads(eom, r, ext))
-    assert float(res["elastic"].max()) < 1e-8 and float(res["rigid"].max()) < 1e-8
-    # The generalised-row RFA flies the same trajectory.
+    # A fixed step, so that both RFA forms are integrated on the same steps.
+    run = flexjax.run_case(eom, case, n_out=13, dt=2e-3)
+    r = run.result
+    assert float(run.residual_elastic.max()) < 1e-8 and float(run.residual_rigid.max()) < 1e-8
+    # The generalised-row RFA flies the same trajectory: its matrices are the
+    # nodal ones projected (to 1e-10 above), so the two differ by round-off
+    # amplified by the response, far below 1e-8.
+    generalised = aero.UnsteadyAerodynamics(system, rfa, 0.0, gust=gust)
     r_gen = flexjax.simulate(eom, flexjax.cases.FreeFlight([U, 0, 0], [0.0, 0, 0], jnp.zeros(n), jnp.zeros(n), 0.6,
-                                                           gravity=False, external=aero.UnsteadyAerodynamics(system, rfa, 0.0, gust=gust)),
-                             n_out=13)
-    assert_close(r.eta, r_gen.eta, 1e-6)
+                                                           gravity=False, external=generalised), n_out=13, dt=2e-3)
+    assert_close(r.eta, r_gen.eta, 1e-8)
     with pytest.raises(NotImplementedError, match="nodal=True"):
         aero.UnsteadyAerodynamics(system, rfa, 0.0).nodal(0.0, r.states, eom, (r.V_dot[0], r.Omega_dot[0], r.eta_ddot[0]))

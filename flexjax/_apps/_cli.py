@@ -45,9 +45,13 @@ def _gust_sweep(args) -> int:
 
 
 def _envelope(args) -> int:
+    import pathlib
+
     from ._gust_sweep import write_envelope
 
-    write_envelope(args.file, args.out or str(__import__("pathlib").Path(args.file).parent))
+    stations = args.stations.split(",") if args.stations else None
+    write_envelope(args.file, args.out or str(pathlib.Path(args.file).parent), stations=stations,
+                   correlated=args.correlated)
     return 0
 
 
@@ -72,7 +76,7 @@ def main(argv=None) -> int:
     p.set_defaults(run=_info)
     p = sub.add_parser(
         "demo",
-        help="the seed's example: 1.67 g pull-up, CS 25.349 roll, coupled vs uncoupled loads",
+        help="the paper's example: 1.67 g pull-up, CS 25.349 roll, coupled vs uncoupled loads",
         description="Trim the generic transport at 1.67 g, fly the roll maneuver with full and with no "
         "inertial coupling, recover loads (coupled and conventional force summation) and write "
         "results.h5 plus PNG figures.",
@@ -99,9 +103,11 @@ def main(argv=None) -> int:
     p.set_defaults(run=_gust_sweep)
     p = sub.add_parser("envelope", help="envelope and figures from a sweep file",
                        description="Compute the envelope of a sweep HDF5 file (written into its /envelope group) "
-                       "and draw the spanwise envelope and correlated-load plots.")
+                       "and draw the envelope along the chosen stations and correlated-load plots.")
     p.add_argument("file", help="sweep HDF5 file")
     p.add_argument("--out", help="folder for the figures (default: the file's folder)")
+    p.add_argument("--stations", help="stations to plot along, comma separated, in order (default: all)")
+    p.add_argument("--correlated", help="station of the correlated-load plots (default: the first plotted)")
     p.set_defaults(run=_envelope)
     p = sub.add_parser(
         "size-wing", help="gradient-based wing sizing against a gust envelope (load sensitivities by autodiff)",

@@ -1,18 +1,21 @@
-"""The seed's example in one call: a 25.349 roll maneuver from a 1.67 g
-pull-up, coupled versus uncoupled, with consistent force-summation loads."""
+"""`flexjax demo`: the example of [R] section V in one call, a 25.349 roll
+maneuver from a 1.67 g pull-up, coupled versus uncoupled, with consistent
+force-summation loads, on the generic transport."""
 
 import pathlib
 import time
 
 import numpy as np
 
-from .. import aero, loads
-from .._dynamics._eom import EOMSystem
+from .. import loads
 from .._model._io import save_model
-from .._dynamics._simulate import simulate
-from ..cases._trim import trim
+from .._model._model import Model
 from ..cases import roll_maneuver
-from ..models import generic_transport, transport_aero_correction
+from ..cases._condition import FlightCondition
+from ..cases._trim import trim
+from ..loads._case_loads import run_case
+from ..models import RIGHT_OUTER_ENGINE_GRID, RIGHT_WING_STATIONS, generic_transport, transport_aero_correction
+from ._plots import subplots
 
 
 def run_demo(out_dir, *, aero_mesh: str = "default", n_modes: int = 30, altitude_m: float = 3000.0,
@@ -26,35 +29,25 @@ def run_demo(out_dir, *, aero_mesh: str = "default", n_modes: int = 30, altitude
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
     model = generic_transport(n_modes=n_modes, aero_mesh=aero_mesh)
-    U = mach * float(aero.isa(altitude_m).speed_of_sound)
+    condition = FlightCondition(model, mach, altitude_m, load_factor=load_factor,
+                                extra_loads=transport_aero_correction(model, mach, altitude_m))
     say(f"model: {model.n_grids} grids, {model.n_modes} modes, {model.aero.panels.n_panels} panels; "
-        f"flight: Mach {mach}, {U:.1f} m/s, {altitude_m:.0f} m, n_z {load_factor}")
-    aero_system = aero.AeroSystem.from_model(model, mach)
-    eom = EOMSystem.from_model(model)
-    names = model.aero.panels.control_names
-    correction = transport_aero_correction(model, mach, altitude_m)
+        f"flight: Mach {mach}, {float(condition.airspeed):.1f} m/s, {altitude_m:.0f} m, n_z {load_factor}")
     path = out / "results.h5"
     save_model(model, path)
     runs = {}
-    for coupling, method in (("full", "fsm"), ("none", "conventional")):
+    for coupling in ("full", "none"):
         t0 = time.perf_counter()
-        tr = trim(model, aero_system, airspeed=U, altitude_m=altitude_m, load_factor=load_factor,
-                  coupling=coupling, extra_loads=correction, eom_system=eom)
-        case = roll_maneuver(tr, aero_system, names, aileron_deg=aileron_deg, extra=correction,
-                             label=f"roll_{coupling}")
-        r = simulate(eom, case, coupling=coupling, n_out=301)
-        L = loads.nodal_loads(eom, r, loads.external_nodal_loads(case.loads, eom, r), method=method)
-        S = model.stations.history(eom.grid_position, L)
-        res = loads.residuals(eom, r, L)
-        controls = np.stack([np.asarray(case.controls(t)) for t in np.asarray(r.t)])
-        r.save(path, case.name, controls=controls, control_names=names, station_loads=S,
-               station_names=model.stations.names, nodal_loads=L, loads_method=method)
-        runs[coupling] = dict(result=r, nodal=np.asarray(L), stations=np.asarray(S), controls=controls,
-                              residual=res, trim=tr)
-        say(f"{coupling:>4s}: trim alpha {np.degrees(float(tr.alpha)):.2f} deg, elevator "
-            f"{np.degrees(float(tr.controls[names.index('elevator_right')])):.2f} deg, thrust "
-            f"{float(tr.thrust_N) / 1e3:.0f} kN; max roll rate {np.degrees(float(r.Omega[:, 0].max())):.1f} deg/s; "
-            f"{method} identities: elastic {float(res['elastic'].max()):.1e}, rigid {float(res['rigid'].max()):.1e} "
+        tr = trim(condition, coupling=coupling)
+        run = run_case(roll_maneuver(tr, aileron_deg=aileron_deg, label=f"roll_{coupling}"), coupling=coupling,
+                       n_out=301)
+        run.save(path)
+        runs[coupling] = run
+        r = run.result
+        say(f"{coupling:>4s}: trim alpha {np.degrees(float(tr.alpha)):.2f} deg, pitch control "
+            f"{np.degrees(float(tr.pitch)):.2f} deg, thrust {float(tr.thrust_N) / 1e3:.0f} kN; max roll rate "
+            f"{np.degrees(float(r.Omega[:, 0].max())):.1f} deg/s; {run.loads_method} identities: elastic "
+            f"{float(run.residual_elastic.max()):.1e}, rigid {float(run.residual_rigid.max()):.1e} "
             f"({time.perf_counter() - t0:.1f} s)")
     table = _difference_table(model, runs)
     say("\nlargest coupled-vs-uncoupled differences of peak station loads (|peak| > 5 % of the component's maximum):")
@@ -65,12 +58,13 @@ def run_demo(out_dir, *, aero_mesh: str = "default", n_modes: int = 30, altitude
     figures = _figures(model, runs, out)
     say(f"\nwritten {path} and {len(figures)} figures to {out} ({time.perf_counter() - t_start:.0f} s)")
     return {"results": str(path), "figures": [str(f) for f in figures], "table": table,
-            "residuals": {c: {k: float(v.max()) for k, v in runs[c]["residual"].items()} for c in runs}}
+            "residuals": {c: {"elastic": float(run.residual_elastic.max()), "rigid": float(run.residual_rigid.max())}
+                          for c, run in runs.items()}}
 
 
-def _difference_table(model, runs):
+def _difference_table(model: Model, runs: dict) -> list[dict]:
     comps = loads.COMPONENTS
-    peak = {c: np.abs(runs[c]["stations"]).max(axis=0) for c in runs}  # (S, 6)
+    peak = {c: np.abs(np.asarray(run.station_loads)).max(axis=0) for c, run in runs.items()}  # (S, 6)
     scale = np.maximum(peak["full"], peak["none"]).max(axis=0)  # per component
     rows = []
     for s, name in enumerate(model.stations.names):
@@ -82,39 +76,35 @@ def _difference_table(model, runs):
     return sorted(rows, key=lambda r: -abs(r["relative"]))
 
 
-def _figures(model, runs, out):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+def _figures(model: Model, runs: dict, out: pathlib.Path) -> list:
     style = {"full": dict(color="C0", label="coupled (full)"), "none": dict(color="C3", ls="--", label="uncoupled (mean axes)")}
     files = []
 
     def save(fig, name):
         fig.tight_layout()
         fig.savefig(out / name, dpi=110)
-        plt.close(fig)
         files.append(out / name)
 
-    names = model.aero.panels.control_names
-    fig, ax = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
+    # The first roll surface with a positive gain (a left aileron: trailing
+    # edge down for a roll to starboard).
+    roll_surface = next(n for n, gain in model.control_setup.roll if gain > 0)
+    fig, ax = subplots(3, 1, figsize=(7, 8), sharex=True)
     for c, run in runs.items():
-        r = run["result"]
+        r = run.result
         ax[0].plot(r.t, np.degrees(r.Omega[:, 0]), **style[c])
         ax[1].plot(r.t, np.degrees(r.Omega_dot[:, 0]), **style[c])
-        ax[2].plot(r.t, np.degrees(run["controls"][:, names.index("aileron_outboard_left")]), **style[c])
+        ax[2].plot(r.t, np.degrees(run.controls[:, run.control_names.index(roll_surface)]), **style[c])
     ax[0].set_ylabel("roll rate p [deg/s]")
     ax[1].set_ylabel("roll acceleration [deg/s^2]")
-    ax[2].set_ylabel("left aileron [deg]\n(trailing edge down)")
+    ax[2].set_ylabel(f"{roll_surface} [deg]\n(trailing edge down)")
     ax[2].set_xlabel("time [s]")
     ax[0].legend()
     ax[0].set_title("CS 25.349 roll maneuver from a 1.67 g pull-up")
     save(fig, "roll_rate_acceleration_aileron.png")
 
-    fig, ax = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+    fig, ax = subplots(2, 1, figsize=(7, 5.5), sharex=True)
     for c, run in runs.items():
-        r = run["result"]
+        r = run.result
         ax[0].plot(r.t, r.J[:, 0, 1], **style[c])
         ax[1].plot(r.t, r.J[:, 1, 2], **style[c])
     ax[0].set_ylabel("J_xy [kg m^2]")
@@ -124,23 +114,23 @@ def _figures(model, runs, out):
     ax[0].set_title("inertia tensor of the deformed aircraft (uncoupled: J0)")
     save(fig, "inertia_products.png")
 
-    engine = int(model.structure.index_of(4002)[0])
-    fig, ax = plt.subplots(figsize=(7, 4))
+    engine = int(model.structure.index_of(RIGHT_OUTER_ENGINE_GRID)[0])
+    fig, ax = subplots(figsize=(7, 4))
     for c, run in runs.items():
-        ax.plot(run["result"].t, run["nodal"][:, engine, 1] / 1e3, **style[c])
+        ax.plot(run.t, np.asarray(run.nodal_loads)[:, engine, 1] / 1e3, **style[c])
     ax.set_xlabel("time [s]")
     ax.set_ylabel("lateral nodal force Fy [kN]")
-    ax.set_title("outer pylon node (right outer engine, grid 4002)")
+    ax.set_title(f"outer pylon node (right outer engine, grid {RIGHT_OUTER_ENGINE_GRID})")
     ax.legend()
     save(fig, "outer_pylon_lateral_force.png")
 
     st = model.stations
-    wing = [i for i, n in enumerate(st.names) if n.startswith("wing_right_")]
+    wing = [st.index(n) for n in RIGHT_WING_STATIONS]
     y = np.asarray(st.point)[wing, 1]
-    fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, ax = subplots(1, 2, figsize=(11, 4.2))
     for k, comp in ((0, 1), (1, 2)):
         for c, run in runs.items():
-            s = run["stations"][:, wing, comp] / 1e3
+            s = np.asarray(run.station_loads)[:, wing, comp] / 1e3
             ax[k].plot(y, s.max(0), marker="o", ms=3, **style[c])
             ax[k].plot(y, s.min(0), marker="v", ms=3, **{**style[c], "label": None})
         ax[k].set_xlabel("station y [m] (right wing)")
@@ -151,10 +141,10 @@ def _figures(model, runs, out):
     ax[0].legend()
     save(fig, "wing_shear_envelopes.png")
 
-    peak = {c: np.abs(run["nodal"][:, :, :3]).max(axis=0) for c, run in runs.items()}
+    peak = {c: np.abs(np.asarray(run.nodal_loads)[:, :, :3]).max(axis=0) for c, run in runs.items()}
     rel = (peak["full"] - peak["none"]) / np.maximum(peak["none"], 1e-3 * peak["none"].max(axis=0))
     ids = np.asarray(model.structure.grid_id)
-    fig, ax = plt.subplots(figsize=(12, 4))
+    fig, ax = subplots(figsize=(12, 4))
     x = np.arange(len(ids))
     for k, comp in enumerate(("Fx", "Fy", "Fz")):
         ax.bar(x + (k - 1) * 0.28, 100 * rel[:, k], width=0.28, label=comp)

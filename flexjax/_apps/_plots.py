@@ -1,39 +1,38 @@
-"""Figures of loads envelopes: spanwise envelopes and correlated-load
-("potato") plots. matplotlib, written to PNG files."""
+"""Figures of loads envelopes and sizing results: spanwise envelopes,
+correlated-load ("potato") plots, sizing history and distributions.
+
+Figures are `matplotlib.figure.Figure` objects made without pyplot, so no
+global backend is switched and nothing stays open: with a `path` each is
+written to a PNG file (the path is returned), without one the figure is
+returned (a notebook shows it).
+"""
 
 import pathlib
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from .._model._stations import COMPONENTS
 
 
-def _plt():
-    import sys
-
-    import matplotlib
-
-    if "ipykernel" not in sys.modules:  # files from scripts; notebooks keep their inline backend
-        matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+def subplots(*shape, figsize, **kwargs):
+    """A `Figure` and its axes, like `pyplot.subplots` but without pyplot."""
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(*shape, **kwargs)
 
 
 def _finish(fig, path):
-    """Save to `path` and close (returns the path), or return the figure (`path=None`)."""
+    """Save to `path` (returns the path), or return the figure (`path=None`)."""
     if path is None:
         return fig
     fig.savefig(path, dpi=110)
-    _plt().close(fig)
     return pathlib.Path(path)
 
 
 def spanwise_envelope(env: dict, station_y: np.ndarray, stations: list[int], path, components=(2, 3)):
     """Max/min envelope of `components` (default Fz, Mx) along the stations
     (e.g. one wing, root to tip) at their y [m]."""
-    plt = _plt()
-    fig, ax = plt.subplots(1, len(components), figsize=(5.5 * len(components), 4))
+    fig, ax = subplots(1, len(components), figsize=(5.5 * len(components), 4))
     ax = np.atleast_1d(ax)
     scale = {c: (1e3, "kN") if c < 3 else (1e3, "kN m") for c in components}
     for a, c in zip(ax, components):
@@ -46,9 +45,7 @@ def spanwise_envelope(env: dict, station_y: np.ndarray, stations: list[int], pat
         a.legend()
     fig.suptitle("spanwise loads envelope over all cases and times")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return pathlib.Path(path)
+    return _finish(fig, path)
 
 
 def correlated_loads(station_loads: np.ndarray, station: int, name: str, pair: tuple[int, int], path, valid=None):
@@ -57,14 +54,13 @@ def correlated_loads(station_loads: np.ndarray, station: int, name: str, pair: t
     extremes of each component."""
     from scipy.spatial import ConvexHull
 
-    plt = _plt()
     S = np.asarray(station_loads)
     if valid is not None:
         S = S[np.asarray(valid, bool)]
     pts = S[:, :, station, list(pair)].reshape(-1, 2)
     pts = pts[np.all(np.isfinite(pts), axis=1)] / 1e3
     hull = ConvexHull(pts)
-    fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    fig, ax = subplots(figsize=(5.5, 4.5))
     ax.plot(pts[:, 0], pts[:, 1], ".", ms=1.5, alpha=0.3, color="0.5")
     ring = np.append(hull.vertices, hull.vertices[0])
     ax.plot(pts[ring, 0], pts[ring, 1], "-", color="C0", lw=1.5, label="convex hull")
@@ -79,16 +75,13 @@ def correlated_loads(station_loads: np.ndarray, station: int, name: str, pair: t
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return pathlib.Path(path)
+    return _finish(fig, path)
 
 
 def sizing_history(result, path=None):
     """Wing mass and largest stress ratio per SLSQP iteration."""
-    plt = _plt()
     h = result.history
-    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    fig, ax = subplots(1, 2, figsize=(11, 4))
     it = np.arange(len(h["wing_mass_kg"]))
     ax[0].plot(it, np.asarray(h["wing_mass_kg"]) / 1e3, "o-")
     ax[0].set_ylabel("wing structural mass [t]")
@@ -107,12 +100,13 @@ def sizing_distribution(result, edges_y: np.ndarray, EI_Nm2: np.ndarray, path=No
     """Thickness factors, out-of-plane bending stiffness and stress ratios
     along the span, start against result; `edges_y (K+1,)` [m] segment ends,
     root to tip (the stations are at the inboard ends)."""
-    plt = _plt()
-    fig, ax = plt.subplots(1, 3, figsize=(15, 4))
+    fig, ax = subplots(1, 3, figsize=(15, 4))
+    edges_y = np.asarray(edges_y)
     station_y = edges_y[:-1]
     ax[0].stairs(result.x0, edges_y, label="start")
     ax[0].stairs(result.x, edges_y, label="sized")
     ax[0].set_ylabel("thickness factor x [-]")
+    EI_Nm2 = np.asarray(EI_Nm2)
     ax[1].semilogy(station_y, EI_Nm2 * result.x0, "o-", label="start")
     ax[1].semilogy(station_y, EI_Nm2 * result.x, "s-", label="sized")
     ax[1].set_ylabel("out-of-plane EI [N m^2]")

@@ -17,15 +17,16 @@ new leading case axis.
 
 File layout (`/sweep`): `station_loads (C, T, S, 6)` [N, N m], `time (C, T)`
 [s], `status (C,)` (0 pending, 1 done, -1 failed), `parameters/<name> (C,)`
-user values describing each case, `station_names`; attributes `coupling`,
-`loads_method`, `n_cases`, `signature` (checked on resume).
+user values describing each case, `station_names`, `case_names`; attributes
+`coupling`, `loads_method`, `n_cases`, `signature` (checked on resume).
+`flexjax.SweepFile` reads it back.
 """
 
 import dataclasses
 import hashlib
 import os
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import diffrax
 import equinox as eqx
@@ -36,10 +37,23 @@ import numpy as np
 from jax.experimental import multihost_utils
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from .._dynamics._eom import EOMSystem, get_coupling, vector_field
-from .._dynamics._simulate import prepare, stepping
-from ..loads._recovery import force_summation
+from .._dynamics._case import case_system
+from .._dynamics._eom import AbstractCoupling, CouplingName, EOMSystem, get_coupling
+from .._dynamics._simulate import output_times, stepping
+from .._model._model import Model
 from .._model._stations import Stations
+from ..loads._case_loads import case_loads
+
+
+def lean(case):
+    """The case without its condition's `Model`. The compiled computation
+    uses only the condition's systems; the model itself (mode shapes, panels,
+    cached DLM matrices) would otherwise be carried, and stacked once per
+    case where cases come from several mass cases."""
+    trim = getattr(case, "trim", None)
+    if trim is None or trim.condition.model is None:
+        return case
+    return eqx.tree_at(lambda c: c.trim.condition.model, case, None)
 
 
 def stack_cases(cases: Sequence):
@@ -75,54 +89,37 @@ def stack_cases(cases: Sequence):
     return leaves, tree0, tuple(axes)
 
 
-def case_station_loads(system: EOMSystem, stations: Stations, case, coupling, *, n_out: int, solver,
-                       controller, dt0, max_steps: int, method: str = "fsm",
-                       adjoint: diffrax.AbstractAdjoint | None = None):
-    """One case's station loads, traceable (no Python control flow on values).
-
-    **Returns:** `(t (T,), station_loads (T, S, 6), ok)`, `ok` false if the
-    solver failed or a load is not finite. `adjoint`: diffrax's; the default
-    checkpointed reverse mode (None), `diffrax.ForwardMode()` for `jax.jvp`.
-    """
-    adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
-    loads = case.loads
-    args, y0, t1 = prepare(system, case, coupling, loads)
-    ts = jnp.linspace(0.0, t1, n_out)
-    sol = diffrax.diffeqsolve(diffrax.ODETerm(vector_field), solver, 0.0, t1, dt0, y0, args=args,
-                              saveat=diffrax.SaveAt(ts=ts), stepsize_controller=controller,
-                              max_steps=max_steps, throw=False, adjoint=adjoint)
-    ys = sol.ys
-    dys = jax.vmap(lambda t, y: vector_field(t, y, args))(ts, ys)
-    acc = (dys.V, dys.Omega, dys.eta_dot)
-    ext = jax.vmap(lambda t, y, *a: loads.nodal(t, y, system, a))(ts, ys, *acc)
-    L = force_summation(system, ys, acc, ext, args.gravity, coupled=method == "fsm")
-    S = stations.history(system.grid_position, L)
-    ok = (sol.result == diffrax.RESULTS.successful) & jnp.all(jnp.isfinite(S))
-    return ts, S, ok
-
-
 @eqx.filter_jit
-def _run_chunk(leaves, treedef, axes, size, coupling, n_out, solver, controller, dt0, max_steps, method):
+def _run_chunk(leaves, treedef, axes, size, coupling, n_out, solver, controller, dt0, max_steps):
     def one(*case_leaves):
         system, stations, case = jax.tree_util.tree_unflatten(treedef, case_leaves)
-        return case_station_loads(system, stations, case, coupling, n_out=n_out, solver=solver,
-                                  controller=controller, dt0=dt0, max_steps=max_steps, method=method)
+        out = case_loads(system, case, coupling, output_times(case, None, n_out), stations=stations,
+                         solver=solver, controller=controller, dt0=dt0, max_steps=max_steps, keep_nodal=False)
+        return out.solution.ts, out.stations, out.ok
 
     return jax.vmap(one, in_axes=axes, axis_size=size)(*leaves)
 
 
-def _signature(n_cases, chunk, n_out, stations, coupling, method) -> str:
-    text = f"{n_cases}|{chunk}|{n_out}|{stations.names}|{coupling}|{method}"
+def _signature(n_cases, chunk, n_out, stations, coupling) -> str:
+    text = f"{n_cases}|{chunk}|{n_out}|{stations.names}|{coupling.name}|{coupling.loads_method}"
     return hashlib.sha1(text.encode()).hexdigest()
 
 
+def _per_case(value, n: int, what: str) -> list:
+    if value is None or not isinstance(value, (list, tuple)):
+        return [value] * n
+    if len(value) != n:
+        raise ValueError(f"sweep: {len(value)} {what} for {n} cases; give one, or one per case")
+    return list(value)
+
+
 def sweep(
-    system: EOMSystem | Sequence[EOMSystem],
     cases: Sequence,
-    stations: Stations | Sequence[Stations],
     path: str | os.PathLike,
     *,
-    coupling: str = "full",
+    system: Model | EOMSystem | Sequence[EOMSystem] | None = None,
+    stations: Stations | Sequence[Stations] | None = None,
+    coupling: CouplingName | AbstractCoupling = "full",
     parameters: dict | None = None,
     chunk_size: int = 16,
     n_out: int = 101,
@@ -130,53 +127,65 @@ def sweep(
     rtol: float = 1e-6,
     atol: float = 1e-8,
     max_steps: int = 20_000,
-    progress: bool = True,
+    progress: bool | Callable[[int, int], None] = True,
     devices=None,
-    stop_after_chunks: int | None = None,
 ) -> dict:
-    """Run `cases` on one model and stream station loads to `path`.
+    """Run `cases` and stream their station loads to `path`.
 
     **Arguments:**
 
-    - `system`: the model's `EOMSystem`, or one per case (mass cases: models
-      of the same size, each with its own modes, swept together); `cases`: a
-      sequence of cases of one structure (e.g. `gust_encounter(...)`, each
-      with the trim and aerodynamics of its own mass case); `stations`, or
-      one per case (each mass case's model has its origin at its own c.g.).
-    - `path`: HDF5 file (group `/sweep`, see module docs). If it holds an
-      unfinished sweep with the same signature, finished chunks are kept and
-      the sweep resumes; a finished one is returned as it is.
-    - `coupling`: "full" (loads by the coupled FSM) or "none" (conventional).
+    - `cases`: a sequence of cases of one structure (e.g. `gust_encounter(...)`
+      from the trims of several mass cases and conditions). A case flown from
+      a trim flies on its own condition's model.
+    - `path`: HDF5 file (group `/sweep`, see module docs; read it back with
+      `flexjax.SweepFile`). If it holds an unfinished sweep with the same
+      signature, finished chunks are kept and the sweep resumes; a finished
+      one is returned as it is.
+    - `system`: for cases without a model of their own (free flights): the
+      `Model` or `EOMSystem`, or one per case.
+    - `stations`: monitoring stations, or one per case (default: each case's
+      model's; one name list for all).
+    - `coupling`: "full", "physical" (loads by the coupled force summation)
+      or "none" (conventional).
     - `parameters`: `{name: (C,) values}` stored with the results.
     - `chunk_size`: cases per compiled call (bounds memory); rounded up to a
       multiple of the number of JAX devices, over which the case axis is
       sharded.
     - `dt`: fixed step [s] instead of adaptive (rtol, atol).
+    - `progress`: a progress bar (tqdm), or a function `fn(done, total)`
+      called after every chunk (to log, or to stop: an exception it raises
+      ends the sweep with every finished chunk kept in the file).
     - `devices`: JAX devices to shard over (default: all).
-    - `stop_after_chunks`: stop early (for tests of interruption).
 
-    **Returns:** `{"path", "n_cases", "failed": [case indices], "seconds"}`.
-    Failed cases (step limit, NaN) are marked -1 in `status` and left NaN.
+    **Returns:** `{"path", "n_cases", "failed": [case indices], "pending",
+    "seconds"}`. Failed cases (step limit, NaN) are marked -1 in `status` and
+    left NaN.
     """
     n = len(cases)
+    if n == 0:
+        raise ValueError("sweep: no cases")
     devices = list(jax.devices() if devices is None else devices)
     chunk = int(np.ceil(max(1, min(chunk_size, n)) / len(devices)) * len(devices))
-    method = "fsm" if coupling == "full" else "conventional"
-    systems = [system] * n if isinstance(system, EOMSystem) else list(system)
-    if len(systems) != n:
-        raise ValueError(f"sweep: {len(systems)} systems for {n} cases")
-    station_list = [stations] * n if isinstance(stations, Stations) else list(stations)
-    if len(station_list) != n or len({st.names for st in station_list}) != 1:
-        raise ValueError("sweep: give one Stations, or one per case with the same station names")
+    coupling = get_coupling(coupling)
+    given = [None if s is None else (s if isinstance(s, EOMSystem) else EOMSystem.from_model(s))
+             for s in _per_case(system, n, "systems")]
+    systems = [case_system(s, c) for s, c in zip(given, cases)]
+    station_list = [s.stations if st is None else st for s, st in zip(systems, _per_case(stations, n, "stations"))]
+    if any(st is None for st in station_list):
+        raise ValueError("sweep: a case's model has no monitoring stations; pass stations=")
+    if len({st.names for st in station_list}) != 1:
+        raise ValueError("sweep: every case needs the same station names (stations=, or models with the same stations)")
     stations = station_list[0]
-    leaves, treedef, axes = stack_cases([(sy, st, c) for sy, st, c in zip(systems, station_list, cases)])
+    # Stations travel on their own (they may differ per mass case); the
+    # system's copy is dropped so that it is not stacked twice.
+    systems = [eqx.tree_at(lambda s: s.stations, s, None) if s.stations is not None else s for s in systems]
+    leaves, treedef, axes = stack_cases([(sy, st, lean(c)) for sy, st, c in zip(systems, station_list, cases)])
     n_stations = stations.n_stations
-    sig = _signature(n, chunk, n_out, stations, coupling, method)
+    sig = _signature(n, chunk, n_out, stations, coupling)
     solver = diffrax.Tsit5()
     controller, dt0 = stepping(dt, rtol, atol)
     mesh = Mesh(np.array(devices), ("case",))
     by_case, replicated = NamedSharding(mesh, PartitionSpec("case")), NamedSharding(mesh, PartitionSpec())
-    coupling_module = get_coupling(coupling)
     writer = jax.process_index() == 0
     # Shared leaves (aerodynamic matrices, one system for all cases) go to every device once.
     leaves = [_global(x, replicated) if a is None else np.asarray(x) for x, a in zip(leaves, axes)]
@@ -189,12 +198,14 @@ def sweep(
             other = g is not None and g.attrs.get("signature") != sig
             if g is None:
                 g = f.create_group("sweep")
-                g.attrs.update(signature=sig, coupling=coupling, loads_method=method, n_cases=n, chunk_size=chunk)
+                g.attrs.update(signature=sig, coupling=coupling.name, loads_method=coupling.loads_method,
+                               n_cases=n, chunk_size=chunk)
                 g.create_dataset("station_loads", (n, n_out, n_stations, 6), dtype="f8", fillvalue=np.nan,
                                  chunks=(min(chunk, n), n_out, n_stations, 6))
                 g.create_dataset("time", (n, n_out), dtype="f8", fillvalue=np.nan)
                 g.create_dataset("status", (n,), dtype="i1", fillvalue=0)
                 g.create_dataset("station_names", data=list(stations.names), dtype=h5py.string_dtype())
+                g.create_dataset("case_names", data=[c.name for c in cases], dtype=h5py.string_dtype())
                 p = g.create_group("parameters")
                 for key, values in (parameters or {}).items():
                     p[key] = np.asarray(values)
@@ -208,33 +219,36 @@ def sweep(
                          "use another file or delete the group")
 
     starts = [s for s in range(0, n, chunk) if (status[s:s + chunk] == 0).any()]
+    done = n - sum(min(chunk, n - s) for s in starts)
     bar = None
-    if progress and writer:
+    if progress is True and writer:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=n, initial=n - sum(min(chunk, n - s) for s in starts), unit="case", desc="sweep")
+        bar = tqdm(total=n, initial=done, unit="case", desc="sweep")
     t0 = time.perf_counter()
-    for k, start in enumerate(starts):
-        if stop_after_chunks is not None and k >= stop_after_chunks:
-            break
-        idx = np.minimum(np.arange(start, start + chunk), n - 1)  # pad the last chunk
-        part = [x if a is None else _global(x[idx], by_case) for x, a in zip(leaves, axes)]
-        ts, S, ok = _run_chunk(part, treedef, axes, chunk, coupling_module, n_out, solver,
-                               controller, dt0, max_steps, method)
-        ts, S, ok = _to_host((ts, S, ok))
-        m = min(chunk, n - start)
-        ts, S, ok = ts[:m], S[:m], ok[:m]
-        status[start:start + m] = np.where(ok, 1, -1)
-        if writer:
-            with h5py.File(path, "a") as f:  # one write per chunk, closed at once: safe on interruption
-                g = f["sweep"]
-                g["station_loads"][start:start + m] = np.where(ok[:, None, None, None], S, np.nan)
-                g["time"][start:start + m] = ts
-                g["status"][start:start + m] = status[start:start + m]
+    try:
+        for start in starts:
+            idx = np.minimum(np.arange(start, start + chunk), n - 1)  # pad the last chunk
+            part = [x if a is None else _global(x[idx], by_case) for x, a in zip(leaves, axes)]
+            ts, S, ok = _run_chunk(part, treedef, axes, chunk, coupling, n_out, solver, controller, dt0, max_steps)
+            ts, S, ok = _to_host((ts, S, ok))
+            m = min(chunk, n - start)
+            ts, S, ok = ts[:m], S[:m], ok[:m]
+            status[start:start + m] = np.where(ok, 1, -1)
+            if writer:
+                with h5py.File(path, "a") as f:  # one write per chunk, closed at once: safe on interruption
+                    g = f["sweep"]
+                    g["station_loads"][start:start + m] = np.where(ok[:, None, None, None], S, np.nan)
+                    g["time"][start:start + m] = ts
+                    g["status"][start:start + m] = status[start:start + m]
+            done += m
+            if bar is not None:
+                bar.update(m)
+            elif callable(progress):
+                progress(done, n)
+    finally:
         if bar is not None:
-            bar.update(m)
-    if bar is not None:
-        bar.close()
+            bar.close()
     return {"path": str(path), "n_cases": n, "failed": np.flatnonzero(status == -1).tolist(),
             "pending": int((status == 0).sum()), "seconds": time.perf_counter() - t0}
 
@@ -252,29 +266,3 @@ def _to_host(tree):
     if jax.process_count() > 1:
         return multihost_utils.process_allgather(tree, tiled=True)
     return jax.tree.map(np.asarray, tree)
-
-
-def envelope(station_loads: np.ndarray, time: np.ndarray, station_names, valid=None) -> dict:
-    """Envelope of station loads `(C, T, S, 6)` over all cases and times.
-
-    **Returns:** per station and component, for "max" and "min": `value (S, 6)`,
-    `case (S, 6)`, `time (S, 6)` [s] and the `correlated (S, 6, 6)` loads of all
-    six components at that instant (the critical one on the diagonal).
-    """
-    S = np.asarray(station_loads, float)
-    if valid is not None:
-        S = np.where(np.asarray(valid, bool)[:, None, None, None], S, np.nan)
-    C, T, n_s, _ = S.shape
-    flat = np.moveaxis(S, (0, 1), (2, 3)).reshape(n_s, 6, C * T)  # (S, 6, C*T)
-    out = {"station_names": tuple(station_names)}
-    for kind, pick in (("max", np.nanargmax), ("min", np.nanargmin)):
-        arg = pick(flat, axis=2)  # (S, 6)
-        case, t_idx = np.unravel_index(arg, (C, T))
-        s_idx = np.arange(n_s)[:, None]
-        out[kind] = {
-            "value": flat[s_idx, np.arange(6)[None, :], arg],
-            "case": case,
-            "time": np.asarray(time)[case, t_idx],
-            "correlated": S[case, t_idx, s_idx, :],
-        }
-    return out

@@ -5,9 +5,10 @@ The chain (all JAX, one compiled function per problem):
 
     Parameters -> M_gg, K_gg -> free-free modes (rigid-body modes deflated,
     custom JVP) -> coupling tensors, EOMSystem -> aerodynamic projection G
-    (the AIC is fixed) -> flexible trim (Newton, differentiated implicitly)
-    (and the projection of a nodal RFA) -> every case, vmapped: diffrax with a fixed step and a checkpointed
-    reverse-mode adjoint (a checkpoint per step) -> coupled force summation -> station loads
+    (the AIC is fixed) and the projection of a nodal RFA -> flexible trim
+    (Newton, differentiated implicitly) -> every case, vmapped: diffrax with
+    a fixed step and a checkpointed reverse-mode adjoint (a checkpoint per
+    step) -> the force summation of the coupling form -> station loads
     (C, T, S, 6) -> metric (KS over cases and times).
 
 Decisions, written down:
@@ -23,18 +24,18 @@ Decisions, written down:
   per design and is refused. Extra load models (e.g. a drag correction)
   must not capture the modes: they receive the current `EOMSystem` at each
   call.
-- The c.g. may move with the design; the origin stays (see `flexjax._design`).
+- The c.g. may move with the design; the origin stays (`parametrized_model`).
 - Repeated or crossing elastic frequencies. The loads do not depend on the
   sign or, for equal damping, the basis of the modes, so they stay smooth
   where two retained modes cross; the eigenvector derivative does not exist
-  there (`1 / (omega_i^2 - omega_j^2)`, `flexjax._modes`) and the gradient
+  there (`1 / (omega_i^2 - omega_j^2)`, see `free_free_modes`) and the gradient
   becomes inf/nan close to exact degeneracy. A retained mode crossing the
   first discarded one changes the truncated basis itself, and the loads
   jump. Symmetric models have no such pairs between their symmetric and
   antisymmetric families unless the frequencies coincide; if a sizing run
   meets one, keep more modes so that the crossing lies inside the basis.
-- Each condition's cases must be flown from the same trim and aerodynamics
-  (built by `FlightCondition.cases` from the objects it is given): those are
+- Each condition's cases must be flown from the trim that the problem's
+  case builder is given: the trim (and with it the condition's systems) is
   recomputed from the design and substituted; everything else in the cases
   (gust gradient, direction, schedules) is design-independent data.
 """
@@ -49,62 +50,25 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from ._parameters import MassItems, Parameters, parametrized_model
-from .._dynamics._eom import EOMSystem, get_coupling
+from .._batch._sweep import lean, stack_cases
+from .._dynamics._eom import get_coupling
+from .._dynamics._simulate import SimulationError, output_times, stepping
 from .._model._model import Model
-from .._dynamics._simulate import SimulationError, stepping
-from .._batch._sweep import case_station_loads, stack_cases
-from ..cases._trim import _elevator_map, trim, trim_solution
-from ..aero._atmosphere import isa
-from ..aero._forces import AeroSystem
 from .._model._stations import COMPONENTS, Stations
-
-
-class FlightCondition(eqx.Module):
-    """A flight condition and the cases flown from its 1 g (or `load_factor`)
-    flexible trim.
-
-    **Arguments:**
-
-    - `mach`, `altitude_m` [m]: the airspeed is `mach` times the ISA speed of
-      sound at `altitude_m`.
-    - `cases`: `fn(trim, aero_system) -> [case, ...]`, e.g. a list of
-      `gust_encounter(trim, aero_system, names, gradient_m=H, ...)`; called
-      once with the nominal trim, the design's trim is substituted later.
-    - `load_factor`, `elevators`, `engines`: as for `flexjax.trim`.
-    - `extra_loads`: further steady loads in trim and cases (the same object
-      the cases carry as `extra`), e.g. `transport_aero_correction`.
-    """
-
-    mach: float = eqx.field(static=True)
-    altitude_m: float = eqx.field(static=True)
-    cases: Callable = eqx.field(static=True)
-    load_factor: float = eqx.field(static=True)
-    elevators: tuple[str, ...] = eqx.field(static=True)
-    engines: tuple[int, ...] = eqx.field(static=True)
-    extra_loads: object
-    airspeed: float = eqx.field(static=True)  # [m/s], from mach and ISA
-
-    def __init__(self, mach: float, altitude_m: float, cases: Callable, *, load_factor: float = 1.0,
-                 elevators=("elevator_right", "elevator_left"), engines=(4001, 4002, 4003, 4004),
-                 extra_loads=None):
-        self.mach, self.altitude_m, self.cases = float(mach), float(altitude_m), cases
-        self.load_factor, self.elevators, self.engines = float(load_factor), tuple(elevators), tuple(engines)
-        self.extra_loads = extra_loads
-        # Outside any trace: the speed of sound as a Python number.
-        self.airspeed = self.mach * float(isa(self.altitude_m).speed_of_sound)
+from ..cases._condition import FlightCondition
+from ..cases._trim import Trim, trim, trim_solution
+from ..loads._case_loads import case_loads
+from ._parameters import MassItems, Parameters, parametrized_model
 
 
 class _Template(eqx.Module):
     """One condition's cases, stacked: `(system, stations, case)` leaves with
-    their vmap axes; the trim, aerodynamics and system are replaced per design."""
+    their vmap axes; the condition and trim are replaced per design."""
 
+    condition: FlightCondition
     leaves: list
     treedef: object = eqx.field(static=True)
     axes: tuple = eqx.field(static=True)
-    Q: Float[Array, "P P"]
-    elevator: Float[Array, " C"]
-    engine_rows: Array
     n_cases: int = eqx.field(static=True)
 
 
@@ -114,11 +78,15 @@ class LoadsProblem(eqx.Module):
 
     **Arguments:**
 
-    - `model`: the nominal model (element stiffness needed).
-    - `conditions`: `FlightCondition`s.
+    - `conditions`: `FlightCondition`s, all of the one model being designed
+      (element stiffness needed).
+    - `cases`: `fn(trim) -> [case, ...]`, e.g. a list of
+      `gust_encounter(trim, gradient_m=H, ...)`, or one such function per
+      condition; called once with each nominal trim, the design's trim is
+      substituted later.
     - `items`: `MassItems` the design scales (e.g. wing structure), or None.
-    - `stations`: defaults to `model.stations`.
-    - `coupling`: "full" (coupled EOM and FSM) or "none".
+    - `stations`: defaults to the model's.
+    - `coupling`: "full" (coupled EOM and FSM), "physical" or "none".
     - `dt`: fixed step [s]; `n_out`: output times per case.
 
     Building it trims the nominal model (raising `TrimError` if it cannot)
@@ -127,7 +95,6 @@ class LoadsProblem(eqx.Module):
     """
 
     model: Model
-    conditions: tuple[FlightCondition, ...]
     templates: tuple[_Template, ...]
     items: MassItems | None
     stations: Stations
@@ -137,47 +104,43 @@ class LoadsProblem(eqx.Module):
     max_steps: int = eqx.field(static=True)
     case_names: tuple[str, ...] = eqx.field(static=True)
 
-    def __init__(self, model: Model, conditions: Sequence[FlightCondition], *, items: MassItems | None = None,
-                 stations: Stations | None = None, coupling: str = "full", dt: float = 5e-3, n_out: int = 101):
+    def __init__(self, conditions: Sequence[FlightCondition], cases: Callable | Sequence[Callable], *,
+                 items: MassItems | None = None, stations: Stations | None = None, coupling: str = "full",
+                 dt: float = 5e-3, n_out: int = 101):
+        conditions = list(conditions)
+        if not conditions:
+            raise ValueError("LoadsProblem: no flight conditions")
+        model = conditions[0].model
+        if any(c.model is not model for c in conditions):
+            raise ValueError("LoadsProblem: every FlightCondition must hold the same Model (the one being "
+                             "designed); sweep other mass cases as separate problems")
+        builders = list(cases) if isinstance(cases, (list, tuple)) else [cases] * len(conditions)
+        if len(builders) != len(conditions):
+            raise ValueError(f"LoadsProblem: {len(builders)} case builders for {len(conditions)} conditions")
         stations = model.stations if stations is None else stations
         if stations is None:
             raise ValueError(f"model {model.name!r} has no monitoring stations; pass stations=")
         Parameters.nominal(model, items)  # checks the stiffness kind
-        eom = EOMSystem.from_model(model)
         templates, names, durations = [], [], []
-        for k, cond in enumerate(conditions):
-            aero = AeroSystem.from_model(model, cond.mach)
-            tr = trim(model, aero, airspeed=cond.airspeed, altitude_m=cond.altitude_m,
-                      load_factor=cond.load_factor, coupling=coupling, elevators=cond.elevators,
-                      engines=cond.engines, extra_loads=cond.extra_loads, eom_system=eom)
-            cases = list(cond.cases(tr, aero))
-            if not cases:
-                raise ValueError(f"FlightCondition {k}: `cases` returned no cases")
-            for i, c in enumerate(cases):
-                if getattr(c, "trim", None) is not tr or getattr(c, "aero_system", None) is not aero:
-                    raise ValueError(f"FlightCondition {k}, case {i}: build every case from the trim and "
-                                     "aero_system that `cases` is given (they are recomputed per design)")
-                if getattr(c, "extra", None) is not cond.extra_loads:
-                    raise ValueError(f"FlightCondition {k}, case {i}: the case's extra loads are not the "
-                                     "condition's extra_loads, so the trim would not balance them; pass the "
-                                     "same object to both")
+        for k, (cond, build) in enumerate(zip(conditions, builders)):
+            tr = trim(cond, coupling=coupling)
+            flown = list(build(tr))
+            if not flown:
+                raise ValueError(f"FlightCondition {k}: the case builder returned no cases")
+            for i, c in enumerate(flown):
+                if getattr(c, "trim", None) is not tr:
+                    raise ValueError(f"FlightCondition {k}, case {i}: build every case from the trim the builder "
+                                     "is given (it is recomputed per design)")
                 if c.rfa is not None and c.rfa.projection is None:
                     raise ValueError(f"FlightCondition {k}, case {i}: this RFA has generalised rows, which hold "
                                      "the mode shapes; fit it with fit_model_rfa(..., nodal=True) (grid rows, "
                                      "the same for every design) or use quasi-steady cases")
-                if c.rfa is not cases[0].rfa:
+                if c.rfa is not flown[0].rfa:
                     raise ValueError(f"FlightCondition {k}, case {i}: all cases of a condition must share one RFA")
-            leaves, treedef, axes = stack_cases([(eom, stations, c) for c in cases])
-            elevator = _elevator_map(aero, model.aero.panels.control_names, cond.elevators)
-            rows = jnp.asarray(model.structure.index_of(list(cond.engines)))
-            templates.append(_Template(leaves, treedef, axes, aero.Q, jnp.asarray(elevator), rows, len(cases)))
-            names += [f"{k}/{c.name}" for c in cases]
-            durations += [float(c.t_end) for c in cases]
-        # The `cases` builders are not needed any more; without them, equal
-        # problems share their compiled functions.
-        self.conditions = tuple(FlightCondition(c.mach, c.altitude_m, None, load_factor=c.load_factor,
-                                                elevators=c.elevators, engines=c.engines, extra_loads=c.extra_loads)
-                                for c in conditions)
+            leaves, treedef, axes = stack_cases([(cond.eom, stations, lean(c)) for c in flown])
+            templates.append(_Template(cond, leaves, treedef, axes, len(flown)))
+            names += [f"{k}/{c.name}" for c in flown]
+            durations += [float(c.t_end) for c in flown]
         self.model, self.templates = model, tuple(templates)
         self.items, self.stations, self.coupling = items, stations, coupling
         self.dt, self.n_out = float(dt), int(n_out)
@@ -197,38 +160,43 @@ class LoadsProblem(eqx.Module):
         return _station_loads(self, parameters, forward_mode)
 
 
+def _design_case(template: _Template, trim: Trim):
+    """The template's first case flown from the design's trim."""
+    first = jax.tree_util.tree_unflatten(template.treedef, [x if a is None else x[0]
+                                                           for x, a in zip(template.leaves, template.axes)])
+    case = lean(eqx.tree_at(lambda c: c.trim, first[2], trim))
+    if case.rfa is not None:  # a nodal RFA: only its projection on the modes changes
+        eom = trim.condition.eom
+        phi = jnp.concatenate([eom.rigid_modes, eom.shapes], axis=2)
+        case = eqx.tree_at(lambda c: c.rfa.projection, case, phi.reshape(-1, phi.shape[2]).T)
+    return case
+
+
 @eqx.filter_jit
 def _station_loads(problem: LoadsProblem, parameters: Parameters, forward_mode: bool):
     model = parametrized_model(problem.model, parameters, problem.items)
-    eom = EOMSystem.from_model(model)
     coupling = get_coupling(problem.coupling)
     controller, dt0 = stepping(problem.dt, 1e-6, 1e-8)
     # A checkpoint at every step: the state is a few hundred numbers, and
     # with log(n) checkpoints (diffrax's default) the reverse pass would
     # recompute the forward solve several times.
     adjoint = diffrax.ForwardMode() if forward_mode else diffrax.RecursiveCheckpointAdjoint(problem.max_steps)
-    method = "fsm" if problem.coupling == "full" else "conventional"
     out = []
-    for cond, tpl in zip(problem.conditions, problem.templates):
-        aero = AeroSystem.from_model(model, cond.mach, Q=tpl.Q)
-        tr, _ = trim_solution(eom, aero, elevator=tpl.elevator, engine_rows=tpl.engine_rows,
-                              airspeed=cond.airspeed, altitude_m=cond.altitude_m, load_factor=cond.load_factor,
-                              coupling=problem.coupling, extra_loads=cond.extra_loads)
-        first = jax.tree_util.tree_unflatten(tpl.treedef, [x if a is None else x[0] for x, a in zip(tpl.leaves, tpl.axes)])
-        case = eqx.tree_at(lambda c: (c.trim, c.aero_system), first[2], (tr, aero))
-        if case.rfa is not None:  # a nodal RFA: only its projection on the modes changes
-            phi = jnp.concatenate([eom.rigid_modes, eom.shapes], axis=2)
-            case = eqx.tree_at(lambda c: c.rfa.projection, case, phi.reshape(-1, phi.shape[2]).T)
-        new, treedef = jax.tree_util.tree_flatten((eom, problem.stations, case))
+    for tpl in problem.templates:
+        condition = tpl.condition.with_model(model)
+        tr, _ = trim_solution(condition, coupling=problem.coupling)
+        case = _design_case(tpl, tr)
+        new, treedef = jax.tree_util.tree_flatten((condition.eom, problem.stations, case))
         if treedef != tpl.treedef:
             raise ValueError("LoadsProblem: the design's trim or system has a different structure from the nominal")
         leaves = [n if a is None else x for n, x, a in zip(new, tpl.leaves, tpl.axes)]
 
         def one(*case_leaves):
             system, stations, c = jax.tree_util.tree_unflatten(tpl.treedef, case_leaves)
-            return case_station_loads(system, stations, c, coupling, n_out=problem.n_out, solver=diffrax.Tsit5(),
-                                      controller=controller, dt0=dt0, max_steps=problem.max_steps,
-                                      method=method, adjoint=adjoint)
+            loads = case_loads(system, c, coupling, output_times(c, None, problem.n_out), stations=stations,
+                               solver=diffrax.Tsit5(), controller=controller, dt0=dt0,
+                               max_steps=problem.max_steps, adjoint=adjoint, keep_nodal=False)
+            return loads.solution.ts, loads.stations, loads.ok
 
         out.append(jax.vmap(one, in_axes=tpl.axes, axis_size=tpl.n_cases)(*leaves))
     return tuple(jnp.concatenate(x) for x in zip(*out))

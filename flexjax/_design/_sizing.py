@@ -44,7 +44,8 @@ class WingSizing(eqx.Module):
     segments' station rows; `bending_axis (K, 3)` unit vector of the
     out-of-plane bending moment per station, body axes; `section_modulus_m3
     (K,)` nominal `Z0` and `EI_Nm2 (K,)` nominal out-of-plane bending
-    stiffness; `allowable_Pa`; KS `rho`; bounds on `x`.
+    stiffness; `edges_y_m (K+1,)` spanwise ends of the segments [m];
+    `allowable_Pa`; KS `rho`; bounds on `x`. Build it with `wing_sizing`.
     """
 
     problem: LoadsProblem
@@ -55,6 +56,7 @@ class WingSizing(eqx.Module):
     bending_axis: Float[Array, "K 3"]
     section_modulus_m3: Float[Array, " K"]
     EI_Nm2: Float[Array, " K"]
+    edges_y_m: Float[Array, " edges"]
     allowable_Pa: float = eqx.field(static=True)
     rho: float = eqx.field(static=True, default=200.0)
     bounds: tuple[float, float] = eqx.field(static=True, default=(0.25, 4.0))
@@ -77,7 +79,7 @@ class WingSizing(eqx.Module):
     def stress(self, x, station_loads: Float[Array, "C T S 6"]) -> Float[Array, "C T K"]:
         """Bending stress-like measure `M_b / (x Z0)` [Pa] per case, time, segment."""
         M = station_loads[:, :, jnp.asarray(self.stations), 3:]
-        return jnp.einsum("ctka,ka->ctk", M, self.bending_axis) / (x * self.section_modulus_m3)
+        return jnp.einsum("ctka,ka->ctk", M, self.bending_axis) / (x * self.section_modulus_m3)[None, None, :]
 
     def stress_ratio(self, x, station_loads, *, smooth: bool = True) -> Float[Array, " K"]:
         """KS (or, `smooth=False`, the true max) of `|stress| / allowable` per segment."""
@@ -90,47 +92,42 @@ class WingSizing(eqx.Module):
         _, S, ok = self.problem.station_loads(self.parameters(x), forward_mode=True)
         return self.stress_ratio(x, S), ok
 
-
-def wing_elements(model, side: str) -> np.ndarray:
-    """Indices of the elements of stiffness group `wing_<side>`, root to tip."""
-    names = model.stiffness.group_names
-    return np.flatnonzero(np.asarray(model.stiffness.group) == names.index(f"wing_{side}"))
+    def constraints_and_jacobian(self, x) -> tuple[Float[Array, " K"], Array, Float[Array, "K K"]]:
+        """`(r (K,), ok (C,), dr/dx (K, K))`, the Jacobian by forward mode."""
+        return _ratio_and_jacobian(self, jnp.asarray(x, dtype=float))
 
 
-def transport_wing_sizing(problem: LoadsProblem, sections: dict, *, allowable_Pa: float,
-                          youngs_modulus_Pa: float = YOUNGS_MODULUS_PA, rho: float = 200.0,
-                          bounds=(0.25, 4.0)) -> WingSizing:
-    """`WingSizing` of the generic transport's wing: 12 segments (one per
-    wing element, right and left together), constraints at the stations
-    `wing_right_00..11`. `sections` from `flexjax.models.transport_sections`
-    (same model arguments): `Z0 = 2 EI / (E h)` with the box depth
-    `h = 0.12 c` (a box whose bending stiffness is carried by its covers).
+def wing_sizing(problem: LoadsProblem, element_segment, stations, chord_m, EI_Nm2, bending_axis, edges_y_m, *,
+                allowable_Pa: float, youngs_modulus_Pa: float = YOUNGS_MODULUS_PA, rho: float = 200.0,
+                bounds=(0.25, 4.0)) -> WingSizing:
+    """`WingSizing` of K wing segments of any model.
+
+    **Arguments:** `element_segment (E,)`: the segment of each stiffness
+    element (-1 if not designed; both wings of a symmetric design share a
+    segment); `stations (K,)`: the name of each segment's inboard station;
+    `chord_m (K,)` and `EI_Nm2 (K,)` the segments' chord and nominal
+    out-of-plane bending stiffness; `bending_axis (K, 3)` the out-of-plane
+    bending moment axis at each station (body axes); `edges_y_m (K+1,)` the
+    spanwise ends of the segments, root to tip (for plots). The section
+    modulus is `Z0 = 2 EI / (E h)` with the box depth `h = 0.12 c` (a box
+    whose bending stiffness is carried by its covers). The segments'
+    structural masses are the problem's `items` on their elements.
     """
-    model, items = problem.model, problem.items
+    items = problem.items
     if items is None:
-        raise ValueError("transport_wing_sizing: the LoadsProblem needs items="
-                         "flexjax.models.transport_structural_masses(...) (the wing structure scales)")
-    right, left = wing_elements(model, "right"), wing_elements(model, "left")
-    element_segment = -np.ones(model.stiffness.n_elements, int)
-    element_segment[right] = np.arange(right.size)
-    element_segment[left] = np.arange(left.size)
+        raise ValueError("wing_sizing: the LoadsProblem needs items= (MassItems of the wing structure, which "
+                         "scales with the design)")
+    element_segment = np.asarray(element_segment, int)
+    k = len(stations)
     item_segment = element_segment[np.asarray(items.element)]
     mass = np.asarray(items.mass)
-    segment_mass = np.array([mass[item_segment == k].sum() for k in range(right.size)])
-    row = {int(e): i for i, e in enumerate(sections["element"])}
-    chord = np.array([sections["chord_m"][row[int(e)]] for e in right])
-    EI = np.array([sections["EI_Nm2"][row[int(e)]] for e in right])
-    Z0 = 2 * EI / (youngs_modulus_Pa * DEPTH_RATIO * chord)
-    # Out-of-plane bending axis: in the wing plane, normal to the element.
-    conn, pos = np.asarray(model.stiffness.connectivity), np.asarray(model.structure.position)
-    span = pos[conn[right, 1]] - pos[conn[right, 0]]
-    span /= np.linalg.norm(span, axis=1, keepdims=True)
-    normal = np.array([0.0, 0.0, 1.0]) - span[:, 2:3] * span
-    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
-    axis = np.cross(normal, span)
-    stations = tuple(problem.stations.index(f"wing_right_{k:02d}") for k in range(right.size))
+    segment_mass = np.array([mass[item_segment == s].sum() for s in range(k)])
+    EI = np.asarray(EI_Nm2, float)
+    Z0 = 2 * EI / (youngs_modulus_Pa * DEPTH_RATIO * np.asarray(chord_m, float))
+    rows = tuple(problem.stations.index(name) for name in stations)
     return WingSizing(problem, jnp.asarray(element_segment), jnp.asarray(item_segment), jnp.asarray(segment_mass),
-                      stations, jnp.asarray(axis), jnp.asarray(Z0), jnp.asarray(EI), float(allowable_Pa), float(rho),
+                      rows, jnp.asarray(np.asarray(bending_axis, float)), jnp.asarray(Z0), jnp.asarray(EI),
+                      jnp.asarray(np.asarray(edges_y_m, float)), float(allowable_Pa), float(rho),
                       tuple(float(b) for b in bounds))
 
 
@@ -146,7 +143,7 @@ def _ratio_and_jacobian(sizing: WingSizing, x):
 
 @dataclasses.dataclass
 class SizingResult:
-    """Outcome of `size`: final `x`, `wing_mass_kg`, KS stress ratios
+    """Outcome of `size_wing`: final `x`, `wing_mass_kg`, KS stress ratios
     `ratio` and true maxima `ratio_max` per segment; the start `x0`,
     `wing_mass0_kg`, `ratio0`; per-iteration `history` (`x`, `wing_mass_kg`,
     `max_ratio`); SLSQP's `success`, `message`, `iterations`, and
@@ -185,7 +182,7 @@ class SizingResult:
                     g[k] = np.asarray(v)
 
 
-def size(sizing: WingSizing, x0=None, *, max_iterations: int = 40, tolerance: float = 1e-5,
+def size_wing(sizing: WingSizing, x0=None, *, max_iterations: int = 40, tolerance: float = 1e-5,
          progress: bool = True) -> SizingResult:
     """Minimise the wing mass subject to `stress_ratio <= 1` (SLSQP).
 
@@ -201,7 +198,7 @@ def size(sizing: WingSizing, x0=None, *, max_iterations: int = 40, tolerance: fl
     def evaluate(x):
         key = np.asarray(x, float).tobytes()
         if key not in cache:
-            r, ok, jac = _ratio_and_jacobian(sizing, jnp.asarray(x, float))
+            r, ok, jac = sizing.constraints_and_jacobian(x)
             _check(ok, sizing.problem)
             cache.clear()
             cache[key] = (np.asarray(r), np.asarray(jac))

@@ -4,9 +4,10 @@ import abc
 
 import equinox as eqx
 
-from ._eom import EOMSystem
 from .._forcing import AbstractLoads
+from .._model._model import Model
 from .._state import State
+from ._eom import EOMSystem
 
 
 class AbstractCase(eqx.Module):
@@ -14,6 +15,8 @@ class AbstractCase(eqx.Module):
 
     Arrays in a case are pytree leaves, so cases of one kind differing only in
     their numbers share one compilation (and can be stacked for `vmap`).
+    A case flown from a trim knows its own `EOMSystem` (`system`), so that it
+    cannot be flown on another model by mistake; a free flight does not.
     """
 
     @abc.abstractmethod
@@ -33,8 +36,38 @@ class AbstractCase(eqx.Module):
     @property
     @abc.abstractmethod
     def loads(self) -> AbstractLoads:
-        """External load model."""
+        """External load model (aerodynamics, thrust, given loads)."""
 
     @property
+    @abc.abstractmethod
+    def system(self) -> EOMSystem | None:
+        """The `EOMSystem` the case belongs to, or `None` if it flies on any."""
+
+    @property
+    @abc.abstractmethod
     def name(self) -> str:
-        return type(self).__name__
+        """A label for files and messages."""
+
+
+def case_system(model: Model | EOMSystem | None, case: AbstractCase) -> EOMSystem:
+    """The `EOMSystem` to fly `case` on: its own, or the one of `model` (a
+    `Model` or an `EOMSystem`) for a case without one.
+
+    **Raises:** `ValueError` if neither is given, or if `model` is not the
+    model the case was trimmed for (different grids or modes).
+    """
+    own = case.system
+    if own is None:
+        if model is None:
+            raise ValueError(f"{case.name}: this case carries no model; pass the Model or its EOMSystem")
+        return model if isinstance(model, EOMSystem) else EOMSystem.from_model(model)
+    if model is None or model is own:
+        return own
+    shapes = model.shapes if isinstance(model, EOMSystem) else model.modes.shapes
+    if shapes.shape != own.shapes.shape or not bool((shapes == own.shapes).all()):
+        raise ValueError(
+            f"{case.name}: the case was trimmed on a model with modes of shape {own.shapes.shape}, which is not "
+            f"the model given (modes {shapes.shape} or different shapes); fly it on its own condition "
+            "(pass None, or the condition's model)"
+        )
+    return own

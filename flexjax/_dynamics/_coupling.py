@@ -1,4 +1,4 @@
-"""Inertial coupling tensors of the deformed aircraft (physics.md, seed eq. 16, 33).
+"""Inertial coupling tensors of the deformed aircraft (theory §4, [R] eq. 16, 33).
 
 With the mass-element translation per unit modal coordinate
 `Psi_i = Phi_t,i - sk(s_i) Phi_r,i` and `rbar_i = r_i + s_i`, the element
@@ -12,13 +12,12 @@ The tensors are built once by `einsum` over the mass elements; the simulation
 only contracts them with the modal coordinates. `form="physical"` evaluates the
 same quantities by explicit sums over the mass elements, for validation.
 
-Where the printed seed differs: its h-term keeps `h5 = sum J_i Phi_r etad` but
+Where the printed paper differs (theory §10): its h-term keeps `h5 = sum J_i Phi_r etad` but
 drops `sum m_i rbar_i x dbar_i` (mean axes); only their sum `H0` vanishes for
 free-free modes, so flexjax keeps both. Its eq. (59) expansion of
 `sk(rbar + dbar)^2` misses cross terms of `s_i`; flexjax uses the exact form.
 """
 
-from typing import Literal
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -27,11 +26,11 @@ from jaxtyping import Array, Float
 from .._geometry import LEVI_CIVITA, parallel_axis, skew
 from .._model._model import Model
 
-Form = Literal["modal", "physical"]
+Form = str  # "modal" or "physical"; checked with a message
 
 
 class MassElements(eqx.Module):
-    """Mass-element kinematic data derived from a model (physics.md).
+    """Mass-element kinematic data derived from a model (theory §2).
 
     `mass` [kg] `(N,)`, `rbar = r + s` [m] `(N, 3)`, `psi` [m] `(N, 3, n)`,
     `phi_r` [rad] `(N, 3, n)`, `inertia` [kg m^2] `(N, 3, 3)`, `offset = s`
@@ -59,12 +58,12 @@ class MassElements(eqx.Module):
 
 
 class CouplingTensors(eqx.Module):
-    """Dense coupling tensors of one model (physics.md, "Tensors").
+    """Dense coupling tensors of one model (theory §4).
 
     Units: `mass` [kg]; `c0` [kg m]; `S` [kg m]; `J0`, `J1`, `J2` [kg m^2];
     `H0`, `H1` [kg m^2]; `M_EE` [kg m^2] per unit modal coordinate squared
     (identity for mass-normalised modes); `K_EE`, `B_EE` the generalised
-    stiffness and damping (seed eq. 44).
+    stiffness and damping ([R] eq. 44).
 
     Shapes: `c0 (3,)`, `S (3, n)`, `J0 (3, 3)`, `J1 (3, 3, n)`,
     `J2 (3, 3, n, n)` (symmetric in its last two axes), `H0 (3, n)`,
@@ -125,11 +124,11 @@ class CouplingTensors(eqx.Module):
 
 @eqx.filter_jit
 def coupling_tensors(model: Model) -> CouplingTensors:
-    """Build the coupling tensors of `model` from its nodal data (physics.md).
+    """Build the coupling tensors of `model` from its nodal data (theory §4).
 
     `K_EE = Phi' K_gg Phi` where the model has stiffness, else
     `diag(omega^2) diag(M_EE)` from the modal frequencies; the damping is
-    `B_EE = 2 diag(zeta_i sqrt(M_ii K_ii))` (seed eq. 44).
+    `B_EE = 2 diag(zeta_i sqrt(M_ii K_ii))` ([R] eq. 44).
     """
     e = MassElements.from_model(model)
     m, rbar, psi, phi_r, inertia = e.mass, e.rbar, e.psi, e.phi_r, e.inertia
@@ -141,10 +140,10 @@ def coupling_tensors(model: Model) -> CouplingTensors:
     J0 = jnp.sum(parallel_axis(m, rbar) + inertia, axis=0)
     r_dot_psi = jnp.einsum("i,ik,ika->a", m, rbar, psi)
     r_psi = jnp.einsum("i,ij,ika->jka", m, rbar, psi)
-    J1 = 2 * eye[:, :, None] * r_dot_psi - r_psi - jnp.swapaxes(r_psi, 0, 1)
+    J1 = 2 * eye[:, :, None] * r_dot_psi[None, None, :] - r_psi - jnp.swapaxes(r_psi, 0, 1)
     psi_psi = jnp.einsum("i,ika,ikb->ab", m, psi, psi)
     psi_outer = jnp.einsum("i,ija,ikb->jkab", m, psi, psi)
-    J2 = eye[:, :, None, None] * psi_psi - 0.5 * (
+    J2 = eye[:, :, None, None] * psi_psi[None, None] - 0.5 * (
         psi_outer + jnp.swapaxes(psi_outer, 2, 3)
     )
     H0 = jnp.einsum("i,ijk,ika->ja", m, skew(rbar), psi) + jnp.einsum(
@@ -169,7 +168,7 @@ def _as_tensors(model: Model | CouplingTensors) -> CouplingTensors:
     return model if isinstance(model, CouplingTensors) else coupling_tensors(model)
 
 
-def _physical(model, form: Form) -> MassElements | None:
+def _physical(model: Model | CouplingTensors, form: Form) -> MassElements | None:
     if form == "modal":
         return None
     if form != "physical":
@@ -183,7 +182,7 @@ def inertia_tensor(
     model: Model | CouplingTensors, eta: Float[Array, " n"], form: Form = "modal"
 ) -> Float[Array, "3 3"]:
     """Inertia tensor `J(eta)` of the deformed aircraft about the body-frame
-    origin [kg m^2] (seed eq. 16).
+    origin [kg m^2] ([R] eq. 16).
 
     `form="modal"` contracts the coupling tensors (pass `CouplingTensors` to
     avoid rebuilding them); `form="physical"` sums over the mass elements.
@@ -218,7 +217,7 @@ def h_term(
     form: Form = "modal",
 ) -> Float[Array, "3"]:
     """Angular momentum of the elastic motion about the origin, `h` [kg m^2/s]
-    (seed eq. 33, exact kinematics of physics.md)."""
+    ([R] eq. 33, exact kinematics of theory §2)."""
     e = _physical(model, form)
     if e is None:
         return _as_tensors(model).h_term(eta, eta_dot)
@@ -253,7 +252,7 @@ def mean_axes_residuals(model: Model) -> dict[str, float]:
 
     `c0` relative to `sum m |rbar|`, `S` to `sum m |Psi|`, `H0` to
     `sum m |rbar| |Psi| + |J Phi_r|` (largest over modes). All vanish for
-    free-free modes with the origin at the c.g. (physics.md).
+    free-free modes with the origin at the c.g. (theory §4).
     """
     e = MassElements.from_model(model)
     t = coupling_tensors(model)

@@ -1,8 +1,8 @@
 """Inertially coupled equations of motion: the one vector field.
 
-Lagrange's equations for quasi-coordinates (seed eq. 1) with the kinetic energy
-of physics.md give, for the accelerations `a = (V_dot, Omega_dot, eta_ddot)`,
-one symmetric positive-definite system (physics.md, "Equations"):
+Lagrange's equations for quasi-coordinates ([R] eq. 1) with the kinetic
+energy of theory §3 give, for the accelerations `a = (V_dot, Omega_dot,
+eta_ddot)`, one symmetric positive-definite system (theory §5):
 
     [ m I     -sk(c)   S    ] [V_dot    ]   [ F - Omega x p_V - Omega x S etad                      ]
     [ sk(c)    J       H    ] [Omega_dot] = [ M - V x p_V - Omega x p_Om - J_dot Omega - S etad x V ]
@@ -11,44 +11,49 @@ one symmetric positive-definite system (physics.md, "Equations"):
 with `c = c0 + S eta`, `J = J(eta)`, `H = H(eta)`, momenta
 `p_V = m V + Omega x c + S etad`, `p_Om = J Omega + H etad + c x V` and
 `dT/deta = S'(V x Omega) + 1/2 Omega'J1 Omega + (Omega'J2 Omega) eta + Omega'H1 etad`.
-These are the force, moment and elastic equations (seed eq. 30, 32, 45) with
+These are the force, moment and elastic equations ([R] eq. 30, 32, 45) with
 every coupling term, for any origin and any modes; for free-free modes with
-the origin at the c.g. (`c0 = S = H0 = 0`) they reduce to the seed's form.
+the origin at the c.g. (`c0 = S = H0 = 0`) they reduce to the paper's form.
 Gravity enters as `m g_b`, `c x g_b` and `S' g_b` (potential energy, eq. 21).
 
 The coupling options are Modules (`FullCoupling`, `NoCoupling`,
-`PhysicalCoupling`) that assemble the mass matrix and right-hand side; the
-vector field is the same function for all of them.
+`PhysicalCoupling`) that assemble the mass matrix and right-hand side and own
+the nodal inertia loads consistent with them (theory §9); the vector field
+is the same function for all of them.
+
+`[R]` is Reschke's paper and "theory §n" a section of `docs/theory.md`.
 """
 
 import abc
-from typing import ClassVar, Literal
+from typing import ClassVar
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from ._coupling import CouplingTensors, MassElements, coupling_tensors
 from .._forcing import AbstractLoads, GeneralizedLoads
 from .._geometry import skew
 from .._kinematics import body_to_earth, quaternion_rate
 from .._model._model import Model
-from .._state import State
+from .._model._stations import Stations
 from .._model._structure import mass_matrix, rigid_body_modes
+from .._state import State
+from ._coupling import CouplingTensors, MassElements, coupling_tensors
+from ._inertia import inertial_nodal_loads
 
 STANDARD_GRAVITY = 9.80665  # [m/s^2]
-CouplingName = Literal["full", "none", "physical"]
+CouplingName = str  # "full", "none" or "physical"; checked by get_coupling with a message
 
 
 class EOMSystem(eqx.Module):
     """Everything the vector field needs, derived once from a `Model`.
 
     `tensors` (modal form), `elements` (physical form), `rigid_modes` and
-    `shapes` (generalised forces from nodal loads, seed eq. 27), the
+    `shapes` (generalised forces from nodal loads, [R] eq. 27), the
     inverse generalised mass `M_EE_inv` (identity for mass-normalised modes),
-    and for loads recovery the grid positions, `MgR = M_gg,i Phi_R,i` per grid
-    and the inverse rigid-body mass matrix `M_RR_inv`.
+    and for loads recovery the grid positions, `MgR = M_gg,i Phi_R,i` per grid,
+    the inverse rigid-body mass matrix `M_RR_inv` and the model's monitoring
+    `stations` (or `None`).
     """
 
     tensors: CouplingTensors
@@ -59,6 +64,7 @@ class EOMSystem(eqx.Module):
     grid_position: Float[Array, "N 3"]
     MgR: Float[Array, "N 6 6"]
     M_RR_inv: Float[Array, "6 6"]
+    stations: Stations | None = None
 
     @classmethod
     def from_model(cls, model: Model) -> "EOMSystem":
@@ -76,6 +82,7 @@ class EOMSystem(eqx.Module):
             model.structure.position,
             MgR,
             jnp.linalg.inv(jnp.einsum("nki,nkj->ij", rigid, MgR)),
+            model.stations,
         )
 
     @property
@@ -96,26 +103,41 @@ def _assemble(m, c, J, S, H, M_EE) -> Float[Array, "k k"]:
 
 
 class AbstractCoupling(eqx.Module):
-    """How the inertial terms are formed.
+    """How the inertial terms are formed, and the loads consistent with them.
 
     `__call__(system, V, Omega, eta, eta_dot, g_b)` returns the generalised
     mass matrix `(6+n, 6+n)` and the right-hand side `(6+n,)` holding the
     velocity-dependent inertial terms and gravity (`g_b` [m/s^2], body axes);
     external loads and structural stiffness and damping are added by the
-    vector field.
+    vector field. `inertial_loads` gives the nodal inertia minus gravity
+    loads `(N, 6)` of the same equations, named `loads_method` in files.
     """
 
-    name: ClassVar[str]
+    name: eqx.AbstractClassVar[str]
+    loads_method: eqx.AbstractClassVar[str]
 
     @abc.abstractmethod
     def __call__(self, system: EOMSystem, V, Omega, eta, eta_dot, g_b):
         ...
 
+    @abc.abstractmethod
+    def inertial_loads(self, system: EOMSystem, state: State, accelerations, g_b) -> Float[Array, "N 6"]:
+        """Nodal inertial minus gravity loads `(N, 6)` [N, N m] at `state`
+        with `accelerations = (V_dot, Omega_dot, eta_ddot)` (theory §9)."""
+
+
+def _coupled_loads(system, y, accelerations, g_b):
+    return inertial_nodal_loads(system, y.V, y.Omega, y.eta, y.eta_dot, *accelerations, g_b, coupled=True)
+
 
 class FullCoupling(AbstractCoupling):
-    """All inertial coupling terms from the modal tensors (physics.md)."""
+    """All inertial coupling terms from the modal tensors (theory §4)."""
 
     name: ClassVar[str] = "full"
+    loads_method: ClassVar[str] = "fsm"
+
+    def inertial_loads(self, system, state, accelerations, g_b):
+        return _coupled_loads(system, state, accelerations, g_b)
 
     def __call__(self, system, V, Omega, eta, eta_dot, g_b):
         t = system.tensors
@@ -148,6 +170,11 @@ class NoCoupling(AbstractCoupling):
     equation (`S = 0`, `h = 0`, no Omega terms)."""
 
     name: ClassVar[str] = "none"
+    loads_method: ClassVar[str] = "conventional"
+
+    def inertial_loads(self, system, state, accelerations, g_b):
+        y = state
+        return inertial_nodal_loads(system, y.V, y.Omega, y.eta, y.eta_dot, *accelerations, g_b, coupled=False)
 
     def __call__(self, system, V, Omega, eta, eta_dot, g_b):
         t = system.tensors
@@ -171,16 +198,22 @@ class PhysicalCoupling(AbstractCoupling):
     `[0, I, Phi_r,i]` (rotation)."""
 
     name: ClassVar[str] = "physical"
+    loads_method: ClassVar[str] = "fsm"
+
+    def inertial_loads(self, system, state, accelerations, g_b):
+        # The same equations as "full", so the same (coupled) loads.
+        return _coupled_loads(system, state, accelerations, g_b)
 
     def __call__(self, system, V, Omega, eta, eta_dot, g_b):
         e = system.elements
         n = system.n_modes
         p = e.positions(eta)
         u = e.psi @ eta_dot
-        v = V + jnp.cross(Omega, p) + u
-        w = Omega + e.phi_r @ eta_dot
+        Om = jnp.broadcast_to(Omega, p.shape)  # at every element
+        v = V[None, :] + jnp.cross(Om, p) + u
+        w = Om + e.phi_r @ eta_dot
         # Element acceleration with all generalised accelerations zero.
-        a0 = jnp.cross(Omega, u) + jnp.cross(Omega, v)
+        a0 = jnp.cross(Om, u) + jnp.cross(Om, v)
         N = p.shape[0]
         eye = jnp.broadcast_to(jnp.eye(3, dtype=p.dtype), (N, 3, 3))
         G_t = jnp.concatenate([eye, -skew(p), e.psi], axis=2)  # (N, 3, 6+n)
@@ -188,10 +221,10 @@ class PhysicalCoupling(AbstractCoupling):
         mass = jnp.einsum("i,ika,ikb->ab", e.mass, G_t, G_t) + jnp.einsum(
             "ika,ikl,ilb->ab", G_r, e.inertia, G_r
         )
-        # Local inertias are not rotated (physics.md): their gyroscopic moment
+        # Local inertias are not rotated (theory §2): their gyroscopic moment
         # Omega x J_i w_i acts in the moment equation only.
-        gyro = jnp.sum(jnp.cross(Omega, jnp.einsum("ikl,il->ik", e.inertia, w)), axis=0)
-        rhs = jnp.einsum("i,ika,ik->a", e.mass, G_t, g_b - a0)
+        gyro = jnp.sum(jnp.cross(Om, jnp.einsum("ikl,il->ik", e.inertia, w)), axis=0)
+        rhs = jnp.einsum("i,ika,ik->a", e.mass, G_t, g_b[None, :] - a0)
         rhs = rhs - jnp.concatenate([jnp.zeros(3), gyro, jnp.zeros(n)])
         return mass, rhs
 
@@ -274,9 +307,8 @@ class VectorFieldArgs(eqx.Module):
     gravity: Float[Array, ""]  # [m/s^2]; 0 for no gravity
 
 
-@eqx.debug.assert_max_traces(max_traces=None)  # counts traces, for tests
 def vector_field(t, y: State, args: VectorFieldArgs) -> State:
-    """Time derivative of the `State` (seed eq. 5, 30, 32, 45)."""
+    """Time derivative of the `State` ([R] eq. 5, 30, 32, 45; theory §5)."""
     R = body_to_earth(y.quaternion)
     g_b = R.T @ jnp.stack([jnp.zeros_like(args.gravity), jnp.zeros_like(args.gravity), args.gravity])
     loads = args.loads(t, y, args.system)
@@ -291,13 +323,12 @@ def vector_field(t, y: State, args: VectorFieldArgs) -> State:
         eta=y.eta_dot,
         eta_dot=eta_ddot,
         aero=args.loads.state_rate(t, y, args.system, (V_dot, Omega_dot, eta_ddot)),
-        control=jax.tree_util.tree_map(jnp.zeros_like, y.control),
     )
 
 
 def invariants(system: EOMSystem, y: State, gravity: float | Float[Array, ""] = 0.0) -> dict:
     """Energy [J], inertial linear momentum [kg m/s] and inertial angular
-    momentum about the c.g. [kg m^2/s] (earth axes) of a state (physics.md,
+    momentum about the c.g. [kg m^2/s] (earth axes) of a state (theory §5,
     "Invariants"). The energy includes strain energy and the gravity potential.
     """
     t = system.tensors

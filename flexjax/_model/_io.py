@@ -35,6 +35,10 @@ Layout, format version 1 (file attributes `format = "flexjax.model"`,
       /stations/{names (S,), point (S,3) [m], axes (S,3,3), outboard (S,N)}
                     outboard = 1 for grids whose loads the station sums
 
+    /control_setup          optional: how the model is flown (ControlSetup)
+      /control_setup/{pitch,roll,yaw}_surfaces (K,) str, {pitch,roll,yaw}_gains (K,),
+                    engine_grids (E,) int64 grid ids
+
 Body axes: x forward, y starboard, z down. A file with modes and no stiffness
 is valid. Every array is written as float64/int64 and read back unchanged, so
 `load_model(save_model(m, p))` equals `m` exactly.
@@ -48,11 +52,12 @@ import numpy as np
 
 from .._errors import ModelError
 from ._aero import AeroModel, AICTable
+from ._controls import ControlSetup
+from ._model import Model
+from ._modes import Modes
 from ._panels import PanelGrid
 from ._spline import RigidSpline
 from ._stations import Stations
-from ._model import Model
-from ._modes import Modes
 from ._structure import DenseStiffness, ElementStiffness, Structure
 from ._validate import check_grid_ids, validate_model
 
@@ -104,6 +109,29 @@ def save_model(model: Model, path: str | os.PathLike) -> None:
             for name in ("point", "axes", "outboard"):
                 _write(st, name, getattr(model.stations, name))
             st.create_dataset("names", data=list(model.stations.names), dtype=h5py.string_dtype())
+        if model.control_setup is not None:
+            _write_control_setup(f, model.control_setup)
+
+
+def _write_control_setup(f: h5py.File, setup: ControlSetup) -> None:
+    g = f.create_group("control_setup")
+    for command in ("pitch", "roll", "yaw"):
+        pairs = getattr(setup, command)
+        g.create_dataset(f"{command}_surfaces", data=[n for n, _ in pairs], dtype=h5py.string_dtype())
+        _write(g, f"{command}_gains", [gain for _, gain in pairs])
+    _write(g, "engine_grids", list(setup.engine_grids), np.int64)
+
+
+def _read_control_setup(f: h5py.File) -> ControlSetup:
+    commands = {}
+    for command in ("pitch", "roll", "yaw"):
+        names = _strings(f, f"control_setup/{command}_surfaces")
+        gains = _read(f, f"control_setup/{command}_gains", 1)
+        if len(gains) != len(names):
+            raise ModelError(f"control_setup/{command}_gains has {len(gains)} entries, "
+                             f"control_setup/{command}_surfaces {len(names)}: give one gain per surface")
+        commands[command] = tuple(zip(names, gains.tolist()))
+    return ControlSetup(**commands, engine_grids=_read(f, "control_setup/engine_grids", 1, "i"))
 
 
 _PANEL_FIELDS = ("corners", "load_point", "control_point", "normal", "area", "chord",
@@ -184,6 +212,13 @@ def _read(f: h5py.File, path: str, ndim: int, kind: str = "f") -> np.ndarray:
     return a.astype(np.int64 if kind == "i" else np.float64)
 
 
+def _shaped(a: np.ndarray, path: str, shape: tuple[int, ...]) -> np.ndarray:
+    if a.shape != shape:
+        raise ModelError(f"{path} has shape {a.shape}, expected {shape} (sizes from structure/grid_id and "
+                         "modes/shapes)")
+    return a
+
+
 def load_model(path: str | os.PathLike) -> Model:
     """Read and validate a model written in the flexjax HDF5 format.
 
@@ -202,17 +237,23 @@ def load_model(path: str | os.PathLike) -> Model:
             )
         name = str(f.attrs.get("name", ""))
         grid_id = check_grid_ids(_read(f, "structure/grid_id", 1, "i"))
+        N = len(grid_id)
         structure = Structure(
             jnp.asarray(grid_id),
-            jnp.asarray(_read(f, "structure/position", 2)),
-            jnp.asarray(_read(f, "structure/mass", 1)),
-            jnp.asarray(_read(f, "structure/mass_offset", 2)),
-            jnp.asarray(_read(f, "structure/inertia", 3)),
+            jnp.asarray(_shaped(_read(f, "structure/position", 2), "structure/position", (N, 3))),
+            jnp.asarray(_shaped(_read(f, "structure/mass", 1), "structure/mass", (N,))),
+            jnp.asarray(_shaped(_read(f, "structure/mass_offset", 2), "structure/mass_offset", (N, 3))),
+            jnp.asarray(_shaped(_read(f, "structure/inertia", 3), "structure/inertia", (N, 3, 3))),
         )
+        shapes = _read(f, "modes/shapes", 3)
+        if shapes.shape[:2] != (N, 6):
+            raise ModelError(f"modes/shapes has {shapes.shape[0]} grids, structure/grid_id has {N}: the modes "
+                             "must be given at every structural grid, in the same order, with 6 DOFs each")
+        n = shapes.shape[2]
         modes = Modes(
-            jnp.asarray(_read(f, "modes/shapes", 3)),
-            jnp.asarray(_read(f, "modes/frequency_hz", 1)),
-            jnp.asarray(_read(f, "modes/damping_ratio", 1)),
+            jnp.asarray(shapes),
+            jnp.asarray(_shaped(_read(f, "modes/frequency_hz", 1), "modes/frequency_hz", (n,))),
+            jnp.asarray(_shaped(_read(f, "modes/damping_ratio", 1), "modes/damping_ratio", (n,))),
         )
         stiffness = None
         if "stiffness" in f:
@@ -256,4 +297,6 @@ def load_model(path: str | os.PathLike) -> Model:
                 )
             stations = Stations(jnp.asarray(_read(f, "stations/point", 2)), jnp.asarray(_read(f, "stations/axes", 3)),
                                 jnp.asarray(outboard), _strings(f, "stations/names"))
-    return validate_model(Model(structure, modes, stiffness, name, aero=aero, stations=stations))
+        control_setup = _read_control_setup(f) if "control_setup" in f else None
+    return validate_model(Model(structure, modes, stiffness, name, aero=aero, stations=stations,
+                                control_setup=control_setup))

@@ -5,10 +5,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._errors import ModelError
-from ._modes import Modes
-from ._structure import AbstractStiffness, Structure
 from ._aero import AeroModel
+from ._controls import ControlSetup
+from ._modes import Modes
 from ._stations import Stations
+from ._structure import AbstractStiffness, Structure
 
 
 class Model(eqx.Module):
@@ -23,6 +24,9 @@ class Model(eqx.Module):
     - `aero`: aerodynamic panels and splines (`flexjax.aero.AeroModel`), or
       `None` for a structure-only model.
     - `stations`: monitoring stations (`flexjax.loads.Stations`) or `None`.
+    - `control_setup`: which surfaces answer pitch, roll and yaw commands and
+      where the engines are (`flexjax.ControlSetup`), for trim and maneuvers;
+      `None` for a model that only flies free or with given loads.
     - `name`: a label.
 
     Every array is a pytree leaf, so `jax.grad` of a function of the model gives
@@ -36,8 +40,17 @@ class Model(eqx.Module):
     name: str = eqx.field(static=True, default="")
     aero: AeroModel | None = None
     stations: Stations | None = None
+    control_setup: ControlSetup | None = None
 
     def __check_init__(self):
+        if self.control_setup is not None:
+            names = () if self.aero is None else self.aero.panels.control_names
+            unknown = [s for s in self.control_setup.surfaces() if s not in names]
+            if unknown:
+                raise ModelError(
+                    f"control_setup names control surfaces {unknown} that the model's panels do not have "
+                    f"(aero/panels/control_names = {names})"
+                )
         if self.modes.shapes.shape[0] != self.structure.n_grids:
             raise ModelError(
                 f"modes/shapes has {self.modes.shapes.shape[0]} grids, "
@@ -87,7 +100,7 @@ class Model(eqx.Module):
 def center_at_cg(structure: Structure) -> Structure:
     """The structure with its origin moved to the c.g. of the undeformed aircraft.
 
-    The seed places the body frame at the c.g.; rigid-body modes, mode shapes
+    [R] places the body frame at the c.g.; rigid-body modes, mode shapes
     (translations and rotations of grids) are unchanged by the shift.
     """
     return structure.translated(-structure.center_of_gravity)

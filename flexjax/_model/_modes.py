@@ -36,7 +36,7 @@ class Modes(eqx.Module):
     - `shapes`: mode shapes `Phi_gE` per grid, DOFs T1 T2 T3 [m] and R1 R2 R3
       [rad] per unit modal coordinate, `(N, 6, n)`.
     - `frequency_hz`: natural frequencies [Hz], `(n,)`.
-    - `damping_ratio`: modal damping ratios `zeta` [-], `(n,)` (seed eq. 44).
+    - `damping_ratio`: modal damping ratios `zeta` [-], `(n,)` ([R] eq. 44).
     """
 
     shapes: Float[Array, "N 6 n"]
@@ -105,7 +105,7 @@ def _complement_basis(r: Float[Array, "m 6"]) -> Float[Array, "m m-6"]:
 @eqx.filter_jit
 def free_free_modes(
     structure: Structure,
-    K_gg: Float[Array, "6N 6N"],
+    K_gg: Float[Array, "dof dof"],
     n_modes: int,
     *,
     damping_ratio: float | Float[Array, " n"] = 0.02,
@@ -114,7 +114,7 @@ def free_free_modes(
 
     The modes are mass-normalised (`Phi' M_gg Phi = I`) and M-orthogonal to the
     rigid-body modes about the structure's origin (`Phi_R' M_gg Phi = 0`, so
-    `S = H0 = 0`, physics.md). The body frame must be at the c.g. for `c0 = 0`:
+    `S = H0 = 0`, theory §4). The body frame must be at the c.g. for `c0 = 0`:
     see `flexjax.center_at_cg`.
 
     Method: with rigid-body modes `R` and the M-orthogonal projector

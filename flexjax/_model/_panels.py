@@ -90,19 +90,13 @@ class PanelGrid(eqx.Module):
         return self.hinge_axis.shape[0]
 
     def translated(self, shift) -> "PanelGrid":
-        shift = jnp.asarray(shift)
+        shift = jnp.asarray(shift)[None]
         return eqx.tree_at(
             lambda g: (g.corners, g.load_point, g.control_point, g.hinge_point),
             self,
-            (self.corners + shift, self.load_point + shift, self.control_point + shift,
+            (self.corners + shift[None], self.load_point + shift, self.control_point + shift,
              self.hinge_point + shift),
         )
-
-    def control_index(self, name: str) -> int:
-        try:
-            return self.control_names.index(name)
-        except ValueError:
-            raise KeyError(f"no control surface {name!r}; have {self.control_names}") from None
 
 
 def _mesh(spec: SurfaceSpec):

@@ -44,7 +44,7 @@ class RigidSpline(eqx.Module):
         loads = jnp.concatenate([p_k[:, :3], moments], axis=1)
         return jnp.zeros((n_grids, 6), dtype=p_k.dtype).at[self.grid].add(loads)
 
-    def matrix(self, n_grids: int) -> Float[Array, "6K 6N"]:
+    def matrix(self, n_grids: int) -> Float[Array, "kdof dof"]:
         """Dense `T_kg` with `u_k = T_kg u_g` (and `P_g = T_kg' P_k`)."""
         k = self.grid.shape[0]
         block = jnp.concatenate(

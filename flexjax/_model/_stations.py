@@ -11,6 +11,8 @@ with undeformed grid positions `r_i` (linear structure). Components are
 axes (identity: body axes).
 """
 
+from collections.abc import Sequence
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -54,8 +56,8 @@ class Stations(eqx.Module):
 
 
 def stations_from_cuts(
-    n_grids: int, connectivity: np.ndarray, positions: np.ndarray, cuts: list[tuple[str, int]], root: int,
-    axes: np.ndarray | None = None,
+    n_grids: int, connectivity: np.ndarray, positions: np.ndarray, cuts: Sequence[tuple[str, int | np.integer]],
+    root: int | np.integer, axes: np.ndarray | None = None,
 ) -> Stations:
     """Stations cutting the element graph.
 

@@ -4,7 +4,7 @@ Axes and units, used everywhere in flexjax: body axes x forward, y starboard,
 z down; SI units (m, kg, s, N, rad).
 
 One mass element per grid, as a CONM2 card: mass `m_i`, offset `s_i` from the
-grid to the element's own c.g., inertia `J_i` about that c.g. (seed, assumption
+grid to the element's own c.g., inertia `J_i` about that c.g. ([R], assumption
 1 and fig. 1). Several cards on one grid are combined exactly with
 `combine_mass_elements` before a `Structure` is built.
 """
@@ -93,7 +93,7 @@ class Structure(eqx.Module):
 
     def translated(self, shift: Float[Array, "3"]) -> "Structure":
         """The same structure with grid positions `r_i + shift`."""
-        return eqx.tree_at(lambda s: s.position, self, self.position + shift)
+        return eqx.tree_at(lambda s: s.position, self, self.position + jnp.asarray(shift)[None, :])
 
 
 @eqx.filter_jit
@@ -124,8 +124,8 @@ def combine_mass_elements(
     return m, jnp.where(m[:, None] > 0, cg - grid_position, 0.0), inertia
 
 
-def mass_matrix(structure: Structure) -> Float[Array, "6N 6N"]:
-    """Block-diagonal grid mass matrix `M_gg` (seed section II.B).
+def mass_matrix(structure: Structure) -> Float[Array, "dof dof"]:
+    """Block-diagonal grid mass matrix `M_gg` ([R] section II.B).
 
     Per grid, with DOFs (T1 T2 T3 R1 R2 R3):
 
@@ -134,7 +134,7 @@ def mass_matrix(structure: Structure) -> Float[Array, "6N 6N"]:
     """
     m, s, j = structure.mass, structure.mass_offset, structure.inertia
     sk = skew(s)
-    eye = jnp.eye(3, dtype=s.dtype)
+    eye = jnp.eye(3, dtype=s.dtype)[None]
     top = jnp.concatenate([m[:, None, None] * eye, -m[:, None, None] * sk], axis=2)
     jg = j + m[:, None, None] * jnp.swapaxes(sk, 1, 2) @ sk
     bottom = jnp.concatenate([m[:, None, None] * sk, jg], axis=2)
@@ -146,7 +146,7 @@ def mass_matrix(structure: Structure) -> Float[Array, "6N 6N"]:
 
 def rigid_body_modes(structure: Structure) -> Float[Array, "N 6 6"]:
     """Rigid-body modes `Phi_gR` per grid: unit translations and rotations about
-    the body-frame origin (seed eq. 27), built from geometry.
+    the body-frame origin ([R] eq. 27), built from geometry.
 
     Grid `i`, rigid DOF `(x, y, z, rx, ry, rz)`:
     translation `[I, -sk(r_i)]`, rotation `[0, I]`.
@@ -164,14 +164,14 @@ class AbstractStiffness(eqx.Module):
     """Interface of stiffness data: anything that assembles a grid stiffness."""
 
     @abc.abstractmethod
-    def matrix(self, n_grids: int) -> Float[Array, "6N 6N"]:
+    def matrix(self, n_grids: int) -> Float[Array, "dof dof"]:
         """Grid stiffness matrix `K_gg` [N/m, N, N m/rad] in body axes."""
 
 
 class DenseStiffness(AbstractStiffness):
     """A given dense grid stiffness matrix `K_gg`, `(6N, 6N)`, symmetric."""
 
-    K_gg: Float[Array, "6N 6N"]
+    K_gg: Float[Array, "dof dof"]
 
     def __check_init__(self):
         a, b = self.K_gg.shape
@@ -180,7 +180,7 @@ class DenseStiffness(AbstractStiffness):
                 f"stiffness/K_gg has shape {self.K_gg.shape}, expected (6N, 6N)"
             )
 
-    def matrix(self, n_grids: int) -> Float[Array, "6N 6N"]:
+    def matrix(self, n_grids: int) -> Float[Array, "dof dof"]:
         if self.K_gg.shape[0] != 6 * n_grids:
             raise ModelError(
                 f"stiffness/K_gg has shape {self.K_gg.shape}, expected "
@@ -233,8 +233,8 @@ class ElementStiffness(AbstractStiffness):
     def n_elements(self) -> int:
         return self.connectivity.shape[0]
 
-    def matrix(self, n_grids: int) -> Float[Array, "6N 6N"]:
-        dofs = (6 * self.connectivity[:, :, None] + jnp.arange(6)).reshape(-1, 12)
+    def matrix(self, n_grids: int) -> Float[Array, "dof dof"]:
+        dofs = (6 * self.connectivity[:, :, None] + jnp.arange(6)[None, None, :]).reshape(-1, 12)
         k = jnp.zeros((6 * n_grids, 6 * n_grids), dtype=self.matrices.dtype)
         contributions = self.scale[:, None, None] * self.matrices
         return k.at[dofs[:, :, None], dofs[:, None, :]].add(contributions)

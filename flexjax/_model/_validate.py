@@ -122,4 +122,10 @@ def validate_model(model: Model) -> Model:
             )
     elif isinstance(k, DenseStiffness):
         _symmetric("stiffness/K_gg", _finite("stiffness/K_gg", k.K_gg))
+    if model.control_setup is not None:
+        unknown = [g for g in model.control_setup.engine_grids if g not in set(grid_id.tolist())]
+        if unknown:
+            raise ModelError(
+                f"control_setup/engine_grids names grid id {unknown[0]}, which is not in structure/grid_id"
+            )
     return model

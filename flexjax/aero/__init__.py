@@ -1,34 +1,32 @@
 """Aerodynamics: panels, influence coefficients (panelaero), splines, gusts."""
 
-from ._aic import aerogrid as aerogrid, dlm_aic as dlm_aic, vlm_aic as vlm_aic
+from .._model._aero import AeroModel as AeroModel, AICTable as AICTable
 from .._model._panels import (
     ControlSurfaceSpec as ControlSurfaceSpec,
     PanelGrid as PanelGrid,
     SurfaceSpec as SurfaceSpec,
     build_panels as build_panels,
 )
+from .._model._spline import RigidSpline as RigidSpline, rigid_spline as rigid_spline
+from ._aic import aerogrid as aerogrid, dlm_aic as dlm_aic, vlm_aic as vlm_aic, with_aic as with_aic
 from ._atmosphere import Atmosphere as Atmosphere, isa as isa
-from ._gust import (
-    OneMinusCosineGust as OneMinusCosineGust,
-    design_gust_velocity as design_gust_velocity,
-    flight_profile_alleviation as flight_profile_alleviation,
-    reference_gust_velocity_eas as reference_gust_velocity_eas,
-)
-from .._model._aero import AICTable as AICTable, AeroModel as AeroModel
-from ._aic import with_aic as with_aic
+from ._corrections import CoefficientCorrection as CoefficientCorrection
 from ._forces import (
     AeroSystem as AeroSystem,
     QuasiSteadyAerodynamics as QuasiSteadyAerodynamics,
     Thrust as Thrust,
     UnsteadyAerodynamics as UnsteadyAerodynamics,
 )
+from ._gust import (
+    OneMinusCosineGust as OneMinusCosineGust,
+    design_gust_velocity as design_gust_velocity,
+    flight_profile_alleviation as flight_profile_alleviation,
+    reference_gust_velocity_eas as reference_gust_velocity_eas,
+)
+from ._model_rfa import fit_model_rfa as fit_model_rfa, nodal_pressure_matrix as nodal_pressure_matrix
 from ._rfa import (
     RationalApproximation as RationalApproximation,
     default_poles as default_poles,
     default_reduced_frequencies as default_reduced_frequencies,
-    fit_model_rfa as fit_model_rfa,
     fit_rfa as fit_rfa,
-    nodal_pressure_matrix as nodal_pressure_matrix,
 )
-from .._model._spline import RigidSpline as RigidSpline, rigid_spline as rigid_spline
-from ._corrections import CoefficientCorrection as CoefficientCorrection

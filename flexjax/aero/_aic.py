@@ -17,6 +17,7 @@ import equinox as eqx
 import numpy as np
 
 from .._model._aero import AICTable
+from .._model._model import Model
 from .._model._panels import PanelGrid
 
 _TO_AERO = np.array([-1.0, 1.0, -1.0])
@@ -71,7 +72,7 @@ def dlm_aic(panels: PanelGrid, mach: float, k_per_m) -> np.ndarray:
     return q[0]
 
 
-def with_aic(model, mach: float, k_per_m):
+def with_aic(model: Model, mach: float, k_per_m) -> Model:
     """The model with DLM influence matrices at `mach` and `k_per_m` [1/m]
     computed (panelaero) and cached in `model.aero.aic`, so that
     `save_model` stores them and `fit_model_rfa` reuses them."""

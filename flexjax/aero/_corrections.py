@@ -1,6 +1,6 @@
 """Aerodynamic corrections from a database (CFD, wind tunnel, flight test).
 
-The seed corrects the panel-method forces with measured or computed data,
+[R] (section IV) corrects the panel-method forces with measured or computed data,
 including nonlinear terms such as alpha*beta or beta^2. Here a correction is
 a set of increments of the body-axis force and moment coefficients
 `[C_X, C_Y, C_Z, C_l, C_m, C_n]`, each a polynomial in angle of attack
@@ -23,11 +23,12 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from .._forcing import AbstractLoads, generalized_from_nodal
+from .._forcing import AbstractStatelessLoads, generalized_from_nodal
+from .._model._model import Model
 from ._atmosphere import isa
 
 
-class CoefficientCorrection(AbstractLoads):
+class CoefficientCorrection(AbstractStatelessLoads):
     """Polynomial coefficient increments (see module docs).
 
     **Arguments:**
@@ -51,7 +52,7 @@ class CoefficientCorrection(AbstractLoads):
     density: Float[Array, ""]
     controls: Callable | None = None
 
-    def __init__(self, exponents, coefficients, mach_table, mach, model, reference_point,
+    def __init__(self, exponents, coefficients, mach_table, mach, model: Model, reference_point,
                  altitude_m=0.0, controls=None):
         exponents = np.asarray(exponents, dtype=np.int64)
         coefficients = np.asarray(coefficients, dtype=float)

@@ -11,11 +11,12 @@ normal over the airspeed `U = |V|`), linear in the small quantities:
 
 `Delta cp = Q_jj w`, panel forces `q A_j Delta cp_j n_j` at the 1/4-chord
 load points with `q = rho U^2 / 2`, tilted to be normal to the airflow
-(`n_j - (n_j.V) V / U^2`, Kutta-Joukowski; without it, lift at incidence has
-no forward component and trim thrust balances the weight's component along x), carried to the grids by the spline and
-projected on the rigid-body and elastic modes by one dense matrix `G`
-(seed eq. 27, 57). Everything is precomputed in `AeroSystem`; the vector
-field only does matrix products.
+(`n_j - (n_j.V) V / U^2`, Kutta-Joukowski; without it, lift at incidence
+has no forward component and trim thrust balances the weight's component
+along x), carried to the grids by the spline and projected on the
+rigid-body and elastic modes by one dense matrix `G` ([R] eq. 27, 57;
+theory §8). Everything is precomputed in `AeroSystem`; the vector field
+only does matrix products.
 """
 
 from collections.abc import Callable
@@ -26,13 +27,14 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
+from .._forcing import AbstractLoads, AbstractStatelessLoads, GeneralizedLoads, generalized_from_nodal
 from .._geometry import LEVI_CIVITA
-from .._forcing import AbstractLoads, GeneralizedLoads, generalized_from_nodal
+from .._model._model import Model
+from .._model._spline import RigidSpline
 from ._aic import vlm_aic
 from ._atmosphere import isa
 from ._gust import OneMinusCosineGust
 from ._rfa import RationalApproximation
-from .._model._spline import RigidSpline
 
 
 def _point_modes(spline: RigidSpline, shapes) -> tuple[Float[Array, "K 3 n"], Float[Array, "K 3 n"]]:
@@ -51,7 +53,8 @@ class AeroSystem(eqx.Module):
     `GQ = G Q`: generalised force per unit normalwash;
     `normal`, `control_point (P, 3)`; `theta_j`, `u_j (P, 3, n)`: rotation and
     translation of the control points per unit modal coordinate;
-    `control_rotation (C, P, 3)`: `h_c x n_j` on the surface's panels.
+    `control_rotation (C, P, 3)`: `h_c x n_j` on the surface's panels, in
+    the order of `control_names`.
     """
 
     Q: Float[Array, "P P"]
@@ -69,9 +72,11 @@ class AeroSystem(eqx.Module):
     r_load: Float[Array, "P 3"]
     u_load: Float[Array, "P 3 n"]
     mach: Float[Array, ""]
+    control_names: tuple[str, ...] = eqx.field(static=True)
 
     @classmethod
-    def from_model(cls, model, mach: float, Q: np.ndarray | None = None) -> "AeroSystem":
+    def from_model(cls, model: Model, mach: float | Float[Array, ""],
+                   Q: np.ndarray | Float[Array, "P P"] | None = None) -> "AeroSystem":
         if model.aero is None:
             raise ValueError(f"model {model.name!r} has no aerodynamic panels (model.aero is None)")
         aero, shapes = model.aero, model.modes.shapes
@@ -94,7 +99,7 @@ class AeroSystem(eqx.Module):
         return cls(Q, G, G @ Q, panels.normal, panels.control_point, theta_j, u_j,
                    rotation, jnp.einsum("pk,pka->pa", panels.normal, u_j),
                    jnp.cross(panels.control_point, panels.normal), aero.load, panels.area,
-                   r_load, trans_l, jnp.asarray(mach, dtype=float))
+                   r_load, trans_l, jnp.asarray(mach, dtype=float), panels.control_names)
 
     def lift_tilt(self, dynamic_pressure, cp, V) -> Float[Array, " k"]:
         """Generalised force of the tilt of each panel force from its normal to
@@ -111,7 +116,7 @@ class AeroSystem(eqx.Module):
     def panel_forces(self, dynamic_pressure, cp, V) -> Float[Array, "P 3"]:
         """Panel forces at the load points, tilt included [N]."""
         a = dynamic_pressure * self.area * cp
-        return a[:, None] * (self.normal - (self.normal @ V)[:, None] * V / jnp.sum(V**2))
+        return a[:, None] * (self.normal - (self.normal @ V)[:, None] * V[None, :] / jnp.sum(V**2))
 
     def _tilt(self, eta, deflection):
         """Rotation of each panel normal by elastic rotation and controls."""
@@ -122,7 +127,7 @@ class AeroSystem(eqx.Module):
         """`w_j` [-] (see module docs); `deflection (C,)` [rad], `wind (P, 3)` [m/s]."""
         U = jnp.linalg.norm(V)
         num = (
-            jnp.sum(self.normal * (wind - V), axis=1) - self.r_cross_n @ Omega
+            jnp.sum(self.normal * (wind - V[None, :]), axis=1) - self.r_cross_n @ Omega
             - self.n_dot_u @ eta_dot - self._tilt(eta, deflection) @ V
         )
         return num / U
@@ -132,7 +137,7 @@ class AeroSystem(eqx.Module):
         `a = (V_dot, Omega_dot, eta_ddot)` and the rest, both analytic."""
         U = jnp.linalg.norm(V)
         w = self.normalwash(V, Omega, eta, eta_dot, deflection, wind)
-        dw_dV = (-self.normal - self._tilt(eta, deflection)) / U - w[:, None] * V / U**2
+        dw_dV = (-self.normal - self._tilt(eta, deflection)) / U - w[:, None] * V[None, :] / U**2
         W = jnp.concatenate([dw_dV, -self.r_cross_n / U, -self.n_dot_u / U], axis=1)
         theta_rate = jnp.einsum("pka,a->pk", self.theta_j, eta_dot)
         tilt_rate = jnp.cross(theta_rate, self.normal) + jnp.einsum(
@@ -141,11 +146,7 @@ class AeroSystem(eqx.Module):
         return w, W, rest
 
 
-def _no_controls(t, state):
-    return None
-
-
-class QuasiSteadyAerodynamics(AbstractLoads):
+class QuasiSteadyAerodynamics(AbstractStatelessLoads):
     """Quasi-steady (k = 0) panel aerodynamics: `Delta cp = Q_jj(0) w`.
 
     **Arguments:**
@@ -296,7 +297,7 @@ class UnsteadyAerodynamics(AbstractLoads):
         return -decay + jnp.einsum("lkp,p->lk", self.rfa.A, w_dot)
 
 
-class Thrust(AbstractLoads):
+class Thrust(AbstractStatelessLoads):
     """Engine thrust at grids: `force (E, 3)` [N] body axes at grid rows
     `grid (E,)`, scaled by `throttle(t, state) -> (E,)` if given."""
 

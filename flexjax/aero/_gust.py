@@ -95,4 +95,5 @@ class OneMinusCosineGust(eqx.Module):
         du = jnp.where(
             inside, 0.5 * self.velocity * jnp.sin(arg) * jnp.pi / self.gradient_m * self.airspeed, 0.0
         )
-        return u[:, None] * self.direction, du[:, None] * self.direction
+        direction = self.direction[None, :]
+        return u[:, None] * direction, du[:, None] * direction

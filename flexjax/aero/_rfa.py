@@ -14,8 +14,10 @@ normalwash,
     F / q = A0 w + A1 (b / U) w_dot + sum_l x_l,
     x_l_dot = -(U / b) beta_l x_l + A_l w_dot,
 
-so the lag states `x_l` (one vector of 6 + n per pole) are counted per
-generalised coordinate, while the input stays panel-wise, a gust with each
+so the lag states `x_l` are one vector per pole of the rows of `H`: 6 + n
+for the generalised form above (`fit_model_rfa`), 6N for the nodal form
+(`fit_model_rfa(..., nodal=True)`, rows `T_g Q_jj(k)` at the grid DOFs, for
+force summation; theory §8). The input stays panel-wise, a gust with each
 panel's own penetration delay included. The panel-input matrix contains the
 wake delays between surfaces (wing to tail), which are not rational: expect to
 need 10-16 poles for a 2 % fit up to reduced frequency 1; `fit_rfa` reports
@@ -90,50 +92,3 @@ def fit_rfa(
 def default_reduced_frequencies(k_max: float = 1.2, n: int = 14) -> np.ndarray:
     """0 and `n` reduced frequencies spread geometrically up to `k_max`."""
     return np.concatenate([[0.0], np.geomspace(0.01 * k_max, k_max, n)])
-
-
-def nodal_pressure_matrix(model) -> np.ndarray:
-    """Grid loads per unit Delta cp and unit dynamic pressure, `(6N, P)`: the
-    panel force `A_j n_j` at the load point, carried by the rigid-arm spline."""
-    panels, spline = model.aero.panels, model.aero.load
-    force = np.asarray(panels.area)[:, None] * np.asarray(panels.normal)
-    moment = np.cross(np.asarray(spline.arm), force)
-    T = np.zeros((model.n_grids, 6, panels.n_panels))
-    cols = np.arange(panels.n_panels)
-    grid = np.asarray(spline.grid)
-    T[grid, :3, cols] = force
-    T[grid, 3:, cols] = moment
-    return T.reshape(6 * model.n_grids, panels.n_panels)
-
-
-def fit_model_rfa(model, system, *, k_reduced=None, n_poles: int = 14, Q_k=None,
-                  nodal: bool = False) -> RationalApproximation:
-    """Fit the RFA of `H(k) = G Q_jj(k)` for a model's `AeroSystem`.
-
-    With `nodal=True` the rows are the grid loads `T_g Q_jj(k)` (6N rows)
-    instead: lag states per grid DOF, needed to recover nodal (and station)
-    loads with unsteady aerodynamics; the generalised forces are their exact
-    projections (`G = Phi' T_g`, and least squares is linear).
-
-    The DLM influence matrices `Q_jj(k)` (K, P, P) at `k = k_reduced / b`
-    (b = half the reference chord) are taken from `Q_k`, else from the
-    model's cache (`flexjax.aero.with_aic`), else computed with panelaero.
-    """
-    from ._aic import dlm_aic
-
-    b = 0.5 * model.aero.chord_m
-    k_reduced = default_reduced_frequencies() if k_reduced is None else np.asarray(k_reduced, float)
-    if Q_k is None:
-        Q_k = model.aero.find_aic(float(system.mach), k_reduced / b)
-    if Q_k is None:
-        Q_k = dlm_aic(model.aero.panels, float(system.mach), k_reduced / b)
-    rows = nodal_pressure_matrix(model) if nodal else np.asarray(system.G)
-    H = np.einsum("hp,kpq->khq", rows, Q_k)
-    rfa = fit_rfa(H, k_reduced, b, n_poles=n_poles)
-    if not nodal:
-        return rfa
-    from .._model._structure import rigid_body_modes
-
-    phi = jnp.concatenate([rigid_body_modes(model.structure), model.modes.shapes], axis=2)
-    return eqx.tree_at(lambda r: r.projection, rfa, phi.reshape(6 * model.n_grids, -1).T,
-                       is_leaf=lambda x: x is None)

@@ -1,6 +1,8 @@
-"""Load cases: equinox Modules that define the initial state and loads."""
+"""Load cases: the operating point (`FlightCondition`), trim, and equinox
+Modules that define a case's initial state and loads."""
 
 from .._dynamics._case import AbstractCase as AbstractCase
+from ._condition import FlightCondition as FlightCondition
 from ._free_flight import FreeFlight as FreeFlight
 from ._maneuvers import (
     ControlSchedule as ControlSchedule,
@@ -10,3 +12,4 @@ from ._maneuvers import (
     roll_maneuver as roll_maneuver,
     yaw_maneuver as yaw_maneuver,
 )
+from ._trim import Trim as Trim, TrimError as TrimError, trim as trim

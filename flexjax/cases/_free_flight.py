@@ -4,11 +4,11 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from .._dynamics._case import AbstractCase
 from .._dynamics._eom import STANDARD_GRAVITY, EOMSystem
 from .._forcing import AbstractLoads, NoLoads
 from .._kinematics import quaternion_from_euler
 from .._state import State
-from .._dynamics._case import AbstractCase
 
 _f64 = lambda x: jnp.asarray(x, dtype=float)
 
@@ -22,11 +22,14 @@ class FreeFlight(AbstractCase):
     - `V0`: initial inertial velocity of the origin, body axes [m/s].
     - `Omega0`: initial angular velocity, body axes [rad/s].
     - `eta0`, `eta_dot0`: initial modal coordinates and rates.
-    - `t_end`: duration [s].
-    - `gravity`: include gravity (9.80665 m/s^2).
+    - `t_end`: duration [s] (stored as the field `duration`).
+    - `gravity`: include gravity, 9.80665 m/s^2 (stored as the static field
+      `with_gravity`; the `gravity` property gives the value).
     - `euler0`: initial attitude (phi, theta, psi) [rad].
     - `position0`: initial position of the origin, earth axes [m].
-    - `external`: an `AbstractLoads` model (e.g. `NodalLoads`).
+    - `external`: an `AbstractLoads` model (e.g. `NodalLoads`); none by default.
+
+    A free flight carries no model: fly it with `simulate(model, case)`.
     """
 
     V0: Float[Array, "3"] = eqx.field(converter=_f64)
@@ -78,3 +81,11 @@ class FreeFlight(AbstractCase):
     @property
     def loads(self) -> AbstractLoads:
         return self.external
+
+    @property
+    def system(self) -> None:
+        return None
+
+    @property
+    def name(self) -> str:
+        return "free_flight"

@@ -3,13 +3,15 @@
 A `Maneuver` flies from a `Trim` with control commands given as plain data
 (a piecewise-linear `ControlSchedule` of deflection increments on the trim
 deflections), quasi-steady or unsteady (RFA) aerodynamics, the trim thrust,
-optional gust and extra loads (e.g. an aerodynamic correction table).
+an optional gust and the condition's extra loads (e.g. an aerodynamic
+correction table). The surfaces each command moves come from the model's
+`ControlSetup`, never from names assumed here.
 Constructors: `roll_maneuver` (25.349), `checked_pitch_maneuver` (25.331(c)),
 `yaw_maneuver` (25.351), `gust_encounter` (25.341(a)).
 
 Deflection signs (`flexjax.aero`): trailing edge down positive on horizontal
-surfaces, trailing edge to port on the rudder. A roll command `+1` (roll to
-starboard) moves the right ailerons trailing edge up and the left down.
+surfaces, trailing edge to port on the rudder. A roll command `+1` rolls to
+starboard (right ailerons trailing edge up, left down).
 """
 
 
@@ -19,12 +21,13 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from .._forcing import AbstractLoads, SumOfLoads
-from ._trim import Trim
-from ..aero._gust import OneMinusCosineGust, design_gust_velocity
-from ..aero._forces import AeroSystem, QuasiSteadyAerodynamics, UnsteadyAerodynamics
-from ..aero._rfa import RationalApproximation
 from .._dynamics._case import AbstractCase
+from .._dynamics._eom import STANDARD_GRAVITY, EOMSystem
+from .._forcing import AbstractLoads, SumOfLoads
+from ..aero._forces import AeroSystem, QuasiSteadyAerodynamics, UnsteadyAerodynamics
+from ..aero._gust import OneMinusCosineGust, design_gust_velocity
+from ..aero._rfa import RationalApproximation
+from ._trim import Trim
 
 
 class ControlSchedule(eqx.Module):
@@ -47,20 +50,26 @@ class ControlSchedule(eqx.Module):
 
 
 class Maneuver(AbstractCase):
-    """A flight from `trim` with scheduled controls (see module docs).
+    """A flight from `trim` with scheduled controls (see module docs), on
+    the trim's own condition: its model, aerodynamics and extra loads.
 
-    `rfa = None` flies quasi-steady aerodynamics (k = 0), else unsteady.
+    `rfa = None` flies quasi-steady aerodynamics (k = 0), else unsteady with
+    that rational approximation (fitted for the same model and Mach number).
     """
 
     trim: Trim
     schedule: ControlSchedule
-    aero_system: AeroSystem
     duration: Float[Array, ""] = eqx.field(converter=lambda x: jnp.asarray(x, dtype=float))
     rfa: RationalApproximation | None = None
     gust: OneMinusCosineGust | None = None
-    extra: AbstractLoads | None = None
     label: str = eqx.field(static=True, default="maneuver")
-    g: Float[Array, ""] = eqx.field(converter=lambda x: jnp.asarray(x, dtype=float), default=9.80665)
+    g: Float[Array, ""] = eqx.field(converter=lambda x: jnp.asarray(x, dtype=float), default=STANDARD_GRAVITY)
+
+    def __check_init__(self):
+        n_controls = self.trim.controls.shape[-1]
+        if self.schedule.values.shape[-1] != n_controls:
+            raise ValueError(f"Maneuver {self.label!r}: the schedule has {self.schedule.values.shape[-1]} control "
+                             f"columns, the trim's aerodynamics {n_controls} surfaces")
 
     def controls(self, t, state=None) -> Float[Array, " C"]:
         """Control deflections [rad] at time t: trim plus schedule."""
@@ -68,6 +77,14 @@ class Maneuver(AbstractCase):
 
     def initial_state(self, system):
         return self.trim.state
+
+    @property
+    def aero_system(self) -> AeroSystem:
+        return self.trim.condition.aero
+
+    @property
+    def system(self) -> EOMSystem:
+        return self.trim.condition.eom
 
     @property
     def t_end(self):
@@ -79,81 +96,86 @@ class Maneuver(AbstractCase):
 
     @property
     def aerodynamics(self) -> AbstractLoads:
+        c = self.trim.condition
         if self.rfa is None:
-            return QuasiSteadyAerodynamics(self.aero_system, self.trim.altitude_m, self.controls, self.gust)
-        return UnsteadyAerodynamics(self.aero_system, self.rfa, self.trim.altitude_m, self.controls, self.gust)
+            return QuasiSteadyAerodynamics(c.aero, c.altitude_m, self.controls, self.gust)
+        return UnsteadyAerodynamics(c.aero, self.rfa, c.altitude_m, self.controls, self.gust)
 
     @property
     def loads(self) -> AbstractLoads:
-        parts = (self.aerodynamics, self.trim.thrust_loads())
-        return SumOfLoads(parts + (() if self.extra is None else (self.extra,)))
+        extra = self.trim.condition.extra_loads
+        return SumOfLoads((self.aerodynamics, self.trim.thrust_loads()) + (() if extra is None else (extra,)))
 
     @property
     def name(self) -> str:
         return self.label
 
 
-def _schedule(names, times, commands: dict[str, np.ndarray]) -> ControlSchedule:
+def _schedule(trim: Trim, times, commands: dict[str, np.ndarray]) -> ControlSchedule:
+    """Schedule of commands ("pitch", "roll", "yaw") [rad] through the
+    model's `ControlSetup` gains."""
+    condition = trim.condition
+    setup, names = condition.model.control_setup, condition.aero.control_names
     values = np.zeros((len(times), len(names)))
-    for surface, profile in commands.items():
-        if surface not in names:
-            raise ValueError(f"no control surface {surface!r}; the model has {names}")
-        values[:, names.index(surface)] = profile
+    for command, profile in commands.items():
+        if setup is None:
+            raise ValueError(f"model {condition.model.name!r} has no ControlSetup: no {command} surfaces to move")
+        values += np.asarray(profile, float)[:, None] * setup.gains(command, names)[None, :]
     return ControlSchedule(np.asarray(times, float), values)
 
 
-def roll_maneuver(trim: Trim, aero_system: AeroSystem, names, *, aileron_deg: float = 15.0,
-                  duration: float = 6.0, label: str = "roll", **kwargs) -> Maneuver:
-    """CS/FAR 25.349(a) rolling maneuver as flown in the seed: from the trim
-    (the seed: a 1.67 g pull-up) the ailerons roll the aircraft to starboard
-    (ramp 0.5-1.0 s, hold) to reach a high roll rate near 3.5 s, then full
-    opposite aileron (3.5-4.0 s, hold to 4.5 s) for a high roll acceleration,
-    then neutral by 5 s. Inboard and outboard ailerons move together."""
+def roll_maneuver(trim: Trim, *, aileron_deg: float = 15.0, duration: float = 6.0, label: str = "roll",
+                  **kwargs) -> Maneuver:
+    """CS/FAR 25.349(a) rolling maneuver as flown in [R] section V: from the
+    trim (there a 1.67 g pull-up) the roll surfaces of the model's
+    `ControlSetup` roll the aircraft to starboard (`aileron_deg` of roll
+    command, ramp 0.5-1.0 s, hold) to reach a high roll rate near 3.5 s,
+    then full opposite command (3.5-4.0 s, hold to 4.5 s) for a high roll
+    acceleration, then neutral by 5 s."""
     times = [0.0, 0.5, 1.0, 3.5, 4.0, 4.5, 5.0, max(duration, 5.0)]
     roll = np.radians(aileron_deg) * np.array([0, 0, 1, 1, -1, -1, 0, 0.0])
-    commands = {}
-    for s in names:
-        if s.startswith("aileron_"):
-            commands[s] = -roll if s.endswith("_right") else roll
-    return Maneuver(trim, _schedule(names, times, commands), aero_system, duration, label=label, **kwargs)
+    return Maneuver(trim, _schedule(trim, times, {"roll": roll}), duration, label=label, **kwargs)
 
 
-def checked_pitch_maneuver(trim: Trim, aero_system: AeroSystem, names, *, elevator_deg: float = 8.0,
-                           duration: float = 5.0, label: str = "checked_pitch", **kwargs) -> Maneuver:
-    """CS/FAR 25.331(c)(2) checked maneuver: elevator nose-up (trailing edge
-    up) ramped in 0.2-0.7 s, held to 1.5 s, checked by an opposite deflection
-    of half the amplitude (1.5-2.3 s), neutral by 3 s."""
+def checked_pitch_maneuver(trim: Trim, *, elevator_deg: float = 8.0, duration: float = 5.0,
+                           label: str = "checked_pitch", **kwargs) -> Maneuver:
+    """CS/FAR 25.331(c)(2) checked maneuver: pitch command nose-up (elevator
+    trailing edge up by `elevator_deg`) ramped in 0.2-0.7 s, held to 1.5 s,
+    checked by an opposite command of half the amplitude (1.5-2.3 s),
+    neutral by 3 s."""
     times = [0.0, 0.2, 0.7, 1.5, 2.3, 3.0, max(duration, 3.0)]
     pitch = -np.radians(elevator_deg) * np.array([0, 0, 1, 1, -0.5, 0, 0.0])
-    commands = {s: pitch for s in names if s.startswith("elevator_")}
-    return Maneuver(trim, _schedule(names, times, commands), aero_system, duration, label=label, **kwargs)
+    return Maneuver(trim, _schedule(trim, times, {"pitch": pitch}), duration, label=label, **kwargs)
 
 
-def yaw_maneuver(trim: Trim, aero_system: AeroSystem, names, *, rudder_deg: float = 10.0,
-                 duration: float = 8.0, label: str = "yaw", **kwargs) -> Maneuver:
-    """CS/FAR 25.351(a): sudden rudder to the maximum (0.2-0.5 s, trailing edge
-    to port: nose left), held through the overswing sideslip and the steady
-    sideslip (to 5 s), then suddenly back to neutral (5.0-5.3 s)."""
+def yaw_maneuver(trim: Trim, *, rudder_deg: float = 10.0, duration: float = 8.0, label: str = "yaw",
+                 **kwargs) -> Maneuver:
+    """CS/FAR 25.351(a): sudden yaw command to `rudder_deg` (0.2-0.5 s,
+    rudder trailing edge to port: nose left), held through the overswing
+    sideslip and the steady sideslip (to 5 s), then suddenly back to neutral
+    (5.0-5.3 s)."""
     times = [0.0, 0.2, 0.5, 5.0, 5.3, max(duration, 5.3)]
     yaw = np.radians(rudder_deg) * np.array([0, 0, 1, 1, 0, 0.0])
-    return Maneuver(trim, _schedule(names, times, {"rudder": yaw}), aero_system, duration, label=label, **kwargs)
+    return Maneuver(trim, _schedule(trim, times, {"yaw": yaw}), duration, label=label, **kwargs)
 
 
-def gust_encounter(trim: Trim, aero_system: AeroSystem, names, *, gradient_m: float, lateral: bool = False,
-                   negative: bool = False, alleviation: float = 1.0, lead_m: float = 10.0,
-                   duration: float | None = None, label: str | None = None, **kwargs) -> Maneuver:
+def gust_encounter(trim: Trim, *, gradient_m: float, lateral: bool = False, negative: bool = False,
+                   alleviation: float = 1.0, lead_m: float = 10.0, duration: float | None = None,
+                   label: str | None = None, **kwargs) -> Maneuver:
     """CS/FAR 25.341(a) discrete 1-cos gust from the trim, controls fixed:
     vertical (upward; `negative`: downward) or lateral (from starboard;
     `negative`: from port), gradient 9-107 m, design velocity
     `U_ref F_g (H/107)^(1/6)` at the trim altitude. The gust front is
     `lead_m` ahead of the foremost panel at t = 0."""
-    U = float(trim.airspeed)
+    condition = trim.condition
+    U = float(condition.airspeed)
     sign = -1.0 if negative else 1.0
     direction = (0.0, -sign, 0.0) if lateral else (0.0, 0.0, -sign)
-    x_front = float(jnp.max(aero_system.control_point[:, 0])) + lead_m
-    gust = OneMinusCosineGust(gradient_m, design_gust_velocity(gradient_m, trim.altitude_m, alleviation),
+    x_front = float(jnp.max(condition.aero.control_point[:, 0])) + lead_m
+    gust = OneMinusCosineGust(gradient_m, design_gust_velocity(gradient_m, condition.altitude_m, alleviation),
                               direction, x_front, U)
     duration = (lead_m + 2 * gradient_m + 60.0) / U + 1.0 if duration is None else duration
     label = label or f"gust_{'lateral' if lateral else 'vertical'}{'_neg' if negative else ''}_H{gradient_m:g}"
-    schedule = _schedule(names, [0.0, 1.0], {})
-    return Maneuver(trim, schedule, aero_system, duration, gust=gust, label=label, **kwargs)
+    n_controls = len(condition.aero.control_names)
+    schedule = ControlSchedule(np.array([0.0, 1.0]), np.zeros((2, n_controls)))
+    return Maneuver(trim, schedule, duration, gust=gust, label=label, **kwargs)

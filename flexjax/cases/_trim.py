@@ -1,13 +1,16 @@
-"""Trim: level flight and the steady symmetric pull-up at load factor n_z.
+"""Trim: level flight and the steady symmetric pull-up at load factor n_z
+(theory §6).
 
-Unknowns: angle of attack `alpha`, elevator deflection (both sides, trailing
-edge down positive), total thrust (along body x at the engines) and, for a
-flexible trim, the static elastic deformation `eta`. Flight path horizontal
-(theta = alpha), wings level, pitch rate `q = g (n_z - cos alpha) / (U cos
-alpha)` so that the load factor `n_z = (q U cos alpha + g cos theta) / g`
-is exactly the one asked for. The equations are the accelerations of the
-equations of motion (the chosen coupling, quasi-steady aerodynamics, gravity,
-thrust): `V_dot_x = V_dot_z = Omega_dot_y = 0` and `eta_ddot = 0`, solved by
+Unknowns: angle of attack `alpha`, the pitch command (the model's
+`ControlSetup.pitch` surfaces with their gains; for an elevator, its
+deflection, trailing edge down positive), total thrust (along body x at the
+`ControlSetup.engine_grids`) and, for a flexible trim, the static elastic
+deformation `eta`. Flight path horizontal (theta = alpha), wings level,
+pitch rate `q = g (n_z - cos alpha) / (U cos alpha)` so that the load factor
+`n_z = (q U cos alpha + g cos theta) / g` is exactly the one asked for. The
+equations are the accelerations of the equations of motion (the chosen
+coupling, quasi-steady aerodynamics, gravity, thrust, the condition's extra
+loads): `V_dot_x = V_dot_z = Omega_dot_y = 0` and `eta_ddot = 0`, solved by
 Newton's method (optimistix) with the exact Jacobian.
 """
 
@@ -17,17 +20,12 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import Array, Float
 
-from .._dynamics._eom import (
-    STANDARD_GRAVITY,
-    EOMSystem,
-    VectorFieldArgs,
-    get_coupling,
-    vector_field,
-)
+from .._dynamics._eom import STANDARD_GRAVITY, VectorFieldArgs, get_coupling, vector_field
 from .._forcing import SumOfLoads
 from .._kinematics import quaternion_from_euler
 from .._state import State
-from ..aero._forces import AeroSystem, QuasiSteadyAerodynamics, Thrust
+from ..aero._forces import QuasiSteadyAerodynamics, Thrust
+from ._condition import FlightCondition, check_trimmable
 
 
 class TrimError(RuntimeError):
@@ -37,84 +35,65 @@ class TrimError(RuntimeError):
 class Trim(eqx.Module):
     """A trimmed flight condition.
 
-    `state` (the initial state for a simulation), `alpha` [rad], `controls
-    (C,)` [rad] (every control surface; elevators at trim), `thrust_N`
-    (total), `engines` (grid rows), `airspeed` [m/s], `altitude_m`,
-    `load_factor` achieved, `residual` (max |acceleration residual|), `coupling`.
+    `condition` (the `FlightCondition` solved for: model, Mach, altitude,
+    load factor, aerodynamics), `state` (the initial state for a
+    simulation), `alpha` [rad], `pitch` the pitch command [rad], `controls
+    (C,)` [rad] (every control surface, in the order of
+    `condition.aero.control_names`), `thrust_N` (total), `load_factor`
+    achieved, `residual` (max |acceleration residual|), `coupling`.
     Numbers are arrays, so trims of one model stack along a case axis.
     """
 
+    condition: FlightCondition
     state: State
     alpha: Float[Array, ""]
+    pitch: Float[Array, ""]
     controls: Float[Array, " C"]
     thrust_N: Float[Array, ""]
-    engines: Float[Array, " E"]
-    airspeed: Float[Array, ""]
-    altitude_m: Float[Array, ""]
     load_factor: Float[Array, ""]
     residual: Float[Array, ""]
     coupling: str = eqx.field(static=True)
 
     def thrust_loads(self) -> Thrust:
-        return _engine_thrust(self.engines, self.thrust_N)
-
-
-def _engine_thrust(rows, thrust) -> Thrust:
-    """Total `thrust` [N] shared by the engines at grid `rows`, along body x."""
-    e = rows.shape[0]
-    return Thrust(rows, jnp.tile(jnp.stack([thrust / e, 0.0, 0.0]), (e, 1)))
-
-
-def _elevator_map(aero_system: AeroSystem, names, elevators) -> np.ndarray:
-    missing = [e for e in elevators if e not in names]
-    if missing:
-        raise ValueError(f"trim: no control surfaces {missing}; the model has {names}")
-    return np.array([1.0 if n in elevators else 0.0 for n in names])
+        """The trim thrust at the engine grids."""
+        return self.condition.thrust(self.thrust_N)
 
 
 def trim(
-    model,
-    aero_system: AeroSystem,
+    condition: FlightCondition,
     *,
-    airspeed: float,
-    altitude_m: float = 0.0,
-    load_factor: float = 1.0,
     coupling: str = "full",
     flexible: bool = True,
-    elevators: tuple[str, ...] = ("elevator_right", "elevator_left"),
-    engines: tuple[int, ...] = (4001, 4002, 4003, 4004),
-    elevator_limit_deg: float = 30.0,
+    pitch_limit_deg: float = 30.0,
     alpha_limit_deg: float = 15.0,
     max_thrust_N: float | None = None,
-    extra_loads=None,
-    eom_system: EOMSystem | None = None,
 ) -> Trim:
-    """Trim `model` at `airspeed` [m/s] and `altitude_m` in level flight
-    (`load_factor = 1`) or a steady symmetric pull-up (the seed: 1.67).
+    """Trim at `condition` in level flight (`load_factor = 1`) or a steady
+    symmetric pull-up (theory §6).
+
+    **Arguments:** the `FlightCondition`; `coupling` of the equations of
+    motion; `flexible` (solve for the static deformation too); the limits
+    of the pitch command, the angle of attack and the thrust
+    (`max_thrust_N` default: 40 % of the weight).
 
     **Raises:** `TrimError` if Newton's method does not converge, or the
-    solution needs more than the elevator, angle-of-attack or thrust limits
-    (`max_thrust_N` default: 40 % of the weight). `extra_loads`: further
-    steady load models in the balance, e.g. a drag correction
-    (`flexjax.models.transport_aero_correction`).
+    solution needs more than a limit; `ValueError` if the model has no
+    panels or no `ControlSetup`.
 
     Inside `jit` or `grad` use `trim_solution`, the same solve without the
     checks (its derivatives come from the implicit function theorem).
     """
-    eom = EOMSystem.from_model(model) if eom_system is None else eom_system
-    elevator = _elevator_map(aero_system, model.aero.panels.control_names, elevators)
-    tr, result = trim_solution(eom, aero_system, elevator=elevator, engine_rows=model.structure.index_of(list(engines)),
-                               airspeed=airspeed, altitude_m=altitude_m, load_factor=load_factor,
-                               coupling=coupling, flexible=flexible, extra_loads=extra_loads)
-    weight = float(eom.tensors.mass) * STANDARD_GRAVITY
-    res, alpha, thrust = float(tr.residual), float(tr.alpha), float(tr.thrust_N)
-    de = float(np.asarray(tr.controls)[np.argmax(elevator)])
-    where = f"n_z = {load_factor}, U = {float(airspeed)} m/s, altitude {altitude_m} m"
+    check_trimmable(condition)
+    tr, result = trim_solution(condition, coupling=coupling, flexible=flexible)
+    weight = float(condition.eom.tensors.mass) * STANDARD_GRAVITY
+    res, alpha, thrust, pitch = (float(x) for x in (tr.residual, tr.alpha, tr.thrust_N, tr.pitch))
+    where = (f"n_z = {float(condition.load_factor):g}, U = {float(condition.airspeed):.1f} m/s, "
+             f"altitude {float(condition.altitude_m):g} m")
     if result != optx.RESULTS.successful or not np.isfinite(res) or res > 1e-6:
         raise TrimError(f"trim did not converge at {where}: residual {res:.3e} ({optx.RESULTS[result]})")
     max_thrust = 0.4 * weight if max_thrust_N is None else max_thrust_N
     for value, limit, what in (
-        (np.degrees(de), elevator_limit_deg, "elevator [deg]"),
+        (np.degrees(pitch), pitch_limit_deg, "pitch control [deg]"),
         (np.degrees(alpha), alpha_limit_deg, "angle of attack [deg]"),
     ):
         if abs(value) > limit:
@@ -124,48 +103,36 @@ def trim(
     return tr
 
 
-def trim_solution(
-    eom: EOMSystem,
-    aero_system: AeroSystem,
-    *,
-    elevator: Float[Array, " C"],
-    engine_rows: Array,
-    airspeed: float,
-    altitude_m: float = 0.0,
-    load_factor: float = 1.0,
-    coupling: str = "full",
-    flexible: bool = True,
-    extra_loads=None,
-) -> tuple[Trim, optx.RESULTS]:
+def trim_solution(condition: FlightCondition, *, coupling: str = "full",
+                  flexible: bool = True) -> tuple[Trim, optx.RESULTS]:
     """The trim solve of `trim` as a traceable function: no Python control
     flow on values, no checks; everything that depends on mass and stiffness
-    comes from `eom` and `aero_system`, so derivatives with respect to them
-    flow (Newton's method is differentiated implicitly by optimistix).
-    `elevator (C,)`: 1 for the surfaces that trim, 0 else; `engine_rows`:
-    grid rows of the engines.
+    comes from the condition, so derivatives with respect to the model flow
+    (Newton's method is differentiated implicitly by optimistix).
 
     **Returns:** `(Trim, result)`, `result` optimistix's success flag.
     """
-    elevator, rows = jnp.asarray(elevator, dtype=float), jnp.asarray(engine_rows)
+    eom, pitch_gains = condition.eom, condition.pitch_gains
     n = eom.n_modes
     g = STANDARD_GRAVITY
     thrust_ref = 0.1 * eom.tensors.mass * g
-    U = float(airspeed)
+    U = condition.airspeed
+    load_factor = condition.load_factor
+    extra = () if condition.extra_loads is None else (condition.extra_loads,)
 
     def flight(x):
-        alpha, de, thrust, eta = x[0], x[1], x[2] * thrust_ref, x[3:] if flexible else jnp.zeros(n)
+        alpha, pitch, thrust, eta = x[0], x[1], x[2] * thrust_ref, x[3:] if flexible else jnp.zeros(n)
         q = g * (load_factor - jnp.cos(alpha)) / (U * jnp.cos(alpha))
-        V = U * jnp.stack([jnp.cos(alpha), 0.0, jnp.sin(alpha)])
-        state = State(jnp.zeros(3), quaternion_from_euler(jnp.stack([0.0, alpha, 0.0])), V,
-                      jnp.stack([0.0, q, 0.0]), eta, jnp.zeros(n))
-        controls = de * elevator
-        thrust_model = _engine_thrust(rows, thrust)
-        aero = QuasiSteadyAerodynamics(aero_system, altitude_m, controls=lambda t, y: controls)
-        parts = (aero, thrust_model) + (() if extra_loads is None else (extra_loads,))
-        return state, controls, thrust, SumOfLoads(parts)
+        zero = jnp.zeros_like(alpha)
+        V = U * jnp.stack([jnp.cos(alpha), zero, jnp.sin(alpha)])
+        state = State(jnp.zeros(3), quaternion_from_euler(jnp.stack([zero, alpha, zero])), V,
+                      jnp.stack([zero, q, zero]), eta, jnp.zeros(n))
+        controls = pitch * pitch_gains
+        aero = QuasiSteadyAerodynamics(condition.aero, condition.altitude_m, controls=lambda t, y: controls)
+        return state, pitch, controls, thrust, SumOfLoads((aero, condition.thrust(thrust)) + extra)
 
     def residual(x, args):
-        state, _, _, loads = flight(x)
+        state, _, _, _, loads = flight(x)
         d = vector_field(0.0, state, VectorFieldArgs(eom, get_coupling(coupling), loads, jnp.asarray(g)))
         r = jnp.stack([d.V[0], d.V[2], d.Omega[1] * U])
         return jnp.concatenate([r, d.eta_dot]) if flexible else r
@@ -174,9 +141,7 @@ def trim_solution(
     sol = optx.root_find(residual, optx.Newton(rtol=1e-11, atol=1e-9), x0, max_steps=50, throw=False)
     x = sol.value
     res = jnp.max(jnp.abs(residual(x, None)))
-    state, controls, thrust, _ = flight(x)
+    state, pitch, controls, thrust, _ = flight(x)
     alpha = x[0]
     n_achieved = (state.Omega[1] * U * jnp.cos(alpha) + g * jnp.cos(alpha)) / g
-    as_array = lambda x: jnp.asarray(x, dtype=float)
-    tr = Trim(state, alpha, controls, thrust, rows, as_array(U), as_array(altitude_m), n_achieved, res, coupling)
-    return tr, sol.result
+    return Trim(condition, state, alpha, pitch, controls, thrust, n_achieved, res, coupling), sol.result

@@ -1,115 +1,79 @@
-"""Loads recovery: force summation (coupled and conventional) and mode
-displacement (seed section III, eq. 46-56).
+"""Loads recovery: force summation and mode displacement (theory §9,
+[R] section III, eq. 46-56).
 
 Nodal loads `L_g (N, 6)` at the grids: force and moment (about the grid)
-that the rest of the structure must carry, `L_g = P_ext + gravity - inertia`.
+that the rest of the structure must carry, `L_g = P_ext - I_g` with the
+external nodal loads `P_ext` and the nodal inertia minus gravity loads `I_g`
+of the coupling form the equations of motion were solved with
+(`AbstractCoupling.inertial_loads`: the coupled force summation for "full"
+and "physical", the conventional one for "none"). With the coupled form,
+exactly (to round-off),
 
-Coupled FSM (consistent with the coupled equations of motion). Each mass
-element accelerates with the exact kinematics of physics.md,
+    Phi_E' L_g = K_EE eta + B_EE eta_dot,     Phi_R' L_g = 0        ([R] eq. 56)
 
-    a_i = V_dot + Omega x V + Omega_dot x p_i + Omega x (Omega x p_i)
-          + 2 Omega x Psi_i eta_dot + Psi_i eta_ddot                  (seed eq. 53)
-
-(`p_i = rbar_i + Psi_i eta`: the seed's coupling terms A, Coriolis, and B,
-centrifugal and angular acceleration on the deformation), its local inertia
-with `w_dot_i = Omega_dot + Phi_r,i eta_ddot`, so that
-
-    I_i = [ m_i (a_i - g_b) ;  s_i x m_i (a_i - g_b) + J_i w_dot_i ].
-
-The equations of motion also contain, in the moment equation only, the
-moment of the deformation about the undeformed grids and the gyroscopic
-moment of the (unrotated) local inertias (term C),
-`E = sum_i Psi_i eta x m_i (a_i - g_b) + Omega x J_i w_i`. They do no virtual
-work on the elastic modes, so flexjax distributes them as a rigid-body
-inertia-relief load `M_gg Phi_R M_RR^-1 [0; E]`, which is M-orthogonal to
-free-free elastic modes. Then, exactly (to round-off),
-
-    Phi_E' L_g = K_EE eta + B_EE eta_dot,     Phi_R' L_g = 0        (eq. 56)
-
-Conventional FSM: rigid-body accelerations of the undeformed shape plus
-`Psi eta_ddot`, with the rigid gyroscopic moment `Omega x J_i Omega`; no A, B,
-C. It is not consistent with the coupled equations (`residuals` shows by how
-much).
+`residuals` evaluates both. The conventional form misses the first by
+about 1 % in a rolling maneuver.
 
 Mode displacement method: `L_g = K_gg Phi eta`, the elastic forces, for
 models with stiffness.
 """
 
-from typing import Literal
 
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from .._dynamics._eom import EOMSystem
+from .._dynamics._eom import AbstractCoupling, CouplingName, EOMSystem, get_coupling
 from .._kinematics import body_to_earth
 
-
-Method = Literal["fsm", "conventional", "mdm"]
-
-
-def inertial_nodal_loads(system: EOMSystem, V, Omega, eta, eta_dot, V_dot, Omega_dot, eta_ddot, g_b,
-                         coupled: bool = True) -> Float[Array, "N 6"]:
-    """Nodal inertial minus gravity loads `I_g (N, 6)` (see module docs)."""
-    e = system.elements
-    cross = jnp.cross
-    p = e.positions(eta) if coupled else e.rbar
-    a = V_dot + cross(Omega, V) + cross(Omega_dot, p) + cross(Omega, cross(Omega, p)) + e.psi @ eta_ddot
-    if coupled:
-        a = a + 2 * cross(Omega, e.psi @ eta_dot)
-    f = e.mass[:, None] * (a - g_b)
-    w_dot = Omega_dot + e.phi_r @ eta_ddot
-    moment = cross(e.offset, f) + jnp.einsum("nij,nj->ni", e.inertia, w_dot)
-    if coupled:
-        w = Omega + e.phi_r @ eta_dot
-        E = jnp.sum(cross(e.psi @ eta, f) + cross(Omega, jnp.einsum("nij,nj->ni", e.inertia, w)), axis=0)
-        relief = system.MgR @ (system.M_RR_inv @ jnp.concatenate([jnp.zeros(3), E]))
-        return jnp.concatenate([f, moment], axis=1) + relief
-    moment = moment + cross(Omega, jnp.einsum("nij,nj->ni", e.inertia, jnp.broadcast_to(Omega, e.offset.shape)))
-    return jnp.concatenate([f, moment], axis=1)
+Method = str  # "fsm", "conventional" or "mdm"; checked with a message
 
 
 def nodal_loads(system: EOMSystem, result, external: Float[Array, "T N 6"] | None = None, *,
-                method: Method = "fsm", K_gg=None, gravity=None) -> Float[Array, "T N 6"]:
-    """Nodal loads `L_g (T, N, 6)` along a `Result`.
+                method: Method | None = None, K_gg=None, gravity=None) -> Float[Array, "T N 6"]:
+    """Nodal loads `L_g (T, N, 6)` [N, N m] along a `Result`.
 
     `external`: external nodal loads `P_ext (T, N, 6)` (aerodynamics,
     thrust), e.g. from `flexjax.loads.external_nodal_loads`; `gravity`
-    [m/s^2] defaults to the simulation's. `method`: "fsm" (coupled), "conventional" or
-    "mdm" (needs `K_gg`).
+    [m/s^2] defaults to the simulation's. `method`: default the force
+    summation consistent with the result's coupling; "fsm" (coupled),
+    "conventional", or "mdm" (needs `K_gg`).
     """
     if method == "mdm":
         if K_gg is None:
             raise ValueError("method='mdm' needs the stiffness K_gg (the model has none?)")
         phi = system.shapes.reshape(-1, system.n_modes)
         return jnp.einsum("gh,ha,ta->tg", K_gg, phi, result.eta).reshape(len(result.t), -1, 6)
-    if method not in ("fsm", "conventional"):
-        raise ValueError(f"method = {method!r}: must be 'fsm', 'conventional' or 'mdm'")
+    methods = {None: result.coupling, "fsm": "full", "conventional": "none"}
+    if method not in methods:
+        raise ValueError(f"method = {method!r}: must be None, 'fsm', 'conventional' or 'mdm'")
     g = jnp.asarray(result.gravity if gravity is None else gravity, dtype=float)
     T, N = len(result.t), system.shapes.shape[0]
     ext = jnp.zeros((T, N, 6)) if external is None else external
-    return force_summation(system, result.states, (result.V_dot, result.Omega_dot, result.eta_ddot), ext, g,
-                           coupled=method == "fsm")
+    return force_summation(system, result.states, result.accelerations, ext, g, coupling=methods[method])
 
 
-def force_summation(system: EOMSystem, states, accelerations, external, gravity, coupled: bool = True):
+def force_summation(system: EOMSystem, states, accelerations, external, gravity,
+                    coupling: CouplingName | AbstractCoupling = "full") -> Float[Array, "T N 6"]:
     """`L_g = P_ext - I_g` (T, N, 6) from a `State` history (leaves with a
     leading time axis), accelerations `(V_dot, Omega_dot, eta_ddot)` (T, .),
-    external nodal loads (T, N, 6) and gravity [m/s^2]."""
+    external nodal loads (T, N, 6) and gravity [m/s^2], with the inertia
+    loads of `coupling`."""
+    coupling = get_coupling(coupling)
     g = jnp.asarray(gravity, dtype=float)
 
     def one(y, V_d, Om_d, eta_dd, ext):
         g_b = body_to_earth(y.quaternion).T @ jnp.stack([jnp.zeros_like(g), jnp.zeros_like(g), g])
-        return ext - inertial_nodal_loads(system, y.V, y.Omega, y.eta, y.eta_dot, V_d, Om_d, eta_dd, g_b,
-                                          coupled=coupled)
+        return ext - coupling.inertial_loads(system, y, (V_d, Om_d, eta_dd), g_b)
 
     return jax.vmap(one)(states, *accelerations, external)
 
 
-def external_nodal_loads(loads, system: EOMSystem, result) -> Float[Array, "T N 6"]:
-    """External nodal loads `P_ext (T, N, 6)` of a load model along a result."""
-    return jax.vmap(lambda t, y, *a: loads.nodal(t, y, system, a))(
-        result.t, result.states, result.V_dot, result.Omega_dot, result.eta_ddot)
+def external_nodal_loads(forcing, system: EOMSystem, result) -> Float[Array, "T N 6"]:
+    """External nodal loads `P_ext (T, N, 6)` of a load model along a result
+    (or a `Solution`: anything with times, states and accelerations)."""
+    ts = result.t if hasattr(result, "t") else result.ts
+    return jax.vmap(lambda t, y, *a: forcing.nodal(t, y, system, a))(ts, result.states, *result.accelerations)
 
 
 def residuals(system: EOMSystem, result, L_g: Float[Array, "T N 6"]) -> dict[str, Float[Array, " T"]]:
@@ -121,7 +85,7 @@ def residuals(system: EOMSystem, result, L_g: Float[Array, "T N 6"]) -> dict[str
     t = system.tensors
     elastic = jnp.einsum("nka,tnk->ta", system.shapes, L_g)
     rigid = jnp.einsum("nkr,tnk->tr", system.rigid_modes, L_g)
-    target = result.eta @ t.K_EE.T + result.eta_dot @ t.B_EE.T
+    target = result.states.eta @ t.K_EE.T + result.states.eta_dot @ t.B_EE.T
     scale_e = jnp.linalg.norm(jnp.einsum("nka,tnk->ta", jnp.abs(system.shapes), jnp.abs(L_g)), axis=1)
     scale_r = jnp.linalg.norm(jnp.einsum("nkr,tnk->tr", jnp.abs(system.rigid_modes), jnp.abs(L_g)), axis=1)
     ratio = lambda num, den: jnp.where(den > 0, num / jnp.where(den > 0, den, 1.0), 0.0)  # no loads: 0
@@ -129,3 +93,5 @@ def residuals(system: EOMSystem, result, L_g: Float[Array, "T N 6"]) -> dict[str
         "elastic": ratio(jnp.linalg.norm(elastic - target, axis=1), scale_e),
         "rigid": ratio(jnp.linalg.norm(rigid, axis=1), scale_r),
     }
+
+

@@ -1,8 +1,20 @@
-"""Embedded aircraft models."""
+"""Embedded aircraft models, and what the example jobs need of them."""
 
 from ._transport import (
+    CONTROL_SETUP as CONTROL_SETUP,
+    ENGINE_GRIDS as ENGINE_GRIDS,
+    MASS_CASES as MASS_CASES,
+    RIGHT_OUTER_ENGINE_GRID as RIGHT_OUTER_ENGINE_GRID,
+    RIGHT_WING_STATIONS as RIGHT_WING_STATIONS,
+    WING_ROOT_GRID as WING_ROOT_GRID,
     generic_transport as generic_transport,
     transport_aero_correction as transport_aero_correction,
     transport_sections as transport_sections,
     transport_structural_masses as transport_structural_masses,
+)
+from ._transport_jobs import (
+    transport_mass_case as transport_mass_case,
+    transport_wing_sizing as transport_wing_sizing,
+    transport_wing_sizing_problem as transport_wing_sizing_problem,
+    wing_elements as wing_elements,
 )

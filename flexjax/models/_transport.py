@@ -1,5 +1,6 @@
-"""A generic four-engine long-range transport, in the spirit of the seed's
-example aircraft (seed section V: a large four-engine passenger aircraft).
+"""A generic four-engine long-range transport, in the spirit of the example
+aircraft of [R] (section V: a large four-engine passenger aircraft; [R] is
+Reschke's paper, see docs/theory.md).
 
 Stick model: fuselage, wings, horizontal (HTP) and vertical (VTP) tail as 3D
 Euler-Bernoulli beams along their elastic axes with tapered EA/EI/GJ; one
@@ -10,24 +11,40 @@ local inertias on pylon beams forward of and below the wing, the outer pair at
 """
 
 import functools
-from typing import NamedTuple
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
 
-from .._model._beam import beam_stiffness
 from .._design._parameters import MassItems
+from .._model._aero import AeroModel
+from .._model._beam import beam_stiffness
+from .._model._controls import ControlSetup
 from .._model._model import Model, center_at_cg
 from .._model._modes import free_free_modes
-from .._model._structure import ElementStiffness, Structure, combine_mass_elements
-from .._model._aero import AeroModel
 from .._model._panels import ControlSurfaceSpec, SurfaceSpec, build_panels
 from .._model._spline import rigid_spline
 from .._model._stations import stations_from_cuts
+from .._model._structure import ElementStiffness, Structure, combine_mass_elements
 
 _Z = np.array([0.0, 0.0, 1.0])
 _Y = np.array([0.0, 1.0, 0.0])
+
+# Grid ids and names of the generic transport that the jobs built on it use.
+WING_ROOT_GRID = 1009  # fuselage grid carrying the wings
+ENGINE_GRIDS = (4001, 4002, 4003, 4004)  # right inner, right outer, left inner, left outer
+RIGHT_OUTER_ENGINE_GRID = 4002
+RIGHT_WING_STATIONS = tuple(f"wing_right_{k:02d}" for k in range(12))  # root to tip
+CONTROL_SETUP = ControlSetup(
+    pitch=("elevator_right", "elevator_left"),
+    roll={"aileron_inboard_right": -1.0, "aileron_outboard_right": -1.0,
+          "aileron_inboard_left": 1.0, "aileron_outboard_left": 1.0},
+    yaw=("rudder",),
+    engine_grids=ENGINE_GRIDS,
+)
+# Mass cases: (fuel [kg], payload [kg]).
+MASS_CASES = {"mtow": (88_000.0, 40_000.0), "mzfw": (6_000.0, 40_000.0), "oew": (6_000.0, 0.0)}
 
 
 @dataclass
@@ -311,7 +328,8 @@ def _generic_transport(
              ("vtp_root", elements("vtp")[0])]
     stations = stations_from_cuts(centered.n_grids, conn, np.asarray(centered.position), cuts,
                                   root=int(root(i_wing)[0]))
-    model = Model(centered, modes, stiffness, name="generic_transport", aero=aero, stations=stations)
+    model = Model(centered, modes, stiffness, name="generic_transport", aero=aero, stations=stations,
+                  control_setup=CONTROL_SETUP)
     grid, m, cg, J, element = (np.array([item[k] for item in b.structural]) for k in range(5))
     items = MassItems(jnp.asarray(grid), jnp.asarray(m), jnp.asarray(cg + np.asarray(shift)), jnp.asarray(J),
                       jnp.asarray(element))
@@ -344,7 +362,7 @@ def generic_transport(
       tests).
 
     **What was chosen and why.** Dimensions of a long-range four-engine
-    aircraft of the seed's class (A340-300-like): fuselage 63 m, span 60 m,
+    aircraft of the class of [R] (A340-300-like): fuselage 63 m, span 60 m,
     wing elastic axis swept 29 deg with 6 deg dihedral, chord 10.5 m to 2.6 m.
     Masses: fuselage structure and systems 62 t, wing structure 15 t per side,
     engines 4 x 6 t, HTP 4 t, VTP 2.5 t, payload 40 t and fuel 88 t give
@@ -354,7 +372,7 @@ def generic_transport(
     bending mode lies near 1.3 Hz; engines sit on stiff pylon
     beams 4.2/3.6 m forward of and 1.9/1.6 m below the wing elastic axis at
     35 % and 65 % semi-span, so pylon loads carry the lateral inertia loads
-    the seed discusses. Structural masses are placed 5 % chord aft of the
+    [R] discusses. Structural masses are placed 5 % chord aft of the
     elastic axis, fuel 2 %, so that bending and torsion couple as on a real
     wing. The origin is moved to the c.g.; grid ids: fuselage 1001..,
     right wing 2001.., left wing 3001.., engines 4001..4004 (right inner,
@@ -365,6 +383,10 @@ def generic_transport(
     fuselage panels), inboard ailerons at 60-76 % and outboard ailerons at
     78-97 % semi-span aft of 75 % chord, elevators and rudder aft of 70 %
     chord; rigid-arm splines to the stick model (`flexjax.aero`).
+
+    Controls (`model.control_setup`): both elevators trim and pitch, the four
+    ailerons roll (right trailing edge up for a roll to starboard), the
+    rudder yaws; thrust at the four engine grids.
 
     Monitoring stations (`flexjax.loads`): `wing_<side>_00`..`_11` at the
     inboard grid of each wing element (root to tip), `pylon_<side>_<inner|
@@ -416,7 +438,7 @@ def _built(caller: str, kwargs: dict) -> _Built:
 
 def transport_aero_correction(model: Model, mach: float, altitude_m: float = 0.0):
     """A documented example aerodynamic database for the generic transport
-    (seed section IV): increments the panel method lacks, as polynomials in
+    ([R] section IV): increments the panel method lacks, as polynomials in
     angle of attack and sideslip [rad] (`flexjax.aero.CoefficientCorrection`),
     the same at Mach 0.2..0.9, about the wing-root fuselage grid:
 
@@ -437,5 +459,5 @@ def transport_aero_correction(model: Model, mach: float, altitude_m: float = 0.0
     coefficients[:, 1, 0] = -1.1
     coefficients[:, 2, 3] = -0.10
     coefficients[:, 3, 1] = -0.2
-    reference = np.asarray(model.structure.position[model.structure.index_of(1009)[0]])
+    reference = np.asarray(model.structure.position[model.structure.index_of(WING_ROOT_GRID)[0]])
     return CoefficientCorrection(exponents, coefficients, [0.2, 0.9], mach, model, reference, altitude_m)

@@ -1,0 +1,85 @@
+"""Reading sweep files back (the layout `flexjax.sweep` writes)."""
+
+import dataclasses
+import os
+
+import h5py
+import numpy as np
+
+from ._envelope import envelope
+
+
+def _strings(data) -> tuple[str, ...]:
+    return tuple(x.decode() if isinstance(x, bytes) else str(x) for x in data)
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepFile:
+    """The contents of a sweep file (`SweepFile.read(path)`).
+
+    `station_loads (C, T, S, 6)` [N, N m] (NaN for failed or pending
+    cases), `time (C, T)` [s], `status (C,)` (1 done, 0 pending, -1 failed),
+    `station_names (S,)`, `case_names (C,)`, `parameters` `{name: (C,)}`,
+    `coupling`, `loads_method`, and `station_points (S, 3)` [m] where the file
+    also holds the model's stations (else `None`).
+    """
+
+    path: str
+    station_loads: np.ndarray
+    time: np.ndarray
+    status: np.ndarray
+    station_names: tuple[str, ...]
+    case_names: tuple[str, ...]
+    parameters: dict
+    coupling: str
+    loads_method: str
+    station_points: np.ndarray | None
+
+    @classmethod
+    def read(cls, path: str | os.PathLike) -> "SweepFile":
+        """Read `/sweep` of `path`; `ValueError` if the file holds none."""
+        with h5py.File(path, "r") as f:
+            if "sweep" not in f:
+                raise ValueError(f"{path}: no /sweep group (not a flexjax sweep file)")
+            g = f["sweep"]
+            names = _strings(g["station_names"][()])
+            n = int(g.attrs["n_cases"])
+            case_names = _strings(g["case_names"][()]) if "case_names" in g else tuple(f"case_{i}" for i in range(n))
+            points = None
+            if "stations" in f and _strings(f["stations/names"][()]) == names:
+                points = f["stations/point"][()]
+            return cls(str(path), g["station_loads"][()], g["time"][()], g["status"][()], names, case_names,
+                       {k: v[()] for k, v in g["parameters"].items()}, str(g.attrs["coupling"]),
+                       str(g.attrs["loads_method"]), points)
+
+    @property
+    def valid(self) -> np.ndarray:
+        """`(C,)` true for finished cases."""
+        return self.status == 1
+
+    def station_index(self, names) -> list[int]:
+        """Rows of the stations `names`; `KeyError` naming an unknown one."""
+        unknown = [n for n in names if n not in self.station_names]
+        if unknown:
+            raise KeyError(f"{self.path}: no station {unknown[0]!r}; the sweep has {self.station_names}")
+        return [self.station_names.index(n) for n in names]
+
+    def envelope(self) -> dict:
+        """`flexjax.envelope` of the finished cases."""
+        if not self.valid.any():
+            raise ValueError(f"{self.path}: no finished cases to envelope")
+        return envelope(self.station_loads, self.time, self.station_names, self.valid)
+
+    def write_envelope(self) -> dict:
+        """Compute the envelope and write it to `/envelope` of the file
+        (`{max,min}/{value, case, time, correlated}`, `station_names`)."""
+        env = self.envelope()
+        with h5py.File(self.path, "a") as f:
+            if "envelope" in f:
+                del f["envelope"]
+            g = f.create_group("envelope")
+            g.create_dataset("station_names", data=list(self.station_names), dtype=h5py.string_dtype())
+            for kind in ("max", "min"):
+                for key, value in env[kind].items():
+                    g[f"{kind}/{key}"] = value
+        return env

@@ -1,0 +1,121 @@
+"""The operating point: one mass case at one Mach number, altitude and load
+factor, with everything derived from it built once.
+
+A `FlightCondition` holds the model (the mass case), the flight numbers,
+the derived true airspeed, the model's `EOMSystem` and `AeroSystem`, the
+resolved trim controls and engine grids of its `ControlSetup`, and extra
+steady loads that trim and every case flown from it share (e.g. an
+aerodynamic correction table). `flexjax.trim(condition)` gives a `Trim`
+that keeps its condition, and every maneuver or gust flown from the trim
+takes its aerodynamics from there: a case cannot be paired with another
+model's aerodynamics.
+"""
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float, Int
+
+from .._dynamics._eom import EOMSystem
+from .._forcing import AbstractLoads
+from .._model._model import Model
+from ..aero._atmosphere import isa
+from ..aero._forces import AeroSystem, Thrust
+
+_f64 = lambda x: jnp.asarray(x, dtype=float)
+
+
+class FlightCondition(eqx.Module):
+    """A mass case at a flight condition (see module docs).
+
+    **Arguments:**
+
+    - `model`: the `Model` (one mass case).
+    - `mach` [-], `altitude_m` [m] (ISA): the true airspeed is `mach` times
+      the speed of sound at `altitude_m`.
+    - `load_factor`: `n_z` [-] of the trim (1: level flight; the paper's roll
+      maneuver starts from a 1.67 g pull-up).
+    - `extra_loads`: further steady loads in trim and in every case, e.g.
+      `flexjax.models.transport_aero_correction(model, mach, altitude_m)`.
+    - `aic`: the steady panel influence matrix `Q (P, P)` to use instead of
+      computing it (panelaero VLM at `mach`).
+
+    **Fields** (derived once): `airspeed` [m/s], `eom` (`EOMSystem`), `aero`
+    (`AeroSystem`, `None` for a model without panels), `pitch_gains (C,)`
+    (deflection of each control surface per unit pitch command, from the
+    model's `ControlSetup`) and `engine_rows (E,)` (grid rows of the
+    engines), both `None` without a `ControlSetup`.
+
+    Numbers are arrays, so conditions of one model at several altitudes or
+    speeds stack along a case axis in a sweep.
+    """
+
+    model: Model
+    mach: Float[Array, ""] = eqx.field(converter=_f64)
+    altitude_m: Float[Array, ""] = eqx.field(converter=_f64)
+    load_factor: Float[Array, ""] = eqx.field(converter=_f64)
+    airspeed: Float[Array, ""]
+    eom: EOMSystem
+    aero: AeroSystem | None
+    pitch_gains: Float[Array, " C"] | None
+    engine_rows: Int[Array, " E"] | None
+    extra_loads: AbstractLoads | None
+
+    def __init__(self, model: Model, mach: float, altitude_m: float = 0.0, *, load_factor: float = 1.0,
+                 extra_loads: AbstractLoads | None = None, aic=None):
+        if not isinstance(model, Model):
+            raise TypeError(f"FlightCondition: model must be a flexjax.Model, got {type(model).__name__}")
+        if not 0.0 < float(mach) < 1.0:
+            raise ValueError(f"FlightCondition: mach = {mach}: subsonic panel methods need 0 < mach < 1")
+        if not -500.0 <= float(altitude_m) <= 20_000.0:
+            raise ValueError(f"FlightCondition: altitude_m = {altitude_m}: ISA is tabulated for -500..20000 m")
+        self.model = model
+        self.mach, self.altitude_m, self.load_factor = mach, altitude_m, load_factor
+        self.airspeed = _f64(mach) * isa(altitude_m).speed_of_sound
+        self.eom = EOMSystem.from_model(model)
+        self.aero = None if model.aero is None else AeroSystem.from_model(model, float(mach), Q=aic)
+        setup = model.control_setup
+        if setup is None or self.aero is None:
+            self.pitch_gains = self.engine_rows = None
+        else:
+            self.pitch_gains = jnp.asarray(setup.gains("pitch", self.aero.control_names))
+            self.engine_rows = jnp.asarray(model.structure.index_of(list(setup.engine_grids)), dtype=int)
+        self.extra_loads = extra_loads
+
+    def with_model(self, model: Model) -> "FlightCondition":
+        """The same condition for another design of the same model (same
+        grids, panels and controls): `eom` and the aerodynamic projection are
+        rebuilt from `model`, the influence matrix kept. Traceable, for
+        `jax.grad` with respect to the model."""
+        aero = None if self.aero is None else AeroSystem.from_model(model, self.aero.mach, Q=self.aero.Q)
+        new = eqx.tree_at(lambda c: (c.model, c.eom), self, (model, EOMSystem.from_model(model)))
+        return new if aero is None else eqx.tree_at(lambda c: c.aero, new, aero)
+
+    def thrust(self, thrust_N) -> Thrust:
+        """Total thrust `thrust_N` [N] along body x, shared equally by the engines."""
+        if self.engine_rows is None:
+            raise ValueError(_no_setup(self.model, "thrust"))
+        e = self.engine_rows.shape[0]
+        t = jnp.asarray(thrust_N, dtype=float)
+        return Thrust(self.engine_rows, jnp.tile(jnp.stack([t / e, jnp.zeros_like(t), jnp.zeros_like(t)]), (e, 1)))
+
+    def __repr__(self) -> str:
+        return (f"FlightCondition({self.model.name!r}, mach={float(self.mach):g}, altitude_m={float(self.altitude_m):g}, "
+                f"load_factor={float(self.load_factor):g}, airspeed={float(self.airspeed):.2f} m/s)")
+
+
+def _no_setup(model: Model, what: str) -> str:
+    return (f"model {model.name!r} has no ControlSetup (Model.control_setup), so there is no {what}: build the "
+            "model with control_setup=flexjax.ControlSetup(pitch=..., roll=..., yaw=..., engine_grids=...)")
+
+
+def check_trimmable(condition: FlightCondition) -> None:
+    """Raise a `ValueError` that says what is missing for a trim."""
+    if condition.aero is None:
+        raise ValueError(f"model {condition.model.name!r} has no aerodynamic panels (Model.aero): it cannot be trimmed")
+    if condition.pitch_gains is None:
+        raise ValueError(_no_setup(condition.model, "pitch control to trim with"))
+    if condition.engine_rows.shape[0] == 0:
+        raise ValueError(f"model {condition.model.name!r}: ControlSetup.engine_grids is empty; trim needs thrust")
+    if not np.any(np.asarray(condition.pitch_gains)):
+        raise ValueError(f"model {condition.model.name!r}: ControlSetup.pitch names no surface")

@@ -1,0 +1,200 @@
+"""One path from a load case to its loads: integrate, evaluate the
+accelerations, the external nodal loads, the force summation of the coupling
+form flown and the monitoring stations (theory §5, §9).
+
+`case_loads` is the traceable core; `run_case` (one case, checked, with a
+results object that owns its file layout), `flexjax.sweep` (vmapped chunks)
+and `flexjax.LoadsProblem` (differentiated) all call it.
+"""
+
+import os
+
+import diffrax
+import equinox as eqx
+import h5py
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Bool, Float
+
+from .._dynamics._case import AbstractCase
+from .._dynamics._eom import AbstractCoupling, CouplingName, EOMSystem
+from .._dynamics._simulate import (
+    Result,
+    SimulationError,
+    Solution,
+    check,
+    coupling_history,
+    output_times,
+    resolve,
+    solve_case,
+    stepping,
+)
+from .._forcing import AbstractLoads
+from .._model._model import Model
+from .._model._stations import COMPONENTS, Stations
+from ..cases._maneuvers import Maneuver
+from ._recovery import force_summation, residuals
+
+
+class CaseLoads(eqx.Module):
+    """What `case_loads` returns: the `solution`, nodal loads `nodal (T, N,
+    6)` [N, N m] (or `None`), station loads `stations (T, S, 6)` (or `None`)
+    and `ok`, false if the solver failed or a load is not finite."""
+
+    solution: Solution
+    nodal: Float[Array, "T N 6"] | None
+    stations: Float[Array, "T S 6"] | None
+    ok: Bool[Array, ""]
+
+
+def case_loads(system: EOMSystem, case: AbstractCase, coupling: AbstractCoupling, ts: Float[Array, " T"], *,
+               stations: Stations | None, solver: diffrax.AbstractSolver, controller, dt0, max_steps: int,
+               forcing: AbstractLoads | None = None, adjoint: diffrax.AbstractAdjoint | None = None,
+               keep_nodal: bool = True) -> CaseLoads:
+    """Loads of one case at the output times `ts` [s], traceable (no Python
+    control flow on values). The force summation is the one `coupling` owns
+    (coupled for "full" and "physical", conventional for "none")."""
+    sol = solve_case(system, case, coupling, ts, forcing=forcing, solver=solver, controller=controller,
+                     dt0=dt0, max_steps=max_steps, adjoint=adjoint)
+    ext = jax.vmap(lambda t, y, *a: sol.forcing.nodal(t, y, system, a))(ts, sol.states, *sol.accelerations)
+    L = force_summation(system, sol.states, sol.accelerations, ext, sol.gravity, coupling)
+    S = None if stations is None else stations.history(system.grid_position, L)
+    finite = jnp.all(jnp.isfinite(L if S is None else S))
+    ok = (sol.result == diffrax.RESULTS.successful) & finite
+    return CaseLoads(sol, L if keep_nodal else None, S, ok)
+
+
+class CaseResult(eqx.Module):
+    """One case flown and its loads (`run_case`).
+
+    - `result`: the motion (`flexjax.Result`).
+    - `nodal_loads (T, N, 6)` [N, N m]: force summation at the grids.
+    - `station_loads (T, S, 6)` [N, N m] (Fx Fy Fz Mx My Mz) at `station_names`,
+      or `None` without stations.
+    - `controls (T, C)` [rad] with `control_names`, for cases with controls.
+    - `loads_method`: "fsm" (coupled) or "conventional".
+    - `residual_elastic`, `residual_rigid (T,)`: relative residuals of the
+      loads identities (`flexjax.loads.residuals`), about 1e-15 for "fsm".
+    """
+
+    result: Result
+    nodal_loads: Float[Array, "T N 6"]
+    station_loads: Float[Array, "T S 6"] | None
+    controls: Float[Array, "T C"] | None
+    residual_elastic: Float[Array, " T"]
+    residual_rigid: Float[Array, " T"]
+    station_names: tuple[str, ...] = eqx.field(static=True)
+    control_names: tuple[str, ...] = eqx.field(static=True)
+    loads_method: str = eqx.field(static=True)
+
+    @property
+    def t(self) -> Float[Array, " T"]:
+        return self.result.t
+
+    def station(self, name: str) -> Float[Array, "T 6"]:
+        """Loads `(T, 6)` of the station `name`."""
+        if name not in self.station_names:
+            raise KeyError(f"no station {name!r}; this result has {self.station_names}")
+        return self.station_loads[:, self.station_names.index(name)]
+
+    def save(self, path: str | os.PathLike, name: str | None = None) -> str:
+        """Write to HDF5 group `/cases/<name>` of `path` (default name: the
+        case's), replacing a group of that name and keeping the rest of the
+        file (write the model first with `save_model` to make the file
+        self-contained). Layout:
+
+            /cases/<name>/time (T,) [s]
+              states/{position, quaternion, euler, V, Omega, eta, eta_dot,
+                      V_dot, Omega_dot, eta_ddot, aero}
+              coupling/{J (T,3,3), h (T,3)}
+              nodal_loads (T, N, 6), residuals/{elastic, rigid} (T,)
+              stations/{loads (T, S, 6), names, components}   (with stations)
+              controls/{deflection (T, C) [rad], names}        (with controls)
+            attributes: coupling, loads_method, gravity_m_s2, units
+
+        **Returns:** the group's path in the file.
+        """
+        r = self.result
+        name = name or r.case_name
+        strings = h5py.string_dtype()
+        with h5py.File(path, "a") as f:
+            if f"cases/{name}" in f:
+                del f[f"cases/{name}"]
+            g = f.require_group("cases").create_group(name)
+            g.attrs.update(coupling=r.coupling, loads_method=self.loads_method, gravity_m_s2=float(r.gravity),
+                           units="SI, body axes x fwd y stbd z down")
+            g["time"] = np.asarray(r.t)
+            s = g.create_group("states")
+            for k in ("position", "quaternion", "euler", "V", "Omega", "eta", "eta_dot", "V_dot", "Omega_dot",
+                      "eta_ddot"):
+                s[k] = np.asarray(getattr(r, k))
+            s["aero"] = np.asarray(r.states.aero)
+            c = g.create_group("coupling")
+            c["J"], c["h"] = np.asarray(r.J), np.asarray(r.h)
+            g["nodal_loads"] = np.asarray(self.nodal_loads)
+            res = g.create_group("residuals")
+            res["elastic"], res["rigid"] = np.asarray(self.residual_elastic), np.asarray(self.residual_rigid)
+            if self.station_loads is not None:
+                st = g.create_group("stations")
+                st["loads"] = np.asarray(self.station_loads)
+                st.create_dataset("names", data=list(self.station_names), dtype=strings)
+                st.create_dataset("components", data=list(COMPONENTS), dtype=strings)
+            if self.controls is not None:
+                ctl = g.create_group("controls")
+                ctl["deflection"] = np.asarray(self.controls)
+                ctl.create_dataset("names", data=list(self.control_names), dtype=strings)
+        return f"/cases/{name}"
+
+
+@eqx.filter_jit
+def _run(system, case, coupling, forcing, stations, ts, solver, controller, dt0, max_steps):
+    out = case_loads(system, case, coupling, ts, stations=stations, solver=solver, controller=controller,
+                     dt0=dt0, max_steps=max_steps, forcing=forcing)
+    J, h = coupling_history(system, coupling, out.solution.states)
+    controls = jax.vmap(case.controls)(ts) if isinstance(case, Maneuver) else None
+    return eqx.tree_at(lambda o: o.solution.forcing, out, None), J, h, controls
+
+
+def run_case(
+    model: Model | EOMSystem | AbstractCase | None,
+    case: AbstractCase | None = None,
+    *,
+    coupling: CouplingName | AbstractCoupling = "full",
+    forcing: AbstractLoads | None = None,
+    stations: Stations | None = None,
+    t_out: Float[Array, " T"] | None = None,
+    n_out: int = 201,
+    rtol: float = 1e-7,
+    atol: float = 1e-9,
+    dt: float | None = None,
+    solver: diffrax.AbstractSolver | None = None,
+    max_steps: int = 100_000,
+    name: str = "",
+) -> CaseResult:
+    """Fly `case` and recover its loads: nodal loads by the force summation
+    of the coupling form flown, station loads, control deflections and the
+    residuals of the loads identities.
+
+    Arguments as `flexjax.simulate` (`run_case(case)` for a case flown from
+    a trim, `run_case(model, case)` for a free flight), plus `stations`
+    (default: the model's). External loads must have a nodal form.
+
+    **Raises:** `SimulationError` when the integration fails.
+    """
+    system, case, coupling = resolve(model, case, coupling)
+    stations = system.stations if stations is None else stations
+    ts = output_times(case, t_out, n_out)
+    controller, dt0 = stepping(dt, rtol, atol)
+    solver = diffrax.Tsit5() if solver is None else solver
+    out, J, h, controls = _run(system, case, coupling, forcing, stations, ts, solver, controller, dt0, max_steps)
+    sol = out.solution
+    check(sol, case)
+    if not bool(out.ok):
+        raise SimulationError(f"{case.name}: the loads are not finite (a load model returned NaN or inf); check "
+                              "its inputs (e.g. a gust or a control schedule outside its table)")
+    result = Result(ts, sol.states, *sol.accelerations, J, h, sol.gravity, coupling.name, name or case.name)
+    res = residuals(system, result, out.nodal)
+    control_names = case.aero_system.control_names if isinstance(case, Maneuver) else ()
+    return CaseResult(result, out.nodal, out.stations, controls, res["elastic"], res["rigid"],
+                      () if stations is None else stations.names, control_names, coupling.loads_method)
