@@ -8,7 +8,11 @@ compilation cache, and the few shared models the tests fly.
   and Module: a wrong shape fails where it enters.
 - A persistent compilation cache (`FLEXJAX_TEST_CACHE`, default
   `~/.cache/flexjax/jax`): a second run of the suite compiles almost
-  nothing.
+  nothing. JAX does not cache executables that hold host callbacks, which
+  equinox's runtime checks (`eqx.error_if`, inside diffrax) are by default;
+  `EQX_ON_ERROR=nan` turns those into NaN outputs instead, which flexjax's
+  own checks then report (a NaN trajectory raises `SimulationError`), so the
+  solves are cached too.
 """
 
 import gc
@@ -16,6 +20,7 @@ import os
 import pathlib
 
 os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
+os.environ.setdefault("EQX_ON_ERROR", "nan")  # before equinox is imported
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402

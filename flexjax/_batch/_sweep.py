@@ -22,7 +22,6 @@ user values describing each case, `station_names`, `case_names`; attributes
 `flexjax.SweepFile` reads it back.
 """
 
-import dataclasses
 import hashlib
 import os
 import time
@@ -37,7 +36,7 @@ import numpy as np
 from jax.experimental import multihost_utils
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from .._dynamics._case import case_system
+from .._dynamics._case import case_system, unlabelled
 from .._dynamics._eom import AbstractCoupling, CouplingName, EOMSystem, get_coupling
 from .._dynamics._simulate import output_times, stepping
 from .._model._model import Model
@@ -63,15 +62,8 @@ def stack_cases(cases: Sequence):
     matrices) stay unbatched. **Returns:** `(leaves, treedef, axes)`, with
     `axes[i]` 0 for a stacked leaf and `None` for a shared one.
     """
-    def relabel(c, label):
-        if isinstance(c, tuple):
-            return tuple(relabel(x, label) for x in c)
-        return dataclasses.replace(c, label=label) if getattr(c, "label", label) != label else c
-
-    first = cases[0][-1] if isinstance(cases[0], tuple) else cases[0]
-    label = getattr(first, "label", None)
-    if label is not None:
-        cases = [relabel(c, label) for c in cases]
+    # Labels are static: the cases' own labels would split the structure.
+    cases = [tuple(unlabelled(x) for x in c) if isinstance(c, tuple) else unlabelled(c) for c in cases]
     flat = [jax.tree_util.tree_flatten(c) for c in cases]
     leaves0, tree0 = flat[0]
     for i, (_, tree) in enumerate(flat[1:], 1):

@@ -1,6 +1,7 @@
 """The interface every load case implements."""
 
 import abc
+import dataclasses
 
 import equinox as eqx
 
@@ -47,6 +48,15 @@ class AbstractCase(eqx.Module):
     @abc.abstractmethod
     def name(self) -> str:
         """A label for files and messages."""
+
+
+def unlabelled(case):
+    """The case with an empty label. Labels are static (they name files and
+    messages), so without this cases that differ only in their labels would
+    each compile their own function."""
+    if getattr(case, "label", "") == "":
+        return case
+    return dataclasses.replace(case, label="")
 
 
 def case_system(model: Model | EOMSystem | None, case: AbstractCase) -> EOMSystem:

@@ -16,7 +16,7 @@ from .._forcing import AbstractLoads, SumOfLoads
 from .._kinematics import euler_from_quaternion
 from .._model._model import Model
 from .._state import State
-from ._case import AbstractCase, case_system
+from ._case import AbstractCase, case_system, unlabelled
 from ._eom import AbstractCoupling, CouplingName, EOMSystem, VectorFieldArgs, get_coupling, vector_field
 
 
@@ -203,7 +203,7 @@ def simulate(
     ts = output_times(case, t_out, n_out)
     controller, dt0 = stepping(dt, rtol, atol)
     solver = diffrax.Tsit5() if solver is None else solver
-    sol, J, h = _simulate(system, case, coupling, forcing, ts, solver, controller, dt0, max_steps)
+    sol, J, h = _simulate(system, unlabelled(case), coupling, forcing, ts, solver, controller, dt0, max_steps)
     check(sol, case)
     V_dot, Omega_dot, eta_ddot = sol.accelerations
     return Result(ts, sol.states, V_dot, Omega_dot, eta_ddot, J, h, sol.gravity, coupling.name,

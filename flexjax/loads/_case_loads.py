@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float
 
-from .._dynamics._case import AbstractCase
+from .._dynamics._case import AbstractCase, unlabelled
 from .._dynamics._eom import AbstractCoupling, CouplingName, EOMSystem
 from .._dynamics._simulate import (
     Result,
@@ -187,7 +187,8 @@ def run_case(
     ts = output_times(case, t_out, n_out)
     controller, dt0 = stepping(dt, rtol, atol)
     solver = diffrax.Tsit5() if solver is None else solver
-    out, J, h, controls = _run(system, case, coupling, forcing, stations, ts, solver, controller, dt0, max_steps)
+    out, J, h, controls = _run(system, unlabelled(case), coupling, forcing, stations, ts, solver, controller, dt0,
+                               max_steps)
     sol = out.solution
     check(sol, case)
     if not bool(out.ok):
