@@ -42,16 +42,32 @@ with install_import_hook("flexjax", "beartype.beartype"):
 MACH = 0.5  # the flight condition of the shared trims: Mach 0.5 at sea level
 
 
+def _memory_maps() -> tuple[int, int]:
+    """`(maps in use, the kernel's limit)`; `(0, 1)` where /proc has neither."""
+    try:
+        with open(f"/proc/{os.getpid()}/maps") as f:
+            used = sum(1 for _ in f)
+        with open("/proc/sys/vm/max_map_count") as f:
+            return used, int(f.read())
+    except OSError:
+        return 0, 1
+
+
 @pytest.fixture(autouse=True, scope="module")
 def _release_compiled_code():
-    """Free compiled code after each test module. XLA's CPU executables stay
-    memory-mapped (thousands of maps for a gradient through a simulation)
-    while cached; the whole suite in one process would pass the kernel's
-    `vm.max_map_count` (65530) and abort inside a later compilation. The
-    persistent cache makes reloading them cheap."""
+    """Free compiled code after a test module once the process holds more
+    than half the memory maps the kernel allows. XLA's CPU executables stay
+    memory-mapped while cached (thousands of maps for a gradient through a
+    simulation); the whole suite in one process would pass
+    `vm.max_map_count` (65530 by default) and abort inside a later
+    compilation. Freeing only when needed keeps the compiled functions the
+    modules share (trims, cases of the shared models); the persistent cache
+    makes reloading the others cheap."""
     yield
-    jax.clear_caches()
-    gc.collect()
+    used, limit = _memory_maps()
+    if used > limit // 2:
+        jax.clear_caches()
+        gc.collect()
 
 
 @pytest.fixture(scope="session")

@@ -11,10 +11,12 @@ from conftest import assert_close, make_random_model
 import flexjax
 
 
+@eqx.filter_jit
 def lagrangian_accelerations(model, V, Om, eta, etad, F, M, Q):
     """Lagrange's equations for quasi-coordinates ([R] eq. 1) with the kinetic
     energy of every mass element written from the nodal data, differentiated
-    by jax; structural stiffness and damping from the model's modal matrices."""
+    by jax; structural stiffness and damping from the model's modal matrices.
+    Jitted: the reference is evaluated at several states."""
     s, md = model.structure, model.modes
     r, off, m, Ji = s.position, s.mass_offset, s.mass, s.inertia
     phi_t, phi_r = md.shapes[:, :3], md.shapes[:, 3:]
@@ -62,8 +64,8 @@ def random_state(rng, n, scale=1.0):
 
 
 @pytest.mark.parametrize("variant", ["transport", "transport_perturbed", "random", "random_perturbed", "random_shapes"])
-def test_accelerations_match_autodiff_lagrangian(variant, transport):
-    base = {"transport": transport, "random": make_random_model(21, n_grids=8, n_modes=5),
+def test_accelerations_match_autodiff_lagrangian(variant, coarse):
+    base = {"transport": coarse, "random": make_random_model(21, n_grids=8, n_modes=5),
             "random_shapes": make_random_model(22, n_grids=6, n_modes=4, stiffness=False)}
     model = base[variant.removesuffix("_perturbed")]
     if variant.endswith("_perturbed"):

@@ -66,7 +66,8 @@ def test_item_scale_moves_mass_and_cg_exactly(problem):
     np.testing.assert_allclose(s1.center_of_gravity, first / float(s1.total_mass), atol=1e-12)
 
 
-@pytest.mark.parametrize("name", ["stiffness_scale", "mass", "mass_offset", "item_scale"])
+@pytest.mark.parametrize("name", ["stiffness_scale",
+                                  *(pytest.param(n, marks=pytest.mark.slow) for n in ("mass", "mass_offset", "item_scale"))])
 def test_gradient_matches_central_differences(problem, root_bending, name):
     """A random direction through every parameter of one kind at once."""
     response, p0, S0, pullback = root_bending
@@ -110,6 +111,7 @@ def test_ks_gradient_tends_to_the_hard_max_gradient(root_bending):
     assert errors[0] > errors[1] > errors[2] and errors[2] < 1e-2
 
 
+@pytest.mark.slow
 def test_forward_mode_equals_reverse_mode(problem, root_bending):
     """Two design variables (right and left wing stiffness factors) by
     forward mode, against the reverse-mode element gradient summed."""
@@ -147,6 +149,7 @@ def test_problem_refuses_cases_it_cannot_differentiate(problem):
         flexjax.sensitivities(problem, lambda S: S.sum(), mode="sideways")
 
 
+@pytest.mark.slow
 def test_unsteady_gradient_matches_central_differences(problem):
     """A gust with unsteady aerodynamics (nodal RFA: grid rows, the same for
     every design; only its projection on the modes is recomputed)."""

@@ -35,6 +35,7 @@ def test_design_map(sizing):
     np.testing.assert_allclose(np.einsum("ka,ka->k", span, np.asarray(sizing.bending_axis)), 0.0, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_constraint_jacobian_matches_central_differences(sizing):
     x = jnp.full(sizing.n_segments, 1.0).at[3].set(0.8)
     r, ok, jac = sizing.constraints_and_jacobian(x)

@@ -61,6 +61,7 @@ def test_interrupted_sweep_resumes_to_the_same_file(gusts, tmp_path):
         np.testing.assert_array_equal(resumed[k], whole[k])
 
 
+@pytest.mark.slow
 def test_sharded_equals_unsharded(gusts, tmp_path):
     assert len(jax.devices()) == 2  # tests run with two CPU devices (conftest)
     _, sharded = run(gusts, tmp_path / "a.h5")
@@ -76,6 +77,7 @@ def test_resume_refuses_a_different_sweep(gusts, tmp_path):
         flexjax.sweep(gusts, tmp_path / "s.h5", chunk_size=2, n_out=21, dt=DT, progress=False)
 
 
+@pytest.mark.slow
 def test_physical_coupling_sweeps_with_the_coupled_force_summation(coarse, gusts, tmp_path):
     """`coupling="physical"` solves the same equations as "full" by grid sums
     and owns the same (coupled) loads: identical station loads, and nodal
@@ -109,6 +111,7 @@ def test_envelope_finds_a_planted_extreme():
     assert env["max"]["value"][2, 3] < 50.0
 
 
+@pytest.mark.slow
 def test_mass_cases_sweep_together(coarse, coarse_trim, tmp_path):
     """Two mass cases (full and light fuel) of one size, each with its own
     modes, trim and aerodynamics, in one sweep; each equals its own run."""

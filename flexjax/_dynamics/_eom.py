@@ -291,7 +291,7 @@ def accelerations(
         jnp.zeros(3, dtype) if moment is None else jnp.asarray(moment, dtype),
         jnp.zeros(n, dtype) if modal_force is None else jnp.asarray(modal_force, dtype),
     )
-    return _solve_accelerations(
+    return eqx.filter_jit(_solve_accelerations)(
         get_coupling(coupling), system, jnp.asarray(V, dtype), jnp.asarray(Omega, dtype),
         jnp.asarray(eta, dtype), jnp.asarray(eta_dot, dtype), jnp.zeros(3, dtype), loads,
     )
