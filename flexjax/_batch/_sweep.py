@@ -170,7 +170,8 @@ def sweep(
     stations = station_list[0]
     # Stations travel on their own (they may differ per mass case); the
     # system's copy is dropped so that it is not stacked twice.
-    systems = [eqx.tree_at(lambda s: s.stations, s, None) if s.stations is not None else s for s in systems]
+    without = {id(s): eqx.tree_at(lambda s: s.stations, s, None) if s.stations is not None else s for s in systems}
+    systems = [without[id(s)] for s in systems]  # once per distinct system, not per case
     leaves, treedef, axes = stack_cases([(sy, st, lean(c)) for sy, st, c in zip(systems, station_list, cases)])
     n_stations = stations.n_stations
     sig = _signature(n, chunk, n_out, stations, coupling)

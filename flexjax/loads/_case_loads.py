@@ -34,7 +34,7 @@ from .._forcing import AbstractLoads
 from .._model._model import Model
 from .._model._stations import COMPONENTS, Stations
 from ..cases._maneuvers import Maneuver
-from ._recovery import force_summation, residuals
+from ._recovery import external_nodal_loads, force_summation, residuals
 
 
 class CaseLoads(eqx.Module):
@@ -57,7 +57,7 @@ def case_loads(system: EOMSystem, case: AbstractCase, coupling: AbstractCoupling
     (coupled for "full" and "physical", conventional for "none")."""
     sol = solve_case(system, case, coupling, ts, forcing=forcing, solver=solver, controller=controller,
                      dt0=dt0, max_steps=max_steps, adjoint=adjoint)
-    ext = jax.vmap(lambda t, y, *a: sol.forcing.nodal(t, y, system, a))(ts, sol.states, *sol.accelerations)
+    ext = external_nodal_loads(sol.forcing, system, sol)
     L = force_summation(system, sol.states, sol.accelerations, ext, sol.gravity, coupling)
     S = None if stations is None else stations.history(system.grid_position, L)
     finite = jnp.all(jnp.isfinite(L if S is None else S))
