@@ -153,3 +153,53 @@ def test_generic_transport_parameters_change_the_model():
     assert light.modes.frequency_hz[0] > heavy.modes.frequency_hz[0]
     stiff = flexjax.models.generic_transport(wing_stiffness_scale=2.0, n_modes=10)
     assert stiff.modes.frequency_hz[0] > heavy.modes.frequency_hz[0]
+
+
+def condensed_reference_frequencies(K, M, n):
+    """Dense reference: static condensation of the massless subspace of `M`
+    (scipy), then `scipy.linalg.eigh` of the pencil; the six rigid-body zeros
+    dropped."""
+    import scipy.linalg
+
+    w, U = scipy.linalg.eigh(M)
+    heavy = w > 1e-12 * w.max()
+    Ua, Ub = U[:, heavy], U[:, ~heavy]
+    Kaa, Kab, Kbb = Ua.T @ K @ Ua, Ua.T @ K @ Ub, Ub.T @ K @ Ub
+    Kc = Kaa - Kab @ scipy.linalg.solve(Kbb, Kab.T, assume_a="pos")
+    lam = scipy.linalg.eigh(0.5 * (Kc + Kc.T), np.diag(w[heavy]), eigvals_only=True)
+    return np.sqrt(lam[6:6 + n]) / (2 * np.pi)
+
+
+def test_point_masses_without_inertia_and_massless_grids():
+    """Real decks: CONM2 without inertia (rotations massless), a grid with no
+    mass at all, an offset point mass (one massless rotation). The modes are
+    those of the statically condensed problem, mass-normalised, no NaN."""
+    s, k, _ = uniform_beam(n_el=12)
+    n = s.n_grids
+    mass = np.asarray(s.mass).copy()
+    mass[5] = 0.0
+    offset = np.zeros((n, 3))
+    offset[8] = [0.0, 0.3, 0.1]
+    st = flexjax.Structure(s.grid_id, s.position, jnp.asarray(mass), jnp.asarray(offset), jnp.zeros((n, 3, 3)))
+    K = np.asarray(k.matrix(n))
+    modes = flexjax.free_free_modes(st, jnp.asarray(K), 8)
+    M = np.asarray(flexjax.mass_matrix(st))
+    np.testing.assert_allclose(modes.frequency_hz, condensed_reference_frequencies(K, M, 8), rtol=1e-8)
+    phi = np.asarray(modes.shapes).reshape(6 * n, 8)
+    np.testing.assert_allclose(phi.T @ M @ phi, np.eye(8), atol=1e-10)
+    omega2 = np.asarray(modes.omega) ** 2
+    res = np.linalg.norm(K @ phi - M @ phi * omega2, axis=0) / np.linalg.norm(K @ phi, axis=0)
+    assert res.max() < 1e-8
+    flexjax.validate_model(flexjax.Model(st, modes, k))
+
+
+def test_failed_eigen_solutions_name_the_grids():
+    s, k, _ = uniform_beam(n_el=4)
+    K = np.asarray(k.matrix(s.n_grids)).copy()
+    K[6 * 2 + 4, :] = K[:, 6 * 2 + 4] = 0.0  # grid 2, R2 unconnected
+    with pytest.raises(flexjax.ModelError, match="no stiffness at grid 2 R2"):
+        flexjax.free_free_modes(s, jnp.asarray(K), 3)
+    point = flexjax.Structure(s.grid_id, s.position, s.mass, s.mass_offset, jnp.zeros_like(s.inertia))
+    # 5 point masses: 15 DOFs with mass, 9 elastic modes at most.
+    with pytest.raises(flexjax.ModelError, match="only 15 DOFs with mass .* at most 9 elastic modes"):
+        flexjax.free_free_modes(point, k.matrix(s.n_grids), 10)

@@ -22,6 +22,7 @@ import functools
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
 
 from .._errors import ModelError
@@ -103,12 +104,36 @@ def _complement_basis(r: Float[Array, "m 6"]) -> Float[Array, "m m-6"]:
 
 
 @eqx.filter_jit
+def _free_free_modes(structure, K_gg, M_gg, n_modes, damping_ratio):
+    n_dof = 6 * structure.n_grids
+    r = rigid_body_modes(structure).reshape(n_dof, 6)
+    mr = M_gg @ r
+    p = jnp.eye(n_dof, dtype=M_gg.dtype) - r @ jnp.linalg.solve(r.T @ mr, mr.T)
+    pq = p @ _complement_basis(r)
+    k_red = pq.T @ K_gg @ pq
+    m_red = pq.T @ M_gg @ pq
+    chol = jnp.linalg.cholesky(0.5 * (k_red + k_red.T))
+    a = jax.scipy.linalg.solve_triangular(chol, m_red, lower=True)
+    a = jax.scipy.linalg.solve_triangular(chol, a.T, lower=True)
+    # The largest mu = 1 / omega^2 are the lowest frequencies.
+    minus_mu, z = _lowest_eigh(-0.5 * (a + a.T), n_modes)
+    mu = -minus_mu
+    y = jax.scipy.linalg.solve_triangular(chol.T, z, lower=False)
+    phi = pq @ (y / jnp.sqrt(mu)[None, :])  # (6N, n), phi' M phi = I
+    largest = jnp.take_along_axis(phi, jnp.argmax(jnp.abs(phi), axis=0)[None], axis=0)
+    phi = phi * jnp.sign(largest)
+    frequency_hz = 1.0 / (2 * jnp.pi * jnp.sqrt(mu))
+    zeta = jnp.broadcast_to(jnp.asarray(damping_ratio, dtype=M_gg.dtype), (n_modes,))
+    return Modes(phi.reshape(structure.n_grids, 6, n_modes), frequency_hz, zeta)
+
+
 def free_free_modes(
     structure: Structure,
     K_gg: Float[Array, "dof dof"],
     n_modes: int,
     *,
     damping_ratio: float | Float[Array, " n"] = 0.02,
+    M_gg: Float[Array, "dof dof"] | None = None,
 ) -> Modes:
     """Lowest `n_modes` elastic free-free modes of `K phi = omega^2 M phi`.
 
@@ -117,10 +142,16 @@ def free_free_modes(
     `S = H0 = 0`, theory §4). The body frame must be at the c.g. for `c0 = 0`:
     see `flexjax.center_at_cg`.
 
-    Method: with rigid-body modes `R` and the M-orthogonal projector
-    `P = I - R (R'MR)^-1 R'M` (so `K P = K` for a free structure), the problem is
-    solved on `x = P Q y`, `Q` an orthonormal complement of `R`:
-    `(Q'P'KPQ) y = omega^2 (Q'P'MPQ) y`, a positive-definite pencil.
+    Method (theory §5a): with rigid-body modes `R` and the M-orthogonal
+    projector `P = I - R (R'MR)^-1 R'M` (so `K P = K` for a free structure),
+    the problem is solved on `x = P Q y`, `Q` an orthonormal complement of
+    `R`, where the reduced stiffness `K_r = Q'P'KPQ` is positive definite and
+    the reduced mass `M_r` only semi-definite. So the inverse problem
+    `L^-1 M_r L^-T z = (1 / omega^2) z` (`K_r = L L'`) is solved and its
+    largest eigenvalues kept: DOFs without mass (point masses without rotary
+    inertia, grids without mass) give `1 / omega^2 = 0` and drop out, which
+    is exactly their static condensation, with no decision about which DOFs
+    are massless.
 
     **Arguments:**
 
@@ -128,9 +159,14 @@ def free_free_modes(
     - `K_gg`: grid stiffness [SI], `(6N, 6N)`.
     - `n_modes`: number of elastic modes to keep.
     - `damping_ratio`: modal damping ratio, scalar or per mode.
+    - `M_gg`: the grid mass matrix; default `mass_matrix(structure)`.
 
     **Returns:** `Modes`, frequencies ascending. Each shape is signed so that its
     largest-magnitude entry is positive.
+
+    **Raises:** `ModelError` (on concrete input) when the stiffness has a
+    mechanism or the mass has fewer than `n_modes` elastic DOFs, naming the
+    grids; traced input gives NaN there instead.
     """
     n_dof = 6 * structure.n_grids
     if not 0 < n_modes <= n_dof - 6:
@@ -138,21 +174,39 @@ def free_free_modes(
             f"n_modes = {n_modes}: must be between 1 and {n_dof - 6} "
             f"(6 x {structure.n_grids} grids - 6 rigid-body modes)"
         )
-    m = mass_matrix(structure)
-    r = rigid_body_modes(structure).reshape(n_dof, 6)
-    mr = m @ r
-    p = jnp.eye(n_dof, dtype=m.dtype) - r @ jnp.linalg.solve(r.T @ mr, mr.T)
-    pq = p @ _complement_basis(r)
-    k_red = pq.T @ K_gg @ pq
-    m_red = pq.T @ m @ pq
-    chol = jnp.linalg.cholesky(0.5 * (m_red + m_red.T))
-    a = jax.scipy.linalg.solve_triangular(chol, k_red, lower=True)
-    a = jax.scipy.linalg.solve_triangular(chol, a.T, lower=True)
-    omega2, y = _lowest_eigh(0.5 * (a + a.T), n_modes)
-    y = jax.scipy.linalg.solve_triangular(chol.T, y, lower=False)
-    phi = pq @ y  # (6N, n)
-    largest = jnp.take_along_axis(phi, jnp.argmax(jnp.abs(phi), axis=0)[None], axis=0)
-    phi = phi * jnp.sign(largest)
-    frequency_hz = jnp.sqrt(jnp.abs(omega2)) / (2 * jnp.pi) * jnp.sign(omega2)
-    zeta = jnp.broadcast_to(jnp.asarray(damping_ratio, dtype=m.dtype), (n_modes,))
-    return Modes(phi.reshape(structure.n_grids, 6, n_modes), frequency_hz, zeta)
+    M_gg = mass_matrix(structure) if M_gg is None else M_gg
+    concrete = not any(isinstance(a, jax.core.Tracer) for a in (K_gg, M_gg))
+    if concrete:
+        _check_connected(structure, np.asarray(K_gg))
+    modes = _free_free_modes(structure, K_gg, M_gg, n_modes, damping_ratio)
+    if concrete and not (np.all(np.isfinite(np.asarray(modes.frequency_hz)))
+                         and np.all(np.isfinite(np.asarray(modes.shapes)))):
+        raise ModelError(_diagnose(structure, np.asarray(M_gg), n_modes))
+    return modes
+
+
+DOF_NAMES = ("T1", "T2", "T3", "R1", "R2", "R3")
+
+
+def _check_connected(structure, K) -> None:
+    """Every DOF must have stiffness: an unconnected DOF is a mechanism."""
+    ids = np.asarray(structure.grid_id)
+    free = np.flatnonzero(np.abs(K).max(axis=1) <= 1e-12 * np.abs(K).max(initial=0.0))
+    if free.size:
+        listed = ", ".join(f"grid {ids[i // 6]} {DOF_NAMES[i % 6]}" for i in free[:8])
+        more = f" and {free.size - 8} more" if free.size > 8 else ""
+        raise ModelError(
+            f"free_free_modes: K_gg has no stiffness at {listed}{more}: these DOFs are not connected "
+            "to the structure (connect them, or remove the grids)")
+
+
+def _diagnose(structure, M, n_modes) -> str:
+    """Why the eigen-solution failed, in terms of grids and DOFs."""
+    ids = np.asarray(structure.grid_id)
+    w = np.linalg.eigvalsh(0.5 * (M + M.T))
+    n_mass = int(np.sum(w > 1e-12 * w.max()))
+    if n_mass - 6 < n_modes:
+        return (f"free_free_modes: n_modes = {n_modes}, but the mass matrix has only {n_mass} DOFs with "
+                f"mass ({6 * len(ids) - n_mass} massless): at most {n_mass - 6} elastic modes exist; ask for fewer")
+    return ("free_free_modes: the reduced stiffness is not positive definite: the structure has a "
+            "mechanism or a disconnected part (a zero-energy deformation besides the six rigid-body modes)")

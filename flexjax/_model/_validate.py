@@ -63,24 +63,28 @@ def validate_model(model: Model) -> Model:
     grid_id = check_grid_ids(s.grid_id)
     _finite("structure/position", s.position)
     mass = _finite("structure/mass", s.mass)
-    if (mass <= 0).any():
-        i = _first_bad(mass <= 0)
+    if (mass < 0).any():
+        i = _first_bad(mass < 0)
         raise ModelError(
-            f"structure/mass{_index(i)} = {mass[i]}: masses must be > 0 kg "
-            f"(grid id {grid_id[i[0]]}); give massless grids a small mass or "
-            "condense them out"
+            f"structure/mass{_index(i)} = {mass[i]}: masses must be >= 0 kg "
+            f"(grid id {grid_id[i[0]]})"
         )
+    if mass.sum() <= 0:
+        raise ModelError("structure/mass: every mass is zero; the aircraft needs mass")
     _finite("structure/mass_offset", s.mass_offset)
     inertia = _finite("structure/inertia", s.inertia)
     _symmetric("structure/inertia", inertia)
+    # Point masses without rotary inertia are normal (free_free_modes
+    # condenses massless DOFs); a negative principal inertia is not.
     eig = np.linalg.eigvalsh(inertia)
-    bad = eig[:, 0] <= 0
+    scale = max(float(np.abs(eig).max(initial=0.0)), 1e-300)
+    bad = eig[:, 0] < -1e-12 * scale
     if bad.any():
         i = int(np.argmax(bad))
         raise ModelError(
             f"structure/inertia[{i}] has eigenvalues {eig[i]} (grid id "
-            f"{grid_id[i]}): local inertias must be positive definite, "
-            "give each element a small inertia if it is a point mass"
+            f"{grid_id[i]}): local inertias must be positive semi-definite "
+            "(zero for a point mass)"
         )
 
     _finite("modes/shapes", model.modes.shapes)
