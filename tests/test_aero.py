@@ -1,5 +1,6 @@
 """Aerodynamics: panelaero VLM, spline, sign conventions, gusts."""
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -248,3 +249,36 @@ def test_coefficient_correction_alpha_beta_terms(coarse):
     np.testing.assert_allclose(corr(0.0, level, eom).force, 0.0, atol=1e-12)
     with pytest.raises(ValueError, match="outside"):
         aero.CoefficientCorrection(exponents, coef, [0.4, 0.6], 0.8, coarse, ref)
+
+
+def test_camber_and_twist_downwash_acts_like_incidence(coarse, tmp_path):
+    """A static downwash `-n_z w0` on every panel is a rigid incidence: at
+    zero angle of attack it is the normalwash of the angle `asin(w0)`, so
+    the same pressures; on the right wing alone it lifts the right wing
+    (rolling moment L < 0). It survives the model file."""
+    panels = coarse.aero.panels
+    horizontal = np.abs(np.asarray(panels.normal)[:, 2]) > 0.9
+    w0 = 0.03
+    cambered = eqx.tree_at(lambda m: m.aero.panels.downwash, coarse, -w0 * panels.normal[:, 2],
+                           is_leaf=lambda x: x is None)
+    system = aero.AeroSystem.from_model(cambered, mach=0.5)
+    flat = aero.AeroSystem.from_model(coarse, mach=0.5)
+    U, n = 170.0, coarse.n_modes
+    zeros = jnp.zeros(n)
+    none = jnp.zeros(len(panels.control_names))
+    wind = jnp.zeros_like(panels.control_point)
+    w = system.normalwash(jnp.array([U, 0, 0]), jnp.zeros(3), zeros, zeros, none, wind)
+    a = np.arcsin(w0)
+    w_alpha = flat.normalwash(jnp.array([U * np.cos(a), 0, U * np.sin(a)]), jnp.zeros(3), zeros, zeros, none, wind)
+    np.testing.assert_allclose(w, w_alpha, atol=1e-14)
+    # The fixed downwash does not scale with airspeed: the Jacobian sees only the motion part.
+    _, W, _ = system.normalwash_rate(jnp.array([U, 0, 0]), jnp.zeros(3), zeros, zeros, none, wind, none, wind)
+    _, W_flat, _ = flat.normalwash_rate(jnp.array([U, 0, 0]), jnp.zeros(3), zeros, zeros, none, wind, none, wind)
+    np.testing.assert_allclose(W, W_flat, atol=1e-15)
+    right = horizontal & (np.asarray(panels.control_point)[:, 1] > 1.0) & (np.asarray(panels.surface) == 0)
+    twisted = eqx.tree_at(lambda m: m.aero.panels.downwash, coarse, jnp.asarray(w0 * right), is_leaf=lambda x: x is None)
+    roll = rigid_loads(twisted, aero.AeroSystem.from_model(twisted, mach=0.5), [U, 0, 0])
+    assert roll.moment[0] < 0 and roll.force[2] < 0
+    flexjax.save_model(twisted, tmp_path / "twisted.h5")
+    np.testing.assert_array_equal(flexjax.load_model(tmp_path / "twisted.h5").aero.panels.downwash,
+                                  twisted.aero.panels.downwash)

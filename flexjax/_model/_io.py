@@ -145,6 +145,8 @@ def _write_aero(f: h5py.File, a, grid_id: np.ndarray) -> None:
     for name in _PANEL_FIELDS:
         _write(p, name, getattr(a.panels, name))
     _write(p, "surface", a.panels.surface, np.int64)
+    if a.panels.downwash is not None:
+        _write(p, "downwash", a.panels.downwash)
     for name in ("surface_names", "control_names"):
         p.create_dataset(name, data=list(getattr(a.panels, name)), dtype=h5py.string_dtype())
     sp = g.create_group("spline")
@@ -174,6 +176,7 @@ def _read_aero(f: h5py.File, grid_id: np.ndarray):
         surface=jnp.asarray(_read(f, "aero/panels/surface", 1, "i")),
         surface_names=_strings(f, "aero/panels/surface_names"),
         control_names=_strings(f, "aero/panels/control_names"),
+        downwash=jnp.asarray(_read(f, "aero/panels/downwash", 1)) if "aero/panels/downwash" in f else None,
     )
     lookup = {int(g): i for i, g in enumerate(grid_id)}
     splines = []

@@ -142,7 +142,7 @@ def free_free_modes(
     `S = H0 = 0`, theory §4). The body frame must be at the c.g. for `c0 = 0`:
     see `flexjax.center_at_cg`.
 
-    Method (theory §5a): with rigid-body modes `R` and the M-orthogonal
+    Method (theory §4a): with rigid-body modes `R` and the M-orthogonal
     projector `P = I - R (R'MR)^-1 R'M` (so `K P = K` for a free structure),
     the problem is solved on `x = P Q y`, `Q` an orthonormal complement of
     `R`, where the reduced stiffness `K_r = Q'P'KPQ` is positive definite and

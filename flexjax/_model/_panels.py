@@ -80,10 +80,21 @@ class PanelGrid(eqx.Module):
     hinge_axis: Float[Array, "C 3"]
     surface_names: tuple[str, ...] = eqx.field(static=True)
     control_names: tuple[str, ...] = eqx.field(static=True)
+    downwash: Float[Array, " P"] | None = None
+
+    def __check_init__(self):
+        if self.downwash is not None and self.downwash.shape != self.area.shape:
+            raise ValueError(f"aero/panels/downwash has shape {self.downwash.shape}, expected {self.area.shape}: "
+                             "one value [rad] per panel")
 
     @property
     def n_panels(self) -> int:
         return self.area.shape[0]
+
+    @property
+    def camber_twist(self) -> Float[Array, " P"]:
+        """`downwash`, zeros for flat panels [rad]."""
+        return jnp.zeros_like(self.area) if self.downwash is None else self.downwash
 
     @property
     def n_controls(self) -> int:

@@ -8,6 +8,7 @@ normal over the airspeed `U = |V|`), linear in the small quantities:
             - n_j.u_j(eta_dot)                     elastic velocity
             - V.(sum_c delta_c h_c x n_j)          control-surface rotation about hinge h_c
             + n_j.v_gust(t, x_j) ] / U             gust, analytic in t, per panel
+          + w0_j                                   camber and twist (panels.downwash)
 
 `Delta cp = Q_jj w`, panel forces `q A_j Delta cp_j n_j` at the 1/4-chord
 load points with `q = rho U^2 / 2`, tilted to be normal to the airflow
@@ -54,7 +55,8 @@ class AeroSystem(eqx.Module):
     `normal`, `control_point (P, 3)`; `theta_j`, `u_j (P, 3, n)`: rotation and
     translation of the control points per unit modal coordinate;
     `control_rotation (C, P, 3)`: `h_c x n_j` on the surface's panels, in
-    the order of `control_names`.
+    the order of `control_names`; `camber_twist (P,)` [rad] the static
+    normalwash of the panels' camber and twist.
     """
 
     Q: Float[Array, "P P"]
@@ -72,6 +74,7 @@ class AeroSystem(eqx.Module):
     r_load: Float[Array, "P 3"]
     u_load: Float[Array, "P 3 n"]
     mach: Float[Array, ""]
+    camber_twist: Float[Array, " P"]
     control_names: tuple[str, ...] = eqx.field(static=True)
 
     @classmethod
@@ -99,7 +102,7 @@ class AeroSystem(eqx.Module):
         return cls(Q, G, G @ Q, panels.normal, panels.control_point, theta_j, u_j,
                    rotation, jnp.einsum("pk,pka->pa", panels.normal, u_j),
                    jnp.cross(panels.control_point, panels.normal), aero.load, panels.area,
-                   r_load, trans_l, jnp.asarray(mach, dtype=float), panels.control_names)
+                   r_load, trans_l, jnp.asarray(mach, dtype=float), panels.camber_twist, panels.control_names)
 
     def lift_tilt(self, dynamic_pressure, cp, V) -> Float[Array, " k"]:
         """Generalised force of the tilt of each panel force from its normal to
@@ -125,6 +128,10 @@ class AeroSystem(eqx.Module):
 
     def normalwash(self, V, Omega, eta, eta_dot, deflection, wind) -> Float[Array, " P"]:
         """`w_j` [-] (see module docs); `deflection (C,)` [rad], `wind (P, 3)` [m/s]."""
+        return self._motion_normalwash(V, Omega, eta, eta_dot, deflection, wind) + self.camber_twist
+
+    def _motion_normalwash(self, V, Omega, eta, eta_dot, deflection, wind):
+        """The part of `w_j` that the motion, controls and gust make."""
         U = jnp.linalg.norm(V)
         num = (
             jnp.sum(self.normal * (wind - V[None, :]), axis=1) - self.r_cross_n @ Omega
@@ -136,8 +143,10 @@ class AeroSystem(eqx.Module):
         """`w_dot = W a + w_dot_rest`: the Jacobian `W (P, 6+n)` with respect to
         `a = (V_dot, Omega_dot, eta_ddot)` and the rest, both analytic."""
         U = jnp.linalg.norm(V)
-        w = self.normalwash(V, Omega, eta, eta_dot, deflection, wind)
-        dw_dV = (-self.normal - self._tilt(eta, deflection)) / U - w[:, None] * V[None, :] / U**2
+        w_motion = self._motion_normalwash(V, Omega, eta, eta_dot, deflection, wind)
+        w = w_motion + self.camber_twist
+        # The camber and twist normalwash is fixed: it does not scale with 1/U.
+        dw_dV = (-self.normal - self._tilt(eta, deflection)) / U - w_motion[:, None] * V[None, :] / U**2
         W = jnp.concatenate([dw_dV, -self.r_cross_n / U, -self.n_dot_u / U], axis=1)
         theta_rate = jnp.einsum("pka,a->pk", self.theta_j, eta_dot)
         tilt_rate = jnp.cross(theta_rate, self.normal) + jnp.einsum(
