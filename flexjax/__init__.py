@@ -21,7 +21,7 @@ import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 
-from . import aero as aero, cases as cases, loads as loads, models as models
+from . import aero as aero, cases as cases, loads as loads, models as models, nastran as nastran
 from ._batch._envelope import envelope as envelope
 from ._batch._file import SweepFile as SweepFile
 from ._batch._sweep import stack_cases as stack_cases, sweep as sweep
@@ -102,5 +102,6 @@ from ._state import State as State
 from .cases._condition import FlightCondition as FlightCondition
 from .cases._trim import Trim as Trim, TrimError as TrimError, trim as trim, trim_solution as trim_solution
 from .loads._case_loads import CaseResult as CaseResult, run_case as run_case
+from .nastran import read_nastran as read_nastran, write_nastran as write_nastran
 
 __version__ = "0.2.0"

@@ -166,6 +166,17 @@ def build_panels(specs: list[SurfaceSpec]) -> PanelGrid:
     corners = np.concatenate(corners)
     n = corners.shape[0]
     masks = np.stack([np.pad(m, (0, n - m.size)) for m in masks]) if masks else np.zeros((0, n))
+    return panels_from_corners(corners, np.concatenate(surf), tuple(s.name for s in specs), masks,
+                               np.array(hinge_points).reshape(-1, 3), np.array(hinge_axes).reshape(-1, 3),
+                               tuple(control_names))
+
+
+def panels_from_corners(corners, surface, surface_names, control_panels, hinge_point, hinge_axis, control_names,
+                        downwash=None) -> PanelGrid:
+    """A `PanelGrid` from its quadrilaterals `corners (P, 4, 3)` [m] in the
+    order of the module docs, with load points, control points, normals,
+    areas and chords derived as the vortex lattice places them."""
+    corners = np.asarray(corners, float)
     p1, p2, p3, p4 = (corners[:, i] for i in range(4))
     l_m = 0.5 * ((p2 - p1) + (p3 - p4))
     b_m = 0.5 * ((p4 - p1) + (p3 - p2))
@@ -174,18 +185,18 @@ def build_panels(specs: list[SurfaceSpec]) -> PanelGrid:
     # frame is that frame turned 180 deg about y, so the same formula holds.
     normal = np.cross(l1, b1)
     normal /= np.linalg.norm(normal, axis=1, keepdims=True)
-    grid = PanelGrid(
+    return PanelGrid(
         corners=jnp.asarray(corners),
         load_point=jnp.asarray(p1 + 0.25 * l_m + 0.5 * b1),
         control_point=jnp.asarray(p1 + 0.75 * l_m + 0.5 * b1),
         normal=jnp.asarray(normal),
         area=jnp.asarray(np.linalg.norm(np.cross(l_m, b_m), axis=1)),
         chord=jnp.asarray(np.linalg.norm(l_m, axis=1)),
-        surface=jnp.asarray(np.concatenate(surf)),
-        control_panels=jnp.asarray(masks),
-        hinge_point=jnp.asarray(np.array(hinge_points).reshape(-1, 3)),
-        hinge_axis=jnp.asarray(np.array(hinge_axes).reshape(-1, 3)),
-        surface_names=tuple(s.name for s in specs),
+        surface=jnp.asarray(np.asarray(surface, np.int64)),
+        control_panels=jnp.asarray(np.asarray(control_panels, float).reshape(-1, corners.shape[0])),
+        hinge_point=jnp.asarray(np.asarray(hinge_point, float).reshape(-1, 3)),
+        hinge_axis=jnp.asarray(np.asarray(hinge_axis, float).reshape(-1, 3)),
+        surface_names=tuple(surface_names),
         control_names=tuple(control_names),
+        downwash=None if downwash is None else jnp.asarray(np.asarray(downwash, float)),
     )
-    return grid

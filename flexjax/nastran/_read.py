@@ -1,0 +1,107 @@
+"""`read_nastran`: a Nastran deck and its matrices as a flexjax `Model`."""
+
+import os
+
+import jax.numpy as jnp
+import numpy as np
+
+from .._errors import ModelError
+from .._model._controls import ControlSetup
+from .._model._model import Model, center_at_cg
+from .._model._modes import free_free_modes
+from .._model._structure import DenseStiffness, Structure
+from .._model._validate import validate_model
+from ._aero import aero_model
+from ._deck import BASIC_TO_BODY, grid_table, read_deck
+from ._matrices import check_square, read_matrices
+from ._monitor import stations as monitor_stations
+from ._reduce import block_rotation, card_mass_matrix, dependent_grids, lumped_elements, reduction, to_body
+
+
+def read_nastran(
+    bdf: str | os.PathLike | list,
+    *,
+    matrices: str | os.PathLike | list | None = None,
+    n_modes: int = 20,
+    mass: str | None = None,
+    damping_ratio: float = 0.02,
+    downwash=None,
+    control_setup: ControlSetup | dict | None = None,
+    name: str | None = None,
+) -> Model:
+    """Read a Nastran model: bulk data plus the stiffness (and mass) matrices
+    of a SOL 103 run, as a `flexjax.Model` in body axes centred at its c.g.
+
+    **Arguments:**
+
+    - `bdf`: the bulk-data file, or a list of files read as one deck (one per
+      component or card type, no executive or case control needed).
+      `INCLUDE` is followed. Cards read: `GRID` (CP, CD), `CORD2R`/`CORD1R`,
+      `CONM2`, `CONM1`, `CMASS2`, `RBE2`, `RBE3`, `CAERO1`, `AEFACT`,
+      `AESURF`, `AELIST`, `SPLINE1/2/4/5`, `SET1`, `AECOMP`, `MONPNT1`,
+      `AEROS`, `DMI`.
+    - `matrices`: one file or a list: MSC Nastran HDF5 matrix output (`.h5`),
+      OP4 (`.op4`) or DMIG punch cards (anything else). `KGG` is required;
+      `MGG` and `GM` are used where present. g-set order (grids by id, 6
+      DOFs each), in the grids' CD systems, as Nastran writes them.
+    - `n_modes`: elastic modes to keep.
+    - `mass`: `"matrix"` (`MGG`) or `"cards"` (CONM2, CONM1, CMASS2);
+      default `"matrix"` when the files hold `MGG`.
+    - `damping_ratio`: modal damping ratio.
+    - `downwash`: camber and twist per box [rad], as an array `(P,)` or the
+      name of a DMI (column 1); default the deck's `W2GJ` if it has one.
+    - `control_setup`: a `flexjax.ControlSetup` (or its keyword dict) naming
+      the AESURF labels that pitch, roll and yaw the aircraft; default the
+      one `write_nastran` stored in the deck, else none.
+    - `name`: the model's name; default the deck's file name.
+
+    What is done with each card, the axes and the reduction:
+    `docs/nastran.md`. Errors name the card, its id and the field.
+    """
+    deck, meta = read_deck(bdf)
+    ids, pos_basic, cd_axes = grid_table(deck)
+    if matrices is None:
+        raise ModelError("read_nastran: matrices= is required: flexjax does not assemble elements; give the KGG "
+                         "(and MGG, GM) of a Nastran run, e.g. HDF5OUT MTX YES with CRDB_MTX KGG, or DMIG punch")
+    mats = read_matrices(matrices, ids)
+    if "KGG" not in mats:
+        raise ModelError(f"matrices: no KGG among {sorted(mats)}: the g-set stiffness is required")
+    to_basic = block_rotation(cd_axes)
+    K = to_basic @ check_square("KGG", mats["KGG"], ids) @ to_basic.T
+    mass = mass or ("matrix" if "MGG" in mats else "cards")
+    if mass == "matrix":
+        if "MGG" not in mats:
+            raise ModelError(f"mass='matrix': no MGG among the matrices {sorted(mats)}; use mass='cards'")
+        M = to_basic @ check_square("MGG", mats["MGG"], ids) @ to_basic.T
+    elif mass == "cards":
+        M = card_mass_matrix(deck, ids, pos_basic, cd_axes)
+    else:
+        raise ValueError(f"mass = {mass!r}: must be 'matrix' or 'cards'")
+    dependents = dependent_grids(deck, ids)
+    dep_rows = np.array([i for i, g in enumerate(ids) if int(g) in dependents], dtype=np.int64)
+    indep_rows = np.array([i for i, g in enumerate(ids) if int(g) not in dependents], dtype=np.int64)
+    GM = mats.get("GM")
+    T, indep_rows = reduction(deck, ids, pos_basic, dependents, GM,
+                              None if GM is None else (cd_axes[dep_rows], cd_axes[indep_rows]))
+    K_n = to_body(T.T @ K @ T)
+    M_n = to_body(T.T @ M @ T)
+    n_ids = ids[indep_rows]
+    m, s, J = lumped_elements(M_n, n_ids)
+    position = pos_basic[indep_rows] @ BASIC_TO_BODY
+    structure = Structure(jnp.asarray(n_ids), jnp.asarray(position), jnp.asarray(m), jnp.asarray(s), jnp.asarray(J))
+    centered = center_at_cg(structure)
+    shift = np.asarray(centered.position[0] - structure.position[0])
+    K_n = 0.5 * (K_n + K_n.T)
+    modes = free_free_modes(centered, jnp.asarray(K_n), n_modes, damping_ratio=damping_ratio)
+    names = meta.get("names", {})
+    aero, _ = aero_model(deck, ids, pos_basic, dependents, indep_rows, shift, names, downwash)
+    stations = monitor_stations(deck, ids, dependents, indep_rows, shift, names)
+    setup = control_setup if control_setup is not None else meta.get("control_setup")
+    if isinstance(setup, dict):
+        setup = ControlSetup(**setup)
+    if name is None:
+        first = bdf if isinstance(bdf, (str, os.PathLike)) else list(bdf)[0]
+        name = meta.get("name", os.path.splitext(os.path.basename(os.fspath(first)))[0])
+    model = Model(centered, modes, DenseStiffness(jnp.asarray(K_n)), name=name, aero=aero, stations=stations,
+                  control_setup=setup)
+    return validate_model(model)

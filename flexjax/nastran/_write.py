@@ -1,0 +1,172 @@
+"""`write_nastran`: a flexjax `Model` as a Nastran deck plus its matrices.
+
+The deck is bulk data in large field (15 significant digits), in basic
+axes: `GRID`, `CONM2`, one `CAERO1` per panel (one box, so any panel
+layout is exact) with `PAERO1`, a `SPLINE1` and `SET1` per box naming the
+grid that carries it, `AESURF`/`AELIST`/`CORD2R` per control surface,
+`MONPNT1`/`AECOMP`/`SET1`/`CORD2R` per station, `AEROS`, and the camber
+and twist as `DMI W2GJ`. Names longer than Nastran's 8 characters, the
+surfaces' grouping of the boxes, the control setup and the model name go
+into one `$flexjax {json}` comment line, which Nastran ignores and
+`read_nastran` reads. `KGG` and `MGG` (g-set, basic) go into an MSC HDF5
+matrix file (exact) or DMIG punch cards.
+"""
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .._model._model import Model
+from .._model._structure import mass_matrix
+from ._deck import BASIC_TO_BODY, METADATA_PREFIX
+from ._matrices import write_dmig, write_h5
+from ._reduce import to_body
+
+C = BASIC_TO_BODY
+CAERO_BASE = 1_000_001
+SPLINE_BASE = 2_000_001
+SET_BASE = 3_000_001
+CORD_BASE = 100
+
+
+def _card(fields) -> str:
+    from pyNastran.bdf.field_writer_16 import print_card_16
+
+    return print_card_16(list(fields))
+
+
+def _frame(origin, y_axis, x_hint=(1.0, 0.0, 0.0)):
+    """CORD2R points A, B, C (basic) of a system with the given y axis."""
+    y = np.asarray(y_axis, float) / np.linalg.norm(y_axis)
+    x = np.asarray(x_hint, float) - np.dot(x_hint, y) * y
+    if np.linalg.norm(x) < 1e-6:
+        x = np.array([0.0, 0.0, 1.0]) - y[2] * y
+    x /= np.linalg.norm(x)
+    z = np.cross(x, y)
+    return origin, origin + z, origin + x
+
+
+def _cord2r(cid, a, b, c) -> str:
+    return _card(["CORD2R", cid, 0, *map(float, a), *map(float, b), *map(float, c)])
+
+
+def write_nastran(model: Model, path: str | os.PathLike, *, matrices: str = "h5") -> tuple[Path, Path]:
+    """Write `model` as a bulk-data deck `path` and its matrices next to it
+    (`.h5`, MSC Nastran's HDF5 matrix layout, for `matrices="h5"`, or
+    `.pch` DMIG cards for `"dmig"`); returns `(deck, matrices)`.
+    `read_nastran(deck, matrices=...)` reads it back to the same model
+    (grids, masses, stiffness, panels, controls, splines, stations,
+    downwash, control setup; modes recomputed)."""
+    path = Path(path)
+    s = model.structure
+    ids = np.asarray(s.grid_id)
+    names: dict[str, str] = {}
+    lines = []
+    pos = np.asarray(s.position) @ C  # basic = C body
+    for g, x in zip(ids, pos):
+        lines.append(_card(["GRID", int(g), None, *map(float, x)]))
+    mass, offset, inertia = (np.asarray(a) for a in (s.mass, s.mass_offset, s.inertia))
+    for i, g in enumerate(ids):
+        if mass[i] == 0 and not inertia[i].any():
+            continue
+        o = C @ offset[i]
+        j = C @ inertia[i] @ C
+        lines.append(_card(["CONM2", i + 1, int(g), 0, float(mass[i]), *map(float, o), None,
+                            float(j[0, 0]), float(-j[1, 0]), float(j[1, 1]), float(-j[2, 0]), float(-j[2, 1]),
+                            float(j[2, 2])]))
+    if model.aero is not None:
+        lines += _aero_cards(model, ids, names)
+    if model.stations is not None:
+        lines += _station_cards(model, ids, names)
+    meta = {"name": model.name, "names": names}
+    if model.control_setup is not None:
+        cs = model.control_setup
+        meta["control_setup"] = {"pitch": [list(p) for p in cs.pitch], "roll": [list(p) for p in cs.roll],
+                                 "yaw": [list(p) for p in cs.yaw], "engine_grids": list(cs.engine_grids)}
+    header = [f"$ flexjax model {model.name!r}: bulk data in basic axes (x aft, z up), SI units\n",
+              METADATA_PREFIX + json.dumps(meta) + "\n"]
+    path.write_text("".join(header + lines))
+    K = model.K_gg()
+    if K is None:
+        raise ValueError("write_nastran: the model has no stiffness (modes only); Nastran needs KGG")
+    mats = {"KGG": to_body(np.asarray(K)), "MGG": to_body(np.asarray(mass_matrix(s)))}
+    if matrices == "h5":
+        out = path.with_suffix(".h5")
+        write_h5(out, mats)
+    elif matrices == "dmig":
+        out = path.with_suffix(".pch")
+        write_dmig(out, mats, ids)
+    else:
+        raise ValueError(f"matrices = {matrices!r}: must be 'h5' or 'dmig'")
+    return path, out
+
+
+def _aero_cards(model, ids, names) -> list[str]:
+    a = model.aero
+    p = a.panels
+    corners = np.asarray(p.corners) @ C
+    surface = np.asarray(p.surface)
+    lines = [_card(["PAERO1", 1]), _card(["AEROS", 0, 0, a.chord_m, a.span_m, a.area_m2])]
+    if a.load.grid.shape != a.control.grid.shape or np.any(np.asarray(a.load.grid) != np.asarray(a.control.grid)):
+        raise ValueError("write_nastran: the load and control points of a panel hang on different grids; "
+                         "a Nastran spline carries a box on one set of grids")
+    carrier = np.asarray(a.load.grid)
+    for k, c in enumerate(corners):
+        eid = CAERO_BASE + k
+        chord12, chord43 = c[1] - c[0], c[2] - c[3]
+        if np.abs(chord12[1:]).max() > 1e-9 * np.abs(chord12).max() or np.abs(chord43[1:]).max() > 1e-9 * np.abs(chord43).max():
+            raise ValueError(f"write_nastran: panel {k}: its side edges are not along x, so no CAERO1 box")
+        lines.append(_card(["CAERO1", eid, 1, 0, 1, 1, None, None, 1, *map(float, c[0]), float(chord12[0]),
+                            *map(float, c[3]), float(chord43[0])]))
+        lines.append(_card(["SPLINE1", SPLINE_BASE + k, eid, eid, eid, SET_BASE + k]))
+        lines.append(_card(["SET1", SET_BASE + k, int(ids[carrier[k]])]))
+    names["surfaces"] = {name: _runs(CAERO_BASE + np.flatnonzero(surface == i)) for i, name in enumerate(p.surface_names)}
+    masks = np.asarray(p.control_panels)
+    for c, label in enumerate(p.control_names):
+        short = f"CS{c + 1}"
+        names[f"AESURF {short}"] = label
+        cid = CORD_BASE + c
+        lines.append(_cord2r(cid, *_frame(C @ np.asarray(p.hinge_point[c]), C @ np.asarray(p.hinge_axis[c]))))
+        boxes = [CAERO_BASE + int(k) for k in np.flatnonzero(masks[c])]
+        lines.append(_card(["AELIST", 10_000 + c, *boxes]))
+        lines.append(_card(["AESURF", 10_000 + c, short, cid, 10_000 + c]))
+    if p.downwash is not None:
+        w = np.asarray(p.downwash)
+        lines.append(_card(["DMI", "W2GJ", 0, 2, 2, 0, None, w.size, 1]))
+        lines.append(_card(["DMI", "W2GJ", 1, 1, *map(float, w)]))
+    return lines
+
+
+def _runs(ids) -> list[list[int]]:
+    """Consecutive ids as `[first, last]` runs."""
+    out = []
+    for i in map(int, ids):
+        if out and out[-1][1] == i - 1:
+            out[-1][1] = i
+        else:
+            out.append([i, i])
+    return out
+
+
+def _station_cards(model, ids, names) -> list[str]:
+    st = model.stations
+    lines = []
+    base = CORD_BASE + (0 if model.aero is None else model.aero.panels.n_controls)
+    for k, label in enumerate(st.names):
+        short = f"M{k + 1}"
+        names[f"MONPNT1 {short}"] = label
+        cid = base + k
+        axes = np.asarray(st.axes[k])  # rows: station axes in body
+        R = C @ axes.T  # columns: station axes in basic
+        origin = C @ np.asarray(st.point[k])
+        lines.append(_cord2r(cid, origin, origin + R[:, 2], origin + R[:, 0]))
+        grids = [int(g) for g in ids[np.asarray(st.outboard[k]) > 0]]
+        lines.append(_card(["SET1", 4_000_001 + k, *grids]))
+        lines.append(_card(["AECOMP", short, "SET1", 4_000_001 + k]))
+        # MONPNT1 is small field only: the point is the origin of its own
+        # system, written in large field, so it loses no digits.
+        lines.append(f"MONPNT1 {short:<8s}{label[:56]}\n        123456  {short:<8s}{cid:>8d}"
+                     f"{'0.':>8s}{'0.':>8s}{'0.':>8s}{cid:>8d}\n")
+    return lines

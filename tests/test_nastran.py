@@ -1,0 +1,379 @@
+"""Nastran import and export: small decks written in the test, checked
+against hand sums and a dense scipy eigen-solution of the same reduced
+matrices; round trips; bad decks."""
+
+import warnings
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from test_modes import condensed_reference_frequencies
+
+import flexjax
+from flexjax._geometry import skew
+from flexjax.nastran import _matrices
+
+pytest.importorskip("pyNastran")
+pytestmark = pytest.mark.filterwarnings("ignore:MONPNT1 PYLON")
+
+C = np.diag([-1.0, 1.0, -1.0])  # basic -> body
+ROT = np.radians(30.0)
+# CORD2R 7: origin (0, 3, 0), z along basic z, x turned 30 deg about z.
+R7 = np.array([[np.cos(ROT), -np.sin(ROT), 0.0], [np.sin(ROT), np.cos(ROT), 0.0], [0.0, 0.0, 1.0]])
+BEAM = [1, 2, 3, 4, 5, 6]
+GRIDS = [1, 2, 3, 4, 5, 6, 31, 32]  # g-set order
+POSITION = {g: np.array([0.0, float(g - 1), 0.0]) for g in BEAM}
+POSITION[31] = np.array([-1.5, 2.0, -0.6])  # an engine forward of and below grid 3
+POSITION[32] = np.array([-2.5, 2.0, -0.6])  # its nose cone, chained to the engine
+# CONM2: (grid, mass [kg], offset (basic) [m], inertia diagonal [kg m^2])
+MASSES = [(1, 400.0, (0.0, 0.0, 0.0), (90.0, 60.0, 120.0)), (2, 50.0, (0.1, 0, 0), (0, 0, 0)),
+          (3, 50.0, (0, 0, 0), (0, 0, 0)), (4, 40.0, (0.1, 0, 0), (0, 0, 0)), (5, 30.0, (0, 0, 0), (0, 0, 0)),
+          (6, 20.0, (0, 0, 0), (0, 0, 0)), (31, 150.0, (0.2, 0, 0), (5.0, 20.0, 20.0)), (32, 10.0, (0, 0, 0), (0, 0, 0))]
+
+
+def f16(*values) -> str:
+    """Large-field continuation-free card body."""
+    from pyNastran.bdf.field_writer_16 import print_card_16
+
+    return print_card_16(list(values))
+
+
+def beam_K_basic() -> np.ndarray:
+    """The g-set stiffness in basic: five beams along basic y between the
+    beam grids; grids 31, 32 carry no elements (RBE2 only)."""
+    pos = np.array([POSITION[g] for g in BEAM])
+    ones = jnp.ones(5)
+    EI = 2.0e6
+    mats = np.asarray(flexjax.beam_stiffness(
+        jnp.asarray(pos[:-1]), jnp.asarray(pos[1:]), jnp.tile(jnp.array([0.0, 0, 1]), (5, 1)),
+        1e3 * EI * ones, EI * ones, 20 * EI * ones, 0.5 * EI * ones))
+    K = np.zeros((48, 48))
+    for e in range(5):
+        dofs = np.r_[6 * e:6 * e + 12]
+        K[np.ix_(dofs, dofs)] += mats[e]
+    return K
+
+
+def mass_blocks_basic() -> np.ndarray:
+    M = np.zeros((48, 48))
+    for g, m, s, J in MASSES:
+        i = GRIDS.index(g)
+        sk = np.asarray(skew(jnp.asarray(s, float)))
+        M[6 * i:6 * i + 6, 6 * i:6 * i + 6] = np.block([[m * np.eye(3), -m * sk], [m * sk, np.diag(J) + m * sk.T @ sk]])
+    return M
+
+
+def rbe2_T() -> np.ndarray:
+    """`u_g = T u_n` by hand: 31 and 32 ride rigidly on grid 3."""
+    T = np.zeros((48, 36))
+    for k in range(6):
+        T[6 * k:6 * k + 6, 6 * k:6 * k + 6] = np.eye(6)
+    for g in (31, 32):
+        i = GRIDS.index(g)
+        block = np.eye(6)
+        block[:3, 3:] = -np.asarray(skew(jnp.asarray(POSITION[g] - POSITION[3])))
+        T[6 * i:6 * i + 6, 12:18] = block
+    return T
+
+
+def global_rotation() -> np.ndarray:
+    """`G` with `u_basic = G u_global`: grid 4 is output in CORD2R 7."""
+    G = np.eye(48)
+    i = GRIDS.index(4)
+    for k in range(2):
+        G[6 * i + 3 * k:6 * i + 3 * k + 3, 6 * i + 3 * k:6 * i + 3 * k + 3] = R7
+    return G
+
+
+BULK = {
+    "grids": "".join([
+        f16("CORD2R", 7, 0, 0.0, 3.0, 0.0, 0.0, 3.0, 1.0, np.cos(ROT), 3.0 + np.sin(ROT), 0.0),
+        f16("CORD2R", 8, 0, 0.3, 0.0, 0.0, 0.3, 0.0, 1.0, 1.3, 0.0, 0.0),
+        *(f16("GRID", g, None, *POSITION[g], 7 if g == 4 else None) for g in GRIDS if g != 5),
+        # Grid 5 given in CORD2R 7 (CP): basic (0, 4, 0) is (sin, cos, 0) there.
+        f16("GRID", 5, 7, np.sin(ROT), np.cos(ROT), 0.0),
+    ]),
+    "structure": "".join([
+        *(f16("CONM2", 200 + k, g, 0, m, *map(float, s), None, float(J[0]), 0.0, float(J[1]), 0.0, 0.0, float(J[2]))
+          for k, (g, m, s, J) in enumerate(MASSES) if g not in (5, 32)),
+        # Nastran's compact reals: 3.0+1 = 30 kg on grid 5, 1.0+1 on grid 32.
+        "CONM2   105     5       0       3.0+1\n",
+        "CONM2   108     32      0       1.0+1\n",
+        "RBE2    900     3       123456  31\n",
+        "RBE2    901     31      123456  32\n",
+    ]),
+    "aero": "".join([
+        "AEFACT  10      0.0     0.2     0.5     1.0\n",
+        # Wing boxes 1001..1006: three strips (AEFACT 10), two chordwise boxes.
+        f16("CAERO1", 1001, 1, 0, 0, 2, 10, None, 1, -0.3, 0.0, 0.0, 1.2, -0.3, 5.0, 0.0, 0.9),
+        f16("CAERO1", 2001, 1, 0, 2, 1, None, None, 2, 4.0, 0.5, 0.2, 0.8, 4.0, 1.5, 0.2, 0.8),
+        "AELIST  20      1004    1006\n",
+        "AESURF  30      FLAP    8       20\n",
+        "SET1    40      1       2       3       4       5       6\n",
+        "SPLINE1 50      1001    1001    1006    40\n",
+        f16("DMI", "W2GJ", 0, 2, 2, 0, None, 8, 1),
+        f16("DMI", "W2GJ", 1, 1, *(0.01 * np.arange(1, 9))),
+    ]),
+    "monitors": "".join([
+        "SET1    60      2       3       4       5       6       31      32\n",
+        "AECOMP  OUTER   SET1    60\n",
+        "MONPNT1 ROOT    wing root, body axes of basic\n        123456  OUTER           0.0     0.5     0.0\n",
+        "SET1    61      31\n",
+        "AECOMP  ENGINE  SET1    61\n",
+        "MONPNT1 PYLON   pylon, through the engine cluster\n        123456  ENGINE          0.0     2.0     0.0\n",
+    ]),
+}
+
+
+def write_deck(tmp_path, *, split=False, parts=BULK, matrices=None):
+    """The deck as one file or one file per part, and its matrices (HDF5,
+    g-set in the grids' CD systems)."""
+    if split:
+        files = []
+        for name, text in parts.items():
+            (tmp_path / f"{name}.bdf").write_text(text)
+            files.append(tmp_path / f"{name}.bdf")
+        deck = files
+    else:
+        deck = tmp_path / "deck.bdf"
+        deck.write_text("SOL 103\nCEND\nBEGIN BULK\n" + "".join(parts.values()) + "ENDDATA\n")
+    G = global_rotation()
+    mats = {"KGG": G.T @ beam_K_basic() @ G, "MGG": G.T @ mass_blocks_basic() @ G}
+    mats.update(matrices or {})
+    _matrices.write_h5(tmp_path / "kgg.h5", mats)
+    return deck, tmp_path / "kgg.h5"
+
+
+@pytest.fixture(scope="module")
+def small_deck(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("deck")
+    deck, mats = write_deck(tmp)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        model = flexjax.read_nastran(deck, matrices=mats, n_modes=8)
+    return model, deck, mats, [str(w.message) for w in caught]
+
+
+def test_small_deck_structure_against_hand_sums_and_dense_eigh(small_deck):
+    model, *_ = small_deck
+    s = model.structure
+    assert list(np.asarray(s.grid_id)) == BEAM  # 31, 32 reduced away
+    total = sum(m for _, m, _, _ in MASSES)
+    np.testing.assert_allclose(float(s.total_mass), total, rtol=1e-14)
+    cg_basic = sum(m * (POSITION[g] + np.asarray(o)) for g, m, o, _ in MASSES) / total
+    # Body axes, centred at the c.g.: x_body = C (x_basic - cg).
+    for g in BEAM:
+        np.testing.assert_allclose(s.position[BEAM.index(g)], C @ (POSITION[g] - cg_basic), atol=1e-12)
+    np.testing.assert_allclose(s.center_of_gravity, 0.0, atol=1e-12)
+    # Inertia about the c.g. by hand (basic), turned to body axes.
+    J = sum(m * ((r := POSITION[g] + np.asarray(o) - cg_basic) @ r * np.eye(3) - np.outer(r, r)) + np.diag(Jd)
+            for g, m, o, Jd in MASSES)
+    np.testing.assert_allclose(flexjax.inertia_about_cg(s), C @ J @ C, rtol=1e-12, atol=1e-9 * np.abs(J).max())
+    # Frequencies: the same reduced matrices, condensed and solved by scipy.
+    T = rbe2_T()
+    K_n, M_n = T.T @ beam_K_basic() @ T, T.T @ mass_blocks_basic() @ T
+    expected = condensed_reference_frequencies(K_n, M_n, 8)
+    np.testing.assert_allclose(model.modes.frequency_hz, expected, rtol=1e-8)
+    # Point masses without inertia: the beam grids but the root and grid 3
+    # (which carries the engine cluster) have massless rotations.
+    assert np.all(np.linalg.eigvalsh(np.asarray(s.inertia)[[1, 3, 4, 5]])[:, 0] < 1e-9)
+
+
+def test_small_deck_aero_boxes_controls_downwash(small_deck):
+    model, *_ = small_deck
+    p = model.aero.panels
+    assert p.n_panels == 8 and p.surface_names == ("caero1_1001", "caero1_2001")
+    corners = np.asarray(p.corners) @ C  # back to basic, shifted by -cg
+    shift = corners[0, 0] - np.array([-0.3, 0.0, 0.0])
+    corners = corners - shift
+    # Strips at the AEFACT fractions, chordwise boxes first: box 1002 is aft of 1001.
+    np.testing.assert_allclose(corners[[0, 2, 4], 0, 1], [0.0, 1.0, 2.5], atol=1e-12)
+    np.testing.assert_allclose(corners[1, 0, 0], -0.3 + 0.5 * 1.2, atol=1e-12)
+    np.testing.assert_allclose(corners[5, 2], [-0.3 + 0.9, 5.0, 0.0], atol=1e-12)
+    # Nastran's box normal (x aft cross P1->P4 = +z basic) is "up": -z body.
+    np.testing.assert_allclose(np.asarray(p.normal)[:6], np.tile([0.0, 0, -1], (6, 1)), atol=1e-12)
+    assert p.control_names == ("FLAP",)
+    np.testing.assert_array_equal(np.asarray(p.control_panels[0]), [0, 0, 0, 1, 0, 1, 0, 0])
+    np.testing.assert_allclose(p.hinge_axis[0], [0.0, 1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(p.downwash, 0.01 * np.arange(1, 9), rtol=1e-15)
+    # SPLINE1 50 hangs the wing boxes on the beam grids; the tail boxes (no
+    # spline) may also use the engine cluster, which rides on grid 3.
+    ids = np.asarray(model.structure.grid_id)
+    carrier = ids[np.asarray(model.aero.load.grid)]
+    assert carrier[2] == 3  # box 1003 (strip y 1..2.5, centre 1.75): grid 3 at y = 2
+    assert carrier[0] == 1  # box 1001 (centre y = 0.5): a tie between grids 1 and 2, the lower id wins
+    arm = np.asarray(model.aero.load.arm)
+    np.testing.assert_allclose(np.asarray(model.structure.position)[np.asarray(model.aero.load.grid)] + arm,
+                               p.load_point, atol=1e-12)
+
+
+def test_small_deck_monitor_points(small_deck):
+    model, _, _, caught = small_deck
+    st = model.stations
+    assert st.names == ("ROOT", "PYLON")
+    np.testing.assert_array_equal(np.asarray(st.outboard), [[0, 1, 1, 1, 1, 1], [0, 0, 1, 0, 0, 0]])
+    # Basic axes (CD = 0): the station's rows are basic x, y, z in body axes.
+    np.testing.assert_allclose(st.axes[0], C, atol=1e-15)
+    assert any("PYLON" in w and "cuts through an RBE2 cluster" in w for w in caught)
+    # A station sums the loads of its grids about its point, in its axes.
+    rng = np.random.default_rng(0)
+    nodal = rng.normal(size=(6, 6))
+    pos = np.asarray(model.structure.position)
+    out = np.asarray(st.loads(jnp.asarray(pos), jnp.asarray(nodal)))
+    F = nodal[1:, :3].sum(0)
+    M = (nodal[1:, 3:] + np.cross(pos[1:] - np.asarray(st.point[0]), nodal[1:, :3])).sum(0)
+    np.testing.assert_allclose(out[0], np.concatenate([C @ F, C @ M]), rtol=1e-12)
+
+
+def test_deck_as_files_mass_from_cards_gm_from_matrix_agree(small_deck, tmp_path):
+    """The same model from one file with executive control or from four
+    bulk-data files; mass from MGG or from the cards; RBE2 constraints from
+    the cards or from a GM matrix (in the grids' CD systems)."""
+    model, *_ = small_deck
+    T = rbe2_T()
+    G = global_rotation()
+    # GM maps the independent DOFs (grids 1..6, in CD) to the dependent ones (31, 32).
+    GM = (G.T @ T @ G[:36, :36])[36:]
+    files, mats = write_deck(tmp_path, split=True, matrices={"GM": GM})
+    again = [flexjax.read_nastran(files, matrices=mats, n_modes=8),
+             flexjax.read_nastran(files, matrices=mats, n_modes=8, mass="cards")]
+    for other in again:
+        np.testing.assert_allclose(other.structure.mass, model.structure.mass, rtol=1e-14)
+        np.testing.assert_allclose(other.structure.mass_offset, model.structure.mass_offset, atol=1e-13)
+        np.testing.assert_allclose(other.structure.inertia, model.structure.inertia, atol=1e-10)
+        np.testing.assert_allclose(other.modes.frequency_hz, model.modes.frequency_hz, rtol=1e-10)
+        np.testing.assert_allclose(other.K_gg(), model.K_gg(), atol=1e-9 * float(jnp.abs(model.K_gg()).max()))
+
+
+def test_matrix_formats_agree(small_deck, tmp_path):
+    """HDF5, DMIG punch and OP4 hold the same matrices."""
+    from pyNastran.op4.op4 import OP4
+
+    model, deck, mats, _ = small_deck
+    dense = _matrices.read_h5(mats)
+    _matrices.write_dmig(tmp_path / "m.pch", dense, GRIDS)
+    op4 = OP4(debug=False)
+    op4.write_op4(str(tmp_path / "m.op4"), {name: (2, a) for name, a in dense.items()}, is_binary=False)
+    for path in (tmp_path / "m.pch", tmp_path / "m.op4"):
+        other = _matrices.read_matrices(path, np.array(GRIDS))
+        for name in ("KGG", "MGG"):
+            np.testing.assert_allclose(other[name], dense[name], rtol=0, atol=1e-13 * np.abs(dense[name]).max())
+    read = flexjax.read_nastran(deck, matrices=tmp_path / "m.pch", n_modes=8)
+    np.testing.assert_allclose(read.modes.frequency_hz, model.modes.frequency_hz, rtol=1e-10)
+
+
+def replace(part: str, old: str, new: str) -> dict:
+    parts = dict(BULK)
+    assert old in parts[part]
+    parts[part] = parts[part].replace(old, new)
+    return parts
+
+
+BAD_DECKS = {
+    "AEFACT missing": (lambda: replace("aero", "AEFACT  10 ", "AEFACT  11 "), r"CAERO1 1001 field LSPAN: AEFACT 10 is not"),
+    "AELIST missing": (lambda: replace("aero", "AELIST  20 ", "AELIST  21 "), r"AESURF 30 field ALID1: AELIST 20 is not"),
+    "box not in CAERO1": (lambda: replace("aero", "AELIST  20      1004    1006", "AELIST  20      1004    1009"),
+                          r"AELIST 20 .*box 1009 is not a box"),
+    "grid not defined": (lambda: replace("structure", "RBE2    900     3       123456  31",
+                                         "RBE2    900     3       123456  99"), r"RBE2 900: dependent grid 99 is not a GRID"),
+    "mass on unknown grid": (lambda: replace("structure", "CONM2   105     5 ", "CONM2   105     55"),
+                             r"CONM2 105 field G: grid 55 is not a GRID"),
+    "partial RBE2": (lambda: replace("structure", "RBE2    901     31      123456", "RBE2    901     31      123   "),
+                     r"RBE2 901 field CM = 123"),
+    "AECOMP missing": (lambda: replace("monitors", "AECOMP  OUTER ", "AECOMP  OTHER "), r"MONPNT1 ROOT field COMP: AECOMP OUTER"),
+    "SET1 missing": (lambda: replace("aero", "SET1    40 ", "SET1    41 "), r"SPLINE1 50 field SETG: SET1 40 is not"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_DECKS))
+def test_bad_decks_name_the_card_id_and_field(case, tmp_path):
+    parts, message = BAD_DECKS[case]
+    deck, mats = write_deck(tmp_path, parts=parts(), split=True)
+    with pytest.raises(flexjax.ModelError, match=message):
+        flexjax.read_nastran(deck, matrices=mats, n_modes=4, mass="cards")
+
+
+def test_bad_matrices_name_the_matrix(tmp_path):
+    deck, _ = write_deck(tmp_path)
+    K = beam_K_basic()
+    bad = K.copy()
+    bad[3, 10] += 1.0e3
+    _matrices.write_h5(tmp_path / "asym.h5", {"KGG": bad})
+    with pytest.raises(flexjax.ModelError, match=r"matrix KGG is not symmetric: entry \(grid 1 R1, grid 2 R2\)"):
+        flexjax.read_nastran(deck, matrices=tmp_path / "asym.h5", mass="cards")
+    _matrices.write_h5(tmp_path / "small.h5", {"KGG": K[:42, :42]})
+    with pytest.raises(flexjax.ModelError, match=r"matrix KGG has shape \(42, 42\), expected \(48, 48\)"):
+        flexjax.read_nastran(deck, matrices=tmp_path / "small.h5", mass="cards")
+    with pytest.raises(flexjax.ModelError, match="no KGG"):
+        _matrices.write_h5(tmp_path / "none.h5", {"MGG": K})
+        flexjax.read_nastran(deck, matrices=tmp_path / "none.h5")
+    with pytest.raises(flexjax.ModelError, match="matrices= is required"):
+        flexjax.read_nastran(deck)
+
+
+def assert_same_model(a: flexjax.Model, b: flexjax.Model, rtol=1e-12):
+    """Equal to the precision of 16-character fields (positions) and
+    float64 (matrices)."""
+    L = float(jnp.abs(a.structure.position).max())
+    for name in ("position", "mass_offset"):
+        np.testing.assert_allclose(getattr(b.structure, name), getattr(a.structure, name), atol=rtol * L)
+    np.testing.assert_array_equal(b.structure.grid_id, a.structure.grid_id)
+    np.testing.assert_allclose(b.structure.mass, a.structure.mass, rtol=rtol)
+    np.testing.assert_allclose(b.structure.inertia, a.structure.inertia, rtol=rtol,
+                               atol=rtol * float(jnp.abs(a.structure.inertia).max()))
+    np.testing.assert_allclose(b.K_gg(), a.K_gg(), rtol=0, atol=1e-14 * float(jnp.abs(a.K_gg()).max()))
+    np.testing.assert_allclose(b.modes.frequency_hz, a.modes.frequency_hz, rtol=1e-10)
+    # Shapes up to sign: on a symmetric aircraft the largest entry (which
+    # fixes the sign) is a tie between the two wing tips.
+    sa, sb = np.asarray(a.modes.shapes), np.asarray(b.modes.shapes)
+    sign = np.sign(np.einsum("gka,gka->a", sa, sb))
+    np.testing.assert_allclose(sb * sign, sa, atol=1e-7 * np.abs(sa).max())
+    pa, pb = a.aero.panels, b.aero.panels
+    for name in ("corners", "load_point", "control_point", "hinge_point"):
+        np.testing.assert_allclose(getattr(pb, name), getattr(pa, name), atol=rtol * L)
+    for name in ("normal", "hinge_axis"):
+        np.testing.assert_allclose(getattr(pb, name), getattr(pa, name), atol=1e-12)
+    np.testing.assert_allclose(pb.area, pa.area, rtol=1e-11)
+    np.testing.assert_array_equal(pb.control_panels, pa.control_panels)
+    np.testing.assert_array_equal(pb.surface, pa.surface)
+    assert (pb.surface_names, pb.control_names) == (pa.surface_names, pa.control_names)
+    for which in ("load", "control"):
+        np.testing.assert_array_equal(getattr(b.aero, which).grid, getattr(a.aero, which).grid)
+        np.testing.assert_allclose(getattr(b.aero, which).arm, getattr(a.aero, which).arm, atol=rtol * L)
+    assert (b.aero.area_m2, b.aero.chord_m, b.aero.span_m) == pytest.approx(
+        (a.aero.area_m2, a.aero.chord_m, a.aero.span_m), rel=1e-14)
+    assert b.stations.names == a.stations.names
+    np.testing.assert_array_equal(b.stations.outboard, a.stations.outboard)
+    np.testing.assert_allclose(b.stations.point, a.stations.point, atol=rtol * L)
+    np.testing.assert_allclose(b.stations.axes, a.stations.axes, atol=1e-14)
+    assert b.control_setup == a.control_setup and b.name == a.name
+
+
+@pytest.mark.parametrize("fmt", ["h5", "dmig"])
+def test_transport_round_trip(transport, tmp_path, fmt):
+    import equinox as eqx
+
+    twist = jnp.linspace(0.03, -0.01, transport.aero.panels.n_panels)
+    twisted = eqx.tree_at(lambda m: m.aero.panels.downwash, transport, twist, is_leaf=lambda x: x is None)
+    deck, mats = flexjax.write_nastran(twisted, tmp_path / "transport.bdf", matrices=fmt)
+    again = flexjax.read_nastran(deck, matrices=mats, n_modes=transport.n_modes)
+    assert_same_model(twisted, again)
+    # 16-character fields hold 14 decimals for |w| < 1.
+    np.testing.assert_allclose(again.aero.panels.downwash, twist, rtol=0, atol=1e-14)
+
+
+def test_own_aircraft_from_nastran_trims_flies_a_gust_with_consistent_loads(own_aircraft, tmp_path):
+    import equinox as eqx
+
+    twist = 0.02 * np.asarray(own_aircraft.aero.panels.surface == 0, float)
+    model = eqx.tree_at(lambda m: m.aero.panels.downwash, own_aircraft, jnp.asarray(twist), is_leaf=lambda x: x is None)
+    deck, mats = flexjax.write_nastran(model, tmp_path / "own.bdf")
+    imported = flexjax.read_nastran(deck, matrices=mats, n_modes=model.n_modes)
+    np.testing.assert_allclose(imported.aero.panels.downwash, twist, rtol=1e-15)
+    trim = flexjax.trim(flexjax.FlightCondition(imported, 0.4, 1000.0))
+    flat = flexjax.trim(flexjax.FlightCondition(own_aircraft, 0.4, 1000.0))
+    assert trim.residual < 1e-8
+    # Camber on the wing lifts: less angle of attack for the same weight.
+    assert float(trim.alpha) < float(flat.alpha) - 0.005
+    run = flexjax.run_case(flexjax.cases.gust_encounter(trim, gradient_m=30.0), n_out=21)
+    assert float(run.residual_elastic.max()) < 1e-8 and float(run.residual_rigid.max()) < 1e-8
