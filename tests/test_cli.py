@@ -48,7 +48,27 @@ def test_gust_sweep_and_envelope_commands(capsys, tmp_path):
         main(["envelope", str(empty)])
 
 
-@pytest.mark.parametrize("command", ["info", "demo", "gust-sweep", "envelope", "size-wing"])
+def test_example_deck_import_and_info(capsys, tmp_path):
+    """The Nastran path from the shell: write the example deck, import it
+    with its control setup, summarise the deck directly."""
+    pytest.importorskip("pyNastran")
+    assert main(["example-deck", "--out", str(tmp_path / "deck"), "--coarse"]) == 0
+    deck = sorted(str(p) for p in (tmp_path / "deck").glob("*.bdf"))
+    mats = str(tmp_path / "deck" / "example.mtx.h5")
+    assert main(["import", *deck, "--matrices", mats, "--n-modes", "8", "--out", str(tmp_path / "m.h5"),
+                 "--pitch", "ELEVR,ELEVL", "--roll", "AILOR:-1,AILOL:1", "--yaw", "RUDDER",
+                 "--engines", "4001,4002,4003,4004"]) == 0
+    model = flexjax.load_model(tmp_path / "m.h5")
+    assert model.n_grids == 113 and model.n_modes == 8 and model.stations.n_stations == 55
+    assert dict(model.control_setup.roll) == {"AILOR": -1.0, "AILOL": 1.0}
+    capsys.readouterr()
+    assert main(["info", *deck, "--matrices", mats, "--n-modes", "8"]) == 0
+    out = capsys.readouterr().out
+    assert "grids 113, elastic modes 8" in out and "aero panels 124 on 16 surfaces, camber/twist downwash" in out
+    assert "stations 55" in out
+
+
+@pytest.mark.parametrize("command", ["info", "import", "example-deck", "demo", "gust-sweep", "envelope", "size-wing"])
 def test_every_command_has_help(command, capsys):
     with pytest.raises(SystemExit) as exit_:
         main([command, "--help"])

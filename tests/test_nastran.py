@@ -377,3 +377,38 @@ def test_own_aircraft_from_nastran_trims_flies_a_gust_with_consistent_loads(own_
     assert float(trim.alpha) < float(flat.alpha) - 0.005
     run = flexjax.run_case(flexjax.cases.gust_encounter(trim, gradient_m=30.0), n_out=21)
     assert float(run.residual_elastic.max()) < 1e-8 and float(run.residual_rigid.max()) < 1e-8
+
+
+@pytest.mark.slow
+def test_example_loads_deck_trims_flies_an_unsteady_gust_and_sweeps(tmp_path):
+    """The issue's acceptance on the example deck (coarse boxes): 80+ grids
+    with RBE2 clusters and point masses without inertia, 15+ CAERO1, 30+
+    MONPNT1; frequencies against a dense solution of the reduced matrices;
+    trim, an unsteady (DLM, nodal RFA) 1-cos gust with exact loads
+    identities, and a sweep, in a few lines of user code."""
+    deck = flexjax.models.write_example_deck(tmp_path / "deck", boxes="coarse")
+    text = "".join(p.read_text() for p in deck.bulk)
+    assert text.count("\nRBE2") >= 60 and text.count("\nCAERO1") >= 15 and text.count("\nMONPNT1") >= 30
+    # --- the user's code ---
+    model = flexjax.read_nastran(deck.bulk, matrices=deck.matrices, n_modes=12, control_setup=deck.control_setup)
+    condition = flexjax.FlightCondition(model, mach=0.8, altitude_m=7000.0)
+    trim = flexjax.trim(condition)
+    rfa = flexjax.aero.fit_model_rfa(model, condition.aero, nodal=True, n_poles=4)
+    gusts = [flexjax.cases.gust_encounter(trim, gradient_m=H, rfa=rfa, duration=1.0) for H in (30.0, 90.0)]
+    run = flexjax.run_case(gusts[0], n_out=41, dt=5e-3)
+    out = flexjax.sweep(gusts, tmp_path / "gusts.h5", n_out=41, dt=5e-3, progress=False)
+    # --- checks ---
+    assert model.n_grids >= 80 and model.stations.n_stations >= 30
+    inertia = np.linalg.eigvalsh(np.asarray(model.structure.inertia))[:, 0]
+    assert np.sum(inertia < 1e-9 * np.abs(inertia).max()) >= 40  # massless rotations condensed
+    K, M = np.asarray(model.K_gg()), np.asarray(flexjax.mass_matrix(model.structure))
+    np.testing.assert_allclose(model.modes.frequency_hz, condensed_reference_frequencies(K, M, 12), rtol=1e-8)
+    assert trim.residual < 1e-8 and 0.0 < np.degrees(float(trim.alpha)) < 6.0
+    assert float(run.residual_elastic.max()) < 1e-8 and float(run.residual_rigid.max()) < 1e-8
+    assert out["failed"] == []
+    data = flexjax.SweepFile.read(tmp_path / "gusts.h5")
+    np.testing.assert_allclose(data.station_loads[0], run.station_loads, rtol=1e-8,
+                               atol=1e-8 * np.abs(np.asarray(run.station_loads)).max())
+    # The gust loads the right wing root well beyond its 1 g loads.
+    root = np.asarray(run.station("WR00"))
+    assert np.abs(root).max() > 1.05 * np.abs(root[0]).max()

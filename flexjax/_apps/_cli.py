@@ -6,10 +6,42 @@ import sys
 import numpy as np
 
 
+def _setup(args):
+    """A ControlSetup from `--pitch A,B --roll A:-1,B:1 --yaw C --engines 1,2`, or None."""
+    import flexjax
+
+    def pairs(text):
+        out = []
+        for item in filter(None, (text or "").split(",")):
+            name, _, gain = item.partition(":")
+            out.append((name, float(gain) if gain else 1.0))
+        return out
+
+    if not (args.pitch or args.roll or args.yaw or args.engines):
+        return None
+    engines = [int(g) for g in (args.engines or "").split(",") if g]
+    return flexjax.ControlSetup(pitch=pairs(args.pitch), roll=pairs(args.roll), yaw=pairs(args.yaw),
+                                engine_grids=engines)
+
+
+def _load(args):
+    """A model file, a Nastran deck (with --matrices), or the embedded transport."""
+    import flexjax
+
+    if not args.model:
+        return flexjax.models.generic_transport()
+    if args.matrices or len(args.model) > 1 or not args.model[0].endswith((".h5", ".hdf5")):
+        if not args.matrices:
+            raise SystemExit("flexjax: a Nastran deck needs --matrices (KGG, MGG, GM of the Nastran run)")
+        return flexjax.read_nastran(args.model, matrices=args.matrices, n_modes=args.n_modes,
+                                    control_setup=_setup(args))
+    return flexjax.load_model(args.model[0])
+
+
 def _info(args) -> int:
     import flexjax
 
-    model = flexjax.load_model(args.model) if args.model else flexjax.models.generic_transport()
+    model = _load(args)
     print(model.summary())
     res = flexjax.mean_axes_residuals(model)
     print("  mean-axes residuals (relative): " + ", ".join(f"{k} {v:.1e}" for k, v in res.items()))
@@ -21,6 +53,39 @@ def _info(args) -> int:
         flexjax.save_model(model, args.save)
         print(f"  written to {args.save}")
     return 0
+
+
+def _import(args) -> int:
+    import flexjax
+
+    model = _load(args)
+    print(model.summary())
+    flexjax.save_model(model, args.out)
+    print(f"  written to {args.out}")
+    return 0
+
+
+def _example_deck(args) -> int:
+    import flexjax
+
+    deck = flexjax.models.write_example_deck(args.out, boxes="coarse" if args.coarse else "fine")
+    print("bulk data: " + " ".join(str(p) for p in deck.bulk))
+    print(f"matrices:  {deck.matrices}")
+    print(f"controls:  {deck.control_setup!r}")
+    return 0
+
+
+def _deck_arguments(p, required: bool) -> None:
+    p.add_argument("model", nargs="+" if required else "*",
+                   help="model HDF5 file, or Nastran bulk-data file(s) read as one deck (default: the embedded "
+                        "generic transport)")
+    p.add_argument("--matrices", nargs="+", metavar="FILE",
+                   help="Nastran matrices (MSC HDF5 .h5, .op4, DMIG punch) with KGG (and MGG, GM)")
+    p.add_argument("--n-modes", type=int, default=20, help="elastic modes to keep from the deck (default 20)")
+    p.add_argument("--pitch", help="AESURF labels that pitch (trim), NAME[:GAIN],...")
+    p.add_argument("--roll", help="AESURF labels that roll, NAME[:GAIN],... (+1 rolls to starboard)")
+    p.add_argument("--yaw", help="AESURF labels that yaw, NAME[:GAIN],...")
+    p.add_argument("--engines", help="engine grid ids, comma separated")
 
 
 def _demo(args) -> int:
@@ -70,10 +135,20 @@ def main(argv=None) -> int:
         description="Flight loads of free-flying elastic aircraft with inertially coupled equations of motion.",
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("info", help="summary of a model: mass, c.g., inertia, modes")
-    p.add_argument("model", nargs="?", help="model HDF5 file (default: the embedded generic transport)")
+    p = sub.add_parser("info", help="summary of a model or a Nastran deck: mass, c.g., inertia, modes")
+    _deck_arguments(p, required=False)
     p.add_argument("--save", metavar="PATH", help="also write the model to this HDF5 file")
     p.set_defaults(run=_info)
+    p = sub.add_parser("import", help="read a Nastran deck and its matrices, write flexjax's model file",
+                       description="Read a Nastran bulk-data deck (one or several files) with the KGG/MGG/GM "
+                                   "matrices of a SOL 103 run and write a flexjax model file (docs/nastran.md).")
+    _deck_arguments(p, required=True)
+    p.add_argument("--out", required=True, metavar="MODEL.h5", help="flexjax model file to write")
+    p.set_defaults(run=_import)
+    p = sub.add_parser("example-deck", help="write the example Nastran loads deck (the generic transport)")
+    p.add_argument("--out", required=True, metavar="DIR", help="directory for the deck and its matrices")
+    p.add_argument("--coarse", action="store_true", help="132 instead of 1028 aerodynamic boxes")
+    p.set_defaults(run=_example_deck)
     p = sub.add_parser(
         "demo",
         help="the paper's example: 1.67 g pull-up, CS 25.349 roll, coupled vs uncoupled loads",

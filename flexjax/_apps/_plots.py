@@ -121,3 +121,60 @@ def sizing_distribution(result, edges_y: np.ndarray, EI_Nm2: np.ndarray, path=No
     fig.suptitle(f"wing mass {result.wing_mass0_kg / 1e3:.2f} t -> {result.wing_mass_kg / 1e3:.2f} t")
     fig.tight_layout()
     return _finish(fig, path)
+
+
+def planform(model, path=None):
+    """Top view of a model: panels (control surfaces coloured), structural
+    grids, the spline arms from each panel's load point to its grid, and the
+    monitoring stations; body axes (x forward up the page, y to starboard
+    to the right)."""
+    from matplotlib.collections import LineCollection, PolyCollection
+
+    fig, ax = subplots(1, 1, figsize=(8, 7))
+    pos = np.asarray(model.structure.position)
+    if model.aero is not None:
+        p = model.aero.panels
+        corners = np.asarray(p.corners)[..., [1, 0]]  # (y, x): y to the right, x up
+        controlled = np.asarray(p.control_panels).sum(axis=0) > 0
+        ax.add_collection(PolyCollection(corners, facecolors=np.where(controlled[:, None], [[0.95, 0.6, 0.3, 0.8]],
+                                                                     [[0.75, 0.85, 0.95, 0.6]]),
+                                         edgecolors="0.4", linewidths=0.3))
+        load = np.asarray(p.load_point)
+        grid = pos[np.asarray(model.aero.load.grid)]
+        ax.add_collection(LineCollection(np.stack([load[:, [1, 0]], grid[:, [1, 0]]], axis=1), colors="0.6",
+                                         linewidths=0.3))
+    ax.plot(pos[:, 1], pos[:, 0], "k.", ms=4, label=f"grids ({len(pos)})")
+    if model.stations is not None:
+        st = np.asarray(model.stations.point)
+        ax.plot(st[:, 1], st[:, 0], "r+", ms=7, label=f"stations ({len(st)})")
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.set_xlabel("y [m] (starboard)")
+    ax.set_ylabel("x [m] (forward)")
+    ax.legend(loc="lower left")
+    ax.set_title(f"{model.name}: panels (control surfaces orange), grids, spline arms")
+    fig.tight_layout()
+    return _finish(fig, path)
+
+
+def mode_shapes(model, modes=(0, 1, 2, 3), path=None):
+    """Front view (y, z) of the grids, undeformed and in each mode, scaled so
+    that the largest translation is 10 % of the span."""
+    modes = list(modes)
+    fig, ax = subplots(1, len(modes), figsize=(4.2 * len(modes), 3.6), squeeze=False)
+    pos = np.asarray(model.structure.position)
+    span = float(np.ptp(pos[:, 1])) or 1.0
+    shapes = np.asarray(model.modes.shapes)
+    for a, k in zip(ax[0], modes):
+        t = shapes[:, :3, k]
+        scale = 0.1 * span / max(float(np.abs(t).max()), 1e-300)
+        a.plot(pos[:, 1], -pos[:, 2], ".", color="0.7", ms=4)
+        deformed = pos + scale * t
+        a.plot(deformed[:, 1], -deformed[:, 2], "b.", ms=5)
+        a.set_title(f"mode {k + 1}: {float(model.modes.frequency_hz[k]):.3f} Hz")
+        a.set_xlabel("y [m]")
+        a.set_aspect("equal", adjustable="datalim")
+        a.grid(alpha=0.3)
+    ax[0][0].set_ylabel("height -z [m]")
+    fig.tight_layout()
+    return _finish(fig, path)

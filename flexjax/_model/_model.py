@@ -89,6 +89,20 @@ class Model(eqx.Module):
             f"    Ixy {j[0, 1]:.4e}  Ixz {j[0, 2]:.4e}  Iyz {j[1, 2]:.4e}",
             f"  first frequencies [Hz] {shown}",
         ]
+        massless = int(np.sum(np.linalg.eigvalsh(np.asarray(s.inertia))[:, 0] <= 0.0))
+        if massless:
+            lines.append(f"  grids without rotary inertia {massless} (point masses)")
+        if self.aero is not None:
+            p = self.aero.panels
+            twist = "" if p.downwash is None else ", camber/twist downwash"
+            lines.append(f"  aero panels {p.n_panels} on {len(p.surface_names)} surfaces{twist}; "
+                         f"controls {', '.join(p.control_names) or 'none'}")
+        if self.stations is not None:
+            names = self.stations.names
+            shown = ", ".join(names[:6]) + (" ..." if len(names) > 6 else "")
+            lines.append(f"  stations {len(names)}: {shown}")
+        if self.control_setup is not None:
+            lines.append(f"  {self.control_setup!r}")
         return "\n".join(lines)
 
     def __repr__(self) -> str:

@@ -1,5 +1,6 @@
 """Embedded aircraft models, and what the example jobs need of them."""
 
+from ._example_deck import ExampleDeck as ExampleDeck, write_example_deck as write_example_deck
 from ._transport import (
     CONTROL_SETUP as CONTROL_SETUP,
     ENGINE_GRIDS as ENGINE_GRIDS,

@@ -156,18 +156,30 @@ def _taper(y, span, root, tip, power):
 _MESHES = {"default": ((22, 8), (10, 6), (10, 6)), "coarse": ((8, 4), (4, 3), (4, 3))}
 
 
+def _refined(nodes, fine: bool, start=None):
+    """`nodes` with the mid-points of their intervals (from `start`) added."""
+    nodes = np.asarray(nodes, float)
+    if not fine:
+        return nodes
+    edges = nodes if start is None else np.concatenate([[start], nodes])
+    mid = 0.5 * (edges[1:] + edges[:-1])
+    both = np.sort(np.concatenate([nodes, mid]))
+    return both[::-1] if nodes[0] > nodes[-1] else both
+
+
 @functools.lru_cache(maxsize=8)
 def _generic_transport(
     n_modes, fuel_mass_kg, payload_mass_kg, engine_mass_kg, damping_ratio,
-    wing_stiffness_scale, aero_mesh,
+    wing_stiffness_scale, aero_mesh, structure_mesh="default",
 ):
     b = _Builder()
+    fine = {"default": False, "fine": True}[structure_mesh]
     # Aircraft frame for construction: origin at the nose, body axes; the model
     # is moved to its c.g. at the end.
-    fus_x = -np.array([0, 4, 8, 12, 16, 20, 24, 27, 30, 33, 36, 40, 44, 48, 52, 55, 58, 61, 63.0])
+    fus_x = _refined(-np.array([0, 4, 8, 12, 16, 20, 24, 27, 30, 33, 36, 40, 44, 48, 52, 55, 58, 61, 63.0]), fine)
     length, radius = 63.0, 2.82
     fus = [b.grid(1001 + k, (x, 0.0, 0.0)) for k, x in enumerate(fus_x)]
-    i_wing, i_vtp, i_htp = 8, 15, 16  # fuselage grids carrying the surfaces
+    i_wing, i_vtp, i_htp = (16, 30, 32) if fine else (8, 15, 16)  # fuselage grids carrying the surfaces
 
     # Fuselage: structure + systems 62 t (landing gear included), cabin payload.
     trib = np.gradient(-fus_x) * 1.0
@@ -193,7 +205,7 @@ def _generic_transport(
     span, sweep, dihedral = 30.0, np.radians(29.0), np.radians(6.0)
     c_root, c_tip = 10.5, 2.6
     x_root = fus_x[i_wing]
-    y_nodes = np.array([3.0, 5.5, 8.0, 10.5, 13.0, 15.5, 17.5, 19.5, 22.0, 24.5, 27.0, 30.0])
+    y_nodes = _refined([3.0, 5.5, 8.0, 10.5, 13.0, 15.5, 17.5, 19.5, 22.0, 24.5, 27.0, 30.0], fine, 0.0)
     # Spanwise mass laws, normalised over the segments so totals are exact.
     ys = np.concatenate([[0.0], y_nodes])
     ym, dy = 0.5 * (ys[1:] + ys[:-1]), np.diff(ys)
@@ -243,7 +255,7 @@ def _generic_transport(
     for side, sign, first_id in (("right", 1.0, 5001), ("left", -1.0, 6001)):
         xyz = lambda y, sign=sign: (fus_x[i_htp] - y * np.tan(np.radians(35)), sign * y, -y * np.tan(np.radians(6)))
         b.surface(
-            fus[i_htp], np.array([2.5, 5.0, 7.5, 9.5]), xyz,
+            fus[i_htp], _refined([2.5, 5.0, 7.5, 9.5], fine, 0.0), xyz,
             lambda y: h_root + (h_tip - h_root) * y / h_span, htp_props, htp_masses, _Z,
             f"htp_{side}", first_id,
         )
@@ -257,7 +269,7 @@ def _generic_transport(
 
     vtp_masses = lambda z0, z1: [(2500.0 * (z1 - z0) / v_span, 0.05, 1.0)]
     b.surface(
-        fus[i_vtp], np.array([2.8, 5.2, 7.6, 10.0]),
+        fus[i_vtp], _refined([2.8, 5.2, 7.6, 10.0], fine, 0.0),
         lambda z: (fus_x[i_vtp] - z * np.tan(np.radians(40)), 0.0, -z),
         lambda z: v_root + (v_tip - v_root) * z / v_span, vtp_props, vtp_masses, _Y, "vtp", 7001,
     )

@@ -1,6 +1,7 @@
 """`read_nastran`: a Nastran deck and its matrices as a flexjax `Model`."""
 
 import os
+from collections.abc import Sequence
 
 import jax.numpy as jnp
 import numpy as np
@@ -19,9 +20,9 @@ from ._reduce import block_rotation, card_mass_matrix, dependent_grids, lumped_e
 
 
 def read_nastran(
-    bdf: str | os.PathLike | list,
+    bdf: str | os.PathLike | Sequence[str | os.PathLike],
     *,
-    matrices: str | os.PathLike | list | None = None,
+    matrices: str | os.PathLike | Sequence[str | os.PathLike] | None = None,
     n_modes: int = 20,
     mass: str | None = None,
     damping_ratio: float = 0.02,
@@ -53,7 +54,8 @@ def read_nastran(
     - `control_setup`: a `flexjax.ControlSetup` (or its keyword dict) naming
       the AESURF labels that pitch, roll and yaw the aircraft; default the
       one `write_nastran` stored in the deck, else none.
-    - `name`: the model's name; default the deck's file name.
+    - `name`: the model's name; default the deck's file name (its
+      directory's name for a list of files).
 
     What is done with each card, the axes and the reduction:
     `docs/nastran.md`. Errors name the card, its id and the field.
@@ -100,8 +102,11 @@ def read_nastran(
     if isinstance(setup, dict):
         setup = ControlSetup(**setup)
     if name is None:
-        first = bdf if isinstance(bdf, (str, os.PathLike)) else list(bdf)[0]
-        name = meta.get("name", os.path.splitext(os.path.basename(os.fspath(first)))[0])
+        if isinstance(bdf, (str, os.PathLike)):
+            default = os.path.splitext(os.path.basename(os.fspath(bdf)))[0]
+        else:
+            default = os.path.basename(os.path.dirname(os.path.abspath(os.fspath(list(bdf)[0]))))
+        name = meta.get("name", default)
     model = Model(centered, modes, DenseStiffness(jnp.asarray(K_n)), name=name, aero=aero, stations=stations,
                   control_setup=setup)
     return validate_model(model)

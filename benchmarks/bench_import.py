@@ -1,0 +1,64 @@
+"""From a Nastran deck to swept unsteady gust loads: where the time goes.
+
+Run: python benchmarks/bench_import.py [--coarse] [--out ...]
+
+The example loads deck (`flexjax.models.write_example_deck`: 113 grids, 134
+RBE2 spar grids, 1028 boxes on 16 CAERO1, 55 MONPNT1; `--coarse`: 124 boxes)
+is read, trimmed at Mach 0.8, 7000 m, its DLM nodal RFA fitted, one
+unsteady 1-cos gust flown with loads (compilation included, then again
+warm), and six gusts swept. Each stage is timed apart.
+"""
+
+import argparse
+import pathlib
+import tempfile
+import time
+
+import numpy as np
+from _common import write_result
+
+import flexjax
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--coarse", action="store_true")
+    parser.add_argument("--out", default="benchmarks/results/bench_import.json")
+    args = parser.parse_args()
+    times = {}
+
+    def timed(name, fn):
+        t0 = time.perf_counter()
+        value = fn()
+        times[name] = time.perf_counter() - t0
+        print(f"{name:28s} {times[name]:8.2f} s")
+        return value
+
+    with tempfile.TemporaryDirectory() as d:
+        d = pathlib.Path(d)
+        deck = timed("write example deck", lambda: flexjax.models.write_example_deck(
+            d / "deck", boxes="coarse" if args.coarse else "fine"))
+        model = timed("read_nastran (20 modes)", lambda: flexjax.read_nastran(
+            deck.bulk, matrices=deck.matrices, n_modes=20, control_setup=deck.control_setup))
+        condition = flexjax.FlightCondition(model, mach=0.8, altitude_m=7000.0)
+        trim = timed("trim (VLM, flexible)", lambda: flexjax.trim(condition))
+        rfa = timed("DLM + nodal RFA fit", lambda: flexjax.aero.fit_model_rfa(model, condition.aero, nodal=True))
+        gusts = [flexjax.cases.gust_encounter(trim, gradient_m=H, negative=neg, rfa=rfa, duration=1.5)
+                 for H in (30.0, 60.0, 107.0) for neg in (False, True)]
+        run = timed("first gust (with compile)", lambda: flexjax.run_case(gusts[0]))
+        timed("second gust (warm)", lambda: flexjax.run_case(gusts[1]))
+        out = timed("sweep of 6 gusts", lambda: flexjax.sweep(gusts, d / "gusts.h5", progress=False))
+        assert not out["failed"]
+        peak = flexjax.SweepFile.read(d / "gusts.h5").envelope()["max"]["value"]
+    result = {
+        "grids": model.n_grids, "boxes": model.aero.panels.n_panels, "stations": model.stations.n_stations,
+        "alpha_deg": float(np.degrees(trim.alpha)), "elevator_deg": float(np.degrees(trim.pitch)),
+        "identity_elastic": float(run.residual_elastic.max()), "identity_rigid": float(run.residual_rigid.max()),
+        "peak_WR00_Mx_Nm": float(peak[model.stations.index("WR00"), 3]), "seconds": times,
+    }
+    print(result)
+    write_result(args.out, "bench_import", {"coarse": args.coarse, **result})
+
+
+if __name__ == "__main__":
+    main()
