@@ -11,22 +11,11 @@ from conftest import assert_close, make_random_model
 import flexjax
 
 
-@eqx.filter_jit
-def lagrangian_accelerations(model, V, Om, eta, etad, F, M, Q):
-    """Lagrange's equations for quasi-coordinates ([R] eq. 1) with the kinetic
-    energy of every mass element written from the nodal data, differentiated
-    by jax; structural stiffness and damping from the model's modal matrices.
-    Jitted: the reference is evaluated at several states."""
-    s, md = model.structure, model.modes
-    r, off, m, Ji = s.position, s.mass_offset, s.mass, s.inertia
-    phi_t, phi_r = md.shapes[:, :3], md.shapes[:, 3:]
-
-    def kinetic(V, Om, eta, etad):
-        p = r + phi_t @ eta + off + jnp.cross(phi_r @ eta, off)
-        Om_i = jnp.broadcast_to(Om, p.shape)
-        v = V[None, :] + jnp.cross(Om_i, p) + phi_t @ etad + jnp.cross(phi_r @ etad, off)
-        w = Om_i + phi_r @ etad
-        return 0.5 * jnp.sum(m * jnp.sum(v * v, 1)) + 0.5 * jnp.einsum("ni,nij,nj->", w, Ji, w)
+def quasi_coordinate_accelerations(kinetic, V, Om, eta, etad, F, M, Q, K_EE, B_EE):
+    """Lagrange's equations for quasi-coordinates ([R] eq. 1) of the kinetic
+    energy `kinetic(V, Om, eta, etad)`, differentiated by jax, with modal
+    stiffness `K_EE` and damping `B_EE`; the accelerations (V_dot, Omega_dot,
+    eta_ddot)."""
 
     def momenta(V, Om, eta, etad):
         return jax.grad(kinetic, argnums=(0, 1, 3))(V, Om, eta, etad)
@@ -39,14 +28,33 @@ def lagrangian_accelerations(model, V, Om, eta, etad, F, M, Q):
     dp_deta = jax.jacfwd(mom, argnums=1)(vel, eta) @ etad  # d/dt at zero accelerations
     p_V, p_Om = p[:3], p[3:6]
     dT_deta = jax.grad(kinetic, argnums=2)(V, Om, eta, etad)
-    t = flexjax.coupling_tensors(model)
     rhs = jnp.concatenate([
         F - jnp.cross(Om, p_V),
         M - jnp.cross(V, p_V) - jnp.cross(Om, p_Om),
-        Q + dT_deta - t.K_EE @ eta - t.B_EE @ etad,
+        Q + dT_deta - K_EE @ eta - B_EE @ etad,
     ]) - dp_deta
     acc = jnp.linalg.solve(mass, rhs)
     return acc[:3], acc[3:6], acc[6:]
+
+
+@eqx.filter_jit
+def lagrangian_accelerations(model, V, Om, eta, etad, F, M, Q):
+    """The reference with the kinetic energy of every mass element written
+    from the nodal data; structural stiffness and damping from the model's
+    modal matrices. Jitted: the reference is evaluated at several states."""
+    s, md = model.structure, model.modes
+    r, off, m, Ji = s.position, s.mass_offset, s.mass, s.inertia
+    phi_t, phi_r = md.shapes[:, :3], md.shapes[:, 3:]
+
+    def kinetic(V, Om, eta, etad):
+        p = r + phi_t @ eta + off + jnp.cross(phi_r @ eta, off)
+        Om_i = jnp.broadcast_to(Om, p.shape)
+        v = V[None, :] + jnp.cross(Om_i, p) + phi_t @ etad + jnp.cross(phi_r @ etad, off)
+        w = Om_i + phi_r @ etad
+        return 0.5 * jnp.sum(m * jnp.sum(v * v, 1)) + 0.5 * jnp.einsum("ni,nij,nj->", w, Ji, w)
+
+    t = flexjax.coupling_tensors(model)
+    return quasi_coordinate_accelerations(kinetic, V, Om, eta, etad, F, M, Q, t.K_EE, t.B_EE)
 
 
 def perturbed(model, seed):

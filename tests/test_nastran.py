@@ -245,6 +245,28 @@ def test_deck_as_files_mass_from_cards_gm_from_matrix_agree(small_deck, tmp_path
         np.testing.assert_allclose(other.K_gg(), model.K_gg(), atol=1e-9 * float(jnp.abs(model.K_gg()).max()))
 
 
+def test_includes_and_rbe3_with_gm(small_deck, tmp_path):
+    """A master file that INCLUDEs the parts reads as the same deck; an RBE3
+    (whose constraint only Nastran's GM knows) is reduced with GM and refused
+    without it."""
+    model, *_ = small_deck
+    files, mats = write_deck(tmp_path, split=True)
+    master = tmp_path / "master.bdf"
+    master.write_text("".join(f"INCLUDE '{f.name}'\n" for f in files))
+    again = flexjax.read_nastran(master, matrices=mats, n_modes=8)
+    np.testing.assert_allclose(again.modes.frequency_hz, model.modes.frequency_hz, rtol=1e-12)
+    parts = replace("structure", "RBE2    901     31      123456  32", "RBE3    901             32      123456  1.0     123     31")
+    T = rbe2_T()
+    G = global_rotation()
+    GM = (G.T @ T @ G[:36, :36])[36:]  # here the RBE3's GM is the rigid arm to 31's grid 3
+    files, mats = write_deck(tmp_path, split=True, parts=parts, matrices={"GM": GM})
+    rbe3 = flexjax.read_nastran(files, matrices=mats, n_modes=8)
+    np.testing.assert_allclose(rbe3.modes.frequency_hz, model.modes.frequency_hz, rtol=1e-10)
+    files, mats = write_deck(tmp_path, split=True, parts=parts)
+    with pytest.raises(flexjax.ModelError, match="RBE3 901: without the matrix GM"):
+        flexjax.read_nastran(files, matrices=mats, n_modes=8)
+
+
 def test_matrix_formats_agree(small_deck, tmp_path):
     """HDF5, DMIG punch and OP4 hold the same matrices."""
     from pyNastran.op4.op4 import OP4
@@ -260,6 +282,29 @@ def test_matrix_formats_agree(small_deck, tmp_path):
             np.testing.assert_allclose(other[name], dense[name], rtol=0, atol=1e-13 * np.abs(dense[name]).max())
     read = flexjax.read_nastran(deck, matrices=tmp_path / "m.pch", n_modes=8)
     np.testing.assert_allclose(read.modes.frequency_hz, model.modes.frequency_hz, rtol=1e-10)
+
+
+def test_mass_that_couples_grids_is_a_grid_mass_matrix(tmp_path):
+    """A CMASS2 between grids 5 and 6 couples them: the model keeps the whole
+    grid mass matrix (theory §4b), its frequencies are those of the reduced
+    matrices, and a directional mass on one component is refused."""
+    parts = dict(BULK)
+    parts["structure"] += "CMASS2  300     5.0     5       3       6       3\n"
+    deck, mats = write_deck(tmp_path, parts=parts, split=True)
+    with pytest.warns(UserWarning, match="couples grids 5 and 6"):
+        model = flexjax.read_nastran(deck, matrices=mats, n_modes=8, mass="cards")
+    assert model.structure.coupled_mass is not None
+    T = rbe2_T()
+    M_b = mass_blocks_basic()
+    i5, i6 = 6 * GRIDS.index(5) + 2, 6 * GRIDS.index(6) + 2
+    M_b[np.ix_([i5, i6], [i5, i6])] += 5.0 * np.array([[1.0, -1.0], [-1.0, 1.0]])
+    expected = condensed_reference_frequencies(T.T @ beam_K_basic() @ T, T.T @ M_b @ T, 8)
+    np.testing.assert_allclose(model.modes.frequency_hz, expected, rtol=1e-8)
+    np.testing.assert_allclose(float(model.structure.total_mass), sum(m for _, m, _, _ in MASSES), rtol=1e-14)
+    parts["structure"] += "CMASS2  301     8.0     3       2\n"
+    deck, mats = write_deck(tmp_path, parts=parts, split=True)
+    with pytest.raises(flexjax.ModelError, match="directional mass"):
+        flexjax.read_nastran(deck, matrices=mats, n_modes=8, mass="cards")
 
 
 def replace(part: str, old: str, new: str) -> dict:

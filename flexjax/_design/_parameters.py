@@ -104,7 +104,7 @@ def parametrized_model(model: Model, parameters: Parameters, items: MassItems | 
             jnp.concatenate([s.position + offset, items.cg]),
             jnp.concatenate([inertia, extra[:, None, None] * items.inertia]),
         )
-    structure = Structure(s.grid_id, s.position, mass, offset, inertia)
+    structure = Structure(s.grid_id, s.position, mass, offset, inertia, s.coupled_mass)
     stiffness = model.stiffness.with_scale(parameters.stiffness_scale)
     modes = free_free_modes(structure, stiffness.matrix(s.n_grids), model.n_modes,
                             damping_ratio=model.modes.damping_ratio)

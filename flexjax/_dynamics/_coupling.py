@@ -25,6 +25,8 @@ from jaxtyping import Array, Float
 
 from .._geometry import LEVI_CIVITA, parallel_axis, skew
 from .._model._model import Model
+from .._model._structure import mass_matrix
+from ._grid_mass import grid_mass_tensors
 
 Form = str  # "modal" or "physical"; checked with a message
 
@@ -130,7 +132,25 @@ def coupling_tensors(model: Model) -> CouplingTensors:
     `diag(omega^2) diag(M_EE)` from the modal frequencies; the damping is
     `B_EE = 2 diag(zeta_i sqrt(M_ii K_ii))` ([R] eq. 44).
     """
-    e = MassElements.from_model(model)
+    if model.structure.coupled_mass is not None:
+        total, c0, S, J0, J1, J2, H0, H1, M_EE = grid_mass_tensors(
+            mass_matrix(model.structure), model.structure.position, model.modes.shapes)
+    else:
+        total, c0, S, J0, J1, J2, H0, H1, M_EE = _element_tensors(MassElements.from_model(model))
+    K_gg = model.K_gg()
+    if K_gg is None:
+        K_EE = jnp.diag(model.modes.omega**2 * jnp.diagonal(M_EE))
+    else:
+        phi = model.modes.shapes.reshape(6 * model.n_grids, model.n_modes)
+        K_EE = phi.T @ K_gg @ phi
+    B_EE = jnp.diag(
+        2 * model.modes.damping_ratio * jnp.sqrt(jnp.diagonal(M_EE) * jnp.diagonal(K_EE))
+    )
+    return CouplingTensors(total, c0, S, J0, J1, J2, H0, H1, M_EE, K_EE, B_EE)
+
+
+def _element_tensors(e: MassElements):
+    """The tensors of theory §4 by sums over the mass elements."""
     m, rbar, psi, phi_r, inertia = e.mass, e.rbar, e.psi, e.phi_r, e.inertia
     eye = jnp.eye(3, dtype=rbar.dtype)
 
@@ -151,17 +171,7 @@ def coupling_tensors(model: Model) -> CouplingTensors:
     )
     H1 = jnp.einsum("i,jkl,ika,ilb->jab", m, LEVI_CIVITA, psi, psi)
     M_EE = psi_psi + jnp.einsum("ika,ikl,ilb->ab", phi_r, inertia, phi_r)
-
-    K_gg = model.K_gg()
-    if K_gg is None:
-        K_EE = jnp.diag(model.modes.omega**2 * jnp.diagonal(M_EE))
-    else:
-        phi = model.modes.shapes.reshape(6 * model.n_grids, model.n_modes)
-        K_EE = phi.T @ K_gg @ phi
-    B_EE = jnp.diag(
-        2 * model.modes.damping_ratio * jnp.sqrt(jnp.diagonal(M_EE) * jnp.diagonal(K_EE))
-    )
-    return CouplingTensors(total, c0, S, J0, J1, J2, H0, H1, M_EE, K_EE, B_EE)
+    return total, c0, S, J0, J1, J2, H0, H1, M_EE
 
 
 def _as_tensors(model: Model | CouplingTensors) -> CouplingTensors:
@@ -252,10 +262,20 @@ def mean_axes_residuals(model: Model) -> dict[str, float]:
 
     `c0` relative to `sum m |rbar|`, `S` to `sum m |Psi|`, `H0` to
     `sum m |rbar| |Psi| + |J Phi_r|` (largest over modes). All vanish for
-    free-free modes with the origin at the c.g. (theory §4).
+    free-free modes with the origin at the c.g. (theory §4). For a grid mass
+    matrix, `c0` relative to `m max|r|`, `S` to `sqrt(m M_aa)` and `H0` to
+    `sqrt(|J0| M_aa)`.
     """
-    e = MassElements.from_model(model)
     t = coupling_tensors(model)
+    if model.structure.coupled_mass is not None:
+        m_aa = jnp.diagonal(t.M_EE)
+        r_max = jnp.max(jnp.linalg.norm(model.structure.position, axis=1))
+        return {
+            "c0": float(jnp.linalg.norm(t.c0) / (t.mass * r_max)),
+            "S": float(jnp.max(jnp.linalg.norm(t.S, axis=0) / jnp.sqrt(t.mass * m_aa))),
+            "H0": float(jnp.max(jnp.linalg.norm(t.H0, axis=0) / jnp.sqrt(jnp.linalg.norm(t.J0, 2) * m_aa))),
+        }
+    e = MassElements.from_model(model)
     r_norm = jnp.linalg.norm(e.rbar, axis=1)
     psi_norm = jnp.linalg.norm(e.psi, axis=1)  # (N, n)
     jphi = jnp.linalg.norm(jnp.einsum("ijk,ika->ija", e.inertia, e.phi_r), axis=1)

@@ -39,6 +39,7 @@ from .._model._stations import Stations
 from .._model._structure import mass_matrix, rigid_body_modes
 from .._state import State
 from ._coupling import CouplingTensors, MassElements, coupling_tensors
+from ._grid_mass import GridMass
 from ._inertia import inertial_nodal_loads
 
 STANDARD_GRAVITY = 9.80665  # [m/s^2]
@@ -52,8 +53,9 @@ class EOMSystem(eqx.Module):
     `shapes` (generalised forces from nodal loads, [R] eq. 27), the
     inverse generalised mass `M_EE_inv` (identity for mass-normalised modes),
     and for loads recovery the grid positions, `MgR = M_gg,i Phi_R,i` per grid,
-    the inverse rigid-body mass matrix `M_RR_inv` and the model's monitoring
-    `stations` (or `None`).
+    the inverse rigid-body mass matrix `M_RR_inv`, the model's monitoring
+    `stations` (or `None`), and for a general grid mass matrix its
+    `grid_mass` (theory §4b; `None` for mass elements only).
     """
 
     tensors: CouplingTensors
@@ -65,14 +67,19 @@ class EOMSystem(eqx.Module):
     MgR: Float[Array, "N 6 6"]
     M_RR_inv: Float[Array, "6 6"]
     stations: Stations | None = None
+    grid_mass: GridMass | None = None
 
     @classmethod
     def from_model(cls, model: Model) -> "EOMSystem":
         tensors = coupling_tensors(model)
         rigid = rigid_body_modes(model.structure)
         n = model.n_grids
-        blocks = mass_matrix(model.structure).reshape(n, 6, n, 6)[jnp.arange(n), :, jnp.arange(n), :]
+        M_gg = mass_matrix(model.structure)
+        blocks = M_gg.reshape(n, 6, n, 6)[jnp.arange(n), :, jnp.arange(n), :]
         MgR = blocks @ rigid  # M_gg,i Phi_R,i per grid
+        general = None
+        if model.structure.coupled_mass is not None:
+            general = GridMass.build(M_gg, model.structure.position, model.modes.shapes)
         return cls(
             tensors,
             MassElements.from_model(model),
@@ -83,6 +90,7 @@ class EOMSystem(eqx.Module):
             MgR,
             jnp.linalg.inv(jnp.einsum("nki,nkj->ij", rigid, MgR)),
             model.stations,
+            general,
         )
 
     @property
@@ -126,7 +134,13 @@ class AbstractCoupling(eqx.Module):
         with `accelerations = (V_dot, Omega_dot, eta_ddot)` (theory §9)."""
 
 
-def _coupled_loads(system, y, accelerations, g_b):
+def _coupled_loads(coupling, system, y, accelerations, g_b):
+    if system.grid_mass is not None:
+        # A grid mass matrix: M times the grid accelerations, completed to the
+        # generalised inertia forces of these equations (theory §9).
+        mass, rhs = coupling(system, y.V, y.Omega, y.eta, y.eta_dot, g_b)
+        grid_acc = system.grid_mass.accelerations(y.V, y.Omega, y.eta, y.eta_dot, *accelerations, g_b)
+        return system.grid_mass.consistent_loads(grid_acc, mass @ jnp.concatenate(accelerations) - rhs)
     return inertial_nodal_loads(system, y.V, y.Omega, y.eta, y.eta_dot, *accelerations, g_b, coupled=True)
 
 
@@ -137,7 +151,7 @@ class FullCoupling(AbstractCoupling):
     loads_method: ClassVar[str] = "fsm"
 
     def inertial_loads(self, system, state, accelerations, g_b):
-        return _coupled_loads(system, state, accelerations, g_b)
+        return _coupled_loads(self, system, state, accelerations, g_b)
 
     def __call__(self, system, V, Omega, eta, eta_dot, g_b):
         t = system.tensors
@@ -174,6 +188,11 @@ class NoCoupling(AbstractCoupling):
 
     def inertial_loads(self, system, state, accelerations, g_b):
         y = state
+        if system.grid_mass is not None:
+            # The rigid-body accelerations of the undeformed shape plus Phi eta_ddot.
+            zero = jnp.zeros_like(y.eta)
+            acc = system.grid_mass.accelerations(y.V, y.Omega, zero, zero, *accelerations, g_b)
+            return (system.grid_mass.M_gg @ acc.reshape(-1)).reshape(-1, 6)
         return inertial_nodal_loads(system, y.V, y.Omega, y.eta, y.eta_dot, *accelerations, g_b, coupled=False)
 
     def __call__(self, system, V, Omega, eta, eta_dot, g_b):
@@ -202,9 +221,13 @@ class PhysicalCoupling(AbstractCoupling):
 
     def inertial_loads(self, system, state, accelerations, g_b):
         # The same equations as "full", so the same (coupled) loads.
-        return _coupled_loads(system, state, accelerations, g_b)
+        return _coupled_loads(self, system, state, accelerations, g_b)
 
     def __call__(self, system, V, Omega, eta, eta_dot, g_b):
+        if system.grid_mass is not None:
+            # A grid mass matrix has no elements to sum over: its tensors are
+            # the definition (theory §4b), so this is the modal form.
+            return FullCoupling()(system, V, Omega, eta, eta_dot, g_b)
         e = system.elements
         n = system.n_modes
         p = e.positions(eta)

@@ -5,9 +5,10 @@ Layout, format version 1 (file attributes `format = "flexjax.model"`,
 
     /structure/grid_id      (N,)        int64   user grid ids, unique
     /structure/position     (N, 3)      float64 grid positions, body axes [m]
-    /structure/mass         (N,)        float64 element masses [kg], > 0
+    /structure/mass         (N,)        float64 element masses [kg], >= 0
     /structure/mass_offset  (N, 3)      float64 grid -> element c.g. [m]
     /structure/inertia      (N, 3, 3)   float64 inertia about element c.g. [kg m^2]
+    /structure/coupled_mass (6N, 6N)    float64 optional general grid mass [SI]
     /modes/shapes           (N, 6, n)   float64 T1 T2 T3 [m] R1 R2 R3 [rad] per grid
     /modes/frequency_hz     (n,)        float64 [Hz]
     /modes/damping_ratio    (n,)        float64 [-]
@@ -25,7 +26,8 @@ Layout, format version 1 (file attributes `format = "flexjax.model"`,
       /aero/panels/{corners (P,4,3), load_point (P,3), control_point (P,3),
                     normal (P,3), area (P,), chord (P,), surface (P,),
                     surface_names (S,), control_panels (C,P), hinge_point (C,3),
-                    hinge_axis (C,3), control_names (C,)}        [m, m^2]
+                    hinge_axis (C,3), control_names (C,),
+                    downwash (P,) optional camber/twist [rad]}      [m, m^2]
       /aero/spline/{load_grid (P,), control_grid (P,)}  grid ids carrying the
                     1/4- and 3/4-chord points; {load_arm, control_arm} (P,3) [m]
       /aero/aic/<i>/{k_per_m (K,), Q_real, Q_imag (K,P,P)}, attribute mach:
@@ -83,6 +85,8 @@ def save_model(model: Model, path: str | os.PathLike) -> None:
         _write(g, "grid_id", s.grid_id, np.int64)
         for name in ("position", "mass", "mass_offset", "inertia"):
             _write(g, name, getattr(s, name))
+        if s.coupled_mass is not None:
+            _write(g, "coupled_mass", s.coupled_mass)
         g = f.create_group("modes")
         for name in ("shapes", "frequency_hz", "damping_ratio"):
             _write(g, name, getattr(md, name))
@@ -247,6 +251,8 @@ def load_model(path: str | os.PathLike) -> Model:
             jnp.asarray(_shaped(_read(f, "structure/mass", 1), "structure/mass", (N,))),
             jnp.asarray(_shaped(_read(f, "structure/mass_offset", 2), "structure/mass_offset", (N, 3))),
             jnp.asarray(_shaped(_read(f, "structure/inertia", 3), "structure/inertia", (N, 3, 3))),
+            jnp.asarray(_shaped(_read(f, "structure/coupled_mass", 2), "structure/coupled_mass", (6 * N, 6 * N)))
+            if "structure/coupled_mass" in f else None,
         )
         shapes = _read(f, "modes/shapes", 3)
         if shapes.shape[:2] != (N, 6):

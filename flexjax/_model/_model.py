@@ -89,9 +89,12 @@ class Model(eqx.Module):
             f"    Ixy {j[0, 1]:.4e}  Ixz {j[0, 2]:.4e}  Iyz {j[1, 2]:.4e}",
             f"  first frequencies [Hz] {shown}",
         ]
-        massless = int(np.sum(np.linalg.eigvalsh(np.asarray(s.inertia))[:, 0] <= 0.0))
-        if massless:
-            lines.append(f"  grids without rotary inertia {massless} (point masses)")
+        inertia = np.linalg.eigvalsh(np.asarray(s.inertia))[:, 0]
+        massless = int(np.sum(inertia <= 1e-12 * max(float(np.abs(inertia).max()), 1e-300)))
+        if massless and s.coupled_mass is None:
+            lines.append(f"  grids with a singular rotary inertia {massless} (point masses; condensed)")
+        if s.coupled_mass is not None:
+            lines.append("  mass: a grid mass matrix that couples grids (theory §4b)")
         if self.aero is not None:
             p = self.aero.panels
             twist = "" if p.downwash is None else ", camber/twist downwash"

@@ -7,6 +7,11 @@ One mass element per grid, as a CONM2 card: mass `m_i`, offset `s_i` from the
 grid to the element's own c.g., inertia `J_i` about that c.g. ([R], assumption
 1 and fig. 1). Several cards on one grid are combined exactly with
 `combine_mass_elements` before a `Structure` is built.
+
+A mass that couples grids (a consistent mass matrix, mass carried through an
+RBE3, a CMASS2 between grids) is a general grid mass matrix `coupled_mass`,
+added to the elements' block-diagonal one (`mass_matrix`); the coupling
+tensors are then built from the whole `M_gg` (theory §4b).
 """
 
 import abc
@@ -35,9 +40,14 @@ class Structure(eqx.Module):
     - `inertia`: element inertia `J_i` about its own c.g. [kg m^2], `(N, 3, 3)`,
       symmetric positive definite.
 
-    Shapes are checked here; values (positivity, symmetry, NaN) by
-    `flexjax.validate_model`, so that a `Structure` can also be built from traced
-    arrays inside `jit` or `grad`.
+    - `coupled_mass`: optional general grid mass matrix [SI] `(6N, 6N)`,
+      symmetric positive semi-definite, DOFs T1..R3 per grid in body axes,
+      added to the elements' mass; `None` for lumped masses only.
+
+    Masses may be zero and inertias singular (point masses): massless DOFs
+    are condensed by `free_free_modes`. Shapes are checked here; values
+    (signs, symmetry, NaN) by `flexjax.validate_model`, so that a `Structure`
+    can also be built from traced arrays inside `jit` or `grad`.
     """
 
     grid_id: Int[Array, " N"]
@@ -45,6 +55,7 @@ class Structure(eqx.Module):
     mass: Float[Array, " N"]
     mass_offset: Float[Array, "N 3"]
     inertia: Float[Array, "N 3 3"]
+    coupled_mass: Float[Array, "dof dof"] | None = None
 
     def __check_init__(self):
         n = self.grid_id.shape[0]
@@ -54,6 +65,8 @@ class Structure(eqx.Module):
             "mass_offset": (n, 3),
             "inertia": (n, 3, 3),
         }
+        if self.coupled_mass is not None:
+            expected["coupled_mass"] = (6 * n, 6 * n)
         for name, shape in expected.items():
             got = getattr(self, name).shape
             if got != shape:
@@ -69,19 +82,31 @@ class Structure(eqx.Module):
     @property
     def total_mass(self) -> Float[Array, ""]:
         """Total mass [kg]."""
-        return jnp.sum(self.mass)
+        return jnp.sum(self.mass) + self._coupled_rigid()[0]
 
     @property
     def center_of_gravity(self) -> Float[Array, "3"]:
         """c.g. of the undeformed aircraft in body axes [m]."""
         rbar = self.position + self.mass_offset
-        return jnp.sum(self.mass[:, None] * rbar, axis=0) / self.total_mass
+        return (jnp.sum(self.mass[:, None] * rbar, axis=0) + self._coupled_rigid()[1]) / self.total_mass
 
     @property
     def inertia_about_origin(self) -> Float[Array, "3 3"]:
         """Inertia tensor of the undeformed aircraft about the origin [kg m^2]."""
         rbar = self.position + self.mass_offset
-        return jnp.sum(parallel_axis(self.mass, rbar) + self.inertia, axis=0)
+        return jnp.sum(parallel_axis(self.mass, rbar) + self.inertia, axis=0) + self._coupled_rigid()[2]
+
+    def _coupled_rigid(self):
+        """Mass, first moment about the origin and inertia of `coupled_mass`
+        (its rigid-body mass matrix `Phi_R' M Phi_R`)."""
+        if self.coupled_mass is None:
+            zero = jnp.zeros((), dtype=self.position.dtype)
+            return zero, jnp.zeros(3, dtype=zero.dtype), jnp.zeros((3, 3), dtype=zero.dtype)
+        r = rigid_body_modes(self).reshape(-1, 6)
+        m_rr = r.T @ self.coupled_mass @ r
+        a = m_rr[:3, 3:]  # = -sk(first moment)
+        first = jnp.stack([a[1, 2], a[2, 0], a[0, 1]])
+        return jnp.trace(m_rr[:3, :3]) / 3, first, m_rr[3:, 3:]
 
     def index_of(self, grid_ids) -> np.ndarray:
         """Row indices of the given grid ids; raises `KeyError` for unknown ids."""
@@ -92,7 +117,8 @@ class Structure(eqx.Module):
             raise KeyError(f"grid id {e.args[0]} is not in structure/grid_id") from None
 
     def translated(self, shift: Float[Array, "3"]) -> "Structure":
-        """The same structure with grid positions `r_i + shift`."""
+        """The same structure with grid positions `r_i + shift` (a grid mass
+        matrix does not depend on the origin)."""
         return eqx.tree_at(lambda s: s.position, self, self.position + jnp.asarray(shift)[None, :])
 
 
@@ -125,12 +151,13 @@ def combine_mass_elements(
 
 
 def mass_matrix(structure: Structure) -> Float[Array, "dof dof"]:
-    """Block-diagonal grid mass matrix `M_gg` ([R] section II.B).
-
-    Per grid, with DOFs (T1 T2 T3 R1 R2 R3):
+    """Grid mass matrix `M_gg` ([R] section II.B): the elements' blocks per
+    grid, with DOFs (T1 T2 T3 R1 R2 R3),
 
         [ m I        -m sk(s)           ]
         [ m sk(s)    J + m sk(s)' sk(s) ]
+
+    plus the structure's `coupled_mass` where it has one.
     """
     m, s, j = structure.mass, structure.mass_offset, structure.inertia
     sk = skew(s)
@@ -141,7 +168,8 @@ def mass_matrix(structure: Structure) -> Float[Array, "dof dof"]:
     blocks = jnp.concatenate([top, bottom], axis=1)  # (N, 6, 6)
     n = structure.n_grids
     eye_n = jnp.eye(n, dtype=s.dtype)
-    return jnp.einsum("ij,iab->iajb", eye_n, blocks).reshape(6 * n, 6 * n)
+    lumped = jnp.einsum("ij,iab->iajb", eye_n, blocks).reshape(6 * n, 6 * n)
+    return lumped if structure.coupled_mass is None else lumped + structure.coupled_mass
 
 
 def rigid_body_modes(structure: Structure) -> Float[Array, "N 6 6"]:

@@ -69,7 +69,7 @@ def validate_model(model: Model) -> Model:
             f"structure/mass{_index(i)} = {mass[i]}: masses must be >= 0 kg "
             f"(grid id {grid_id[i[0]]})"
         )
-    if mass.sum() <= 0:
+    if mass.sum() <= 0 and s.coupled_mass is None:
         raise ModelError("structure/mass: every mass is zero; the aircraft needs mass")
     _finite("structure/mass_offset", s.mass_offset)
     inertia = _finite("structure/inertia", s.inertia)
@@ -86,6 +86,16 @@ def validate_model(model: Model) -> Model:
             f"{grid_id[i]}): local inertias must be positive semi-definite "
             "(zero for a point mass)"
         )
+
+    if s.coupled_mass is not None:
+        M = _finite("structure/coupled_mass", s.coupled_mass)
+        _symmetric("structure/coupled_mass", M)
+        w = np.linalg.eigvalsh(0.5 * (M + M.T))
+        if w[0] < -1e-10 * max(abs(w[-1]), 1e-300):
+            raise ModelError(f"structure/coupled_mass has eigenvalue {w[0]:.3e} (largest {w[-1]:.3e}): a mass "
+                             "matrix must be positive semi-definite")
+    if float(s.total_mass) <= 0:
+        raise ModelError("structure: the total mass is zero; the aircraft needs mass")
 
     _finite("modes/shapes", model.modes.shapes)
     f = _finite("modes/frequency_hz", model.modes.frequency_hz)

@@ -8,7 +8,9 @@ dependent counts as its independent grid, so a set that cuts through an
 RBE2 cluster takes the whole cluster (the grids' loads cannot be split
 once the cluster moves rigidly); the import warns when that happens.
 Monitor points on aerodynamic components (`AECOMP` of `CAERO`/`AELIST`)
-monitor aerodynamic loads only and are skipped with a warning.
+monitor aerodynamic loads only and are skipped with a warning. An RBE3
+reference grid in a set passes its loads to the RBE3's grids, which the
+station then counts (with a warning).
 """
 
 import warnings
@@ -44,10 +46,16 @@ def stations(deck, grid_ids, dependents, indep_rows, shift, names) -> Stations |
             if g not in row:
                 raise ModelError(f"AECOMP {mp.comp} ({what}): grid {g} is not a GRID of the deck")
             if g in dependents and dependents[g][2] is None:
-                raise ModelError(f"AECOMP {mp.comp} ({what}): grid {g} is the reference grid of "
-                                 f"{dependents[g][0]} {dependents[g][1]}, which carries no load of its own")
+                # An RBE3 reference grid passes its loads to the RBE3's grids.
+                card, eid, _ = dependents[g]
+                spread = [int(h) for group in deck.rigid_elements[eid].Gijs for h in group]
+                warnings.warn(f"{what}: grid {g} is the reference grid of {card} {eid}; the station counts "
+                              f"the RBE3's grids {spread[:6]}", stacklevel=3)
+                for h in spread:
+                    mask[col[row[independent_of(dependents, h)]]] = 1.0
+                continue
             mask[col[row[independent_of(dependents, g)]]] = 1.0
-        touched = {independent_of(dependents, g) for g in grids}
+        touched = {independent_of(dependents, g) for g in grids if dependents.get(g, (0, 0, 1))[2] is not None}
         rigid = [g for g, (_, _, n) in dependents.items() if n is not None]
         chosen = set(grids)
         split = sorted(g for g in touched.union(rigid) if independent_of(dependents, g) in touched and g not in chosen)

@@ -1,6 +1,7 @@
 """`read_nastran`: a Nastran deck and its matrices as a flexjax `Model`."""
 
 import os
+import warnings
 from collections.abc import Sequence
 
 import jax.numpy as jnp
@@ -16,7 +17,18 @@ from ._aero import aero_model
 from ._deck import BASIC_TO_BODY, grid_table, read_deck
 from ._matrices import check_square, read_matrices
 from ._monitor import stations as monitor_stations
-from ._reduce import block_rotation, card_mass_matrix, dependent_grids, lumped_elements, reduction, to_body
+from ._reduce import NotLumped, block_rotation, card_mass_matrix, dependent_grids, lumped_elements, reduction, to_body
+
+
+def _check_rigid_mass(M: np.ndarray, n: int) -> None:
+    """A rigid translation must see the same mass in x, y and z."""
+    T = np.kron(np.ones((n, 1)), np.vstack([np.eye(3), np.zeros((3, 3))]))
+    m_tt = T.T @ M @ T
+    m = np.trace(m_tt) / 3
+    if m <= 0 or np.abs(m_tt - m * np.eye(3)).max() > 1e-9 * m:
+        raise ModelError(f"the mass of a rigid translation is {np.diag(m_tt)} kg in x, y, z: a directional mass "
+                         "(CMASS on single components of a grid) is not a mass of the aircraft; give such masses "
+                         "on all three translations or as CONM2")
 
 
 def read_nastran(
@@ -87,10 +99,20 @@ def read_nastran(
                               None if GM is None else (cd_axes[dep_rows], cd_axes[indep_rows]))
     K_n = to_body(T.T @ K @ T)
     M_n = to_body(T.T @ M @ T)
+    _check_rigid_mass(M_n, len(indep_rows))
     n_ids = ids[indep_rows]
-    m, s, J = lumped_elements(M_n, n_ids)
     position = pos_basic[indep_rows] @ BASIC_TO_BODY
-    structure = Structure(jnp.asarray(n_ids), jnp.asarray(position), jnp.asarray(m), jnp.asarray(s), jnp.asarray(J))
+    try:
+        m, s, J = lumped_elements(M_n, n_ids)
+        coupled = None
+    except NotLumped as why:
+        # A mass that couples grids or directions: the general grid-mass route.
+        warnings.warn(f"read_nastran: {why}; the model keeps the whole grid mass matrix "
+                      "(Structure.coupled_mass, theory §4b)", stacklevel=2)
+        N = len(n_ids)
+        m, s, J, coupled = np.zeros(N), np.zeros((N, 3)), np.zeros((N, 3, 3)), jnp.asarray(0.5 * (M_n + M_n.T))
+    structure = Structure(jnp.asarray(n_ids), jnp.asarray(position), jnp.asarray(m), jnp.asarray(s), jnp.asarray(J),
+                          coupled)
     centered = center_at_cg(structure)
     shift = np.asarray(centered.position[0] - structure.position[0])
     K_n = 0.5 * (K_n + K_n.T)

@@ -169,20 +169,21 @@ def card_mass_matrix(deck, grid_ids, position_basic, grid_axes) -> np.ndarray:
     return M
 
 
+class NotLumped(ValueError):
+    """The mass matrix is not one mass element per grid (the message says where)."""
+
+
 def lumped_elements(M: np.ndarray, grid_ids, rtol: float = 1e-10):
     """`(mass (N,), offset (N, 3), inertia (N, 3, 3))` of a block-diagonal
-    grid mass matrix (body axes), or an error that names the grids it
-    couples or the grid whose block is no rigid mass element."""
+    grid mass matrix (body axes); `NotLumped` naming the grids it couples or
+    the grid whose block is no rigid mass element."""
     n = len(grid_ids)
     blocks = M.reshape(n, 6, n, 6)
     scale = max(np.abs(M).max(initial=0.0), 1e-300)
     off = np.abs(blocks).max(axis=(1, 3)) * (1 - np.eye(n)) > rtol * scale
     if off.any():
         i, j = np.argwhere(off)[0]
-        raise ModelError(
-            f"the mass matrix couples grids {grid_ids[i]} and {grid_ids[j]} (a consistent mass, a CMASS2 between "
-            "grids or mass on an RBE3): flexjax's coupling tensors need one mass element per grid; "
-            "general mass matrices are not supported yet")
+        raise NotLumped(f"the mass matrix couples grids {grid_ids[i]} and {grid_ids[j]}")
     diag = blocks[np.arange(n), :, np.arange(n), :]  # (N, 6, 6)
     mass = np.trace(diag[:, :3, :3], axis1=1, axis2=2) / 3
     offset = np.zeros((n, 3))
@@ -191,17 +192,15 @@ def lumped_elements(M: np.ndarray, grid_ids, rtol: float = 1e-10):
         b, m = diag[i], mass[i]
         tol = rtol * max(np.abs(b).max(), 1e-300)
         if np.abs(b[:3, :3] - m * np.eye(3)).max() > tol:
-            raise ModelError(
-                f"grid {grid_ids[i]}: its translational mass {np.diag(b[:3, :3])} is not the same in x, y and z "
-                "(a CMASS2 on single components?): flexjax needs a rigid mass element per grid")
+            raise NotLumped(f"grid {grid_ids[i]}: its translational mass {np.diag(b[:3, :3])} differs in x, y, z")
         msk = b[3:, :3]
         if m > 0:
             sk = msk / m
             if np.abs(sk + sk.T).max() > tol / m:
-                raise ModelError(f"grid {grid_ids[i]}: the mass matrix's translation-rotation block is not m sk(s)")
+                raise NotLumped(f"grid {grid_ids[i]}: its translation-rotation mass block is not m sk(s)")
             offset[i] = [sk[2, 1], sk[0, 2], sk[1, 0]]
         elif np.abs(msk).max() > tol:
-            raise ModelError(f"grid {grid_ids[i]}: no mass but a translation-rotation coupling in the mass matrix")
+            raise NotLumped(f"grid {grid_ids[i]}: no mass but a translation-rotation coupling")
         s = skew(offset[i])
         inertia[i] = b[3:, 3:] - m * s.T @ s
         inertia[i] = 0.5 * (inertia[i] + inertia[i].T)
