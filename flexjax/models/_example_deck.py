@@ -36,6 +36,7 @@ import numpy as np
 
 from .._model._controls import ControlSetup
 from .._model._structure import mass_matrix
+from ..nastran._compat import pynastran
 from ..nastran._deck import BASIC_TO_BODY as C
 from ..nastran._matrices import write_h5
 from ..nastran._reduce import block_rotation, skew
@@ -66,9 +67,7 @@ class ExampleDeck:
 
 
 def _card(fields) -> str:
-    from pyNastran.bdf.field_writer_16 import print_card_16
-
-    return print_card_16(list(fields))
+    return pynastran("bdf.field_writer_16").print_card_16(list(fields))
 
 
 def _cord2r(cid, origin, R) -> str:
@@ -99,11 +98,11 @@ def _family(name: str) -> str:
 def write_example_deck(directory, *, boxes: str = "fine") -> ExampleDeck:
     """Write the example loads deck (see module docs) into `directory`.
 
-    `boxes="fine"` gives 1008 aerodynamic boxes on 19 CAERO1 cards,
-    `"coarse"` 132 (for tests). The structure has 105 independent grids,
-    134 RBE2 mass grids and 59 monitoring points either way."""
-    from pyNastran.bdf.field_writer_16 import print_card_16  # noqa: F401  (needs the nastran extra)
-
+    `boxes="fine"` gives 1028 aerodynamic boxes on 16 CAERO1 cards,
+    `"coarse"` 124 (for tests). The structure has 113 independent grids,
+    134 RBE2 mass grids and 55 monitoring points either way. Needs the
+    nastran extra (pyNastran writes the large-field cards)."""
+    pynastran("bdf.field_writer_16")  # fail early without the nastran extra
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     built = _generic_transport(6, 88_000.0, 40_000.0, 6_000.0, 0.02, 1.0, "default", "fine")
@@ -133,7 +132,7 @@ def write_example_deck(directory, *, boxes: str = "fine") -> ExampleDeck:
         grids.append(_card(["GRID", int(g), None, *map(float, basic[i]), cd]))
     # Masses: surface grids as two point masses on RBE2 spar grids, the rest as CONM2.
     eid, mass_grid = 1, 100_001
-    M_extra = []  # (position basic, mass) of the point masses
+    M_extra = []  # (grid id, position in basic, mass) of the point masses
     for i, g in enumerate(ids):
         if surface_grid[i] and mass[i] > 0:
             # The pair keeps the mass, the c.g. and the pitch inertia about it.
@@ -197,7 +196,7 @@ def write_example_deck(directory, *, boxes: str = "fine") -> ExampleDeck:
     mats = {"KGG": G.T @ K @ G, "MGG": G.T @ M @ G, "GM": G_m.T @ GM_b @ G_n}
     write_h5(out / "example.mtx.h5", mats)
 
-    aero = _aero_cards(model, ids, basic, dependents, boxes)
+    aero = _aero_cards(model, ids, dependents, boxes)
     monitors = _monitor_cards(model, ids, dependents, nose, frames)
     files = []
     for name, lines in (("grids", grids), ("mass", masses + rigid), ("aero", aero), ("monitors", monitors)):
@@ -207,7 +206,10 @@ def write_example_deck(directory, *, boxes: str = "fine") -> ExampleDeck:
     return ExampleDeck(tuple(files), out / "example.mtx.h5", CONTROL_SETUP)
 
 
-def _aero_cards(model, ids, basic, dependents, boxes) -> list[str]:
+def _aero_cards(model, ids, dependents, boxes) -> list[str]:
+    """AEROS, PAERO1 and per surface CAERO1 cards cut at the control-surface
+    edges, AEFACT chord divisions with the hinge line on a box edge, SPLINE1
+    on the surface's beam and spar grids, one AESURF per control, W2GJ."""
     p = model.aero.panels
     lines = [_card(["AEROS", 0, 0, model.aero.chord_m, model.aero.span_m, model.aero.area_m2]), _card(["PAERO1", 1])]
     shift = np.asarray(model.structure.position)[list(ids).index(1001)] @ C  # nose in the c.g. frame (basic)
@@ -326,6 +328,4 @@ def _short_name(name: str) -> str:
 
 
 def _field8(x: float) -> str:
-    from pyNastran.bdf.field_writer_8 import print_float_8
-
-    return print_float_8(float(x))
+    return pynastran("bdf.field_writer_8").print_float_8(float(x))

@@ -22,19 +22,14 @@ from pathlib import Path
 import numpy as np
 
 from .._errors import ModelError
+from ._compat import pynastran
 
 BASIC_TO_BODY = np.diag([-1.0, 1.0, -1.0])
 METADATA_PREFIX = "$flexjax "
 
 
 def _pynastran():
-    try:
-        from pyNastran.bdf.bdf import BDF
-    except ImportError:  # pragma: no cover - exercised only without the extra
-        raise ImportError(
-            'reading Nastran decks needs pyNastran: pip install "flexjax[nastran]"'
-        ) from None
-    return BDF
+    return pynastran("bdf.bdf").BDF
 
 
 def _files(bdf) -> list[Path]:

@@ -20,6 +20,7 @@ import h5py
 import numpy as np
 
 from .._errors import ModelError
+from ._compat import pynastran
 
 H5_GROUP = "NASTRAN/RESULT/MATRIX/GENERAL"
 DOF_NAMES = ("T1", "T2", "T3", "R1", "R2", "R3")
@@ -83,7 +84,7 @@ def write_h5(path, matrices: dict[str, np.ndarray]) -> None:
 
 
 def read_op4(path) -> dict[str, np.ndarray]:
-    from pyNastran.op4.op4 import read_op4 as _read
+    _read = pynastran("op4.op4").read_op4
 
     out = {}
     for name, m in _read(str(path)).items():
@@ -96,7 +97,7 @@ def read_op4(path) -> dict[str, np.ndarray]:
 
 def read_dmig(path, grid_ids: np.ndarray) -> dict[str, np.ndarray]:
     """DMIG cards of a punch file, placed in the g-set of `grid_ids`."""
-    from pyNastran.bdf.bdf import BDF
+    BDF = pynastran("bdf.bdf").BDF
 
     deck = BDF(debug=None)
     deck.read_bdf(str(path), punch=True, validate=False, xref=False)
@@ -126,7 +127,7 @@ def read_dmig(path, grid_ids: np.ndarray) -> dict[str, np.ndarray]:
 def write_dmig(path, matrices: dict[str, np.ndarray], grid_ids) -> None:
     """Symmetric g-set matrices as DMIG cards (IFO 6, large field, double
     precision: 15 significant digits)."""
-    from pyNastran.bdf.field_writer_16 import print_card_16
+    print_card_16 = pynastran("bdf.field_writer_16").print_card_16
 
     lines = []
     grid_ids = np.asarray(grid_ids)

@@ -20,6 +20,7 @@ import numpy as np
 
 from .._model._model import Model
 from .._model._structure import mass_matrix
+from ._compat import pynastran
 from ._deck import BASIC_TO_BODY, METADATA_PREFIX
 from ._matrices import write_dmig, write_h5
 from ._reduce import to_body
@@ -32,9 +33,7 @@ CORD_BASE = 100
 
 
 def _card(fields) -> str:
-    from pyNastran.bdf.field_writer_16 import print_card_16
-
-    return print_card_16(list(fields))
+    return pynastran("bdf.field_writer_16").print_card_16(list(fields))
 
 
 def _frame(origin, y_axis, x_hint=(1.0, 0.0, 0.0)):
