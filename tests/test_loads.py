@@ -178,3 +178,29 @@ def test_a_trimmed_case_flies_only_on_its_own_model(coarse_trim, transport):
     case = flexjax.cases.gust_encounter(coarse_trim, gradient_m=30.0, duration=0.2)
     with pytest.raises(ValueError, match="not the model given"):
         flexjax.simulate(transport, case)
+
+
+def test_load_factor_in_every_result(coarse_trim, tmp_path):
+    """n_z = 1 in the 1 g trim, rises in an upward gust, stored in the case
+    file, the sweep file and the envelope; n = 0 in free fall."""
+    gust = flexjax.cases.gust_encounter(coarse_trim, gradient_m=30.0, duration=1.0)
+    run = flexjax.run_case(gust, n_out=41, dt=5e-3)
+    n = np.asarray(run.load_factor)
+    # The trim flies n_z = 1 in body axes at pitch attitude alpha with the
+    # pitch rate that keeps it: the force balances m (g + Omega x V), n_x = tan(alpha).
+    np.testing.assert_allclose(n[0], [np.tan(float(coarse_trim.alpha)), 0.0, 1.0], atol=1e-6)
+    assert n[:, 2].max() > 1.2
+    run.save(tmp_path / "case.h5")
+    with h5py.File(tmp_path / "case.h5") as f:
+        np.testing.assert_array_equal(f[f"cases/{gust.name}/load_factor"][()], n)
+    flexjax.sweep([gust], tmp_path / "sweep.h5", n_out=41, dt=5e-3, progress=False)
+    data = flexjax.SweepFile.read(tmp_path / "sweep.h5")
+    np.testing.assert_allclose(data.load_factor[0], n, rtol=1e-9, atol=1e-12)
+    env = data.envelope()
+    s, c = 0, 2
+    case, t = env["max"]["case"][s, c], np.argmin(np.abs(data.time[0] - env["max"]["time"][s, c]))
+    np.testing.assert_allclose(env["max"]["load_factor"][s, c], data.load_factor[case, t])
+    model = coarse_trim.condition.model
+    fall = flexjax.cases.FreeFlight([150.0, 0, 0], [0.0, 0, 0], jnp.zeros(model.n_modes), jnp.zeros(model.n_modes), 0.5)
+    free = flexjax.run_case(model, fall, n_out=5)
+    np.testing.assert_allclose(free.load_factor, 0.0, atol=1e-9)

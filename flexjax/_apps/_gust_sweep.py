@@ -73,6 +73,7 @@ def write_envelope(path, out_dir, *, stations=None, correlated: str | None = Non
     critical = np.argsort(-np.abs(env["max"]["value"][:, 3]))[:5]
     say("largest bending moments Mx (max over cases and times):")
     for i in critical:
+        nz = f"  n_z {env['max']['load_factor'][i, 3, 2]:5.2f}" if "load_factor" in env["max"] else ""
         say(f"  {names[i]:20s} Mx {env['max']['value'][i, 3] / 1e3:12.1f} kN m  case {env['max']['case'][i, 3]:4d}"
-            f"  t {env['max']['time'][i, 3]:.2f} s")
+            f"  t {env['max']['time'][i, 3]:.2f} s{nz}")
     return [str(p) for p in figures]

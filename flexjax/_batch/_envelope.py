@@ -4,12 +4,14 @@ times, with the correlated loads at each extreme."""
 import numpy as np
 
 
-def envelope(station_loads: np.ndarray, time: np.ndarray, station_names, valid=None) -> dict:
+def envelope(station_loads: np.ndarray, time: np.ndarray, station_names, valid=None, load_factor=None) -> dict:
     """Envelope of station loads `(C, T, S, 6)` over all cases and times.
 
     **Returns:** per station and component, for "max" and "min": `value (S, 6)`,
-    `case (S, 6)`, `time (S, 6)` [s] and the `correlated (S, 6, 6)` loads of all
-    six components at that instant (the critical one on the diagonal).
+    `case (S, 6)`, `time (S, 6)` [s], the `correlated (S, 6, 6)` loads of all
+    six components at that instant (the critical one on the diagonal) and,
+    given `load_factor (C, T, 3)`, the `load_factor (S, 6, 3)` (n_x, n_y,
+    n_z) at that instant.
     """
     S = np.asarray(station_loads, float)
     if valid is not None:
@@ -27,4 +29,6 @@ def envelope(station_loads: np.ndarray, time: np.ndarray, station_names, valid=N
             "time": np.asarray(time)[case, t_idx],
             "correlated": S[case, t_idx, s_idx, :],
         }
+        if load_factor is not None:
+            out[kind]["load_factor"] = np.asarray(load_factor, float)[case, t_idx]
     return out

@@ -20,8 +20,10 @@ class SweepFile:
     `station_loads (C, T, S, 6)` [N, N m] (NaN for failed or pending
     cases), `time (C, T)` [s], `status (C,)` (1 done, 0 pending, -1 failed),
     `station_names (S,)`, `case_names (C,)`, `parameters` `{name: (C,)}`,
-    `coupling`, `loads_method`, and `station_points (S, 3)` [m] where the file
-    also holds the model's stations (else `None`).
+    `coupling`, `loads_method`, `station_points (S, 3)` [m] where the file
+    also holds the model's stations (else `None`), and `load_factor (C, T,
+    3)` (n_x, n_y, n_z at the c.g.; `None` in files written before it was
+    stored).
     """
 
     path: str
@@ -34,6 +36,7 @@ class SweepFile:
     coupling: str
     loads_method: str
     station_points: np.ndarray | None
+    load_factor: np.ndarray | None = None
 
     @classmethod
     def read(cls, path: str | os.PathLike) -> "SweepFile":
@@ -50,7 +53,8 @@ class SweepFile:
                 points = f["stations/point"][()]
             return cls(str(path), g["station_loads"][()], g["time"][()], g["status"][()], names, case_names,
                        {k: v[()] for k, v in g["parameters"].items()}, str(g.attrs["coupling"]),
-                       str(g.attrs["loads_method"]), points)
+                       str(g.attrs["loads_method"]), points,
+                       g["load_factor"][()] if "load_factor" in g else None)
 
     @property
     def valid(self) -> np.ndarray:
@@ -68,11 +72,11 @@ class SweepFile:
         """`flexjax.envelope` of the finished cases."""
         if not self.valid.any():
             raise ValueError(f"{self.path}: no finished cases to envelope")
-        return envelope(self.station_loads, self.time, self.station_names, self.valid)
+        return envelope(self.station_loads, self.time, self.station_names, self.valid, self.load_factor)
 
     def write_envelope(self) -> dict:
         """Compute the envelope and write it to `/envelope` of the file
-        (`{max,min}/{value, case, time, correlated}`, `station_names`)."""
+        (`{max,min}/{value, case, time, correlated, load_factor}`, `station_names`)."""
         env = self.envelope()
         with h5py.File(self.path, "a") as f:
             if "envelope" in f:

@@ -16,7 +16,7 @@ gradient, direction, velocity, trim state. Their leaves are stacked along a
 new leading case axis.
 
 File layout (`/sweep`): `station_loads (C, T, S, 6)` [N, N m], `time (C, T)`
-[s], `status (C,)` (0 pending, 1 done, -1 failed), `parameters/<name> (C,)`
+[s], `load_factor (C, T, 3)` (n_x, n_y, n_z at the c.g.), `status (C,)` (0 pending, 1 done, -1 failed), `parameters/<name> (C,)`
 user values describing each case, `station_names`, `case_names`; attributes
 `coupling`, `loads_method`, `n_cases`, `signature` (checked on resume).
 `flexjax.SweepFile` reads it back.
@@ -87,7 +87,7 @@ def _run_chunk(leaves, treedef, axes, size, coupling, n_out, solver, controller,
         system, stations, case = jax.tree_util.tree_unflatten(treedef, case_leaves)
         out = case_loads(system, case, coupling, output_times(case, None, n_out), stations=stations,
                          solver=solver, controller=controller, dt0=dt0, max_steps=max_steps, keep_nodal=False)
-        return out.solution.ts, out.stations, out.ok
+        return out.solution.ts, out.stations, out.load_factor, out.ok
 
     return jax.vmap(one, in_axes=axes, axis_size=size)(*leaves)
 
@@ -197,6 +197,7 @@ def sweep(
                                  chunks=(min(chunk, n), n_out, n_stations, 6))
                 g.create_dataset("time", (n, n_out), dtype="f8", fillvalue=np.nan)
                 g.create_dataset("status", (n,), dtype="i1", fillvalue=0)
+                g.create_dataset("load_factor", (n, n_out, 3), dtype="f8", fillvalue=np.nan)
                 g.create_dataset("station_names", data=list(stations.names), dtype=h5py.string_dtype())
                 g.create_dataset("case_names", data=[c.name for c in cases], dtype=h5py.string_dtype())
                 p = g.create_group("parameters")
@@ -204,6 +205,8 @@ def sweep(
                     p[key] = np.asarray(values)
             if not other:
                 status = g["status"][()]
+                if "load_factor" not in g:  # a file from before load factors were stored
+                    g.create_dataset("load_factor", (n, n_out, 3), dtype="f8", fillvalue=np.nan)
     if jax.process_count() > 1:
         other, status = multihost_utils.broadcast_one_to_all((np.int8(other), status))
         other, status = bool(other), np.array(status, np.int8)
@@ -223,16 +226,18 @@ def sweep(
         for start in starts:
             idx = np.minimum(np.arange(start, start + chunk), n - 1)  # pad the last chunk
             part = [x if a is None else _global(x[idx], by_case) for x, a in zip(leaves, axes)]
-            ts, S, ok = _run_chunk(part, treedef, axes, chunk, coupling, n_out, solver, controller, dt0, max_steps)
-            ts, S, ok = _to_host((ts, S, ok))
+            ts, S, nz, ok = _run_chunk(part, treedef, axes, chunk, coupling, n_out, solver, controller, dt0,
+                                       max_steps)
+            ts, S, nz, ok = _to_host((ts, S, nz, ok))
             m = min(chunk, n - start)
-            ts, S, ok = ts[:m], S[:m], ok[:m]
+            ts, S, nz, ok = ts[:m], S[:m], nz[:m], ok[:m]
             status[start:start + m] = np.where(ok, 1, -1)
             if writer:
                 with h5py.File(path, "a") as f:  # one write per chunk, closed at once: safe on interruption
                     g = f["sweep"]
                     g["station_loads"][start:start + m] = np.where(ok[:, None, None, None], S, np.nan)
                     g["time"][start:start + m] = ts
+                    g["load_factor"][start:start + m] = np.where(ok[:, None, None], nz, np.nan)
                     g["status"][start:start + m] = status[start:start + m]
             done += m
             if bar is not None:

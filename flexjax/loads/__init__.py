@@ -10,6 +10,7 @@ from ._case_loads import (
     case_loads as case_loads,
     run_case as run_case,
 )
+from ._load_factor import load_factor as load_factor
 from ._recovery import (
     external_nodal_loads as external_nodal_loads,
     force_summation as force_summation,

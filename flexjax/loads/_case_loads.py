@@ -34,17 +34,21 @@ from .._forcing import AbstractLoads
 from .._model._model import Model
 from .._model._stations import COMPONENTS, Stations
 from ..cases._maneuvers import Maneuver
+from ._load_factor import COMPONENTS as LOAD_FACTORS, load_factor
 from ._recovery import external_nodal_loads, force_summation, residuals
 
 
 class CaseLoads(eqx.Module):
     """What `case_loads` returns: the `solution`, nodal loads `nodal (T, N,
-    6)` [N, N m] (or `None`), station loads `stations (T, S, 6)` (or `None`)
-    and `ok`, false if the solver failed or a load is not finite."""
+    6)` [N, N m] (or `None`), station loads `stations (T, S, 6)` (or `None`),
+    the load factors `load_factor (T, 3)` (n_x, n_y, n_z at the c.g.,
+    `flexjax.loads.load_factor`) and `ok`, false if the solver failed or a
+    load is not finite."""
 
     solution: Solution
     nodal: Float[Array, "T N 6"] | None
     stations: Float[Array, "T S 6"] | None
+    load_factor: Float[Array, "T 3"]
     ok: Bool[Array, ""]
 
 
@@ -62,7 +66,8 @@ def case_loads(system: EOMSystem, case: AbstractCase, coupling: AbstractCoupling
     S = None if stations is None else stations.history(system.grid_position, L)
     finite = jnp.all(jnp.isfinite(L if S is None else S))
     ok = (sol.result == diffrax.RESULTS.successful) & finite
-    return CaseLoads(sol, L if keep_nodal else None, S, ok)
+    n = load_factor(system, sol.states, sol.accelerations, sol.gravity)
+    return CaseLoads(sol, L if keep_nodal else None, S, n, ok)
 
 
 class CaseResult(eqx.Module):
@@ -73,6 +78,8 @@ class CaseResult(eqx.Module):
     - `station_loads (T, S, 6)` [N, N m] (Fx Fy Fz Mx My Mz) at `station_names`,
       or `None` without stations.
     - `controls (T, C)` [rad] with `control_names`, for cases with controls.
+    - `load_factor (T, 3)`: n_x, n_y, n_z at the c.g. (n_z = 1 in level
+      flight; `flexjax.loads.load_factor`).
     - `loads_method`: "fsm" (coupled) or "conventional".
     - `residual_elastic`, `residual_rigid (T,)`: relative residuals of the
       loads identities (`flexjax.loads.residuals`), about 1e-15 for "fsm".
@@ -84,6 +91,7 @@ class CaseResult(eqx.Module):
     controls: Float[Array, "T C"] | None
     residual_elastic: Float[Array, " T"]
     residual_rigid: Float[Array, " T"]
+    load_factor: Float[Array, "T 3"]
     station_names: tuple[str, ...] = eqx.field(static=True)
     control_names: tuple[str, ...] = eqx.field(static=True)
     loads_method: str = eqx.field(static=True)
@@ -109,6 +117,7 @@ class CaseResult(eqx.Module):
                       V_dot, Omega_dot, eta_ddot, aero}
               coupling/{J (T,3,3), h (T,3)}
               nodal_loads (T, N, 6), residuals/{elastic, rigid} (T,)
+              load_factor (T, 3) n_x, n_y, n_z at the c.g. (attribute components)
               stations/{loads (T, S, 6), names, components}   (with stations)
               controls/{deflection (T, C) [rad], names}        (with controls)
             attributes: coupling, loads_method, gravity_m_s2, units
@@ -133,6 +142,8 @@ class CaseResult(eqx.Module):
             c = g.create_group("coupling")
             c["J"], c["h"] = np.asarray(r.J), np.asarray(r.h)
             g["nodal_loads"] = np.asarray(self.nodal_loads)
+            g["load_factor"] = np.asarray(self.load_factor)
+            g["load_factor"].attrs["components"] = ",".join(LOAD_FACTORS)
             res = g.create_group("residuals")
             res["elastic"], res["rigid"] = np.asarray(self.residual_elastic), np.asarray(self.residual_rigid)
             if self.station_loads is not None:
@@ -197,5 +208,5 @@ def run_case(
     result = Result(ts, sol.states, *sol.accelerations, J, h, sol.gravity, coupling.name, name or case.name)
     res = residuals(system, result, out.nodal)
     control_names = case.aero_system.control_names if isinstance(case, Maneuver) else ()
-    return CaseResult(result, out.nodal, out.stations, controls, res["elastic"], res["rigid"],
+    return CaseResult(result, out.nodal, out.stations, controls, res["elastic"], res["rigid"], out.load_factor,
                       () if stations is None else stations.names, control_names, coupling.loads_method)
