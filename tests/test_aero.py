@@ -282,3 +282,28 @@ def test_camber_and_twist_downwash_acts_like_incidence(coarse, tmp_path):
     flexjax.save_model(twisted, tmp_path / "twisted.h5")
     np.testing.assert_array_equal(flexjax.load_model(tmp_path / "twisted.h5").aero.panels.downwash,
                                   twisted.aero.panels.downwash)
+
+
+def test_mean_aerodynamic_chord_and_neutral_point_of_a_trapezoidal_wing():
+    """MAC and its leading edge against the closed form of a swept
+    trapezoid, `MAC = 2/3 c_r (1 + l + l^2) / (1 + l)` at
+    `y = s/3 (1 + 2l) / (1 + l)`; the neutral point of a wing alone near its
+    quarter chord (VLM, aspect ratio 8: 25-28 % MAC)."""
+    c_r, c_t, s, sweep = 4.0, 1.6, 11.2, np.radians(25.0)
+    lam = c_t / c_r
+    tip = lambda sign: (-s * np.tan(sweep), sign * s, 0.0)
+    specs = [aero.SurfaceSpec(f"wing_{k}", (0.0, 0.0, 0.0), c_r, tip(sign), c_t, 16, 6)
+             for k, sign in (("right", 1.0), ("left", -1.0))]
+    panels = aero.build_panels(specs)
+    mac = 2 / 3 * c_r * (1 + lam + lam**2) / (1 + lam)
+    y_mac = s / 3 * (1 + 2 * lam) / (1 + lam)
+    structure = flexjax.Structure(jnp.arange(2), jnp.array([[-1.0, 0.0, 0.0], [-1.0, 1.0, 0.0]]), jnp.ones(2),
+                                  jnp.zeros((2, 3)), jnp.broadcast_to(jnp.eye(3), (2, 3, 3)))
+    spline = aero.RigidSpline(jnp.zeros(panels.n_panels, dtype=int), panels.load_point - structure.position[0][None])
+    model = flexjax.Model(structure, flexjax.Modes(jnp.zeros((2, 6, 1)), jnp.ones(1), jnp.zeros(1)),
+                          aero=aero.AeroModel(panels, spline, spline, 1.0, 1.0, 1.0))
+    got, x_le = aero.mean_aerodynamic_chord(model)
+    np.testing.assert_allclose(got, mac, rtol=2e-3)  # 16 strips of a linear chord: O(1/n^2)
+    np.testing.assert_allclose(x_le, -y_mac * np.tan(sweep), rtol=2e-3)
+    st = aero.longitudinal_stability(model)
+    assert 25.0 < st["neutral_point_percent_mac"] < 28.0

@@ -43,6 +43,11 @@ def _info(args) -> int:
 
     model = _load(args)
     print(model.summary())
+    if model.aero is not None:
+        st = flexjax.aero.longitudinal_stability(model, 0.0)
+        print(f"  wing MAC {st['mac_m']:.3f} m, leading edge at x = {st['x_le_mac_m']:.3f} m; c.g. at "
+              f"{st['cg_percent_mac']:.1f} % MAC, neutral point at {st['neutral_point_percent_mac']:.1f} % MAC, "
+              f"static margin {st['static_margin_percent_mac']:.1f} % MAC (VLM, Mach 0, rigid, controls fixed)")
     res = flexjax.mean_axes_residuals(model)
     print("  mean-axes residuals (relative): " + ", ".join(f"{k} {v:.1e}" for k, v in res.items()))
     f = np.asarray(model.modes.frequency_hz)

@@ -30,3 +30,7 @@ from ._rfa import (
     default_reduced_frequencies as default_reduced_frequencies,
     fit_rfa as fit_rfa,
 )
+from ._stability import (
+    longitudinal_stability as longitudinal_stability,
+    mean_aerodynamic_chord as mean_aerodynamic_chord,
+)
