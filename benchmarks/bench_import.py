@@ -3,7 +3,7 @@
 Run: python benchmarks/bench_import.py [--coarse] [--out ...]
 
 The example loads deck (`flexjax.models.write_example_deck`: 113 grids, 134
-RBE2 spar grids, 1028 boxes on 16 CAERO1, 55 MONPNT1; `--coarse`: 124 boxes)
+RBE2 spar grids, 1048 boxes on 16 CAERO1, 55 MONPNT1; `--coarse`: 124 boxes)
 is read, trimmed at Mach 0.8, 7000 m, its DLM nodal RFA fitted, one
 unsteady 1-cos gust flown with loads (compilation included, then again
 warm), and six gusts swept. Each stage is timed apart.

@@ -152,7 +152,7 @@ def main(argv=None) -> int:
     p.set_defaults(run=_import)
     p = sub.add_parser("example-deck", help="write the example Nastran loads deck (the generic transport)")
     p.add_argument("--out", required=True, metavar="DIR", help="directory for the deck and its matrices")
-    p.add_argument("--coarse", action="store_true", help="132 instead of 1028 aerodynamic boxes")
+    p.add_argument("--coarse", action="store_true", help="124 instead of 1048 aerodynamic boxes")
     p.set_defaults(run=_example_deck)
     p = sub.add_parser(
         "demo",

@@ -98,7 +98,7 @@ def _family(name: str) -> str:
 def write_example_deck(directory, *, boxes: str = "fine") -> ExampleDeck:
     """Write the example loads deck (see module docs) into `directory`.
 
-    `boxes="fine"` gives 1028 aerodynamic boxes on 16 CAERO1 cards,
+    `boxes="fine"` gives 1048 aerodynamic boxes on 16 CAERO1 cards,
     `"coarse"` 124 (for tests). The structure has 113 independent grids,
     134 RBE2 mass grids and 55 monitoring points either way. Needs the
     nastran extra (pyNastran writes the large-field cards)."""
