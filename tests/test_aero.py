@@ -307,3 +307,22 @@ def test_mean_aerodynamic_chord_and_neutral_point_of_a_trapezoidal_wing():
     np.testing.assert_allclose(x_le, -y_mac * np.tan(sweep), rtol=2e-3)
     st = aero.longitudinal_stability(model)
     assert 25.0 < st["neutral_point_percent_mac"] < 28.0
+
+
+def test_design_speeds_over_altitude():
+    """V_C/M_C and V_D/M_D by hand from ISA: EAS below the crossover, Mach
+    above; the CS 25.335(b) margins by default; U_ref halved at V_D."""
+    speeds = flexjax.cases.DesignSpeeds(vc_eas_m_s=170.0, mc=0.86)
+    assert speeds.vd_eas_m_s == pytest.approx(212.5) and speeds.md == pytest.approx(0.93)
+    h = np.array([0.0, 3000.0, 8000.0, 11000.0, 12000.0])
+    rho = np.array([float(aero.isa(x).density) for x in h])
+    a = np.array([float(aero.isa(x).speed_of_sound) for x in h])
+    rho0 = float(aero.isa(0.0).density)
+    np.testing.assert_allclose(speeds.vc(h), np.minimum(170.0 * np.sqrt(rho0 / rho), 0.86 * a), rtol=1e-12)
+    np.testing.assert_allclose(speeds.vd(h), np.minimum(212.5 * np.sqrt(rho0 / rho), 0.93 * a), rtol=1e-12)
+    # Sea level is EAS-limited, 11 km Mach-limited.
+    assert speeds.mach("VC", 0.0) < 0.86 and speeds.mach("VC", 11000.0) == pytest.approx(0.86)
+    np.testing.assert_allclose(speeds.gust_reference_eas("VD", h), 0.5 * speeds.gust_reference_eas("VC", h))
+    np.testing.assert_allclose(speeds.gust_reference_eas("VC", 0.0), 17.07)
+    with pytest.raises(ValueError, match="must not be below V_C"):
+        flexjax.cases.DesignSpeeds(170.0, 0.86, md=0.8)

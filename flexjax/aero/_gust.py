@@ -17,8 +17,8 @@ from jaxtyping import Array, Float
 from ._atmosphere import isa
 
 
-def reference_gust_velocity_eas(altitude_m) -> Float[Array, ""]:
-    """`U_ref` of CS 25.341(a)(5) at V_C [m/s EAS]."""
+def reference_gust_velocity_eas(altitude_m) -> Float[Array, "*h"]:
+    """`U_ref` of CS 25.341(a)(5) at V_C [m/s EAS], elementwise in `altitude_m`."""
     h = jnp.asarray(altitude_m, dtype=float)
     return jnp.interp(h, jnp.array([0.0, 4572.0, 18288.0]), jnp.array([17.07, 13.41, 6.36]))
 

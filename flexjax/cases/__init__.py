@@ -12,4 +12,5 @@ from ._maneuvers import (
     roll_maneuver as roll_maneuver,
     yaw_maneuver as yaw_maneuver,
 )
+from ._speeds import DesignSpeeds as DesignSpeeds
 from ._trim import Trim as Trim, TrimError as TrimError, trim as trim
