@@ -1,6 +1,7 @@
 """The command line: every command answers --help; info, demo, gust-sweep and envelope run."""
 
 import h5py
+import numpy as np
 import pytest
 
 import flexjax
@@ -75,3 +76,25 @@ def test_every_command_has_help(command, capsys):
         main([command, "--help"])
     assert exit_.value.code == 0
     assert "usage: flexjax " + command in capsys.readouterr().out
+
+
+def test_campaign_cases_at_the_design_speeds():
+    """gust-sweep --speeds VC,VD: each altitude flies at V_C/M_C and V_D/M_D
+    of the transport's design speeds, the gusts with U_ref F_g at V_C and
+    half of it at V_D (CS 25.341(a)(5)); parameters record speed and Mach."""
+    from flexjax._apps._gust_sweep import campaign_cases
+
+    altitudes = (0.0, 9000.0)
+    cases, params, _ = campaign_cases(gradients=(30.0,), altitudes=altitudes, mass_cases=("mtow",),
+                                      speeds=("VC", "VD"), aero_mesh="coarse", n_modes=4, say=lambda *a: None)
+    assert len(cases) == 2 * 2 * 4
+    speeds = flexjax.models.DESIGN_SPEEDS
+    mach = np.array(params["mach"]).reshape(2, 2, 4)[:, :, 0]
+    np.testing.assert_allclose(mach, [[speeds.mach(s, h) for s in ("VC", "VD")] for h in altitudes], rtol=1e-12)
+    assert mach[1, 0] == pytest.approx(0.86) and mach[0, 0] < 0.86  # Mach-limited at 9 km, EAS at sea level
+    u = np.array([float(c.gust.velocity) for c in cases]).reshape(2, 2, 4)
+    np.testing.assert_allclose(u[:, 1], 0.5 * u[:, 0], rtol=1e-12)
+    w = flexjax.models.WEIGHTS_KG
+    f_g = float(flexjax.aero.flight_profile_alleviation(w["mtow"], w["mlw"], w["mzfw"],
+                                                        flexjax.models.MAX_OPERATING_ALTITUDE_M, 0.0))
+    np.testing.assert_allclose(u[0, 0, 0], float(flexjax.aero.design_gust_velocity(30.0, 0.0, f_g)), rtol=1e-12)

@@ -107,8 +107,9 @@ def _floats(text):
 def _gust_sweep(args) -> int:
     from ._gust_sweep import run_gust_sweep
 
+    speeds = tuple(args.speeds.split(",")) if args.speeds else None
     run_gust_sweep(args.out, gradients=_floats(args.gradients), altitudes=_floats(args.altitudes),
-                   mass_cases=tuple(args.mass_cases.split(",")), mach=args.mach,
+                   mass_cases=tuple(args.mass_cases.split(",")), mach=args.mach, speeds=speeds,
                    aero_mesh="coarse" if args.coarse else "default", n_modes=args.n_modes,
                    chunk_size=args.chunk)
     return 0
@@ -176,7 +177,9 @@ def main(argv=None) -> int:
     p.add_argument("--gradients", default="9,30,60,107", help="gust gradients H [m], comma separated")
     p.add_argument("--altitudes", default="0,6000", help="altitudes [m], comma separated")
     p.add_argument("--mass-cases", default="mtow,mzfw", help="mass cases: mtow, mzfw, oew")
-    p.add_argument("--mach", type=float, default=0.6, help="Mach number (default 0.6)")
+    p.add_argument("--mach", type=float, default=0.6, help="Mach number (default 0.6; unless --speeds)")
+    p.add_argument("--speeds", help="design speeds VC,VD: fly each altitude at V_C/M_C and V_D/M_D of the "
+                                    "transport, gusts U_ref at V_C and half at V_D, with F_g")
     p.add_argument("--coarse", action="store_true", help="coarse panel mesh (100 panels)")
     p.add_argument("--n-modes", type=int, default=20, help="elastic modes (default 20)")
     p.add_argument("--chunk", type=int, default=16, help="cases per compiled chunk (default 16)")

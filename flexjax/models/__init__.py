@@ -3,10 +3,13 @@
 from ._example_deck import ExampleDeck as ExampleDeck, write_example_deck as write_example_deck
 from ._transport import (
     CONTROL_SETUP as CONTROL_SETUP,
+    DESIGN_SPEEDS as DESIGN_SPEEDS,
     ENGINE_GRIDS as ENGINE_GRIDS,
     MASS_CASES as MASS_CASES,
+    MAX_OPERATING_ALTITUDE_M as MAX_OPERATING_ALTITUDE_M,
     RIGHT_OUTER_ENGINE_GRID as RIGHT_OUTER_ENGINE_GRID,
     RIGHT_WING_STATIONS as RIGHT_WING_STATIONS,
+    WEIGHTS_KG as WEIGHTS_KG,
     WING_ROOT_GRID as WING_ROOT_GRID,
     generic_transport as generic_transport,
     transport_aero_correction as transport_aero_correction,

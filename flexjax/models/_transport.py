@@ -27,6 +27,7 @@ from .._model._panels import ControlSurfaceSpec, SurfaceSpec, build_panels
 from .._model._spline import rigid_spline
 from .._model._stations import stations_from_cuts
 from .._model._structure import ElementStiffness, Structure, combine_mass_elements
+from ..cases._speeds import DesignSpeeds
 
 _Z = np.array([0.0, 0.0, 1.0])
 _Y = np.array([0.0, 1.0, 0.0])
@@ -45,6 +46,12 @@ CONTROL_SETUP = ControlSetup(
 )
 # Mass cases: (fuel [kg], payload [kg]).
 MASS_CASES = {"mtow": (88_000.0, 40_000.0), "mzfw": (6_000.0, 40_000.0), "oew": (6_000.0, 0.0)}
+# Design speeds and weights of the class (A340-300-like: V_MO/M_MO 330 kt /
+# 0.86, V_D/M_D 365 kt / 0.93; landing weight 76 % of take-off, maximum
+# operating altitude 41,000 ft), for gust campaigns (CS 25.335, 25.341).
+DESIGN_SPEEDS = DesignSpeeds(vc_eas_m_s=330 * 0.514444, mc=0.86, vd_eas_m_s=365 * 0.514444, md=0.93)
+WEIGHTS_KG = {"mtow": 250_500.0, "mlw": 190_000.0, "mzfw": 168_500.0}
+MAX_OPERATING_ALTITUDE_M = 12_497.0
 
 
 @dataclass
@@ -452,7 +459,8 @@ def transport_aero_correction(model: Model, mach: float, altitude_m: float = 0.0
     """A documented example aerodynamic database for the generic transport
     ([R] section IV): increments the panel method lacks, as polynomials in
     angle of attack and sideslip [rad] (`flexjax.aero.CoefficientCorrection`),
-    the same at Mach 0.2..0.9, about the wing-root fuselage grid:
+    the same at Mach 0.2..0.95 (up to the dive Mach number M_D = 0.93),
+    about the wing-root fuselage grid:
 
     - drag, body axes: `Delta C_X = -(0.018 + 1.1 alpha^2)` (C_D0 and
       induced drag `K C_L^2` with `C_L ~ 5 alpha`, `K ~ 0.045`);
@@ -472,4 +480,4 @@ def transport_aero_correction(model: Model, mach: float, altitude_m: float = 0.0
     coefficients[:, 2, 3] = -0.10
     coefficients[:, 3, 1] = -0.2
     reference = np.asarray(model.structure.position[model.structure.index_of(WING_ROOT_GRID)[0]])
-    return CoefficientCorrection(exponents, coefficients, [0.2, 0.9], mach, model, reference, altitude_m)
+    return CoefficientCorrection(exponents, coefficients, [0.2, 0.95], mach, model, reference, altitude_m)
