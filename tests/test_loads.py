@@ -204,3 +204,13 @@ def test_load_factor_in_every_result(coarse_trim, tmp_path):
     fall = flexjax.cases.FreeFlight([150.0, 0, 0], [0.0, 0, 0], jnp.zeros(model.n_modes), jnp.zeros(model.n_modes), 0.5)
     free = flexjax.run_case(model, fall, n_out=5)
     np.testing.assert_allclose(free.load_factor, 0.0, atol=1e-9)
+
+
+def test_rigid_trim_says_what_it_leaves_out(coarse_condition, coarse_trim):
+    """A flexible trim balances the elastic equations too (elastic residual
+    ~0); a rigid trim leaves them out and reports how far off they are."""
+    rigid = flexjax.trim(coarse_condition, flexible=False)
+    assert rigid.residual < 1e-8 and float(jnp.abs(rigid.state.eta).max()) == 0.0
+    scale = float(rigid.elastic_residual)
+    assert float(coarse_trim.elastic_residual) < 1e-8 * scale
+    assert scale > 1e-3

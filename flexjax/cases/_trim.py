@@ -12,6 +12,11 @@ equations are the accelerations of the equations of motion (the chosen
 coupling, quasi-steady aerodynamics, gravity, thrust, the condition's extra
 loads): `V_dot_x = V_dot_z = Omega_dot_y = 0` and `eta_ddot = 0`, solved by
 Newton's method (optimistix) with the exact Jacobian.
+
+A rigid trim (`flexible=False`) keeps `eta = 0` and solves the three
+rigid-body equations only: the elastic equations are left out, so a case
+flown from it starts with the static deformation missing and rings;
+`Trim.elastic_residual` (max |eta_ddot| at the trim state) says by how much.
 """
 
 import equinox as eqx
@@ -40,8 +45,12 @@ class Trim(eqx.Module):
     simulation), `alpha` [rad], `pitch` the pitch command [rad], `controls
     (C,)` [rad] (every control surface, in the order of
     `condition.aero.control_names`), `thrust_N` (total), `load_factor`
-    achieved, `residual` (max |acceleration residual|), `coupling`.
-    Numbers are arrays, so trims of one model stack along a case axis.
+    achieved, `residual` (max |acceleration residual| of the equations the
+    trim balances), `elastic_residual` (max |eta_ddot| of the elastic
+    equations at the trim state: ~0 for a flexible trim; for a rigid trim,
+    `flexible=False`, the size of the elastic transient a case started from
+    it begins with), `coupling`. Numbers are arrays, so trims of one model
+    stack along a case axis.
     """
 
     condition: FlightCondition
@@ -52,6 +61,7 @@ class Trim(eqx.Module):
     thrust_N: Float[Array, ""]
     load_factor: Float[Array, ""]
     residual: Float[Array, ""]
+    elastic_residual: Float[Array, ""]
     coupling: str = eqx.field(static=True)
 
     def thrust_loads(self) -> Thrust:
@@ -72,7 +82,8 @@ def trim(
     symmetric pull-up (theory §6).
 
     **Arguments:** the `FlightCondition`; `coupling` of the equations of
-    motion; `flexible` (solve for the static deformation too); the limits
+    motion; `flexible` (solve for the static deformation too; `False`
+    balances the rigid-body equations only, see the module docs); the limits
     of the pitch command, the angle of attack and the thrust
     (`max_thrust_N` default: 40 % of the weight).
 
@@ -141,7 +152,9 @@ def trim_solution(condition: FlightCondition, *, coupling: str = "full",
     sol = optx.root_find(residual, optx.Newton(rtol=1e-11, atol=1e-9), x0, max_steps=50, throw=False)
     x = sol.value
     res = jnp.max(jnp.abs(residual(x, None)))
-    state, pitch, controls, thrust, _ = flight(x)
+    state, pitch, controls, thrust, loads = flight(x)
+    elastic = vector_field(0.0, state, VectorFieldArgs(eom, get_coupling(coupling), loads, jnp.asarray(g))).eta_dot
     alpha = x[0]
     n_achieved = (state.Omega[1] * U * jnp.cos(alpha) + g * jnp.cos(alpha)) / g
-    return Trim(condition, state, alpha, pitch, controls, thrust, n_achieved, res, coupling), sol.result
+    return (Trim(condition, state, alpha, pitch, controls, thrust, n_achieved, res, jnp.max(jnp.abs(elastic)), coupling),
+            sol.result)
