@@ -177,7 +177,7 @@ def _refined(nodes, fine: bool, start=None):
 @functools.lru_cache(maxsize=8)
 def _generic_transport(
     n_modes, fuel_mass_kg, payload_mass_kg, engine_mass_kg, damping_ratio,
-    wing_stiffness_scale, aero_mesh, structure_mesh="default",
+    wing_stiffness_scale, aero_mesh, structure_mesh="default", wing_shift_m=0.0,
 ):
     b = _Builder()
     fine = {"default": False, "fine": True}[structure_mesh]
@@ -202,7 +202,8 @@ def _generic_transport(
         b.mass(node, payload[k], (0, 0, 0.4),
                (payload[k] * radius**2 / 2,) + (payload[k] * (radius**2 / 4 + L**2 / 12),) * 2)
     center_fuel = 0.2 * fuel_mass_kg
-    b.mass(fus[i_wing], center_fuel, (-1.0, 0, 0.8), (center_fuel * 4.0, center_fuel * 3.0, center_fuel * 6.0))
+    b.mass(fus[i_wing], center_fuel, (-1.0 + wing_shift_m, 0, 0.8),
+           (center_fuel * 4.0, center_fuel * 3.0, center_fuel * 6.0))
     for k in range(len(fus) - 1):
         x = -0.5 * (fus_x[k] + fus_x[k + 1])
         f = 0.3 + 0.7 * np.sin(np.pi * np.clip(x / length, 0.05, 0.95))
@@ -211,7 +212,7 @@ def _generic_transport(
     # Wings: elastic axis swept 29 deg, dihedral 6 deg, semi-span 30 m.
     span, sweep, dihedral = 30.0, np.radians(29.0), np.radians(6.0)
     c_root, c_tip = 10.5, 2.6
-    x_root = fus_x[i_wing]
+    x_root = fus_x[i_wing] + wing_shift_m  # the wing box forward of its fuselage grid by wing_shift_m
     y_nodes = _refined([3.0, 5.5, 8.0, 10.5, 13.0, 15.5, 17.5, 19.5, 22.0, 24.5, 27.0, 30.0], fine, 0.0)
     # Spanwise mass laws, normalised over the segments so totals are exact.
     ys = np.concatenate([[0.0], y_nodes])
