@@ -38,7 +38,8 @@ def test_gust_sweep_and_envelope_commands(capsys, tmp_path):
         assert (f["sweep/status"][()] == 1).all()
         stations = flexjax.models.generic_transport(aero_mesh="coarse", n_modes=6).stations
         assert f["envelope/max/value"].shape == (stations.n_stations, 6)
-        assert set(f["sweep/parameters"]) == {"gradient_m", "lateral", "negative", "altitude_m", "mass_case"}
+        assert set(f["sweep/parameters"]) == {"gradient_m", "lateral", "negative", "altitude_m", "mass_case", "speed",
+                                               "mach"}
     assert len(list(tmp_path.glob("*.png"))) == 3
     (tmp_path / "figs").mkdir()
     assert main(["envelope", str(tmp_path / "sweep.h5"), "--out", str(tmp_path / "figs"),
