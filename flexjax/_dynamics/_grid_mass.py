@@ -40,6 +40,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .._geometry import LEVI_CIVITA, skew
+from .._model._structure import rigid_modes_at
 
 
 class GridMass(eqx.Module):
@@ -67,10 +68,9 @@ class GridMass(eqx.Module):
         W = (M_gg @ phi).reshape(n_grids, 6, n)
         Mtt = M_gg.reshape(n_grids, 6, n_grids, 6)[:, :3, :, :3].reshape(3 * n_grids, 3 * n_grids)
         psi = (jnp.linalg.pinv(Mtt, rtol=1e-12, hermitian=True) @ W[:, :3].reshape(3 * n_grids, n))
-        eye = jnp.broadcast_to(jnp.eye(3, dtype=M_gg.dtype), (n_grids, 3, 3))
-        T = jnp.concatenate([eye, jnp.zeros_like(eye)], axis=1).reshape(6 * n_grids, 3)
-        R0 = jnp.concatenate([-skew(position), eye], axis=1).reshape(6 * n_grids, 3)
-        basis = jnp.concatenate([T, R0, phi], axis=1)
+        rigid = rigid_modes_at(position).reshape(6 * n_grids, 6)
+        R0 = rigid[:, 3:]
+        basis = jnp.concatenate([rigid, phi], axis=1)
         return cls(M_gg, position, psi.reshape(n_grids, 3, n), shapes, R0, basis,
                    jnp.linalg.inv(basis.T @ M_gg @ basis))
 

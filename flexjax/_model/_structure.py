@@ -179,7 +179,11 @@ def rigid_body_modes(structure: Structure) -> Float[Array, "N 6 6"]:
     Grid `i`, rigid DOF `(x, y, z, rx, ry, rz)`:
     translation `[I, -sk(r_i)]`, rotation `[0, I]`.
     """
-    r = structure.position
+    return rigid_modes_at(structure.position)
+
+
+def rigid_modes_at(r: Float[Array, "N 3"]) -> Float[Array, "N 6 6"]:
+    """`rigid_body_modes` of grids at positions `r` [m]."""
     n = r.shape[0]
     eye = jnp.broadcast_to(jnp.eye(3, dtype=r.dtype), (n, 3, 3))
     zero = jnp.zeros((n, 3, 3), dtype=r.dtype)

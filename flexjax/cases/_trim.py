@@ -142,18 +142,23 @@ def trim_solution(condition: FlightCondition, *, coupling: str = "full",
         aero = QuasiSteadyAerodynamics(condition.aero, condition.altitude_m, controls=lambda t, y: controls)
         return state, pitch, controls, thrust, SumOfLoads((aero, condition.thrust(thrust)) + extra)
 
-    def residual(x, args):
+    def derivative(x):
         state, _, _, _, loads = flight(x)
-        d = vector_field(0.0, state, VectorFieldArgs(eom, get_coupling(coupling), loads, jnp.asarray(g)))
+        return vector_field(0.0, state, VectorFieldArgs(eom, get_coupling(coupling), loads, jnp.asarray(g)))
+
+    def balanced(d):
         r = jnp.stack([d.V[0], d.V[2], d.Omega[1] * U])
         return jnp.concatenate([r, d.eta_dot]) if flexible else r
+
+    def residual(x, args):
+        return balanced(derivative(x))
 
     x0 = jnp.concatenate([jnp.array([0.05, 0.0, 0.5]), jnp.zeros(n if flexible else 0)])
     sol = optx.root_find(residual, optx.Newton(rtol=1e-11, atol=1e-9), x0, max_steps=50, throw=False)
     x = sol.value
-    res = jnp.max(jnp.abs(residual(x, None)))
-    state, pitch, controls, thrust, loads = flight(x)
-    elastic = vector_field(0.0, state, VectorFieldArgs(eom, get_coupling(coupling), loads, jnp.asarray(g))).eta_dot
+    d = derivative(x)
+    res, elastic = jnp.max(jnp.abs(balanced(d))), d.eta_dot
+    state, pitch, controls, thrust, _ = flight(x)
     alpha = x[0]
     n_achieved = (state.Omega[1] * U * jnp.cos(alpha) + g * jnp.cos(alpha)) / g
     return (Trim(condition, state, alpha, pitch, controls, thrust, n_achieved, res, jnp.max(jnp.abs(elastic)), coupling),

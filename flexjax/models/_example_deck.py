@@ -40,6 +40,7 @@ from ..nastran._compat import pynastran
 from ..nastran._deck import BASIC_TO_BODY as C
 from ..nastran._matrices import write_h5
 from ..nastran._reduce import block_rotation, skew
+from ..nastran._write import axes_with_y, card, conm2, cord2r
 from ._transport import ENGINE_GRIDS, _generic_transport
 
 CONTROL_SETUP = ControlSetup(
@@ -64,15 +65,6 @@ class ExampleDeck:
     bulk: tuple[Path, ...]
     matrices: Path
     control_setup: ControlSetup
-
-
-def _card(fields) -> str:
-    return pynastran("bdf.field_writer_16").print_card_16(list(fields))
-
-
-def _cord2r(cid, origin, R) -> str:
-    """CORD2R `cid` with `origin` and axes `R` (columns x, y, z in basic)."""
-    return _card(["CORD2R", cid, 0, *map(float, origin), *map(float, origin + R[:, 2]), *map(float, origin + R[:, 0])])
 
 
 def _surface_planforms(panels):
@@ -122,14 +114,11 @@ def write_example_deck(directory, *, boxes: str = "fine") -> ExampleDeck:
     for side, fam, cid in (("right", 2, 21), ("left", 3, 31)):
         rows = np.flatnonzero(family == fam)
         span_dir = basic[rows[-1]] - basic[rows[0]]
-        y = span_dir / np.linalg.norm(span_dir)
-        x = np.array([1.0, 0, 0]) - y[0] * y
-        x /= np.linalg.norm(x)
-        frames[fam] = (cid, basic[rows[0]], np.stack([x, y, np.cross(x, y)], axis=1))
-        grids.append(_cord2r(cid, basic[rows[0]], frames[fam][2]))
+        frames[fam] = (cid, basic[rows[0]], axes_with_y(span_dir))
+        grids.append(cord2r(cid, basic[rows[0]], frames[fam][2]))
     for i, g in enumerate(ids):
         cd = frames[family[i]][0] if family[i] in frames else None
-        grids.append(_card(["GRID", int(g), None, *map(float, basic[i]), cd]))
+        grids.append(card(["GRID", int(g), None, *map(float, basic[i]), cd]))
     # Masses: surface grids as two point masses on RBE2 spar grids, the rest as CONM2.
     eid, mass_grid = 1, 100_001
     M_extra = []  # (grid id, position in basic, mass) of the point masses
@@ -141,16 +130,14 @@ def write_example_deck(directory, *, boxes: str = "fine") -> ExampleDeck:
             pair = []
             for sign in (-1.0, 1.0):
                 p = cg + sign * arm * np.array([1.0, 0.0, 0.0])
-                grids.append(_card(["GRID", mass_grid, None, *map(float, p)]))
-                masses.append(_card(["CONM2", eid, mass_grid, 0, float(0.5 * mass[i])]))
+                grids.append(card(["GRID", mass_grid, None, *map(float, p)]))
+                masses.append(card(["CONM2", eid, mass_grid, 0, float(0.5 * mass[i])]))
                 M_extra.append((mass_grid, p, 0.5 * mass[i]))
                 pair.append(mass_grid)
                 eid, mass_grid = eid + 1, mass_grid + 1
-            rigid.append(_card(["RBE2", 90_000 + i, int(g), 123456, *pair]))
+            rigid.append(card(["RBE2", 90_000 + i, int(g), 123456, *pair]))
         elif mass[i] > 0:
-            o, J = C @ offset[i], C @ inertia[i] @ C
-            masses.append(_card(["CONM2", eid, int(g), 0, float(mass[i]), *map(float, o), None, float(J[0, 0]),
-                                 float(-J[1, 0]), float(J[1, 1]), float(-J[2, 0]), float(-J[2, 1]), float(J[2, 2])]))
+            masses.append(conm2(eid, g, mass[i], C @ offset[i], C @ inertia[i] @ C))
             eid += 1
     extra_ids = np.array([m[0] for m in M_extra], dtype=np.int64)
     owner = np.repeat(np.flatnonzero(surface_grid & (mass > 0)), 2)
@@ -211,7 +198,7 @@ def _aero_cards(model, ids, dependents, boxes) -> list[str]:
     edges, AEFACT chord divisions with the hinge line on a box edge, SPLINE1
     on the surface's beam and spar grids, one AESURF per control, W2GJ."""
     p = model.aero.panels
-    lines = [_card(["AEROS", 0, 0, model.aero.chord_m, model.aero.span_m, model.aero.area_m2]), _card(["PAERO1", 1])]
+    lines = [card(["AEROS", 0, 0, model.aero.chord_m, model.aero.span_m, model.aero.area_m2]), card(["PAERO1", 1])]
     shift = np.asarray(model.structure.position)[list(ids).index(1001)] @ C  # nose in the c.g. frame (basic)
     masks = np.asarray(p.control_panels)
     control_of = {}
@@ -248,7 +235,7 @@ def _aero_cards(model, ids, dependents, boxes) -> list[str]:
         carriers = set(int(g) for g in ids[np.unique(np.asarray(model.aero.load.grid)[idx])])
         setg = sorted(carriers | {g for g, n in dependents.items() if n in carriers})
         semi_span = max(abs(le_l[1]), abs(le_r[1]))
-        lines.append(_card(["SET1", spline, *setg]))
+        lines.append(card(["SET1", spline, *setg]))
         set_id = spline
         for e0, e1 in zip(edges[:-1], edges[1:]):
             p1 = le_l + e0 * (le_r - le_l)
@@ -259,11 +246,11 @@ def _aero_cards(model, ids, dependents, boxes) -> list[str]:
             h = hinge[key][1] if key is not None else 0.75
             fore = 0.5 * (1 - np.cos(np.linspace(0.0, np.pi, n_fore + 1))) * h  # finer at the leading edge
             chord = np.concatenate([fore, np.linspace(h, 1.0, n_aft + 1)[1:]])
-            lines.append(_card(["AEFACT", aefact, *map(float, chord)]))
-            lines.append(_card(["CAERO1", eid, 1, 0, n_s, None, None, aefact, 1, *map(float, p1), float(c1),
+            lines.append(card(["AEFACT", aefact, *map(float, chord)]))
+            lines.append(card(["CAERO1", eid, 1, 0, n_s, None, None, aefact, 1, *map(float, p1), float(c1),
                                 *map(float, p4), float(c4)]))
             n_box = n_s * (len(chord) - 1)
-            lines.append(_card(["SPLINE1", spline_card, eid, eid, eid + n_box - 1, set_id]))
+            lines.append(card(["SPLINE1", spline_card, eid, eid, eid + n_box - 1, set_id]))
             spline_card += 1
             if key is not None:
                 c = hinge[key][0]
@@ -280,18 +267,16 @@ def _aero_cards(model, ids, dependents, boxes) -> list[str]:
     for c, box in sorted(boxes_of.items()):
         # One AESURF per control: its boxes on every card, hinged about the
         # straight hinge line from its first to its last card.
-        lines.append(_card(["AELIST", alist, *box]))
+        lines.append(card(["AELIST", alist, *box]))
         origin, end = hinge_line[c][0], hinge_line[c][-1]
-        y = (end - origin) / np.linalg.norm(end - origin)
+        y = end - origin
         y = y if np.dot(y, C @ np.asarray(p.hinge_axis[c])) > 0 else -y  # the transport's sign
-        x = np.array([1.0, 0, 0]) - y[0] * y
-        x /= np.linalg.norm(x)
-        lines.append(_cord2r(cord, origin, np.stack([x, y, np.cross(x, y)], axis=1)))
-        lines.append(_card(["AESURF", alist, _LABELS[p.control_names[c]], cord, alist]))
+        lines.append(cord2r(cord, origin, axes_with_y(y)))
+        lines.append(card(["AESURF", alist, _LABELS[p.control_names[c]], cord, alist]))
         alist, cord = alist + 1, cord + 1
     w = np.concatenate(downwash)
-    lines.append(_card(["DMI", "W2GJ", 0, 2, 2, 0, None, w.size, 1]))
-    lines.append(_card(["DMI", "W2GJ", 1, 1, *map(float, w)]))
+    lines.append(card(["DMI", "W2GJ", 0, 2, 2, 0, None, w.size, 1]))
+    lines.append(card(["DMI", "W2GJ", 1, 1, *map(float, w)]))
     return lines
 
 
@@ -304,8 +289,8 @@ def _monitor_cards(model, ids, dependents, nose, frames) -> list[str]:
         short = _short_name(name)
         outboard = set(int(g) for g in ids[np.asarray(st.outboard[k]) > 0])
         members = sorted(outboard | {g for g, n in dependents.items() if n in outboard})
-        lines.append(_card(["SET1", 60_000 + k, *members]))
-        lines.append(_card(["AECOMP", short, "SET1", 60_000 + k]))
+        lines.append(card(["SET1", 60_000 + k, *members]))
+        lines.append(card(["AECOMP", short, "SET1", 60_000 + k]))
         point = (np.asarray(st.point[k]) - nose) @ C
         fam = 2 if name.startswith("wing_right") else 3 if name.startswith("wing_left") else None
         cd = frames[fam][0] if fam else 0

@@ -32,23 +32,33 @@ SET_BASE = 3_000_001
 CORD_BASE = 100
 
 
-def _card(fields) -> str:
+def card(fields) -> str:
     return pynastran("bdf.field_writer_16").print_card_16(list(fields))
 
 
-def _frame(origin, y_axis, x_hint=(1.0, 0.0, 0.0)):
-    """CORD2R points A, B, C (basic) of a system with the given y axis."""
+def axes_with_y(y_axis, x_hint=(1.0, 0.0, 0.0)) -> np.ndarray:
+    """Axes `R (3, 3)` (columns x, y, z) with the given y axis and x as close
+    to `x_hint` as orthogonality allows."""
     y = np.asarray(y_axis, float) / np.linalg.norm(y_axis)
     x = np.asarray(x_hint, float) - np.dot(x_hint, y) * y
     if np.linalg.norm(x) < 1e-6:
         x = np.array([0.0, 0.0, 1.0]) - y[2] * y
     x /= np.linalg.norm(x)
-    z = np.cross(x, y)
-    return origin, origin + z, origin + x
+    return np.stack([x, y, np.cross(x, y)], axis=1)
 
 
-def _cord2r(cid, a, b, c) -> str:
-    return _card(["CORD2R", cid, 0, *map(float, a), *map(float, b), *map(float, c)])
+def cord2r(cid, origin, R) -> str:
+    """CORD2R `cid` with `origin` and axes `R` (columns x, y, z), in basic."""
+    origin = np.asarray(origin, float)
+    return card(["CORD2R", cid, 0, *map(float, origin), *map(float, origin + R[:, 2]), *map(float, origin + R[:, 0])])
+
+
+def conm2(eid, grid, mass, offset, inertia) -> str:
+    """CONM2 in basic: `offset (3,)` [m] and `inertia (3, 3)` about the c.g.
+    [kg m^2], with Nastran's signs of the products of inertia."""
+    J = np.asarray(inertia, float)
+    return card(["CONM2", eid, int(grid), 0, float(mass), *map(float, offset), None, float(J[0, 0]),
+                 float(-J[1, 0]), float(J[1, 1]), float(-J[2, 0]), float(-J[2, 1]), float(J[2, 2])])
 
 
 def write_nastran(model: Model, path: str | os.PathLike, *, matrices: str = "h5") -> tuple[Path, Path]:
@@ -65,16 +75,12 @@ def write_nastran(model: Model, path: str | os.PathLike, *, matrices: str = "h5"
     lines = []
     pos = np.asarray(s.position) @ C  # basic = C body
     for g, x in zip(ids, pos):
-        lines.append(_card(["GRID", int(g), None, *map(float, x)]))
+        lines.append(card(["GRID", int(g), None, *map(float, x)]))
     mass, offset, inertia = (np.asarray(a) for a in (s.mass, s.mass_offset, s.inertia))
     for i, g in enumerate(ids):
         if mass[i] == 0 and not inertia[i].any():
             continue
-        o = C @ offset[i]
-        j = C @ inertia[i] @ C
-        lines.append(_card(["CONM2", i + 1, int(g), 0, float(mass[i]), *map(float, o), None,
-                            float(j[0, 0]), float(-j[1, 0]), float(j[1, 1]), float(-j[2, 0]), float(-j[2, 1]),
-                            float(j[2, 2])]))
+        lines.append(conm2(i + 1, g, mass[i], C @ offset[i], C @ inertia[i] @ C))
     if model.aero is not None:
         lines += _aero_cards(model, ids, names)
     if model.stations is not None:
@@ -107,7 +113,7 @@ def _aero_cards(model, ids, names) -> list[str]:
     p = a.panels
     corners = np.asarray(p.corners) @ C
     surface = np.asarray(p.surface)
-    lines = [_card(["PAERO1", 1]), _card(["AEROS", 0, 0, a.chord_m, a.span_m, a.area_m2])]
+    lines = [card(["PAERO1", 1]), card(["AEROS", 0, 0, a.chord_m, a.span_m, a.area_m2])]
     if a.load.grid.shape != a.control.grid.shape or np.any(np.asarray(a.load.grid) != np.asarray(a.control.grid)):
         raise ValueError("write_nastran: the load and control points of a panel hang on different grids; "
                          "a Nastran spline carries a box on one set of grids")
@@ -117,24 +123,24 @@ def _aero_cards(model, ids, names) -> list[str]:
         chord12, chord43 = c[1] - c[0], c[2] - c[3]
         if np.abs(chord12[1:]).max() > 1e-9 * np.abs(chord12).max() or np.abs(chord43[1:]).max() > 1e-9 * np.abs(chord43).max():
             raise ValueError(f"write_nastran: panel {k}: its side edges are not along x, so no CAERO1 box")
-        lines.append(_card(["CAERO1", eid, 1, 0, 1, 1, None, None, 1, *map(float, c[0]), float(chord12[0]),
+        lines.append(card(["CAERO1", eid, 1, 0, 1, 1, None, None, 1, *map(float, c[0]), float(chord12[0]),
                             *map(float, c[3]), float(chord43[0])]))
-        lines.append(_card(["SPLINE1", SPLINE_BASE + k, eid, eid, eid, SET_BASE + k]))
-        lines.append(_card(["SET1", SET_BASE + k, int(ids[carrier[k]])]))
+        lines.append(card(["SPLINE1", SPLINE_BASE + k, eid, eid, eid, SET_BASE + k]))
+        lines.append(card(["SET1", SET_BASE + k, int(ids[carrier[k]])]))
     names["surfaces"] = {name: _runs(CAERO_BASE + np.flatnonzero(surface == i)) for i, name in enumerate(p.surface_names)}
     masks = np.asarray(p.control_panels)
     for c, label in enumerate(p.control_names):
         short = f"CS{c + 1}"
         names[f"AESURF {short}"] = label
         cid = CORD_BASE + c
-        lines.append(_cord2r(cid, *_frame(C @ np.asarray(p.hinge_point[c]), C @ np.asarray(p.hinge_axis[c]))))
+        lines.append(cord2r(cid, C @ np.asarray(p.hinge_point[c]), axes_with_y(C @ np.asarray(p.hinge_axis[c]))))
         boxes = [CAERO_BASE + int(k) for k in np.flatnonzero(masks[c])]
-        lines.append(_card(["AELIST", 10_000 + c, *boxes]))
-        lines.append(_card(["AESURF", 10_000 + c, short, cid, 10_000 + c]))
+        lines.append(card(["AELIST", 10_000 + c, *boxes]))
+        lines.append(card(["AESURF", 10_000 + c, short, cid, 10_000 + c]))
     if p.downwash is not None:
         w = np.asarray(p.downwash)
-        lines.append(_card(["DMI", "W2GJ", 0, 2, 2, 0, None, w.size, 1]))
-        lines.append(_card(["DMI", "W2GJ", 1, 1, *map(float, w)]))
+        lines.append(card(["DMI", "W2GJ", 0, 2, 2, 0, None, w.size, 1]))
+        lines.append(card(["DMI", "W2GJ", 1, 1, *map(float, w)]))
     return lines
 
 
@@ -160,10 +166,10 @@ def _station_cards(model, ids, names) -> list[str]:
         axes = np.asarray(st.axes[k])  # rows: station axes in body
         R = C @ axes.T  # columns: station axes in basic
         origin = C @ np.asarray(st.point[k])
-        lines.append(_cord2r(cid, origin, origin + R[:, 2], origin + R[:, 0]))
+        lines.append(cord2r(cid, origin, R))
         grids = [int(g) for g in ids[np.asarray(st.outboard[k]) > 0]]
-        lines.append(_card(["SET1", 4_000_001 + k, *grids]))
-        lines.append(_card(["AECOMP", short, "SET1", 4_000_001 + k]))
+        lines.append(card(["SET1", 4_000_001 + k, *grids]))
+        lines.append(card(["AECOMP", short, "SET1", 4_000_001 + k]))
         # MONPNT1 is small field only: the point is the origin of its own
         # system, written in large field, so it loses no digits.
         lines.append(f"MONPNT1 {short:<8s}{label[:56]}\n        123456  {short:<8s}{cid:>8d}"
