@@ -88,11 +88,16 @@ def rigid_loads(model, system, V, Omega=(0.0, 0, 0), deflection=None, gust=None)
 
 def test_sign_conventions(coarse):
     """Body axes x fwd, y stbd, z down; loads at the c.g. in body axes."""
-    system = aero.AeroSystem.from_model(coarse, mach=0.5)
+    cambered = aero.AeroSystem.from_model(coarse, mach=0.5)
     U = 170.0
     names = coarse.aero.panels.control_names
-    base = rigid_loads(coarse, system, [U, 0, 0])
-    np.testing.assert_allclose(base.force, 0.0, atol=1e-6)  # flat, symmetric: nothing
+    # The wing's camber and incidence lift at zero angle of attack, symmetrically.
+    base = rigid_loads(coarse, cambered, [U, 0, 0])
+    assert base.force[2] < -1e5
+    np.testing.assert_allclose([base.force[1], base.moment[0], base.moment[2]], 0.0, atol=1e-6 * abs(base.force[2]))
+    # The signs of the motion and control terms, on the flat panels.
+    system = eqx.tree_at(lambda s: s.camber_twist, cambered, jnp.zeros_like(cambered.camber_twist))
+    np.testing.assert_allclose(rigid_loads(coarse, system, [U, 0, 0]).force, 0.0, atol=1e-6)
     # Positive angle of attack (wind from below) lifts: F_z < 0.
     alpha = rigid_loads(coarse, system, [U, 0, U * 0.05])
     assert alpha.force[2] < -1e5
@@ -256,6 +261,7 @@ def test_camber_and_twist_downwash_acts_like_incidence(coarse, tmp_path):
     zero angle of attack it is the normalwash of the angle `asin(w0)`, so
     the same pressures; on the right wing alone it lifts the right wing
     (rolling moment L < 0). It survives the model file."""
+    coarse = eqx.tree_at(lambda m: m.aero.panels.downwash, coarse, None)  # the flat transport
     panels = coarse.aero.panels
     horizontal = np.abs(np.asarray(panels.normal)[:, 2]) > 0.9
     w0 = 0.03

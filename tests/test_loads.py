@@ -32,8 +32,16 @@ def test_trim_residual_and_load_factor(coarse, n_z):
 
 
 def test_no_trim_raises_with_the_limit(coarse_condition):
-    with pytest.raises(flexjax.TrimError, match=r"pitch control \[deg\] -\d+\.\d+ needed, limit \+-5"):
-        flexjax.trim(coarse_condition, pitch_limit_deg=5.0)
+    pull_up = flexjax.FlightCondition(coarse_condition.model, 0.5, 0.0, load_factor=1.67,
+                                      extra_loads=coarse_condition.extra_loads)
+    with pytest.raises(flexjax.TrimError, match=r"pitch command \[deg\] -\d+\.\d+ needed, limit \+-1"):
+        flexjax.trim(pull_up, pitch_limit_deg=1.0)
+    # The surfaces' own travel (ControlSetup.limits_deg): the elevator cannot push -1 g this slowly.
+    with pytest.raises(flexjax.TrimError, match=r"elevator_right \d+\.\d+ deg needed, limits -30..15 deg"):
+        model = coarse_condition.model
+        push = flexjax.FlightCondition(model, 0.42, 6000.0, load_factor=-1.0,
+                                       extra_loads=flexjax.models.transport_aero_correction(model, 0.42, 6000.0))
+        flexjax.trim(push, pitch_limit_deg=90.0, alpha_limit_deg=30.0)
     slow = flexjax.FlightCondition(coarse_condition.model, 0.21, 0.0, load_factor=2.5)
     with pytest.raises(flexjax.TrimError, match=r"n_z = 2.5, U = 71.5 m/s"):
         flexjax.trim(slow)

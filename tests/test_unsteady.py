@@ -1,6 +1,7 @@
 """Unsteady aerodynamics: RFA fit, time domain against the frequency-domain DLM."""
 
 import diffrax
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -102,9 +103,11 @@ def test_default_aircraft_flies_through_a_vertical_gust(unsteady):
     """The generic transport (coarse panels) through a CS-25 1-cos gust,
     H = 107 m at sea level, with unsteady aerodynamics and full coupling:
     incremental response (gravity balanced by the 1 g trim, not modelled
-    here). The peak load factor lies between the rigid Pratt estimate's
-    neighbourhood and the quasi-steady result, which lacks the lift lag."""
+    here, so the wing's camber is left out too). The peak load factor lies
+    near the rigid Pratt estimate and below the quasi-steady result, which
+    lacks the lift lag."""
     model, system, rfa = unsteady
+    system = eqx.tree_at(lambda s: s.camber_twist, system, jnp.zeros_like(system.camber_twist))
     n = model.n_modes
     H = 107.0
     u_ds = aero.design_gust_velocity(H, 0.0)
@@ -122,7 +125,14 @@ def test_default_aircraft_flies_through_a_vertical_gust(unsteady):
     dn_quasi, _ = peak(aero.QuasiSteadyAerodynamics(system, 0.0, gust=gust))
     assert r.states.aero.shape == (201,) + rfa.A.shape[:2]
     assert float(jnp.abs(r.states.aero[0]).max()) == 0.0
-    assert 0.5 < dn_unsteady < dn_quasi < 1.6, (dn_unsteady, dn_quasi)
+    # Pratt: dn = K_g rho U_ds U a / (2 W/S), K_g = 0.88 mu / (5.3 + mu),
+    # mu = 2 (W/S) / (rho c a g), with the aircraft's own lift slope a.
+    S, c, g = model.aero.area_m2, model.aero.chord_m, 9.80665
+    a = -float(system.GQ[2] @ -system.normal[:, 2]) / S
+    wing_loading = float(model.structure.total_mass) * g / S
+    mu = 2 * wing_loading / (1.225 * c * a * g)
+    pratt = 0.88 * mu / (5.3 + mu) * 1.225 * float(u_ds) * U * a / (2 * wing_loading)
+    assert 0.8 * pratt < dn_unsteady < dn_quasi < 1.25 * pratt, (dn_unsteady, dn_quasi, pratt)
     # Elastic modes respond, wing bending first.
     assert float(jnp.abs(r.eta[:, 0]).max()) > 1.0
 

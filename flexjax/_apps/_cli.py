@@ -48,6 +48,8 @@ def _info(args) -> int:
         print(f"  wing MAC {st['mac_m']:.3f} m, leading edge at x = {st['x_le_mac_m']:.3f} m; c.g. at "
               f"{st['cg_percent_mac']:.1f} % MAC, neutral point at {st['neutral_point_percent_mac']:.1f} % MAC, "
               f"static margin {st['static_margin_percent_mac']:.1f} % MAC (VLM, Mach 0, rigid, controls fixed)")
+    if not args.model:
+        _transport_cruise(model)
     res = flexjax.mean_axes_residuals(model)
     print("  mean-axes residuals (relative): " + ", ".join(f"{k} {v:.1e}" for k, v in res.items()))
     f = np.asarray(model.modes.frequency_hz)
@@ -58,6 +60,23 @@ def _info(args) -> int:
         flexjax.save_model(model, args.save)
         print(f"  written to {args.save}")
     return 0
+
+
+def _transport_cruise(model) -> None:
+    """The embedded transport at its cruise point (Mach 0.83, 10,668 m) with
+    its example aerodynamic database: stability and the 1 g trim."""
+    import flexjax
+    from flexjax.models import transport_aero_correction
+
+    mach, altitude = 0.83, 10_668.0
+    database = transport_aero_correction(model, mach, altitude)
+    st = flexjax.aero.longitudinal_stability(model, mach, extra_loads=database, altitude_m=altitude)
+    tr = flexjax.trim(flexjax.FlightCondition(model, mach, altitude, extra_loads=database))
+    deg = lambda x: float(np.degrees(float(x)))
+    print(f"  cruise Mach {mach}, {altitude:.0f} m, with the example database: neutral point at "
+          f"{st['neutral_point_percent_mac']:.1f} % MAC, static margin {st['static_margin_percent_mac']:.1f} % MAC; "
+          f"1 g trim alpha {deg(tr.alpha):.2f} deg, stabiliser {deg(tr.stabiliser):.2f} deg, elevator "
+          f"{deg(tr.pitch):.2f} deg, thrust {float(tr.thrust_N) / 1e3:.0f} kN")
 
 
 def _import(args) -> int:
@@ -96,7 +115,12 @@ def _deck_arguments(p, required: bool) -> None:
 def _demo(args) -> int:
     from ._demo import run_demo
 
-    run_demo(args.out, aero_mesh="coarse" if args.coarse else "default", n_modes=args.n_modes)
+    summary = run_demo(args.out, aero_mesh="coarse" if args.coarse else "default", n_modes=args.n_modes)
+    if args.readme:
+        from ._demo import update_readme
+
+        update_readme(args.readme, summary["markdown"])
+        print(f"table written into {args.readme}")
     return 0
 
 
@@ -110,9 +134,32 @@ def _gust_sweep(args) -> int:
     speeds = tuple(args.speeds.split(",")) if args.speeds else None
     run_gust_sweep(args.out, gradients=_floats(args.gradients), altitudes=_floats(args.altitudes),
                    mass_cases=tuple(args.mass_cases.split(",")), mach=args.mach, speeds=speeds,
+                   cgs=tuple(args.cgs.split(",")), maneuvers=args.maneuvers,
                    aero_mesh="coarse" if args.coarse else "default", n_modes=args.n_modes,
                    chunk_size=args.chunk)
     return 0
+
+
+def _sweep_arguments(p, *, gradients, altitudes, mass_cases, speeds, cgs, maneuvers) -> None:
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--gradients", default=gradients, help=f"gust gradients H [m], comma separated (default {gradients})")
+    p.add_argument("--altitudes", default=altitudes, help=f"altitudes [m], comma separated (default {altitudes})")
+    p.add_argument("--mass-cases", default=mass_cases, help=f"mass cases: mtow, mzfw, oew (default {mass_cases})")
+    p.add_argument("--cgs", default=cgs, help=f"c.g. variants: mid, forward, aft (default {cgs})")
+    p.add_argument("--mach", type=float, default=0.6, help="Mach number (default 0.6; unless --speeds)")
+    p.add_argument("--speeds", default=speeds,
+                   help="design speeds VC,VD: fly each altitude at V_C/M_C and V_D/M_D of the transport, gusts "
+                        f"U_ref at V_C and half at V_D, with F_g (default {speeds or 'none: --mach'})")
+    if maneuvers:
+        p.add_argument("--no-maneuvers", dest="maneuvers", action="store_false",
+                       help="gusts only, without the CS 25.337 balanced maneuvers")
+    else:
+        p.add_argument("--maneuvers", action="store_true",
+                       help="also the CS 25.337 balanced maneuvers (n_z 2.5 and -1 at V_C, 2.5 and 0 at V_D)")
+    p.add_argument("--coarse", action="store_true", help="coarse panel mesh (106 panels)")
+    p.add_argument("--n-modes", type=int, default=20, help="elastic modes (default 20)")
+    p.add_argument("--chunk", type=int, default=16, help="cases per compiled chunk (default 16)")
+    p.set_defaults(run=_gust_sweep)
 
 
 def _envelope(args) -> int:
@@ -136,6 +183,8 @@ def _size_wing(args) -> int:
 
 
 def main(argv=None) -> int:
+    from ._gust_sweep import CAMPAIGN_GRADIENTS
+
     parser = argparse.ArgumentParser(
         prog="flexjax",
         description="Flight loads of free-flying elastic aircraft with inertially coupled equations of motion.",
@@ -163,8 +212,10 @@ def main(argv=None) -> int:
         "results.h5 plus PNG figures.",
     )
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--coarse", action="store_true", help="coarse panel mesh (100 panels) for a quick run")
+    p.add_argument("--coarse", action="store_true", help="coarse panel mesh (96 panels) for a quick run")
     p.add_argument("--n-modes", type=int, default=30, help="elastic modes (default 30)")
+    p.add_argument("--readme", metavar="README.md",
+                   help="also write the results table (DIR/table.md) into this file between its demo-table markers")
     p.set_defaults(run=_demo)
     p = sub.add_parser(
         "gust-sweep",
@@ -173,17 +224,19 @@ def main(argv=None) -> int:
         "negative gusts of each gradient, stream the station loads to DIR/sweep.h5 (resumable), then "
         "write the envelope and figures.",
     )
-    p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--gradients", default="9,30,60,107", help="gust gradients H [m], comma separated")
-    p.add_argument("--altitudes", default="0,6000", help="altitudes [m], comma separated")
-    p.add_argument("--mass-cases", default="mtow,mzfw", help="mass cases: mtow, mzfw, oew")
-    p.add_argument("--mach", type=float, default=0.6, help="Mach number (default 0.6; unless --speeds)")
-    p.add_argument("--speeds", help="design speeds VC,VD: fly each altitude at V_C/M_C and V_D/M_D of the "
-                                    "transport, gusts U_ref at V_C and half at V_D, with F_g")
-    p.add_argument("--coarse", action="store_true", help="coarse panel mesh (100 panels)")
-    p.add_argument("--n-modes", type=int, default=20, help="elastic modes (default 20)")
-    p.add_argument("--chunk", type=int, default=16, help="cases per compiled chunk (default 16)")
-    p.set_defaults(run=_gust_sweep)
+    _sweep_arguments(p, gradients="9,30,60,107", altitudes="0,6000", mass_cases="mtow,mzfw", speeds=None,
+                     cgs="mid", maneuvers=False)
+    p = sub.add_parser(
+        "campaign",
+        help="a CS-25 loads campaign: mass x c.g. x altitude x V_C/V_D x 10 gust gradients x 4 directions, "
+             "plus balanced maneuvers, with envelope",
+        description="The full matrix of gust-sweep with the campaign's defaults: every mass case and c.g. "
+        "variant, four altitudes, V_C and V_D, ten gust gradients 9-107 m in four directions and the CS 25.337 "
+        "balanced maneuvers; resumable, with progress; envelope with critical case, time, n_z and correlated "
+        "loads per station.",
+    )
+    _sweep_arguments(p, gradients=",".join(f"{h:g}" for h in CAMPAIGN_GRADIENTS), altitudes="0,4000,8000,12000",
+                     mass_cases="mtow,mzfw,oew", speeds="VC,VD", cgs="forward,mid,aft", maneuvers=True)
     p = sub.add_parser("envelope", help="envelope and figures from a sweep file",
                        description="Compute the envelope of a sweep HDF5 file (written into its /envelope group) "
                        "and draw the envelope along the chosen stations and correlated-load plots.")

@@ -35,17 +35,17 @@ def run_demo(out_dir, *, aero_mesh: str = "default", n_modes: int = 30, altitude
         f"flight: Mach {mach}, {float(condition.airspeed):.1f} m/s, {altitude_m:.0f} m, n_z {load_factor}")
     path = out / "results.h5"
     save_model(model, path)
-    runs = {}
+    runs, trims = {}, {}
     for coupling in ("full", "none"):
         t0 = time.perf_counter()
-        tr = trim(condition, coupling=coupling)
+        tr = trims[coupling] = trim(condition, coupling=coupling)
         run = run_case(roll_maneuver(tr, aileron_deg=aileron_deg, label=f"roll_{coupling}"), coupling=coupling,
                        n_out=301)
         run.save(path)
         runs[coupling] = run
         r = run.result
-        say(f"{coupling:>4s}: trim alpha {np.degrees(float(tr.alpha)):.2f} deg, pitch control "
-            f"{np.degrees(float(tr.pitch)):.2f} deg, thrust {float(tr.thrust_N) / 1e3:.0f} kN; max roll rate "
+        say(f"{coupling:>4s}: trim alpha {np.degrees(float(tr.alpha)):.2f} deg, stabiliser "
+            f"{np.degrees(float(tr.stabiliser)):.2f} deg, elevator {np.degrees(float(tr.pitch)):.2f} deg, thrust {float(tr.thrust_N) / 1e3:.0f} kN; max roll rate "
             f"{np.degrees(float(r.Omega[:, 0].max())):.1f} deg/s; {run.loads_method} identities: elastic "
             f"{float(run.residual_elastic.max()):.1e}, rigid {float(run.residual_rigid.max()):.1e} "
             f"({time.perf_counter() - t0:.1f} s)")
@@ -56,10 +56,79 @@ def run_demo(out_dir, *, aero_mesh: str = "default", n_modes: int = 30, altitude
         say(f"  {row['station']:22s} {row['component']:4s} {row['coupled']:12.4g} {row['uncoupled']:12.4g} "
             f"{100 * row['relative']:+7.2f}%")
     figures = _figures(model, runs, out)
-    say(f"\nwritten {path} and {len(figures)} figures to {out} ({time.perf_counter() - t_start:.0f} s)")
-    return {"results": str(path), "figures": [str(f) for f in figures], "table": table,
+    markdown = readme_table(model, runs, trims, condition)
+    (out / "table.md").write_text(markdown)
+    say(f"\nwritten {path}, table.md and {len(figures)} figures to {out} ({time.perf_counter() - t_start:.0f} s)")
+    return {"results": str(path), "figures": [str(f) for f in figures], "table": table, "markdown": markdown,
             "residuals": {c: {"elastic": float(run.residual_elastic.max()), "rigid": float(run.residual_rigid.max())}
                           for c, run in runs.items()}}
+
+
+README_START = "<!-- flexjax demo: table start -->"
+README_END = "<!-- flexjax demo: table end -->"
+
+
+def readme_table(model: Model, runs: dict, trims: dict, condition) -> str:
+    """The README's table of the paper's example, from the demo's own
+    results: trim, roll rate, sideslip, inertia products and the coupled vs
+    uncoupled peaks of the lateral loads at engines, pylons and fuselage and
+    of the vertical wing shear (markdown)."""
+    deg = np.degrees
+    st = model.stations
+    full, none = runs["full"], runs["none"]
+    peak = lambda run, rows, comp: np.abs(np.asarray(run.station_loads)[:, rows, comp]).max(axis=0)
+
+    def row(label, a, b, unit, scale=1.0, digits=1):
+        a, b = a / scale, b / scale
+        diff = f"{100 * (a - b) / b:+.1f} %" if b != 0 else "-"
+        return f"| {label} | {a:.{digits}f} | {b:.{digits}f} | {unit} | {diff} |"
+
+    lines = [f"Generic transport, {model.aero.panels.n_panels} panels, {model.n_modes} modes; Mach "
+             f"{float(condition.mach):g}, {float(condition.altitude_m):.0f} m, n_z {float(condition.load_factor):g}; "
+             "quasi-steady VLM with the example database.", "",
+             "| quantity | coupled (full) | uncoupled (none) | unit | difference |", "|---|---|---|---|---|"]
+    for label, get in (("trim angle of attack", lambda t: deg(float(t.alpha))),
+                       ("trim stabiliser", lambda t: deg(float(t.stabiliser))),
+                       ("trim elevator", lambda t: deg(float(t.pitch)))):
+        lines.append(f"| {label} | {get(trims['full']):.2f} | {get(trims['none']):.2f} | deg | |")
+    p = {c: np.asarray(r.result.Omega[:, 0]) for c, r in runs.items()}
+    t = np.asarray(full.result.t)
+    lines.append(row("peak roll rate", deg(p["full"].max()), deg(p["none"].max()), "deg/s"))
+    lines.append(f"| time of peak roll rate | {t[p['full'].argmax()]:.2f} | {t[p['none'].argmax()]:.2f} | s | |")
+    beta = {c: np.abs(np.arcsin(np.asarray(r.result.V[:, 1]) / np.linalg.norm(np.asarray(r.result.V), axis=1))).max()
+            for c, r in runs.items()}
+    lines.append(row("peak sideslip", deg(beta["full"]), deg(beta["none"]), "deg", digits=2))
+    for label, (i, j) in (("J_xy", (0, 1)), ("J_yz", (1, 2))):
+        a, b = (np.abs(np.asarray(r.result.J[:, i, j])).max() for r in (full, none))
+        lines.append(f"| peak abs {label} | {a:.4g} | {b:.4g} | kg m^2 | (uncoupled: J0) |")
+    engines = model.structure.index_of(list(model.control_setup.engine_grids))
+    for grid, k in zip(model.control_setup.engine_grids, np.asarray(engines)):
+        a, b = (np.abs(np.asarray(r.nodal_loads)[:, k, 1]).max() for r in (full, none))
+        lines.append(row(f"engine grid {grid} nodal Fy", a, b, "kN", 1e3))
+    for name in [n for n in st.names if n.startswith("pylon_")]:
+        k = st.index(name)
+        lines.append(row(f"{name} Fy", peak(full, [k], 1)[0], peak(none, [k], 1)[0], "kN", 1e3))
+    fus = [st.index(n) for n in st.names if n.startswith("fuselage_")]
+    aft = fus[len(fus) // 2:]
+    a, b = peak(full, aft, 1), peak(none, aft, 1)
+    k = int(np.argmax(np.abs(a - b) / b))
+    lines.append(row(f"aft fuselage Fy (largest change, {st.names[aft[k]]})", a[k], b[k], "kN", 1e3))
+    wing = [st.index(n) for n in st.names if n.startswith("wing_")]
+    a, b = peak(full, wing, 2), peak(none, wing, 2)
+    k = int(np.argmax(np.abs(a - b) / b))
+    lines.append(row(f"vertical wing shear Fz (largest change, {st.names[wing[k]]})", a[k], b[k], "kN", 1e3))
+    return "\n".join(lines) + "\n"
+
+
+def update_readme(path, markdown: str) -> None:
+    """Replace the text between the README's demo-table markers by `markdown`."""
+    path = pathlib.Path(path)
+    text = path.read_text()
+    if README_START not in text or README_END not in text:
+        raise ValueError(f"{path}: no '{README_START}' ... '{README_END}' markers to put the table between")
+    head, rest = text.split(README_START, 1)
+    _, tail = rest.split(README_END, 1)
+    path.write_text(f"{head}{README_START}\n{markdown}{README_END}{tail}")
 
 
 def _difference_table(model: Model, runs: dict) -> list[dict]:

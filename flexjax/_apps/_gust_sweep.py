@@ -16,65 +16,109 @@ from ..cases._trim import trim
 from ..models import RIGHT_WING_STATIONS, transport_aero_correction, transport_mass_case
 from ._plots import correlated_loads, spanwise_envelope
 
+# A campaign's ten gust gradients, 9 to 107 m (CS 25.341(a)(2): enough of
+# them to find the critical one), about evenly spaced in H^(1/2).
+CAMPAIGN_GRADIENTS = (9.0, 15.0, 22.0, 30.0, 40.0, 50.0, 62.0, 76.0, 91.0, 107.0)
+# Balanced maneuvers of CS 25.337 at each design speed: n_z = 2.5 from V_A
+# to V_D, -1 at V_C, falling linearly to 0 at V_D.
+MANEUVER_LOAD_FACTORS = {"VC": (2.5, -1.0), "VD": (2.5, 0.0), "fixed": (2.5, -1.0)}
+PARAMETERS = ("kind", "gradient_m", "lateral", "negative", "altitude_m", "mass_case", "cg", "speed", "mach",
+              "trim_load_factor")
+
 
 def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0), mass_cases=("mtow", "mzfw"),
-                   mach: float = 0.6, speeds=None, aero_mesh: str = "default", n_modes: int = 20, say=print):
-    """The cases of a CS 25.341(a) gust campaign of the generic transport:
-    for every mass case, altitude and speed a 1 g trim, then vertical and
-    lateral, positive and negative 1-cos gusts of every gradient.
+                   mach: float = 0.6, speeds=None, cgs=("mid",), maneuvers: bool = False,
+                   aero_mesh: str = "default", n_modes: int = 20, say=print):
+    """The cases of a CS-25 loads campaign of the generic transport: for
+    every mass case, c.g. variant (`cgs`: "mid", "forward", "aft"),
+    altitude and speed a 1 g trim (stabiliser), then vertical and lateral,
+    positive and negative 1-cos gusts of every gradient (CS 25.341(a)), and
+    with `maneuvers` the balanced maneuvers of CS 25.337 at that speed
+    (`MANEUVER_LOAD_FACTORS`: n_z 2.5 and -1 at V_C, 2.5 and 0 at V_D),
+    trimmed with the elevator at the stabiliser's 1 g setting.
 
     `speeds=None` flies every altitude at `mach`; `speeds=("VC", "VD")` at
     the design speeds of `flexjax.models.DESIGN_SPEEDS` (V_C/M_C, V_D/M_D
     at each altitude), with the flight profile alleviation `F_g` of the
     model's weights and `U_ref` at V_C, half of it at V_D (CS 25.341(a)(5)).
 
-    **Returns:** `(cases, parameters, first model)`.
+    A point the aircraft cannot trim at (`TrimError`) is reported and left
+    out. **Returns:** `(cases, parameters, models)`: the parameters of
+    `PARAMETERS` per case (`kind` 0 gust, 1 balanced maneuver; `mass_case`,
+    `cg`, `speed` indices into the arguments), and the model of every
+    (mass case, c.g.) in order.
     """
     from ..aero._gust import flight_profile_alleviation
+    from ..cases import balanced_maneuver
+    from ..cases._trim import TrimError
     from ..models import DESIGN_SPEEDS, MAX_OPERATING_ALTITUDE_M, WEIGHTS_KG
 
-    keys = ("gradient_m", "lateral", "negative", "altitude_m", "mass_case", "speed", "mach")
-    cases, params = [], {k: [] for k in keys}
-    first = None
+    cases, params, models = [], {k: [] for k in PARAMETERS}, []
     w = WEIGHTS_KG
     for im, mass in enumerate(mass_cases):
-        model = transport_mass_case(mass, n_modes=n_modes, aero_mesh=aero_mesh)
-        first = first or model
-        for altitude in altitudes:
-            f_g = float(flight_profile_alleviation(w["mtow"], w["mlw"], w["mzfw"], MAX_OPERATING_ALTITUDE_M, altitude))
-            for i_speed, speed in enumerate(speeds or ("fixed",)):
-                m = mach if speeds is None else float(DESIGN_SPEEDS.mach(speed, altitude))
-                alleviation = 1.0 if speeds is None else f_g * (0.5 if speed == "VD" else 1.0)
-                condition = FlightCondition(model, m, altitude, extra_loads=transport_aero_correction(model, m, altitude))
-                tr = trim(condition)
-                U = float(condition.airspeed)
-                say(f"trim {mass} at {altitude:.0f} m, {speed} Mach {m:.3f}: alpha {np.degrees(float(tr.alpha)):.2f} "
-                    f"deg, {U:.1f} m/s")
-                for H in gradients:
-                    for lateral in (False, True):
-                        for negative in (False, True):
-                            cases.append(gust_encounter(tr, gradient_m=H, lateral=lateral, negative=negative,
-                                                        alleviation=alleviation, label="gust",
-                                                        duration=(10.0 + 2 * 107.0 + 60.0) / U + 1.0))
-                            for k, v in zip(keys, (H, lateral, negative, altitude, im, i_speed, m)):
-                                params[k].append(v)
-    return cases, params, first
+        for ic, cg in enumerate(cgs):
+            model = transport_mass_case(mass, n_modes=n_modes, aero_mesh=aero_mesh, cg=cg)
+            models.append(model)
+            for altitude in altitudes:
+                f_g = float(flight_profile_alleviation(w["mtow"], w["mlw"], w["mzfw"], MAX_OPERATING_ALTITUDE_M,
+                                                       altitude))
+                for i_speed, speed in enumerate(speeds or ("fixed",)):
+                    m = mach if speeds is None else float(DESIGN_SPEEDS.mach(speed, altitude))
+                    alleviation = 1.0 if speeds is None else f_g * (0.5 if speed == "VD" else 1.0)
+                    loads = transport_aero_correction(model, m, altitude)
+                    load_factors = (1.0,) + (MANEUVER_LOAD_FACTORS[speed] if maneuvers else ())
+                    for n_z in dict.fromkeys(load_factors):
+                        condition = FlightCondition(model, m, altitude, load_factor=n_z, extra_loads=loads)
+                        try:
+                            tr = trim(condition)
+                        except TrimError as error:
+                            say(f"left out: {mass} {cg} c.g. at {altitude:.0f} m, {speed}: {error}")
+                            continue
+                        U = float(condition.airspeed)
+                        say(f"trim {mass} {cg} c.g. at {altitude:.0f} m, {speed} Mach {m:.3f}, n_z {n_z:g}: alpha "
+                            f"{np.degrees(float(tr.alpha)):.2f} deg, stabiliser {np.degrees(float(tr.stabiliser)):.2f}, "
+                            f"elevator {np.degrees(float(tr.pitch)):.2f} deg, {U:.1f} m/s")
+                        common = dict(altitude_m=altitude, mass_case=im, cg=ic, speed=i_speed, mach=m,
+                                      trim_load_factor=n_z)
+                        if n_z != 1.0:
+                            cases.append(balanced_maneuver(tr, duration=0.2, label="balanced"))
+                            _append(params, kind=1, gradient_m=0.0, lateral=False, negative=n_z < 0, **common)
+                            continue
+                        for H in gradients:
+                            for lateral in (False, True):
+                                for negative in (False, True):
+                                    cases.append(gust_encounter(tr, gradient_m=H, lateral=lateral, negative=negative,
+                                                                alleviation=alleviation, label="gust",
+                                                                duration=(10.0 + 2 * 107.0 + 60.0) / U + 1.0))
+                                    _append(params, kind=0, gradient_m=H, lateral=lateral, negative=negative,
+                                            **common)
+    return cases, params, models
+
+
+def _append(params: dict, **values) -> None:
+    for k, v in values.items():
+        params[k].append(v)
 
 
 def run_gust_sweep(out_dir, *, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0),
-                   mass_cases=("mtow", "mzfw"), mach: float = 0.6, speeds=None, aero_mesh: str = "default",
-                   n_modes: int = 20, chunk_size: int = 16, dt: float = 5e-3, say=print) -> dict:
+                   mass_cases=("mtow", "mzfw"), mach: float = 0.6, speeds=None, cgs=("mid",),
+                   maneuvers: bool = False, aero_mesh: str = "default", n_modes: int = 20, chunk_size: int = 16,
+                   dt: float = 5e-3, say=print) -> dict:
     """Sweep the campaign of `campaign_cases` (same arguments); write
     `sweep.h5` (sweep, envelope, model of the first mass case) and figures.
     The parameter `speed` is the index into `speeds` (0 for a fixed Mach)."""
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "sweep.h5"
-    cases, params, first = campaign_cases(gradients=gradients, altitudes=altitudes, mass_cases=mass_cases,
-                                          mach=mach, speeds=speeds, aero_mesh=aero_mesh, n_modes=n_modes, say=say)
+    cases, params, models = campaign_cases(gradients=gradients, altitudes=altitudes, mass_cases=mass_cases,
+                                           mach=mach, speeds=speeds, cgs=cgs, maneuvers=maneuvers,
+                                           aero_mesh=aero_mesh, n_modes=n_modes, say=say)
+    if not cases:
+        raise ValueError("the campaign has no case: no point of it could be trimmed (see the messages above)")
     if not path.exists():
-        save_model(first, path)
-    say(f"{len(cases)} gust cases, chunks of {chunk_size}")
+        save_model(models[0], path)
+    n_gust = int(np.sum(np.asarray(params["kind"]) == 0))
+    say(f"{len(cases)} cases ({n_gust} gusts, {len(cases) - n_gust} balanced maneuvers), chunks of {chunk_size}")
     result = sweep(cases, path, parameters=params, chunk_size=chunk_size, n_out=121, dt=dt)
     say(f"swept in {result['seconds']:.1f} s; failed cases: {result['failed']}")
     figures = write_envelope(path, out, stations=RIGHT_WING_STATIONS, say=say)

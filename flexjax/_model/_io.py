@@ -119,23 +119,36 @@ def save_model(model: Model, path: str | os.PathLike) -> None:
 
 def _write_control_setup(f: h5py.File, setup: ControlSetup) -> None:
     g = f.create_group("control_setup")
-    for command in ("pitch", "roll", "yaw"):
+    for command in ("pitch", "roll", "yaw", "trim"):
         pairs = getattr(setup, command)
         g.create_dataset(f"{command}_surfaces", data=[n for n, _ in pairs], dtype=h5py.string_dtype())
         _write(g, f"{command}_gains", [gain for _, gain in pairs])
     _write(g, "engine_grids", list(setup.engine_grids), np.int64)
+    if setup.limits_deg:
+        g.create_dataset("limit_surfaces", data=[n for n, _, _ in setup.limits_deg], dtype=h5py.string_dtype())
+        _write(g, "limits_deg", [[lo, hi] for _, lo, hi in setup.limits_deg])
 
 
 def _read_control_setup(f: h5py.File) -> ControlSetup:
     commands = {}
-    for command in ("pitch", "roll", "yaw"):
+    for command in ("pitch", "roll", "yaw", "trim"):
+        if command == "trim" and "control_setup/trim_surfaces" not in f:
+            continue
         names = _strings(f, f"control_setup/{command}_surfaces")
         gains = _read(f, f"control_setup/{command}_gains", 1)
         if len(gains) != len(names):
             raise ModelError(f"control_setup/{command}_gains has {len(gains)} entries, "
                              f"control_setup/{command}_surfaces {len(names)}: give one gain per surface")
         commands[command] = tuple(zip(names, gains.tolist()))
-    return ControlSetup(**commands, engine_grids=_read(f, "control_setup/engine_grids", 1, "i"))
+    limits = {}
+    if "control_setup/limit_surfaces" in f:
+        names = _strings(f, "control_setup/limit_surfaces")
+        values = _read(f, "control_setup/limits_deg", 2)
+        if values.shape != (len(names), 2):
+            raise ModelError(f"control_setup/limits_deg has shape {values.shape}, expected ({len(names)}, 2): "
+                             "one (min, max) [deg] per name in control_setup/limit_surfaces")
+        limits = {n: tuple(v) for n, v in zip(names, values.tolist())}
+    return ControlSetup(**commands, engine_grids=_read(f, "control_setup/engine_grids", 1, "i"), limits_deg=limits)
 
 
 _PANEL_FIELDS = ("corners", "load_point", "control_point", "normal", "area", "chord",

@@ -30,12 +30,16 @@ from jaxtyping import Array, Float, Int
 class ControlSurfaceSpec:
     """A control surface on a lifting surface: spanwise from `eta_start` to
     `eta_end` (fractions of the surface span) and aft of `hinge_chord`
-    (fraction of the local chord)."""
+    (fraction of the local chord). `axis`: the direction of the hinge axis
+    if it is not the hinge line, e.g. `(0, 1, 0)` for an all-moving
+    stabiliser (with `hinge_chord = 0`), which pivots about a lateral axis
+    whatever its sweep."""
 
     name: str
     eta_start: float
     eta_end: float
     hinge_chord: float = 0.75
+    axis: tuple | None = None
 
 
 @dataclass(frozen=True)
@@ -155,7 +159,8 @@ def build_panels(specs: list[SurfaceSpec]) -> PanelGrid:
             ch = lambda e: spec.root_chord + e * (spec.tip_chord - spec.root_chord)
             a = le(cs.eta_start) - np.array([cs.hinge_chord * ch(cs.eta_start), 0, 0])
             b = le(cs.eta_end) - np.array([cs.hinge_chord * ch(cs.eta_end), 0, 0])
-            axis = (b - a) / np.linalg.norm(b - a)
+            axis = b - a if cs.axis is None else np.asarray(cs.axis, float)
+            axis = axis / np.linalg.norm(axis)
             # Positive = trailing edge down (horizontal) or to port (fin).
             if (spec.vertical and axis[2] < 0) or (not spec.vertical and axis[1] < 0):
                 axis = -axis

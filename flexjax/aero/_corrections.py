@@ -13,7 +13,11 @@ given at several Mach numbers and interpolated linearly at the flight Mach.
 Forces are `q S Delta C_{X,Y,Z}`, moments `q S (b Delta C_l, c Delta C_m,
 b Delta C_n)` about the reference point; they are applied at the grid nearest
 to the reference point (force plus the transfer moment), so their
-generalised forces follow the same virtual work as every nodal load.
+generalised forces follow the same virtual work as every nodal load. A
+`distribution` spreads the force over grids where it acts (e.g. profile
+drag over the wing and fuselage grids, in shares of the total); the moment
+that keeps the resultant about the reference point exact goes to the
+reference grid, so the aircraft's balance does not depend on the spread.
 """
 
 from collections.abc import Callable
@@ -42,6 +46,9 @@ class CoefficientCorrection(AbstractStatelessLoads):
     - `reference_point`: moment reference [m], body axes.
     - `altitude_m`: for the ISA density.
     - `controls`: `fn(t, state) -> (C,)` deflections, or `None`.
+    - `distribution`: `(grid_ids (K,), shares (K,))`: the force's shares at
+      those grids (normalised to sum to 1), or `None` (all at the reference
+      grid).
     """
 
     exponents: tuple[tuple[int, ...], ...] = eqx.field(static=True)
@@ -51,9 +58,12 @@ class CoefficientCorrection(AbstractStatelessLoads):
     scale: Float[Array, "6"]
     density: Float[Array, ""]
     controls: Callable | None = None
+    rows: tuple[int, ...] = eqx.field(static=True, default=())
+    shares: Float[Array, " K"] | None = None
+    lever: Float[Array, "K 3"] | None = None
 
     def __init__(self, exponents, coefficients, mach_table, mach, model: Model, reference_point,
-                 altitude_m=0.0, controls=None):
+                 altitude_m=0.0, controls=None, distribution=None):
         exponents = np.asarray(exponents, dtype=np.int64)
         coefficients = np.asarray(coefficients, dtype=float)
         mach_table = np.atleast_1d(np.asarray(mach_table, dtype=float))
@@ -76,6 +86,19 @@ class CoefficientCorrection(AbstractStatelessLoads):
         self.coefficients = jnp.asarray(interp)
         self.density = isa(altitude_m).density
         self.controls = controls
+        if distribution is None:
+            self.rows, self.shares, self.lever = (), None, None
+        else:
+            ids, shares = (np.asarray(a) for a in distribution)
+            shares = np.asarray(shares, dtype=float)
+            if ids.shape != shares.shape or ids.ndim != 1 or not np.all(np.isfinite(shares)) or np.any(shares < 0) \
+                    or shares.sum() <= 0:
+                raise ValueError("CoefficientCorrection.distribution: give (grid_ids (K,), shares (K,)) with shares "
+                                 ">= 0 and a positive sum")
+            rows = np.asarray(model.structure.index_of(ids.tolist()))
+            self.rows = tuple(int(r) for r in rows)
+            self.shares = jnp.asarray(shares / shares.sum())
+            self.lever = jnp.asarray(ref[None] - pos[rows])  # moment of each share about the reference
 
     def increments(self, t, state) -> Float[Array, "6"]:
         """`Delta C` (6,) at this state."""
@@ -96,7 +119,13 @@ class CoefficientCorrection(AbstractStatelessLoads):
         fm = q * self.scale * self.increments(t, state)
         force, moment = fm[:3], fm[3:] + jnp.cross(self.arm, fm[:3])
         n_grids = eom_system.shapes.shape[0]
-        return jnp.zeros((n_grids, 6)).at[self.grid].set(jnp.concatenate([force, moment]))
+        if not self.rows:
+            return jnp.zeros((n_grids, 6)).at[self.grid].set(jnp.concatenate([force, moment]))
+        shared = self.shares[:, None] * force[None]  # (K, 3)
+        # Keep the resultant about the reference point: M + sum_k (ref - r_k) x F_k.
+        moment = fm[3:] + jnp.sum(jnp.cross(self.lever, shared), axis=0)
+        out = jnp.zeros((n_grids, 6)).at[jnp.asarray(self.rows), :3].add(shared)
+        return out.at[self.grid, 3:].add(moment)
 
     def __call__(self, t, state, eom_system):
         return generalized_from_nodal(self.nodal(t, state, eom_system), eom_system.rigid_modes, eom_system.shapes)

@@ -7,6 +7,7 @@ from ._free_flight import FreeFlight as FreeFlight
 from ._maneuvers import (
     ControlSchedule as ControlSchedule,
     Maneuver as Maneuver,
+    balanced_maneuver as balanced_maneuver,
     checked_pitch_maneuver as checked_pitch_maneuver,
     gust_encounter as gust_encounter,
     roll_maneuver as roll_maneuver,

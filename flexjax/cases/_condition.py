@@ -42,8 +42,10 @@ class FlightCondition(eqx.Module):
 
     **Fields** (derived once): `airspeed` [m/s], `eom` (`EOMSystem`), `aero`
     (`AeroSystem`, `None` for a model without panels), `pitch_gains (C,)`
-    (deflection of each control surface per unit pitch command, from the
-    model's `ControlSetup`) and `engine_rows (E,)` (grid rows of the
+    (deflection of each control surface per unit trim command: the model's
+    `ControlSetup.trim` surfaces, else its pitch surfaces),
+    `elevator_gains (C,)` (per unit pitch command, where the setup has
+    separate trim surfaces, else `None`) and `engine_rows (E,)` (grid rows of the
     engines), both `None` without a `ControlSetup`.
 
     Numbers are arrays, so conditions of one model at several altitudes or
@@ -58,6 +60,7 @@ class FlightCondition(eqx.Module):
     eom: EOMSystem
     aero: AeroSystem | None
     pitch_gains: Float[Array, " C"] | None
+    elevator_gains: Float[Array, " C"] | None
     engine_rows: Int[Array, " E"] | None
     extra_loads: AbstractLoads | None
 
@@ -76,9 +79,10 @@ class FlightCondition(eqx.Module):
         self.aero = None if model.aero is None else AeroSystem.from_model(model, float(mach), Q=aic)
         setup = model.control_setup
         if setup is None or self.aero is None:
-            self.pitch_gains = self.engine_rows = None
+            self.pitch_gains = self.elevator_gains = self.engine_rows = None
         else:
-            self.pitch_gains = jnp.asarray(setup.gains("pitch", self.aero.control_names))
+            self.pitch_gains = jnp.asarray(setup.gains("trim", self.aero.control_names))
+            self.elevator_gains = jnp.asarray(setup.gains("pitch", self.aero.control_names)) if setup.trim else None
             self.engine_rows = jnp.asarray(model.structure.index_of(list(setup.engine_grids)), dtype=int)
         self.extra_loads = extra_loads
 

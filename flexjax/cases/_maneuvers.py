@@ -7,7 +7,8 @@ an optional gust and the condition's extra loads (e.g. an aerodynamic
 correction table). The surfaces each command moves come from the model's
 `ControlSetup`, never from names assumed here.
 Constructors: `roll_maneuver` (25.349), `checked_pitch_maneuver` (25.331(c)),
-`yaw_maneuver` (25.351), `gust_encounter` (25.341(a)).
+`yaw_maneuver` (25.351), `gust_encounter` (25.341(a)), `balanced_maneuver`
+(25.331(b), 25.337: the steady pull-up or push-over of a trim at n_z).
 
 Deflection signs (`flexjax.aero`): trailing edge down positive on horizontal
 surfaces, trailing edge to port on the rudder. A roll command `+1` rolls to
@@ -176,6 +177,21 @@ def gust_encounter(trim: Trim, *, gradient_m: float, lateral: bool = False, nega
                               direction, x_front, U)
     duration = (lead_m + 2 * gradient_m + 60.0) / U + 1.0 if duration is None else duration
     label = label or f"gust_{'lateral' if lateral else 'vertical'}{'_neg' if negative else ''}_H{gradient_m:g}"
+    n_controls = len(condition.aero.control_names)
+    schedule = ControlSchedule(np.array([0.0, 1.0]), np.zeros((2, n_controls)))
+    return Maneuver(trim, schedule, duration, gust=gust, label=label, **kwargs)
+
+
+def balanced_maneuver(trim: Trim, *, duration: float = 0.2, label: str = "balanced", **kwargs) -> Maneuver:
+    """CS 25.331(b) balanced maneuver at the trim's load factor (e.g. the
+    25.337 limits n_z = 2.5 and -1.0): the steady pull-up or push-over of
+    `trim` held for `duration` [s], controls at their trim setting, so the
+    loads are the trim's. It carries a gust of zero velocity, so that it
+    has the structure of a `gust_encounter` and stacks with gust cases in one
+    sweep (a loads campaign envelopes both)."""
+    condition = trim.condition
+    x_front = float(jnp.max(condition.aero.control_point[:, 0])) + 10.0
+    gust = OneMinusCosineGust(107.0, 0.0, (0.0, 0.0, -1.0), x_front, float(condition.airspeed))
     n_controls = len(condition.aero.control_names)
     schedule = ControlSchedule(np.array([0.0, 1.0]), np.zeros((2, n_controls)))
     return Maneuver(trim, schedule, duration, gust=gust, label=label, **kwargs)

@@ -1,9 +1,10 @@
 """Trim: level flight and the steady symmetric pull-up at load factor n_z
 (theory §6).
 
-Unknowns: angle of attack `alpha`, the pitch command (the model's
-`ControlSetup.pitch` surfaces with their gains; for an elevator, its
-deflection, trailing edge down positive), total thrust (along body x at the
+Unknowns: angle of attack `alpha`, the trim command (the model's
+`ControlSetup.trim` surfaces with their gains, e.g. an all-moving
+stabiliser, else its pitch surfaces, e.g. the elevator; trailing edge down
+positive; the other surfaces stay at zero), total thrust (along body x at the
 `ControlSetup.engine_grids`) and, for a flexible trim, the static elastic
 deformation `eta`. Flight path horizontal (theta = alpha), wings level,
 pitch rate `q = g (n_z - cos alpha) / (U cos alpha)` so that the load factor
@@ -18,6 +19,8 @@ rigid-body equations only: the elastic equations are left out, so a case
 flown from it starts with the static deformation missing and rings;
 `Trim.elastic_residual` (max |eta_ddot| at the trim state) says by how much.
 """
+
+import dataclasses
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -42,7 +45,9 @@ class Trim(eqx.Module):
 
     `condition` (the `FlightCondition` solved for: model, Mach, altitude,
     load factor, aerodynamics), `state` (the initial state for a
-    simulation), `alpha` [rad], `pitch` the pitch command [rad], `controls
+    simulation), `alpha` [rad], `pitch` the pitch command [rad] (the
+    elevator), `stabiliser` the trim-surface command [rad] (its 1 g setting;
+    zero where `ControlSetup.trim` names no surfaces), `controls
     (C,)` [rad] (every control surface, in the order of
     `condition.aero.control_names`), `thrust_N` (total), `load_factor`
     achieved, `residual` (max |acceleration residual| of the equations the
@@ -62,6 +67,7 @@ class Trim(eqx.Module):
     load_factor: Float[Array, ""]
     residual: Float[Array, ""]
     elastic_residual: Float[Array, ""]
+    stabiliser: Float[Array, ""]
     coupling: str = eqx.field(static=True)
 
     def thrust_loads(self) -> Thrust:
@@ -84,8 +90,9 @@ def trim(
     **Arguments:** the `FlightCondition`; `coupling` of the equations of
     motion; `flexible` (solve for the static deformation too; `False`
     balances the rigid-body equations only, see the module docs); the limits
-    of the pitch command, the angle of attack and the thrust
-    (`max_thrust_N` default: 40 % of the weight).
+    of the trim command, the angle of attack and the thrust
+    (`max_thrust_N` default: 40 % of the weight); every surface's
+    deflection must also lie within the model's `ControlSetup.limits_deg`.
 
     **Raises:** `TrimError` if Newton's method does not converge, or the
     solution needs more than a limit; `ValueError` if the model has no
@@ -95,20 +102,28 @@ def trim(
     checks (its derivatives come from the implicit function theorem).
     """
     check_trimmable(condition)
-    tr, result = trim_solution(condition, coupling=coupling, flexible=flexible)
+    tr, result = _compiled_trim(condition, coupling, flexible)
+    tr = dataclasses.replace(tr, condition=condition)  # the caller's own condition, not a copy
     weight = float(condition.eom.tensors.mass) * STANDARD_GRAVITY
-    res, alpha, thrust, pitch = (float(x) for x in (tr.residual, tr.alpha, tr.thrust_N, tr.pitch))
+    res, alpha, thrust = (float(x) for x in (tr.residual, tr.alpha, tr.thrust_N))
     where = (f"n_z = {float(condition.load_factor):g}, U = {float(condition.airspeed):.1f} m/s, "
              f"altitude {float(condition.altitude_m):g} m")
     if result != optx.RESULTS.successful or not np.isfinite(res) or res > 1e-6:
         raise TrimError(f"trim did not converge at {where}: residual {res:.3e} ({optx.RESULTS[result]})")
     max_thrust = 0.4 * weight if max_thrust_N is None else max_thrust_N
     for value, limit, what in (
-        (np.degrees(pitch), pitch_limit_deg, "pitch control [deg]"),
+        (np.degrees(float(tr.pitch)), pitch_limit_deg, "pitch command [deg]"),
+        (np.degrees(float(tr.stabiliser)), pitch_limit_deg, "stabiliser command [deg]"),
         (np.degrees(alpha), alpha_limit_deg, "angle of attack [deg]"),
     ):
         if abs(value) > limit:
             raise TrimError(f"no trim within control limits at {where}: {what} {value:.2f} needed, limit +-{limit}")
+    names = condition.aero.control_names
+    lo, hi = condition.model.control_setup.limits(names, np.inf)
+    deflection = np.degrees(np.asarray(tr.controls))
+    for k in np.flatnonzero((deflection < lo - 1e-9) | (deflection > hi + 1e-9)):
+        raise TrimError(f"no trim within control limits at {where}: {names[k]} {deflection[k]:.2f} deg needed, "
+                        f"limits {lo[k]:g}..{hi[k]:g} deg (ControlSetup.limits_deg)")
     if not -1e-9 * weight <= thrust <= max_thrust:
         raise TrimError(f"no trim within thrust limits at {where}: {thrust:.0f} N needed, range 0..{max_thrust:.0f} N")
     return tr
@@ -121,15 +136,53 @@ def trim_solution(condition: FlightCondition, *, coupling: str = "full",
     comes from the condition, so derivatives with respect to the model flow
     (Newton's method is differentiated implicitly by optimistix).
 
+    Where the model's `ControlSetup` has trim surfaces (a stabiliser), the
+    aircraft is trimmed as it is flown: the stabiliser at its 1 g setting
+    at this Mach number and altitude, and the pitch surfaces (elevator)
+    balance the rest of a maneuver (CS 25.331(b) balanced maneuvers); at
+    n_z = 1 the elevator is zero.
+
     **Returns:** `(Trim, result)`, `result` optimistix's success flag.
     """
-    eom, pitch_gains = condition.eom, condition.pitch_gains
+    n = condition.eom.n_modes
+    x0 = jnp.concatenate([jnp.array([0.05, 0.0, 0.5]), jnp.zeros(n if flexible else 0)])
+    if condition.elevator_gains is None:
+        return _solve(condition, condition.pitch_gains, None, x0, coupling, flexible)
+    one_g = eqx.tree_at(lambda c: c.load_factor, condition, jnp.ones_like(condition.load_factor))
+    level, level_result = _solve(one_g, condition.pitch_gains, None, x0, coupling, flexible)
+    x1 = jnp.concatenate([jnp.stack([level.alpha, jnp.zeros_like(level.alpha), level.thrust_N / _thrust_ref(condition)]),
+                          level.state.eta if flexible else jnp.zeros(0)])
+    tr, result = _solve(condition, condition.elevator_gains, level.controls, x1, coupling, flexible)
+    result = optx.RESULTS.where(level_result == optx.RESULTS.successful, result, level_result)
+    return eqx.tree_at(lambda t: t.stabiliser, tr, level.pitch), result
+
+
+_traces: list = []  # one entry per compilation of `_compiled_trim` (tests count them)
+
+
+@eqx.filter_jit
+def _compiled_trim(condition, coupling, flexible):
+    # Compiled once per model shape (grids, modes, panels, controls): trims
+    # at other speeds, altitudes, load factors or masses reuse it.
+    _traces.append((coupling, flexible))
+    return trim_solution(condition, coupling=coupling, flexible=flexible)
+
+
+def _thrust_ref(condition):
+    return 0.1 * condition.eom.tensors.mass * STANDARD_GRAVITY
+
+
+def _solve(condition, gains, fixed, x0, coupling, flexible):
+    """Newton's method for alpha, the command of `gains`, thrust and eta,
+    with the other controls at `fixed (C,)` (or zero)."""
+    eom = condition.eom
     n = eom.n_modes
     g = STANDARD_GRAVITY
-    thrust_ref = 0.1 * eom.tensors.mass * g
+    thrust_ref = _thrust_ref(condition)
     U = condition.airspeed
     load_factor = condition.load_factor
     extra = () if condition.extra_loads is None else (condition.extra_loads,)
+    base = jnp.zeros_like(gains) if fixed is None else fixed
 
     def flight(x):
         alpha, pitch, thrust, eta = x[0], x[1], x[2] * thrust_ref, x[3:] if flexible else jnp.zeros(n)
@@ -138,7 +191,7 @@ def trim_solution(condition: FlightCondition, *, coupling: str = "full",
         V = U * jnp.stack([jnp.cos(alpha), zero, jnp.sin(alpha)])
         state = State(jnp.zeros(3), quaternion_from_euler(jnp.stack([zero, alpha, zero])), V,
                       jnp.stack([zero, q, zero]), eta, jnp.zeros(n))
-        controls = pitch * pitch_gains
+        controls = base + pitch * gains
         aero = QuasiSteadyAerodynamics(condition.aero, condition.altitude_m, controls=lambda t, y: controls)
         return state, pitch, controls, thrust, SumOfLoads((aero, condition.thrust(thrust)) + extra)
 
@@ -153,7 +206,6 @@ def trim_solution(condition: FlightCondition, *, coupling: str = "full",
     def residual(x, args):
         return balanced(derivative(x))
 
-    x0 = jnp.concatenate([jnp.array([0.05, 0.0, 0.5]), jnp.zeros(n if flexible else 0)])
     sol = optx.root_find(residual, optx.Newton(rtol=1e-11, atol=1e-9), x0, max_steps=50, throw=False)
     x = sol.value
     d = derivative(x)
@@ -161,5 +213,5 @@ def trim_solution(condition: FlightCondition, *, coupling: str = "full",
     state, pitch, controls, thrust, _ = flight(x)
     alpha = x[0]
     n_achieved = (state.Omega[1] * U * jnp.cos(alpha) + g * jnp.cos(alpha)) / g
-    return (Trim(condition, state, alpha, pitch, controls, thrust, n_achieved, res, jnp.max(jnp.abs(elastic)), coupling),
-            sol.result)
+    return (Trim(condition, state, alpha, pitch, controls, thrust, n_achieved, res, jnp.max(jnp.abs(elastic)),
+                 jnp.zeros_like(alpha), coupling), sol.result)

@@ -25,7 +25,9 @@ proprietary deck:
   matrix file, as a SOL 103 run writes them.
 
 It is an example, not the transport: the two-point masses have no roll
-inertia about the spar line, so its modes differ a little.
+inertia about the spar line, so its modes differ a little, and its
+aerodynamics are the wing and tails only (no fuselage plate, elevators
+without the all-moving stabiliser, its own W2GJ camber).
 """
 
 from dataclasses import dataclass
@@ -203,6 +205,8 @@ def _aero_cards(model, ids, dependents, boxes) -> list[str]:
     masks = np.asarray(p.control_panels)
     control_of = {}
     for c, name in enumerate(p.control_names):
+        if name not in _LABELS:  # the all-moving stabiliser: the deck keeps elevators only
+            continue
         control_of.setdefault(int(np.asarray(p.surface)[np.flatnonzero(masks[c])[0]]), []).append(c)
     eid, aefact, alist, spline, spline_card, cord = 1001, 10, 20_001, 30_001, 40_001, 500
     downwash = []
@@ -210,6 +214,8 @@ def _aero_cards(model, ids, dependents, boxes) -> list[str]:
     for k, (idx, nc, le_l, ch_l, le_r, ch_r) in enumerate(_surface_planforms(p)):
         name = p.surface_names[k]
         fam = _family(name)
+        if fam not in _BOXES[boxes]:  # the fuselage plate: the deck has lifting surfaces only
+            continue
         n_span, n_fore, n_aft = _BOXES[boxes][fam]
         le_l, le_r = le_l - shift, le_r - shift
         L = np.linalg.norm(le_r - le_l)

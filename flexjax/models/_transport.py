@@ -14,6 +14,7 @@ import functools
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
@@ -24,11 +25,23 @@ from .._model._controls import ControlSetup
 from .._model._model import Model, center_at_cg
 from .._model._modes import free_free_modes
 from .._model._panels import ControlSurfaceSpec, SurfaceSpec, build_panels
-from .._model._spline import rigid_spline
+from .._model._spline import RigidSpline, rigid_spline
 from .._model._stations import stations_from_cuts
 from .._model._structure import ElementStiffness, Structure, combine_mass_elements
 from ..cases._speeds import DesignSpeeds
 
+# Layout chosen for balance and trim (issue 14; docs/transport.md): the wing
+# box 6 m forward of its fuselage grid (c.g. at 24 % MAC at MTOW, 29 %
+# empty), its panels 1.5 m below the elastic axis (a low wing), 0.5 deg
+# incidence, 3 deg washout to the tip, 3 % parabolic camber (C_m0 about
+# -0.09, as a supercritical section); the fuselage mass tilted forward by
+# _FUSELAGE_TILT, the cabin payload by +-_PAYLOAD_TILT for the forward and
+# aft c.g. variants.
+_WING_SHIFT_M = 6.0
+_WING_DZ = 1.5
+_INCIDENCE_DEG, _WASHOUT_DEG, _CAMBER = 0.5, 3.0, 0.03
+_PAYLOAD_TILT = 0.3
+_FUSELAGE_TILT = 0.5
 _Z = np.array([0.0, 0.0, 1.0])
 _Y = np.array([0.0, 1.0, 0.0])
 
@@ -43,6 +56,14 @@ CONTROL_SETUP = ControlSetup(
           "aileron_inboard_left": 1.0, "aileron_outboard_left": 1.0},
     yaw=("rudder",),
     engine_grids=ENGINE_GRIDS,
+    trim=("stabiliser_right", "stabiliser_left"),
+    # A340-like travel: stabiliser 14 deg nose up (trailing edge up) to 2 deg
+    # nose down, elevator 30 deg up / 15 deg down, ailerons and rudder +-25/30.
+    limits_deg={"stabiliser_right": (-14.0, 2.0), "stabiliser_left": (-14.0, 2.0),
+                "elevator_right": (-30.0, 15.0), "elevator_left": (-30.0, 15.0),
+                "aileron_inboard_right": (-25.0, 25.0), "aileron_outboard_right": (-25.0, 25.0),
+                "aileron_inboard_left": (-25.0, 25.0), "aileron_outboard_left": (-25.0, 25.0),
+                "rudder": (-30.0, 30.0)},
 )
 # Mass cases: (fuel [kg], payload [kg]).
 MASS_CASES = {"mtow": (88_000.0, 40_000.0), "mzfw": (6_000.0, 40_000.0), "oew": (6_000.0, 0.0)}
@@ -160,7 +181,12 @@ def _taper(y, span, root, tip, power):
 
 
 # Panels per surface (span x chord): wing per side, HTP per side, VTP.
-_MESHES = {"default": ((22, 8), (10, 6), (10, 6)), "coarse": ((8, 4), (4, 3), (4, 3))}
+# Panels (span x chord) of the wing per side, HTP per side, VTP and the
+# fuselage plate. The plate is two default wing strips (2 x 30/22 m) or one
+# coarse strip per side wide and lies in the wing's root plane, so that its
+# trailing vortices are the wing's (a plate with trailing vortices of its
+# own sheds them into the tail and makes the neutral point mesh-dependent).
+_MESHES = {"default": ((22, 8), (10, 6), (10, 6), (4, 8)), "coarse": ((11, 3), (4, 2), (4, 2), (2, 3))}
 
 
 def _refined(nodes, fine: bool, start=None):
@@ -177,7 +203,7 @@ def _refined(nodes, fine: bool, start=None):
 @functools.lru_cache(maxsize=8)
 def _generic_transport(
     n_modes, fuel_mass_kg, payload_mass_kg, engine_mass_kg, damping_ratio,
-    wing_stiffness_scale, aero_mesh, structure_mesh="default", wing_shift_m=0.0,
+    wing_stiffness_scale, aero_mesh, structure_mesh="default", cg="mid",
 ):
     b = _Builder()
     fine = {"default": False, "fine": True}[structure_mesh]
@@ -191,10 +217,17 @@ def _generic_transport(
     # Fuselage: structure + systems 62 t (landing gear included), cabin payload.
     trib = np.gradient(-fus_x) * 1.0
     trib[[0, -1]] = [2.0, 1.0]
-    shape = 0.6 + 0.4 * np.sin(np.pi * np.clip(-fus_x / length, 0.05, 0.95))
+    # Systems, cockpit, galleys and the nose gear make the fuselage heavier in
+    # front: a linear tilt of the distribution puts its c.g. about 2 m
+    # forward of mid-length, so that the empty aircraft balances near 25 % MAC.
+    shape = (0.6 + 0.4 * np.sin(np.pi * np.clip(-fus_x / length, 0.05, 0.95))) * (
+        1 - _FUSELAGE_TILT * (-fus_x - length / 2) / (length / 2))
     structure_mass = 62_000.0 * trib * shape / np.sum(trib * shape)
-    cabin = (-fus_x >= 6) & (-fus_x <= 52)
-    payload = payload_mass_kg * trib * cabin / np.sum(trib * cabin)
+    cabin = (-fus_x >= 7) & (-fus_x <= 54)
+    # Cabin loading: uniform, or tilted towards the front or the back (the
+    # forward and aft c.g. variants of a mass case).
+    tilt = {"mid": 0.0, "forward": 1.0, "aft": -1.0}[cg] * _PAYLOAD_TILT * (-fus_x - 30.5) / -23.5
+    payload = payload_mass_kg * trib * cabin * (1 + tilt) / np.sum(trib * cabin * (1 + tilt))
     for k, node in enumerate(fus):
         L = trib[k]
         b.mass(node, structure_mass[k], (0, 0, 0),
@@ -202,7 +235,7 @@ def _generic_transport(
         b.mass(node, payload[k], (0, 0, 0.4),
                (payload[k] * radius**2 / 2,) + (payload[k] * (radius**2 / 4 + L**2 / 12),) * 2)
     center_fuel = 0.2 * fuel_mass_kg
-    b.mass(fus[i_wing], center_fuel, (-1.0 + wing_shift_m, 0, 0.8),
+    b.mass(fus[i_wing], center_fuel, (-1.0 + _WING_SHIFT_M, 0, 0.8),
            (center_fuel * 4.0, center_fuel * 3.0, center_fuel * 6.0))
     for k in range(len(fus) - 1):
         x = -0.5 * (fus_x[k] + fus_x[k + 1])
@@ -212,7 +245,7 @@ def _generic_transport(
     # Wings: elastic axis swept 29 deg, dihedral 6 deg, semi-span 30 m.
     span, sweep, dihedral = 30.0, np.radians(29.0), np.radians(6.0)
     c_root, c_tip = 10.5, 2.6
-    x_root = fus_x[i_wing] + wing_shift_m  # the wing box forward of its fuselage grid by wing_shift_m
+    x_root = fus_x[i_wing] + _WING_SHIFT_M  # the wing box forward of its fuselage grid by _WING_SHIFT_M
     y_nodes = _refined([3.0, 5.5, 8.0, 10.5, 13.0, 15.5, 17.5, 19.5, 22.0, 24.5, 27.0, 30.0], fine, 0.0)
     # Spanwise mass laws, normalised over the segments so totals are exact.
     ys = np.concatenate([[0.0], y_nodes])
@@ -289,9 +322,11 @@ def _generic_transport(
     modes = free_free_modes(centered, K_gg, n_modes, damping_ratio=damping_ratio)
 
     # Lifting surfaces around the elastic axes (at 40 % chord), same frame.
-    (ws, wc), (hs, hc), (vs, vc) = _MESHES[aero_mesh]
+    (ws, wc), (hs, hc), (vs, vc), (fs, fc) = _MESHES[aero_mesh]
     ea = 0.4
-    wing_le = lambda y, sign: (x_root - y * np.tan(sweep) + ea * chord(y), sign * y, -y * np.tan(dihedral))
+    # A low wing: the wing's panels 1.5 m below its elastic axis (the box
+    # under the fuselage), so that its wake passes below the HTP.
+    wing_le = lambda y, sign: (x_root - y * np.tan(sweep) + ea * chord(y), sign * y, _WING_DZ - y * np.tan(dihedral))
     h_sweep, h_dih = np.radians(35), np.radians(6)
     h_chord = lambda y: h_root + (h_tip - h_root) * y / h_span
     htp_le = lambda y, sign: (fus_x[i_htp] - y * np.tan(h_sweep) + ea * h_chord(y), sign * y, -y * np.tan(h_dih))
@@ -307,13 +342,32 @@ def _generic_transport(
     for side, sign in (("right", 1.0), ("left", -1.0)):
         specs.append(SurfaceSpec(
             f"htp_{side}", htp_le(0.0, sign), h_chord(0.0), htp_le(h_span, sign), h_chord(h_span), hs, hc,
-            (ControlSurfaceSpec(f"elevator_{side}", 0.05, 0.95, 0.70),),
+            (ControlSurfaceSpec(f"elevator_{side}", 0.05, 0.95, 0.70),
+             ControlSurfaceSpec(f"stabiliser_{side}", 0.0, 1.0, 0.0, axis=(0.0, 1.0, 0.0))),
         ))
     specs.append(SurfaceSpec(
         "vtp", vtp_le(2.8), v_chord(2.8), vtp_le(v_span), v_chord(v_span), vs, vc,
         (ControlSurfaceSpec("rudder", 0.05, 0.95, 0.70),), vertical=True,
     ))
-    panels = build_panels(specs).translated(shift)
+    # The fuselage as a flat plate from 3 m behind the nose to the wing's
+    # root leading edge, 5.45 m wide (the fuselage 5.64 m), in the wing's
+    # root plane: by slender-body theory its lift per angle of attack is that
+    # of the nose, pi/2 (2 r)^2 q, the destabilising fuselage moment.
+    x_le_root = wing_le(0.0, 1.0)[0]
+    half = 2 * span / 22
+    specs.append(SurfaceSpec("fuselage", (-3.0, -half, _WING_DZ), -3.0 - x_le_root, (-3.0, half, _WING_DZ),
+                             -3.0 - x_le_root, fs, fc))
+    panels = build_panels(specs)
+    # Wing incidence, washout and camber as a static normalwash (positive
+    # like angle of attack): i_w - washout * |y| / s - dz_c/dx of a
+    # parabolic camber line z_c = 4 f c xi (1 - xi) at the control points.
+    pp, on_wing = np.asarray(panels.control_point), np.asarray(panels.surface) <= 1
+    y_abs = np.abs(pp[:, 1])
+    xi = (wing_le(y_abs, 1.0)[0] - pp[:, 0]) / chord(y_abs)
+    w0 = np.radians(_INCIDENCE_DEG - _WASHOUT_DEG * y_abs / span) - 4 * _CAMBER * (1 - 2 * xi)
+    panels = eqx.tree_at(lambda g: g.downwash, panels, jnp.asarray(np.where(on_wing, w0, 0.0)),
+                         is_leaf=lambda x: x is None)
+    panels = panels.translated(shift)
     ids = np.asarray(centered.grid_id)
     family = ids // 1000
     root = lambda i: np.flatnonzero(ids == 1001 + i)
@@ -323,11 +377,14 @@ def _generic_transport(
         np.concatenate([np.flatnonzero(family == 5), root(i_htp)]),
         np.concatenate([np.flatnonzero(family == 6), root(i_htp)]),
         np.concatenate([np.flatnonzero(family == 7), root(i_vtp)]),
+        np.flatnonzero(family == 1),
     ]
-    metric = [np.array([0.0, 1, 1])] * 4 + [np.array([0.0, 0, 1])]
+    metric = [np.array([0.0, 1, 1])] * 4 + [np.array([0.0, 0, 1]), np.array([1.0, 0, 0])]
     group = np.asarray(panels.surface)
     load = rigid_spline(panels.load_point, centered.position, candidates, group, metric)
-    control = rigid_spline(panels.control_point, centered.position, candidates, group, metric)
+    # Each panel hangs on one grid, as a Nastran spline carries a box (the
+    # fuselage plate's long panels would otherwise straddle two grids).
+    control = RigidSpline(load.grid, panels.control_point - centered.position[load.grid])
     area = float(np.sum(np.asarray(panels.area)[group <= 1]))
     aero = AeroModel(panels, load, control, area_m2=area, chord_m=area / (2 * span), span_m=2 * span)
     # Monitoring stations: every wing element (12 per side), each pylon, every
@@ -366,6 +423,7 @@ def generic_transport(
     damping_ratio: float = 0.02,
     wing_stiffness_scale: float = 1.0,
     aero_mesh: str = "default",
+    cg: str = "mid",
 ) -> Model:
     """A generic four-engine long-range transport, about 250 t.
 
@@ -378,8 +436,11 @@ def generic_transport(
     - `engine_mass_kg`: each engine with nacelle and pylon [kg].
     - `damping_ratio`: modal damping ratio of every elastic mode.
     - `wing_stiffness_scale`: factor on wing bending and torsion stiffness.
-    - `aero_mesh`: `"default"` (532 panels) or `"coarse"` (100 panels, for
+    - `aero_mesh`: `"default"` (564 panels) or `"coarse"` (96 panels, for
       tests).
+    - `cg`: `"mid"` (uniform cabin loading), `"forward"` or `"aft"` (the
+      payload tilted towards the front or the back: the c.g. variants of a
+      mass case, about -+5 % MAC at MTOW).
 
     **What was chosen and why.** Dimensions of a long-range four-engine
     aircraft of the class of [R] (A340-300-like): fuselage 63 m, span 60 m,
@@ -418,9 +479,11 @@ def generic_transport(
     `transport_structural_masses` gives the structural mass of each surface
     element, for sizing.
     """
+    if cg not in ("mid", "forward", "aft"):
+        raise ValueError(f"generic_transport: cg = {cg!r}; give 'mid', 'forward' or 'aft'")
     return _generic_transport(
         int(n_modes), float(fuel_mass_kg), float(payload_mass_kg),
-        float(engine_mass_kg), float(damping_ratio), float(wing_stiffness_scale), str(aero_mesh),
+        float(engine_mass_kg), float(damping_ratio), float(wing_stiffness_scale), str(aero_mesh), "default", cg,
     ).model
 
 
@@ -445,40 +508,90 @@ def transport_sections(**kwargs) -> dict:
 
 def _built(caller: str, kwargs: dict) -> _Built:
     defaults = dict(n_modes=40, fuel_mass_kg=88_000.0, payload_mass_kg=40_000.0, engine_mass_kg=6_000.0,
-                    damping_ratio=0.02, wing_stiffness_scale=1.0, aero_mesh="default")
+                    damping_ratio=0.02, wing_stiffness_scale=1.0, aero_mesh="default", cg="mid")
     unknown = set(kwargs) - set(defaults)
     if unknown:
         raise TypeError(f"{caller}: unknown arguments {sorted(unknown)}")
     a = {**defaults, **kwargs}
     return _generic_transport(
         int(a["n_modes"]), float(a["fuel_mass_kg"]), float(a["payload_mass_kg"]), float(a["engine_mass_kg"]),
-        float(a["damping_ratio"]), float(a["wing_stiffness_scale"]), str(a["aero_mesh"]),
+        float(a["damping_ratio"]), float(a["wing_stiffness_scale"]), str(a["aero_mesh"]), "default", str(a["cg"]),
     )
+
+
+# Drag polar of the example database at Mach 0.2, 0.55, 0.83, 0.95: C_D0
+# (with the drag rise beyond M_C), the lift line C_L = C_L0 + a alpha of the
+# model's own panels (camber and incidence included, rigid) and K.
+_POLAR_MACH = np.array([0.2, 0.55, 0.83, 0.95])
+_CD0 = np.array([0.016, 0.016, 0.0165, 0.030])
+_CL0 = np.array([0.213, 0.238, 0.300, 0.378])
+_CL_ALPHA = np.array([5.02, 5.49, 6.63, 7.88])
+_K_INDUCED = 0.045  # 1 / (pi A e), A = 9.2, e = 0.77
+# The destabilising pitching moment the lattice lacks (nacelles and pylons
+# ahead of the wing, the tail's dynamic pressure ratio, viscous wing-body
+# effects), per radian: it brings the stick-fixed neutral point from the
+# panels' 61-64 % to 46-48 % MAC, typical of the class (docs/transport.md).
+_CM_ALPHA = np.array([0.95, 0.95, 1.3, 1.45])
+# Where the profile drag acts: wing (by local chord), fuselage, nacelles, HTP, VTP.
+_DRAG_SHARES = {"wing": 0.45, "fuselage": 0.33, "engines": 0.10, "htp": 0.07, "vtp": 0.05}
 
 
 def transport_aero_correction(model: Model, mach: float, altitude_m: float = 0.0):
     """A documented example aerodynamic database for the generic transport
     ([R] section IV): increments the panel method lacks, as polynomials in
     angle of attack and sideslip [rad] (`flexjax.aero.CoefficientCorrection`),
-    the same at Mach 0.2..0.95 (up to the dive Mach number M_D = 0.93),
-    about the wing-root fuselage grid:
+    tabulated at Mach 0.2, 0.55, 0.83 and 0.95 (beyond the dive Mach number
+    M_D = 0.93):
 
-    - drag, body axes: `Delta C_X = -(0.018 + 1.1 alpha^2)` (C_D0 and
-      induced drag `K C_L^2` with `C_L ~ 5 alpha`, `K ~ 0.045`);
-    - a nonlinear rolling moment `Delta C_l = -0.10 alpha beta`
-      (the dihedral effect growing with incidence);
-    - a side force `Delta C_Y = -0.3 beta |beta|`-like term as `-0.3 beta^2`
-      is not odd in beta, so the example keeps the odd `Delta C_Y = -0.2 beta^3`.
+    - profile drag `Delta C_X = -C_D0` (0.016, rising to 0.030 at Mach
+      0.95), spread where it acts: 45 % over the wing grids by local chord,
+      33 % over the fuselage grids, 10 % at the engines, 7 % HTP, 5 % VTP;
+    - induced drag `Delta C_X = -K (C_L0 + a alpha)^2`, `K = 0.045`, with
+      the lift line of the model's own panels (`C_L0` 0.21-0.38 from camber
+      and incidence, `a` 5.0-7.9 per rad), over the wing grids by local chord;
+    - a destabilising pitching moment `Delta C_m = +C_m,alpha alpha`,
+      `C_m,alpha` 0.95 to 1.45 per rad with Mach (what the lattice lacks:
+      nacelles and pylons, the tail's dynamic pressure ratio, viscous
+      wing-body effects; it puts the stick-fixed neutral point at 46-48 %
+      MAC instead of the panels' 61-64 %), a nonlinear rolling moment `Delta C_l = -0.10 alpha
+      beta` (the dihedral effect growing with incidence) and a side force
+      `Delta C_Y = -0.2 beta^3`, about the wing-root fuselage grid. Like any
+      coefficient database they see the aircraft's angle of attack, not the
+      gust's.
 
-    Illustrative numbers, not data of any aircraft.
+    Returns the sum of the three (`flexjax.SumOfLoads`), for
+    `FlightCondition(extra_loads=...)`. Illustrative numbers, not data of
+    any aircraft (an L/D of about 18 at cruise).
     """
+    from .._forcing import SumOfLoads
     from ..aero._corrections import CoefficientCorrection
 
-    exponents = [[0, 0], [2, 0], [1, 1], [0, 3]]
-    coefficients = np.zeros((2, 4, 6))
-    coefficients[:, 0, 0] = -0.018
-    coefficients[:, 1, 0] = -1.1
-    coefficients[:, 2, 3] = -0.10
-    coefficients[:, 3, 1] = -0.2
-    reference = np.asarray(model.structure.position[model.structure.index_of(WING_ROOT_GRID)[0]])
-    return CoefficientCorrection(exponents, coefficients, [0.2, 0.95], mach, model, reference, altitude_m)
+    s = model.structure
+    ids, pos = np.asarray(s.grid_id), np.asarray(s.position)
+    family = ids // 1000
+    reference = pos[s.index_of(WING_ROOT_GRID)[0]]
+    wing = np.isin(family, (2, 3))
+    chord = 10.5 + (2.6 - 10.5) * np.abs(pos[:, 1]) / 30.0
+    shares = np.zeros(len(ids))
+    for name, rows in {"wing": wing, "fuselage": family == 1, "engines": family == 4,
+                       "htp": np.isin(family, (5, 6)), "vtp": family == 7}.items():
+        w = np.where(rows, chord if name == "wing" else 1.0, 0.0)
+        shares += _DRAG_SHARES[name] * w / w.sum()
+    on = np.flatnonzero(shares > 0)
+    n_m = len(_POLAR_MACH)
+    profile = np.zeros((n_m, 1, 6))
+    profile[:, 0, 0] = -_CD0
+    induced = np.zeros((n_m, 3, 6))
+    induced[:, :, 0] = -_K_INDUCED * np.stack([_CL0**2, 2 * _CL0 * _CL_ALPHA, _CL_ALPHA**2], axis=1)
+    lateral = np.zeros((n_m, 3, 6))
+    lateral[:, 0, 3] = -0.10
+    lateral[:, 1, 1] = -0.2
+    lateral[:, 2, 4] = _CM_ALPHA
+    wing_rows = np.flatnonzero(wing)
+    return SumOfLoads((
+        CoefficientCorrection([[0, 0]], profile, _POLAR_MACH, mach, model, reference, altitude_m,
+                              distribution=(ids[on], shares[on])),
+        CoefficientCorrection([[0, 0], [1, 0], [2, 0]], induced, _POLAR_MACH, mach, model, reference, altitude_m,
+                              distribution=(ids[wing_rows], chord[wing_rows])),
+        CoefficientCorrection([[1, 1], [0, 3], [1, 0]], lateral, _POLAR_MACH, mach, model, reference, altitude_m),
+    ))

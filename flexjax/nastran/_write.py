@@ -89,7 +89,9 @@ def write_nastran(model: Model, path: str | os.PathLike, *, matrices: str = "h5"
     if model.control_setup is not None:
         cs = model.control_setup
         meta["control_setup"] = {"pitch": [list(p) for p in cs.pitch], "roll": [list(p) for p in cs.roll],
-                                 "yaw": [list(p) for p in cs.yaw], "engine_grids": list(cs.engine_grids)}
+                                 "yaw": [list(p) for p in cs.yaw], "engine_grids": list(cs.engine_grids),
+                                 "trim": [list(p) for p in cs.trim],
+                                 "limits_deg": {n: [lo, hi] for n, lo, hi in cs.limits_deg}}
     header = [f"$ flexjax model {model.name!r}: bulk data in basic axes (x aft, z up), SI units\n",
               METADATA_PREFIX + json.dumps(meta) + "\n"]
     path.write_text("".join(header + lines))
