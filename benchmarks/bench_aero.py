@@ -2,7 +2,7 @@
 
 Run: python benchmarks/bench_aero.py [--out benchmarks/results/bench_aero.json]
 
-Model: the generic transport, 532 panels, 20 elastic modes, Mach 0.5, sea
+Model: the generic transport, 564 panels, 20 elastic modes, Mach 0.5, sea
 level, 16-pole RFA; a 1-cos gust (H = 107 m). Time per vector-field
 evaluation inside a compiled loop (call overhead excluded), for: structure
 only (no loads), + quasi-steady aerodynamics, + unsteady aerodynamics (RFA);

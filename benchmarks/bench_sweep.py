@@ -2,7 +2,7 @@
 
 Run: python benchmarks/bench_sweep.py [--coarse] [--sizes 1,8,64,512] [--out ...]
 
-Default model (532 panels, 20 modes), quasi-steady aerodynamics, fixed step
+Default model (564 panels, 20 modes), quasi-steady aerodynamics, fixed step
 5 ms, loads by the coupled force summation at all 49 stations, 101 outputs.
 For each batch size: the sweep (vmap, chunks of up to 64 cases, sharded over
 the JAX devices) against a Python loop over the single-case compiled function

@@ -38,8 +38,8 @@ def test_gust_sweep_and_envelope_commands(capsys, tmp_path):
         assert (f["sweep/status"][()] == 1).all()
         stations = flexjax.models.generic_transport(aero_mesh="coarse", n_modes=6).stations
         assert f["envelope/max/value"].shape == (stations.n_stations, 6)
-        assert set(f["sweep/parameters"]) == {"gradient_m", "lateral", "negative", "altitude_m", "mass_case", "speed",
-                                               "mach"}
+        assert set(f["sweep/parameters"]) == {"kind", "gradient_m", "lateral", "negative", "altitude_m", "mass_case",
+                                               "cg", "speed", "mach", "trim_load_factor"}
     assert len(list(tmp_path.glob("*.png"))) == 3
     (tmp_path / "figs").mkdir()
     assert main(["envelope", str(tmp_path / "sweep.h5"), "--out", str(tmp_path / "figs"),
@@ -71,7 +71,8 @@ def test_example_deck_import_and_info(capsys, tmp_path):
     assert "stations 55" in out
 
 
-@pytest.mark.parametrize("command", ["info", "import", "example-deck", "demo", "gust-sweep", "envelope", "size-wing"])
+@pytest.mark.parametrize("command", ["info", "import", "example-deck", "demo", "gust-sweep", "campaign", "envelope",
+                                     "size-wing"])
 def test_every_command_has_help(command, capsys):
     with pytest.raises(SystemExit) as exit_:
         main([command, "--help"])
@@ -99,3 +100,38 @@ def test_campaign_cases_at_the_design_speeds():
     f_g = float(flexjax.aero.flight_profile_alleviation(w["mtow"], w["mlw"], w["mzfw"],
                                                         flexjax.models.MAX_OPERATING_ALTITUDE_M, 0.0))
     np.testing.assert_allclose(u[0, 0, 0], float(flexjax.aero.design_gust_velocity(30.0, 0.0, f_g)), rtol=1e-12)
+
+
+@pytest.mark.slow
+def test_campaign_command_flies_every_dimension(capsys, tmp_path):
+    """`flexjax campaign` on the coarse mesh with two values of every
+    dimension (mass case, c.g., altitude, V_C/V_D, gradient) in four
+    directions plus the CS 25.337 balanced maneuvers: one sweep file whose
+    parameters name each case, whose balanced maneuvers hold their load
+    factor, and whose envelope gives critical case, time and n_z; the
+    command's defaults are the full campaign (10 gradients, 3 mass cases,
+    3 c.g. variants, 4 altitudes)."""
+    assert main(["campaign", "--out", str(tmp_path), "--coarse", "--gradients", "9,107", "--altitudes", "0,8000",
+                 "--mass-cases", "mtow,mzfw", "--cgs", "forward,aft", "--n-modes", "4", "--chunk", "32"]) == 0
+    out = capsys.readouterr().out
+    assert "left out" not in out
+    data = flexjax.SweepFile.read(tmp_path / "sweep.h5")
+    p = {k: np.asarray(v) for k, v in data.parameters.items()}
+    points = 2 * 2 * 2 * 2  # mass x c.g. x altitude x speed
+    assert p["kind"].size == points * (2 * 4 + 2) and int(np.sum(p["kind"] == 1)) == 2 * points
+    assert data.valid.all()
+    nz = np.asarray(data.load_factor)[..., 2]  # (C, T)
+    for n_trim in (2.5, -1.0, 0.0):
+        rows = (p["kind"] == 1) & (p["trim_load_factor"] == n_trim)
+        assert rows.any()
+        np.testing.assert_allclose(nz[rows], n_trim, atol=5e-3)
+    gusts = p["kind"] == 0
+    assert nz[gusts].max() > 1.5 and nz[gusts].min() < 0.5  # gusts swing n_z both ways about 1 g
+    env = data.write_envelope()
+    assert env["max"]["value"].shape == (len(data.station_names), 6)
+    assert {"case", "time", "correlated", "load_factor"} <= set(env["max"])
+    with pytest.raises(SystemExit):
+        main(["campaign", "--help"])
+    help_text = capsys.readouterr().out
+    assert "9,15,22,30,40,50,62,76,91,107" in help_text and "mtow,mzfw,oew" in help_text
+    assert "forward,mid,aft" in help_text and "0,4000,8000,12000" in help_text

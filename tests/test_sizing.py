@@ -57,8 +57,11 @@ def test_sizing_converges_to_a_feasible_lighter_wing(sizing, tmp_path):
     assert result.ratio0.max() > 1.0  # the start violates the allowable
     assert result.ratio_max.max() <= 1.0 + 1e-3 and result.ratio.max() <= 1.0 + 1e-6
     assert result.wing_mass_kg < result.wing_mass0_kg
-    # Fully stressed where the strength governs: the inboard half is at its allowable.
-    assert np.all(result.ratio[:5] > 0.99)
+    # Fully stressed where the strength governs: every inboard segment off its
+    # lower thickness bound is at its allowable (one at the bound may be below).
+    free = result.x[:5] > sizing.bounds[0] + 1e-6
+    assert free.sum() >= 3 and np.all(result.ratio[:5][free] > 0.99)
+    assert np.all(result.ratio[:5][~free] <= 1.0 + 1e-6)
     h = result.history
     assert h["x"].shape == (len(h["wing_mass_kg"]), sizing.n_segments)
     with h5py.File(tmp_path / "sizing.h5") as f:

@@ -253,10 +253,10 @@ def main(argv=None) -> int:
         "and figures.",
     )
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--coarse", action="store_true", help="coarse panel mesh (100 panels)")
+    p.add_argument("--coarse", action="store_true", help="coarse panel mesh (96 panels)")
     p.add_argument("--n-modes", type=int, default=20, help="elastic modes (default 20)")
     p.add_argument("--gradients", default="30,60,107", help="gust gradients H [m], comma separated")
-    p.add_argument("--allowable-mpa", type=float, default=150.0, help="allowable bending stress [MPa]")
+    p.add_argument("--allowable-mpa", type=float, default=130.0, help="allowable bending stress [MPa]")
     p.add_argument("--max-iterations", type=int, default=40, help="SLSQP iterations (default 40)")
     p.set_defaults(run=_size_wing)
     args = parser.parse_args(argv)

@@ -100,6 +100,7 @@ def readme_table(model: Model, runs: dict, trims: dict, condition) -> str:
     lines.append(row("peak sideslip", deg(beta["full"]), deg(beta["none"]), "deg", digits=2))
     for label, (i, j) in (("J_xy", (0, 1)), ("J_yz", (1, 2))):
         a, b = (np.abs(np.asarray(r.result.J[:, i, j])).max() for r in (full, none))
+        b = 0.0 if b < 1e-9 * a else b  # J0 of the symmetric aircraft: zero to round-off
         lines.append(f"| peak abs {label} | {a:.4g} | {b:.4g} | kg m^2 | (uncoupled: J0) |")
     engines = model.structure.index_of(list(model.control_setup.engine_grids))
     for grid, k in zip(model.control_setup.engine_grids, np.asarray(engines)):

@@ -561,7 +561,7 @@ def transport_aero_correction(model: Model, mach: float, altitude_m: float = 0.0
 
     Returns the sum of the three (`flexjax.SumOfLoads`), for
     `FlightCondition(extra_loads=...)`. Illustrative numbers, not data of
-    any aircraft (an L/D of about 18 at cruise).
+    any aircraft (an L/D of about 16 at cruise, MTOW).
     """
     from .._forcing import SumOfLoads
     from ..aero._corrections import CoefficientCorrection

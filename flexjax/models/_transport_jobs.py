@@ -62,12 +62,12 @@ def transport_wing_sizing(problem: LoadsProblem, sections: dict, *, allowable_Pa
 
 def transport_wing_sizing_problem(*, aero_mesh: str = "default", n_modes: int = 20, mach: float = 0.6,
                                   altitude_m: float = 0.0, gradients=(30.0, 60.0, 107.0), duration: float = 1.5,
-                                  allowable_Pa: float = 150e6, dt: float = 5e-3, n_out: int = 76) -> WingSizing:
+                                  allowable_Pa: float = 130e6, dt: float = 5e-3, n_out: int = 76) -> WingSizing:
     """The wing sizing example: the generic transport at MTOW, 1 g flexible
     trim at `mach` and `altitude_m`, vertical 1-cos gusts up and down of each
     gradient [m] (CS 25.341(a) design velocity), the drag correction, loads
     by the coupled force summation; the allowable bending stress
-    `allowable_Pa` (150 MPa: about the nominal root stress of this model's
+    `allowable_Pa` (130 MPa: about the nominal root stress of this model's
     box under these gusts, so that the inboard wing is critical and the
     outboard wing has margin to give)."""
     kw = dict(aero_mesh=aero_mesh, n_modes=n_modes)
