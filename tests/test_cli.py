@@ -105,21 +105,34 @@ def test_campaign_cases_at_the_design_speeds():
 @pytest.mark.slow
 def test_campaign_command_flies_every_dimension(capsys, tmp_path):
     """`flexjax campaign` on the coarse mesh with two values of every
-    dimension (mass case, c.g., altitude, V_C/V_D, gradient) in four
-    directions plus the CS 25.337 balanced maneuvers: one sweep file whose
+    dimension but the mass case (c.g., altitude, V_C/V_D, gradient; mass
+    cases mix in `test_gust_sweep_and_envelope_commands`) in four
+    directions plus the CS 25.337 balanced maneuvers and the 25.349 roll and
+    25.351 yaw maneuvers to both sides: one sweep file whose
     parameters name each case, whose balanced maneuvers hold their load
     factor, and whose envelope gives critical case, time and n_z; the
     command's defaults are the full campaign (10 gradients, 3 mass cases,
     3 c.g. variants, 4 altitudes)."""
     assert main(["campaign", "--out", str(tmp_path), "--coarse", "--gradients", "9,107", "--altitudes", "0,8000",
-                 "--mass-cases", "mtow,mzfw", "--cgs", "forward,aft", "--n-modes", "4", "--chunk", "32"]) == 0
+                 "--mass-cases", "mtow", "--cgs", "forward,aft", "--n-modes", "4", "--chunk", "32"]) == 0
     out = capsys.readouterr().out
     assert "left out" not in out
     data = flexjax.SweepFile.read(tmp_path / "sweep.h5")
     p = {k: np.asarray(v) for k, v in data.parameters.items()}
-    points = 2 * 2 * 2 * 2  # mass x c.g. x altitude x speed
-    assert p["kind"].size == points * (2 * 4 + 2) and int(np.sum(p["kind"] == 1)) == 2 * points
+    points = 1 * 2 * 2 * 2  # mass x c.g. x altitude x speed
+    # Per point: 2 gradients x 4 directions, 2 balanced maneuvers, rolls and yaws to either side.
+    assert p["kind"].size == points * (2 * 4 + 2 + 2 + 2)
+    assert [int(np.sum(p["kind"] == k)) for k in range(4)] == [8 * points, 2 * points, 2 * points, 2 * points]
     assert data.valid.all()
+    # The rolls roll both ways from 1.67 g; the yaws yaw both ways.
+    roll = p["kind"] == 2
+    np.testing.assert_allclose(p["trim_load_factor"][roll], 2.5 * 2 / 3)
+    # The symmetric aircraft: a maneuver to port mirrors the one to starboard (aft-body side force).
+    side_force = np.asarray(data.station_loads)[:, :, data.station_index(["fuselage_08"])[0], 1]
+    for kind in (2, 3):
+        starboard, port = (side_force[(p["kind"] == kind) & (p["negative"] == side)] for side in (False, True))
+        assert np.abs(starboard).max() > 1e3
+        np.testing.assert_allclose(port, -starboard, atol=1e-6 * np.abs(starboard).max())
     nz = np.asarray(data.load_factor)[..., 2]  # (C, T)
     for n_trim in (2.5, -1.0, 0.0):
         rows = (p["kind"] == 1) & (p["trim_load_factor"] == n_trim)

@@ -129,10 +129,12 @@ def test_distributed_drag_keeps_the_resultant(variants):
 
 def test_trim_compiles_once(variants):
     """Trims of models of one shape at other Mach numbers, altitudes, load
-    factors and masses reuse one compiled solve."""
+    factors and masses reuse one compiled solve for level flight and one for
+    maneuvers."""
     from flexjax.cases import _trim
 
     flexjax.trim(cruise_condition(variants["mtow", "mid"]))
+    flexjax.trim(cruise_condition(variants["mtow", "mid"], 2.5))
     before = len(_trim._traces)
     for (mass, cg), model in variants.items():
         for mach, altitude, n_z in ((0.5, 0.0, 1.0), (0.7, 6000.0, 2.5)):
@@ -158,3 +160,18 @@ def test_control_setup_trim_surfaces_and_limits_round_trip(variants, tmp_path):
                                              engine_grids=setup.engine_grids))
     tr = flexjax.trim(cruise_condition(plain))
     assert float(tr.stabiliser) == 0.0 and float(tr.pitch) < 0.0
+
+
+def test_padded_schedule_commands_the_same(variants):
+    """`ControlSchedule.padded` only adds breakpoints after the last time:
+    the commands are the same at every time, so maneuvers of different
+    schedule lengths stack into one sweep with gusts (`still_air`)."""
+    tr = flexjax.trim(cruise_condition(variants["mtow", "mid"]))
+    roll = flexjax.cases.roll_maneuver(tr, gust=flexjax.cases.still_air(tr))
+    padded = roll.schedule.padded(12)
+    assert padded.times.shape == (12,)
+    for t in np.linspace(0.0, 12.0, 49):
+        np.testing.assert_allclose(padded(t), roll.schedule(t), rtol=0, atol=1e-15)
+    assert float(roll.gust.velocity) == 0.0
+    with pytest.raises(ValueError, match="padded"):
+        roll.schedule.padded(3)

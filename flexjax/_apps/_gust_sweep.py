@@ -5,6 +5,7 @@ envelope and figures of any sweep file."""
 
 import pathlib
 
+import equinox as eqx
 import numpy as np
 
 from .._batch._file import SweepFile
@@ -22,6 +23,13 @@ CAMPAIGN_GRADIENTS = (9.0, 15.0, 22.0, 30.0, 40.0, 50.0, 62.0, 76.0, 91.0, 107.0
 # Balanced maneuvers of CS 25.337 at each design speed: n_z = 2.5 from V_A
 # to V_D, -1 at V_C, falling linearly to 0 at V_D.
 MANEUVER_LOAD_FACTORS = {"VC": (2.5, -1.0), "VD": (2.5, 0.0), "fixed": (2.5, -1.0)}
+# CS 25.349(a) rolls from 2/3 of the positive maneuvering load factor and
+# 25.351 yaw from 1 g, to either side. The transport has no control laws, so
+# the command sizes are set per speed: full roll command and 10 deg of
+# rudder at V_C, half of each at V_D (25.349(a)(2) asks a third of the V_C
+# roll rate at V_D; a rudder limiter halves the travel).
+ROLL_LOAD_FACTOR = 2.5 * 2 / 3
+LATERAL_COMMANDS_DEG = {"VC": (15.0, 10.0), "VD": (7.5, 5.0), "fixed": (15.0, 10.0)}
 PARAMETERS = ("kind", "gradient_m", "lateral", "negative", "altitude_m", "mass_case", "cg", "speed", "mach",
               "trim_load_factor")
 
@@ -35,7 +43,11 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
     positive and negative 1-cos gusts of every gradient (CS 25.341(a)), and
     with `maneuvers` the balanced maneuvers of CS 25.337 at that speed
     (`MANEUVER_LOAD_FACTORS`: n_z 2.5 and -1 at V_C, 2.5 and 0 at V_D),
-    trimmed with the elevator at the stabiliser's 1 g setting.
+    trimmed with the elevator at the stabiliser's 1 g setting, and the
+    CS 25.349 roll (from n_z 1.67, to starboard and to port) and 25.351 yaw
+    (nose left and right) maneuvers (`LATERAL_COMMANDS_DEG`). All cases
+    carry a gust (still air for the maneuvers) and schedules padded to one
+    length, so that they stack into one sweep.
 
     `speeds=None` flies every altitude at `mach`; `speeds=("VC", "VD")` at
     the design speeds of `flexjax.models.DESIGN_SPEEDS` (V_C/M_C, V_D/M_D
@@ -44,16 +56,18 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
 
     A point the aircraft cannot trim at (`TrimError`) is reported and left
     out. **Returns:** `(cases, parameters, models)`: the parameters of
-    `PARAMETERS` per case (`kind` 0 gust, 1 balanced maneuver; `mass_case`,
+    `PARAMETERS` per case (`kind` 0 gust, 1 balanced maneuver, 2 roll, 3
+    yaw, `negative` the port side for a roll or yaw; `mass_case`,
     `cg`, `speed` indices into the arguments), and the model of every
     (mass case, c.g.) in order.
     """
     from ..aero._gust import flight_profile_alleviation
-    from ..cases import balanced_maneuver
+    from ..cases import balanced_maneuver, roll_maneuver, still_air, yaw_maneuver
     from ..cases._trim import TrimError
     from ..models import DESIGN_SPEEDS, MAX_OPERATING_ALTITUDE_M, WEIGHTS_KG
 
     cases, params, models = [], {k: [] for k in PARAMETERS}, []
+    aics = {}
     w = WEIGHTS_KG
     for im, mass in enumerate(mass_cases):
         for ic, cg in enumerate(cgs):
@@ -66,9 +80,12 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
                     m = mach if speeds is None else float(DESIGN_SPEEDS.mach(speed, altitude))
                     alleviation = 1.0 if speeds is None else f_g * (0.5 if speed == "VD" else 1.0)
                     loads = transport_aero_correction(model, m, altitude)
-                    load_factors = (1.0,) + (MANEUVER_LOAD_FACTORS[speed] if maneuvers else ())
+                    load_factors = (1.0,) + (MANEUVER_LOAD_FACTORS[speed] + (ROLL_LOAD_FACTOR,) if maneuvers else ())
                     for n_z in dict.fromkeys(load_factors):
-                        condition = FlightCondition(model, m, altitude, load_factor=n_z, extra_loads=loads)
+                        # One influence matrix per Mach number, shared by every mass case and load factor.
+                        condition = FlightCondition(model, m, altitude, load_factor=n_z, extra_loads=loads,
+                                                    aic=aics.get(m))
+                        aics.setdefault(m, condition.aero.Q)
                         try:
                             tr = trim(condition)
                         except TrimError as error:
@@ -80,10 +97,23 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
                             f"elevator {np.degrees(float(tr.pitch)):.2f} deg, {U:.1f} m/s")
                         common = dict(altitude_m=altitude, mass_case=im, cg=ic, speed=i_speed, mach=m,
                                       trim_load_factor=n_z)
+                        if n_z == ROLL_LOAD_FACTOR:
+                            aileron = LATERAL_COMMANDS_DEG[speed][0]
+                            for negative in (False, True):
+                                cases.append(roll_maneuver(tr, aileron_deg=-aileron if negative else aileron,
+                                                           gust=still_air(tr), label="roll"))
+                                _append(params, kind=2, gradient_m=0.0, lateral=True, negative=negative, **common)
+                            continue
                         if n_z != 1.0:
                             cases.append(balanced_maneuver(tr, duration=0.2, label="balanced"))
                             _append(params, kind=1, gradient_m=0.0, lateral=False, negative=n_z < 0, **common)
                             continue
+                        if maneuvers:
+                            rudder = LATERAL_COMMANDS_DEG[speed][1]
+                            for negative in (False, True):
+                                cases.append(yaw_maneuver(tr, rudder_deg=-rudder if negative else rudder,
+                                                          gust=still_air(tr), label="yaw"))
+                                _append(params, kind=3, gradient_m=0.0, lateral=True, negative=negative, **common)
                         for H in gradients:
                             for lateral in (False, True):
                                 for negative in (False, True):
@@ -92,6 +122,9 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
                                                                 duration=(10.0 + 2 * 107.0 + 60.0) / U + 1.0))
                                     _append(params, kind=0, gradient_m=H, lateral=lateral, negative=negative,
                                             **common)
+    if cases:
+        n_times = max(c.schedule.times.shape[0] for c in cases)
+        cases = [eqx.tree_at(lambda c: c.schedule, c, c.schedule.padded(n_times)) for c in cases]
     return cases, params, models
 
 
@@ -117,8 +150,9 @@ def run_gust_sweep(out_dir, *, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.
         raise ValueError("the campaign has no case: no point of it could be trimmed (see the messages above)")
     if not path.exists():
         save_model(models[0], path)
-    n_gust = int(np.sum(np.asarray(params["kind"]) == 0))
-    say(f"{len(cases)} cases ({n_gust} gusts, {len(cases) - n_gust} balanced maneuvers), chunks of {chunk_size}")
+    kinds = np.bincount(np.asarray(params["kind"], dtype=int), minlength=4)
+    say(f"{len(cases)} cases ({kinds[0]} gusts, {kinds[1]} balanced maneuvers, {kinds[2]} rolls, {kinds[3]} yaws), "
+        f"chunks of {chunk_size}")
     result = sweep(cases, path, parameters=params, chunk_size=chunk_size, n_out=121, dt=dt)
     say(f"swept in {result['seconds']:.1f} s; failed cases: {result['failed']}")
     figures = write_envelope(path, out, stations=RIGHT_WING_STATIONS, say=say)

@@ -62,23 +62,38 @@ def stack_cases(cases: Sequence):
     matrices) stay unbatched. **Returns:** `(leaves, treedef, axes)`, with
     `axes[i]` 0 for a stacked leaf and `None` for a shared one.
     """
-    # Labels are static: the cases' own labels would split the structure.
+    columns, treedef, axes = stack_by_reference(cases)
+    leaves = [c if a is None else jnp.asarray(c[0][c[1]]) for c, a in zip(columns, axes)]
+    return leaves, treedef, axes
+
+
+def stack_by_reference(cases: Sequence):
+    """`stack_cases` without the copies: a leaf that differs between cases
+    is kept once per distinct array object, `(unique (U, ...), index (C,))`,
+    and gathered per chunk. Cases of one trim share their condition's
+    matrices (e.g. the aerodynamic influence matrix, P x P), so a campaign
+    of thousands of cases over tens of conditions holds tens of copies, not
+    thousands. **Returns:** `(columns, treedef, axes)`: `columns[i]` the
+    shared leaf where `axes[i]` is `None`, else `(unique, index)`."""
     cases = [tuple(unlabelled(x) for x in c) if isinstance(c, tuple) else unlabelled(c) for c in cases]
     flat = [jax.tree_util.tree_flatten(c) for c in cases]
     leaves0, tree0 = flat[0]
     for i, (_, tree) in enumerate(flat[1:], 1):
         if tree != tree0:
             raise ValueError(f"sweep: case {i} has a different structure from case 0 (kind, load model or static fields)")
-    leaves, axes = [], []
+    columns, axes = [], []
     for j, x0 in enumerate(leaves0):
         column = [leaves[j] for leaves, _ in flat]
         if all(x is x0 for x in column):
-            leaves.append(x0)
+            columns.append(x0)
             axes.append(None)
-        else:
-            leaves.append(jnp.stack([jnp.asarray(x) for x in column]))
-            axes.append(0)
-    return leaves, tree0, tuple(axes)
+            continue
+        unique = {id(x): x for x in column}  # in first-seen order
+        position = {k: i for i, k in enumerate(unique)}
+        index = np.array([position[id(x)] for x in column])
+        columns.append((np.stack([np.asarray(x) for x in unique.values()]), index))
+        axes.append(0)
+    return columns, tree0, tuple(axes)
 
 
 @eqx.filter_jit
@@ -172,7 +187,7 @@ def sweep(
     # system's copy is dropped so that it is not stacked twice.
     without = {id(s): eqx.tree_at(lambda s: s.stations, s, None) if s.stations is not None else s for s in systems}
     systems = [without[id(s)] for s in systems]  # once per distinct system, not per case
-    leaves, treedef, axes = stack_cases([(sy, st, lean(c)) for sy, st, c in zip(systems, station_list, cases)])
+    leaves, treedef, axes = stack_by_reference([(sy, st, lean(c)) for sy, st, c in zip(systems, station_list, cases)])
     n_stations = stations.n_stations
     sig = _signature(n, chunk, n_out, stations, coupling)
     solver = diffrax.Tsit5()
@@ -181,7 +196,7 @@ def sweep(
     by_case, replicated = NamedSharding(mesh, PartitionSpec("case")), NamedSharding(mesh, PartitionSpec())
     writer = jax.process_index() == 0
     # Shared leaves (aerodynamic matrices, one system for all cases) go to every device once.
-    leaves = [_global(x, replicated) if a is None else np.asarray(x) for x, a in zip(leaves, axes)]
+    leaves = [_global(x, replicated) if a is None else x for x, a in zip(leaves, axes)]
 
     status = np.zeros(n, np.int8)
     other = False
@@ -225,7 +240,7 @@ def sweep(
     try:
         for start in starts:
             idx = np.minimum(np.arange(start, start + chunk), n - 1)  # pad the last chunk
-            part = [x if a is None else _global(x[idx], by_case) for x, a in zip(leaves, axes)]
+            part = [x if a is None else _global(x[0][x[1][idx]], by_case) for x, a in zip(leaves, axes)]
             ts, S, nz, ok = _run_chunk(part, treedef, axes, chunk, coupling, n_out, solver, controller, dt0,
                                        max_steps)
             ts, S, nz, ok = _to_host((ts, S, nz, ok))

@@ -70,6 +70,7 @@ class _Template(eqx.Module):
     treedef: object = eqx.field(static=True)
     axes: tuple = eqx.field(static=True)
     n_cases: int = eqx.field(static=True)
+    level: bool = eqx.field(static=True, default=False)  # n_z = 1: the trim needs one solve
 
 
 class LoadsProblem(eqx.Module):
@@ -138,7 +139,7 @@ class LoadsProblem(eqx.Module):
                 if c.rfa is not flown[0].rfa:
                     raise ValueError(f"FlightCondition {k}, case {i}: all cases of a condition must share one RFA")
             leaves, treedef, axes = stack_cases([(cond.eom, stations, lean(c)) for c in flown])
-            templates.append(_Template(cond, leaves, treedef, axes, len(flown)))
+            templates.append(_Template(cond, leaves, treedef, axes, len(flown), float(cond.load_factor) == 1.0))
             names += [f"{k}/{c.name}" for c in flown]
             durations += [float(c.t_end) for c in flown]
         self.model, self.templates = model, tuple(templates)
@@ -184,7 +185,7 @@ def _station_loads(problem: LoadsProblem, parameters: Parameters, forward_mode: 
     out = []
     for tpl in problem.templates:
         condition = tpl.condition.with_model(model)
-        tr, _ = trim_solution(condition, coupling=problem.coupling)
+        tr, _ = trim_solution(condition, coupling=problem.coupling, level=tpl.level)
         case = _design_case(tpl, tr)
         new, treedef = jax.tree_util.tree_flatten((condition.eom, problem.stations, case))
         if treedef != tpl.treedef:

@@ -11,6 +11,7 @@ from ._maneuvers import (
     checked_pitch_maneuver as checked_pitch_maneuver,
     gust_encounter as gust_encounter,
     roll_maneuver as roll_maneuver,
+    still_air as still_air,
     yaw_maneuver as yaw_maneuver,
 )
 from ._speeds import DesignSpeeds as DesignSpeeds

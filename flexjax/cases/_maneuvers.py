@@ -49,6 +49,17 @@ class ControlSchedule(eqx.Module):
     def __call__(self, t) -> Float[Array, " C"]:
         return jax.vmap(lambda v: jnp.interp(t, self.times, v), in_axes=1)(self.values)
 
+    def padded(self, n_times: int) -> "ControlSchedule":
+        """The same commands on `n_times` breakpoints (the last value held at
+        1 s intervals after the last time), so that schedules of several
+        maneuvers stack into one sweep."""
+        extra = n_times - self.times.shape[0]
+        if extra < 0:
+            raise ValueError(f"ControlSchedule.padded({n_times}): the schedule has {self.times.shape[0]} times")
+        times = jnp.concatenate([self.times, self.times[-1] + jnp.arange(1.0, extra + 1.0)])
+        values = jnp.concatenate([self.values, jnp.repeat(self.values[-1:], extra, axis=0)])
+        return ControlSchedule(times, values)
+
 
 class Maneuver(AbstractCase):
     """A flight from `trim` with scheduled controls (see module docs), on
@@ -189,9 +200,15 @@ def balanced_maneuver(trim: Trim, *, duration: float = 0.2, label: str = "balanc
     loads are the trim's. It carries a gust of zero velocity, so that it
     has the structure of a `gust_encounter` and stacks with gust cases in one
     sweep (a loads campaign envelopes both)."""
+    n_controls = len(trim.condition.aero.control_names)
+    schedule = ControlSchedule(np.array([0.0, 1.0]), np.zeros((2, n_controls)))
+    return Maneuver(trim, schedule, duration, gust=still_air(trim), label=label, **kwargs)
+
+
+def still_air(trim: Trim) -> OneMinusCosineGust:
+    """A gust of zero velocity: what a maneuver carries (`gust=still_air(trim)`)
+    to have the structure of a gust encounter and stack with gusts in one
+    sweep."""
     condition = trim.condition
     x_front = float(jnp.max(condition.aero.control_point[:, 0])) + 10.0
-    gust = OneMinusCosineGust(107.0, 0.0, (0.0, 0.0, -1.0), x_front, float(condition.airspeed))
-    n_controls = len(condition.aero.control_names)
-    schedule = ControlSchedule(np.array([0.0, 1.0]), np.zeros((2, n_controls)))
-    return Maneuver(trim, schedule, duration, gust=gust, label=label, **kwargs)
+    return OneMinusCosineGust(107.0, 0.0, (0.0, 0.0, -1.0), x_front, float(condition.airspeed))

@@ -102,7 +102,7 @@ def trim(
     checks (its derivatives come from the implicit function theorem).
     """
     check_trimmable(condition)
-    tr, result = _compiled_trim(condition, coupling, flexible)
+    tr, result = _compiled_trim(condition, coupling, flexible, float(condition.load_factor) == 1.0)
     tr = dataclasses.replace(tr, condition=condition)  # the caller's own condition, not a copy
     weight = float(condition.eom.tensors.mass) * STANDARD_GRAVITY
     res, alpha, thrust = (float(x) for x in (tr.residual, tr.alpha, tr.thrust_N))
@@ -129,8 +129,8 @@ def trim(
     return tr
 
 
-def trim_solution(condition: FlightCondition, *, coupling: str = "full",
-                  flexible: bool = True) -> tuple[Trim, optx.RESULTS]:
+def trim_solution(condition: FlightCondition, *, coupling: str = "full", flexible: bool = True,
+                  level: bool = False) -> tuple[Trim, optx.RESULTS]:
     """The trim solve of `trim` as a traceable function: no Python control
     flow on values, no checks; everything that depends on mass and stiffness
     comes from the condition, so derivatives with respect to the model flow
@@ -140,7 +140,9 @@ def trim_solution(condition: FlightCondition, *, coupling: str = "full",
     aircraft is trimmed as it is flown: the stabiliser at its 1 g setting
     at this Mach number and altitude, and the pitch surfaces (elevator)
     balance the rest of a maneuver (CS 25.331(b) balanced maneuvers); at
-    n_z = 1 the elevator is zero.
+    n_z = 1 the elevator is zero. `level=True` says that the condition's
+    load factor is 1 (known before tracing): the stabiliser solve is then the
+    whole trim, and the elevator solve, which would return zero, is skipped.
 
     **Returns:** `(Trim, result)`, `result` optimistix's success flag.
     """
@@ -149,23 +151,28 @@ def trim_solution(condition: FlightCondition, *, coupling: str = "full",
     if condition.elevator_gains is None:
         return _solve(condition, condition.pitch_gains, None, x0, coupling, flexible)
     one_g = eqx.tree_at(lambda c: c.load_factor, condition, jnp.ones_like(condition.load_factor))
-    level, level_result = _solve(one_g, condition.pitch_gains, None, x0, coupling, flexible)
-    x1 = jnp.concatenate([jnp.stack([level.alpha, jnp.zeros_like(level.alpha), level.thrust_N / _thrust_ref(condition)]),
-                          level.state.eta if flexible else jnp.zeros(0)])
-    tr, result = _solve(condition, condition.elevator_gains, level.controls, x1, coupling, flexible)
-    result = optx.RESULTS.where(level_result == optx.RESULTS.successful, result, level_result)
-    return eqx.tree_at(lambda t: t.stabiliser, tr, level.pitch), result
+    on_stabiliser, first = _solve(one_g, condition.pitch_gains, None, x0, coupling, flexible)
+    if level:
+        return eqx.tree_at(lambda t: (t.pitch, t.stabiliser), on_stabiliser,
+                           (jnp.zeros_like(on_stabiliser.pitch), on_stabiliser.pitch)), first
+    x1 = jnp.concatenate([jnp.stack([on_stabiliser.alpha, jnp.zeros_like(on_stabiliser.alpha),
+                                     on_stabiliser.thrust_N / _thrust_ref(condition)]),
+                          on_stabiliser.state.eta if flexible else jnp.zeros(0)])
+    tr, result = _solve(condition, condition.elevator_gains, on_stabiliser.controls, x1, coupling, flexible)
+    result = optx.RESULTS.where(first == optx.RESULTS.successful, result, first)
+    return eqx.tree_at(lambda t: t.stabiliser, tr, on_stabiliser.pitch), result
 
 
 _traces: list = []  # one entry per compilation of `_compiled_trim` (tests count them)
 
 
 @eqx.filter_jit
-def _compiled_trim(condition, coupling, flexible):
-    # Compiled once per model shape (grids, modes, panels, controls): trims
-    # at other speeds, altitudes, load factors or masses reuse it.
-    _traces.append((coupling, flexible))
-    return trim_solution(condition, coupling=coupling, flexible=flexible)
+def _compiled_trim(condition, coupling, flexible, level):
+    # Compiled once per model shape (grids, modes, panels, controls) for
+    # level flight and once for maneuvers: trims at other speeds, altitudes,
+    # load factors or masses reuse them.
+    _traces.append((coupling, flexible, level))
+    return trim_solution(condition, coupling=coupling, flexible=flexible, level=level)
 
 
 def _thrust_ref(condition):
