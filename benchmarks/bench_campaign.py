@@ -79,7 +79,12 @@ def campaign(mesh: str) -> dict:
     from flexjax._apps._gust_sweep import CAMPAIGN_GRADIENTS, campaign_cases
 
     left_out = []
-    say = lambda text: left_out.append(text) if text.startswith("left out") else None
+
+    def say(text):  # trims as they go, on one line each; points left out kept for the record
+        print(text, flush=True)
+        if text.startswith("left out"):
+            left_out.append(text)
+
     t0 = time.perf_counter()
     cases, params, _ = campaign_cases(gradients=CAMPAIGN_GRADIENTS, altitudes=(0.0, 4000.0, 8000.0, 12000.0),
                                       mass_cases=("mtow", "mzfw", "oew"), speeds=("VC", "VD"),
@@ -88,8 +93,9 @@ def campaign(mesh: str) -> dict:
     setup = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
+        print(f"set-up {setup:.0f} s; sweeping {len(cases)} cases", flush=True)
         out = flexjax.sweep(cases, pathlib.Path(d) / "campaign.h5", parameters=params, chunk_size=64, n_out=121,
-                            dt=5e-3, progress=False)
+                            dt=5e-3, progress=True)
         seconds = time.perf_counter() - t0
         env = flexjax.SweepFile.read(pathlib.Path(d) / "campaign.h5").envelope()
     kind = np.asarray(params["kind"])
