@@ -71,10 +71,11 @@ def longitudinal_stability(model: Model, mach: float = 0.0, surfaces=None, *, ex
     mac, x_le = mean_aerodynamic_chord(model, surfaces)
     s = AeroSystem.from_model(model, mach)
     w_alpha = -np.asarray(s.normal)[:, 2]  # normalwash per unit angle of attack
-    q = 0.5 * float(isa(altitude_m).density) * (max(float(mach), 0.1) * float(isa(altitude_m).speed_of_sound)) ** 2
-    dF = q * np.asarray(s.GQ)[:6] @ w_alpha
+    air = isa(altitude_m)
+    airspeed = max(float(mach), 0.1) * float(air.speed_of_sound)  # the ratio below needs a non-zero q
+    dF = 0.5 * float(air.density) * airspeed**2 * np.asarray(s.GQ)[:6] @ w_alpha
     if extra_loads is not None:
-        dF = dF + _alpha_derivative(model, extra_loads, np.sqrt(2 * q / float(isa(altitude_m).density)))
+        dF = dF + _alpha_derivative(model, extra_loads, airspeed)
     x_np = -dF[4] / dF[2]
     x_cg = float(model.structure.center_of_gravity[0])
     percent = lambda x: 100.0 * (x_le - x) / mac

@@ -223,10 +223,12 @@ def _generic_transport(
     shape = (0.6 + 0.4 * np.sin(np.pi * np.clip(-fus_x / length, 0.05, 0.95))) * (
         1 - _FUSELAGE_TILT * (-fus_x - length / 2) / (length / 2))
     structure_mass = 62_000.0 * trib * shape / np.sum(trib * shape)
-    cabin = (-fus_x >= 7) & (-fus_x <= 54)
+    cabin_m = (7.0, 54.0)  # from the nose
+    cabin = (-fus_x >= cabin_m[0]) & (-fus_x <= cabin_m[1])
     # Cabin loading: uniform, or tilted towards the front or the back (the
     # forward and aft c.g. variants of a mass case).
-    tilt = {"mid": 0.0, "forward": 1.0, "aft": -1.0}[cg] * _PAYLOAD_TILT * (-fus_x - 30.5) / -23.5
+    tilt = {"mid": 0.0, "forward": 1.0, "aft": -1.0}[cg] * _PAYLOAD_TILT * (-fus_x - np.mean(cabin_m)) / (
+        -0.5 * (cabin_m[1] - cabin_m[0]))
     payload = payload_mass_kg * trib * cabin * (1 + tilt) / np.sum(trib * cabin * (1 + tilt))
     for k, node in enumerate(fus):
         L = trib[k]
