@@ -43,7 +43,7 @@ def main():
     eom = flexjax.EOMSystem.from_model(model)
     n = model.n_modes
     y0 = flexjax.State(jnp.zeros(3), jnp.array([1.0, 0, 0, 0]), jnp.array([U, 0, 2.0]), jnp.zeros(3),
-                       jnp.ones(n), jnp.zeros(n), aero=jnp.zeros(rfa.A.shape[:2]))
+                       jnp.ones(n), jnp.zeros(n), aero=jnp.zeros(rfa.state_shape))
     variants = {
         "structure_only": flexjax.NoLoads(),
         "quasi_steady": aero.QuasiSteadyAerodynamics(system, 0.0, gust=gust),
@@ -67,7 +67,7 @@ def main():
           f"{float(np.max(rfa.error)):.4f})")
     write_result(args.out, "bench_aero", {
         "model": {"n_panels": model.aero.panels.n_panels, "n_modes": n, "n_poles": rfa.n_poles,
-                  "n_lag_states": int(np.prod(rfa.A.shape[:2]))},
+                  "n_lag_states": int(np.prod(rfa.state_shape))},
         "vector_field_s": times,
         "aero_share_unsteady": 1 - times["structure_only"] / times["unsteady_rfa"],
         "gust_3s_unsteady_s": sim_s, "gust_compile_s": first - sim_s,

@@ -15,14 +15,28 @@ MACH, U = 0.5, 170.0
 
 
 @pytest.fixture(scope="module")
-def unsteady(coarse):
+def dlm(coarse):
+    """DLM matrices of the coarse transport at the default reduced frequencies."""
+    k_fit = aero.default_reduced_frequencies(1.2, 14)
+    return k_fit, aero.dlm_aic(coarse.aero.panels, MACH,
+                               k_fit / (0.5 * coarse.aero.chord_m))
+
+
+@pytest.fixture(scope="module")
+def unsteady(coarse, dlm):
     model = coarse
     system = aero.AeroSystem.from_model(model, MACH)
-    k_fit = aero.default_reduced_frequencies(1.2, 14)
-    b = 0.5 * model.aero.chord_m
-    Q_k = aero.dlm_aic(model.aero.panels, MACH, k_fit / b)
+    k_fit, Q_k = dlm
     rfa = aero.fit_model_rfa(model, system, k_reduced=k_fit, n_poles=16, Q_k=Q_k)
     return model, system, rfa
+
+
+@pytest.fixture(scope="module")
+def input_states(unsteady, dlm):
+    """The default nodal RFA: grid rows, 8 poles, lag states per input direction."""
+    model, system, _ = unsteady
+    k_fit, Q_k = dlm
+    return aero.fit_model_rfa(model, system, k_reduced=k_fit, Q_k=Q_k, nodal=True)
 
 
 def test_rfa_error_small_and_exact_at_zero(unsteady):
@@ -33,12 +47,16 @@ def test_rfa_error_small_and_exact_at_zero(unsteady):
     assert rfa.A.shape == (16, 6 + model.n_modes, model.aero.panels.n_panels)  # lags per coordinate
 
 
+@pytest.mark.parametrize("form", ["generalised rows", "input states"])
 @pytest.mark.parametrize("k_reduced", [0.07, 0.3, 0.8])
-def test_harmonic_motion_time_domain_matches_dlm(unsteady, k_reduced):
+def test_harmonic_motion_time_domain_matches_dlm(unsteady, input_states, k_reduced, form):
     """Prescribed harmonic elastic motion eta = Re(eta_hat e^{i w t}); the
     time-domain forces (RFA lag states integrated by diffrax) in periodic
-    steady state against q G Q_jj(ik) w_hat from the DLM at that k."""
+    steady state against q G Q_jj(ik) w_hat from the DLM at that k, for
+    the generalised-row RFA (16 poles) and the default nodal RFA with input
+    states (8 poles; k = 0.07 and 0.8 lie between fitted frequencies)."""
     model, system, rfa = unsteady
+    rfa = rfa if form == "generalised rows" else input_states
     n = model.n_modes
     b = 0.5 * model.aero.chord_m
     omega = k_reduced * U / b
@@ -91,7 +109,7 @@ def test_quasi_steady_limit_equals_vlm(unsteady):
     model, system, rfa = unsteady
     n = model.n_modes
     y = flexjax.State(jnp.zeros(3), jnp.array([1.0, 0, 0, 0]), jnp.array([U, 0.0, 8.0]), jnp.zeros(3),
-                      jnp.zeros(n).at[0].set(3.0), jnp.zeros(n), aero=jnp.zeros(rfa.A.shape[:2]))
+                      jnp.zeros(n).at[0].set(3.0), jnp.zeros(n), aero=jnp.zeros(rfa.state_shape))
     qs = aero.QuasiSteadyAerodynamics(system, 0.0)(0.0, y, None)
     us = aero.UnsteadyAerodynamics(system, rfa, 0.0)(0.0, y, None)
     assert_close(us.force, qs.force, 1e-9)
@@ -123,7 +141,7 @@ def test_default_aircraft_flies_through_a_vertical_gust(unsteady):
 
     dn_unsteady, r = peak(aero.UnsteadyAerodynamics(system, rfa, 0.0, gust=gust))
     dn_quasi, _ = peak(aero.QuasiSteadyAerodynamics(system, 0.0, gust=gust))
-    assert r.states.aero.shape == (201,) + rfa.A.shape[:2]
+    assert r.states.aero.shape == (201,) + rfa.state_shape
     assert float(jnp.abs(r.states.aero[0]).max()) == 0.0
     # Pratt: dn = K_g rho U_ds U a / (2 W/S), K_g = 0.88 mu / (5.3 + mu),
     # mu = 2 (W/S) / (rho c a g), with the aircraft's own lift slope a.
@@ -137,6 +155,35 @@ def test_default_aircraft_flies_through_a_vertical_gust(unsteady):
     assert float(jnp.abs(r.eta[:, 0]).max()) > 1.0
 
 
+def test_input_state_rfa_fit(unsteady, input_states):
+    """The default nodal RFA: exact at k = 0 on every panel pattern, below
+    3 % of the grid-load matrix (on the input directions) over k = 0-1.2,
+    lag states per pole and input direction, independent of grids and panels
+    (6 + 3n + 2C + gust patterns), and the generalised matrices are the
+    grid rows projected."""
+    model, system, rfa = unsteady
+    nodal = input_states
+    assert nodal.error[0] < 1e-12
+    assert float(np.max(nodal.error)) < 0.03, nodal.error
+    T = aero.nodal_pressure_matrix(model)
+    assert_close(nodal.A0, T @ system.Q, 1e-10)
+    assert_close(nodal.projection @ nodal.A0, rfa.A0, 1e-10)
+    m = nodal.basis.shape[1]
+    n, C = model.n_modes, len(system.control_names)
+    assert m > 6 + 3 * n + 2 * C and nodal.state_shape == (8, m)
+    assert_close(nodal.basis.T @ nodal.basis, np.eye(m), 1e-12)
+    G0, G1, G_lag = nodal.generalised
+    assert_close(G_lag, jnp.einsum("kr,lrm->lkm", nodal.projection, nodal.A), 1e-12)
+    assert_close(G1, nodal.projection @ nodal.A1 @ nodal.basis.T, 1e-12)
+    # The gust patterns: a vertical gust's delayed normalwash at the highest
+    # fitted frequency lies in the span of the input directions.
+    k = 1.2 / (0.5 * model.aero.chord_m)
+    x = np.asarray(system.control_point[:, 0])
+    g = np.asarray(system.normal[:, 2]) * np.exp(-1j * k * x)
+    B = np.asarray(nodal.basis)
+    assert np.linalg.norm(g - B @ (B.T @ g)) < 1e-5 * np.linalg.norm(g)
+
+
 def test_nodal_rfa_gives_consistent_unsteady_loads(unsteady):
     """A nodal RFA (lag states per grid DOF): its generalised matrices are the
     projections of the generalised fit, and force summation with unsteady
@@ -145,7 +192,7 @@ def test_nodal_rfa_gives_consistent_unsteady_loads(unsteady):
     k_fit = np.asarray(rfa.k_reduced)
     b = 0.5 * model.aero.chord_m
     Q_k = aero.dlm_aic(model.aero.panels, MACH, k_fit / b)
-    nodal = aero.fit_model_rfa(model, system, k_reduced=k_fit, n_poles=16, Q_k=Q_k, nodal=True)
+    nodal = aero.fit_model_rfa(model, system, k_reduced=k_fit, n_poles=16, Q_k=Q_k, nodal=True, states="rows")
     assert nodal.A.shape == (16, 6 * model.n_grids, model.aero.panels.n_panels)
     for a, g in ((nodal.A0, rfa.A0), (nodal.A1, rfa.A1), (nodal.A[3], rfa.A[3])):
         assert_close(nodal.projection @ a, g, 1e-10)
@@ -168,3 +215,25 @@ def test_nodal_rfa_gives_consistent_unsteady_loads(unsteady):
     assert_close(r.eta, r_gen.eta, 1e-8)
     with pytest.raises(NotImplementedError, match="nodal=True"):
         aero.UnsteadyAerodynamics(system, rfa, 0.0).nodal(0.0, r.states, eom, (r.V_dot[0], r.Omega_dot[0], r.eta_ddot[0]))
+
+
+def test_input_states_agree_with_row_state_roger(coarse_trim, dlm):
+    """A trimmed 1-cos gust with the default nodal RFA (8 poles, input
+    states) against the nodal Roger RFA with 16 poles and row states (about
+    40x the states): peak wing-root shear and bending within 1 %, and the
+    loads identities to 1e-8 with unsteady aerodynamics."""
+    trim = coarse_trim
+    model, system = trim.condition.model, trim.condition.aero
+    k_fit, Q_k = dlm
+    fast = aero.fit_model_rfa(model, system, k_reduced=k_fit, Q_k=Q_k, nodal=True)
+    roger = aero.fit_model_rfa(model, system, k_reduced=k_fit, Q_k=Q_k, nodal=True, n_poles=16, states="rows")
+    assert np.prod(roger.state_shape) > 3 * np.prod(fast.state_shape)
+    peaks = []
+    for rfa in (fast, roger):
+        run = flexjax.run_case(flexjax.cases.gust_encounter(trim, gradient_m=40.0, rfa=rfa, duration=1.0),
+                               n_out=101, dt=2e-3)
+        assert float(run.residual_elastic.max()) < 1e-8 and float(run.residual_rigid.max()) < 1e-8
+        root = np.asarray(run.station("wing_right_00"))
+        peaks.append(np.abs(root - root[0]).max(axis=0))  # the gust increment, per component
+    fz_mx = [2, 3]
+    np.testing.assert_allclose(peaks[0][fz_mx], peaks[1][fz_mx], rtol=0.01)

@@ -210,18 +210,21 @@ class UnsteadyAerodynamics(AbstractLoads):
     """Unsteady panel aerodynamics in the time domain through a Roger rational
     function approximation (see `flexjax.aero.fit_rfa`):
 
-        F / q = A0 w + A1 (b/U) w_dot + sum_l x_l,   x_l_dot = -(U/b) beta_l x_l + A_l w_dot
+        F / q = A0 w + A1 (b/U) w_dot + lags,
 
     with `w_dot` analytic: its acceleration part `A1 (b/U) W a` is returned as
     added mass (moved to the left-hand side of the equations of motion), the
-    lag states live in `State.aero` with shape `(L, rows)`. Control rates are
-    the time derivative of `controls(t, state)` at fixed state.
+    lag states live in `State.aero` with shape `rfa.state_shape`: per row
+    (`x_l_dot = -(U/b) beta_l x_l + A_l w_dot`, lags `sum_l x_l`) or per input
+    direction (`y_l_dot = -(U/b) beta_l y_l + B' w_dot`, lags `sum_l A_l y_l`).
+    Control rates are the time derivative of `controls(t, state)` at fixed
+    state.
 
     The RFA rows are either the generalised coordinates (`fit_model_rfa`, 6+n
-    rows: fastest) or the grid DOFs (`fit_model_rfa(..., nodal=True)`, 6N
-    rows): then `nodal` gives the unsteady grid loads for force summation and
-    the generalised forces are their projection `Phi' F`, so the loads
-    identities hold exactly.
+    rows) or the grid DOFs (`fit_model_rfa(..., nodal=True)`, 6N rows): then
+    `nodal` gives the unsteady grid loads for force summation and the
+    generalised forces are their projection `Phi' F` (precomputed in
+    `rfa.generalised`), so the loads identities hold exactly.
 
     **Arguments:** as `QuasiSteadyAerodynamics`, plus `rfa` fitted for the
     same model and Mach number.
@@ -237,6 +240,11 @@ class UnsteadyAerodynamics(AbstractLoads):
         rows, k = rfa.A0.shape[0], system.G.shape[0]
         if (rfa.projection is None and rows != k) or (rfa.projection is not None and rfa.projection.shape[0] != k):
             raise ValueError(f"UnsteadyAerodynamics: the RFA's {rows} rows do not fit this model ({k} coordinates)")
+        if rfa.A0.shape[1] != system.Q.shape[0]:
+            raise ValueError(f"UnsteadyAerodynamics: the RFA has {rfa.A0.shape[1]} panel columns, the model "
+                             f"{system.Q.shape[0]} panels")
+        if rfa.generalised is None:
+            rfa = rfa.with_projection(rfa.projection)
         self.system, self.rfa = system, rfa
         self.density = isa(altitude_m).density
         self.controls, self.gust = controls, gust
@@ -246,7 +254,7 @@ class UnsteadyAerodynamics(AbstractLoads):
         return self.rfa.projection
 
     def initial_state(self, eom_system):
-        return jnp.zeros(self.rfa.A.shape[:2])
+        return jnp.zeros(self.rfa.state_shape)
 
     def _inputs(self, t, state):
         C = self.system.control_rotation.shape[0]
@@ -262,22 +270,25 @@ class UnsteadyAerodynamics(AbstractLoads):
         return self.system.normalwash_rate(
             state.V, state.Omega, state.eta, state.eta_dot, deflection, wind, deflection_rate, wind_rate)
 
-    def _rows(self, t, state):
-        """Row forces without the acceleration part, and its matrix."""
+    def _lag_input(self, w_dot):
+        """What drives the lag states: `w_dot` (row states) or `B' w_dot`."""
+        return w_dot if self.rfa.basis is None else self.rfa.basis.T @ w_dot
+
+    def __call__(self, t, state, eom_system) -> GeneralizedLoads:
         w, W, rest = self._inputs(t, state)
         U = jnp.linalg.norm(state.V)
         q = 0.5 * self.density * U**2
         b_U = self.rfa.semichord_m / U
-        f = q * (self.rfa.A0 @ w + b_U * (self.rfa.A1 @ rest) + jnp.sum(state.aero, axis=0))
-        return f, q * b_U * (self.rfa.A1 @ W), q, w
-
-    def __call__(self, t, state, eom_system) -> GeneralizedLoads:
-        f, f_per_acc, q, w = self._rows(t, state)
-        if self.projection is not None:
-            f, f_per_acc = self.projection @ f, self.projection @ f_per_acc
+        G0, G1, G_lag = self.rfa.generalised
+        if G_lag is None:  # row states: the lag forces are the states' sum
+            lags = jnp.sum(state.aero, axis=0)
+            lags = lags if self.projection is None else self.projection @ lags
+        else:
+            lags = jnp.einsum("lkm,lm->k", G_lag, state.aero)
+        f = q * (G0 @ w + b_U * (G1 @ rest) + lags)
         # The lift tilt (second order) from the quasi-steady pressures.
         f = f + self.system.lift_tilt(q, self.system.Q @ w, state.V)
-        return GeneralizedLoads(f[:3], f[3:6], f[6:], added_mass=-f_per_acc)
+        return GeneralizedLoads(f[:3], f[3:6], f[6:], added_mass=-q * b_U * (G1 @ W))
 
     def nodal(self, t, state, eom_system, accelerations=None):
         """Unsteady grid loads (N, 6) (nodal RFA only), including the part
@@ -290,8 +301,16 @@ class UnsteadyAerodynamics(AbstractLoads):
             )
         if accelerations is None:
             raise ValueError("UnsteadyAerodynamics.nodal needs the accelerations (V_dot, Omega_dot, eta_ddot)")
-        f, f_per_acc, q, w = self._rows(t, state)
-        f = f + f_per_acc @ jnp.concatenate(accelerations)
+        w, W, rest = self._inputs(t, state)
+        w_dot = rest + W @ jnp.concatenate(accelerations)
+        U = jnp.linalg.norm(state.V)
+        q = 0.5 * self.density * U**2
+        r = self.rfa
+        if r.basis is None:
+            lags = jnp.sum(state.aero, axis=0)
+        else:
+            lags = jnp.einsum("lrm,lm->r", r.A, state.aero)
+        f = q * (r.A0 @ w + (r.semichord_m / U) * (r.A1 @ self._lag_input(w_dot)) + lags)
         s = self.system
         tilt = s.panel_forces(q, s.Q @ w, state.V) - (q * s.area * (s.Q @ w))[:, None] * s.normal
         n_grids = eom_system.shapes.shape[0]
@@ -300,10 +319,12 @@ class UnsteadyAerodynamics(AbstractLoads):
 
     def state_rate(self, t, state, eom_system, accelerations):
         w, W, rest = self._inputs(t, state)
-        w_dot = rest + W @ jnp.concatenate(accelerations)
+        u_dot = self._lag_input(rest + W @ jnp.concatenate(accelerations))
         U = jnp.linalg.norm(state.V)
         decay = (U / self.rfa.semichord_m) * self.rfa.poles[:, None] * state.aero
-        return -decay + jnp.einsum("lkp,p->lk", self.rfa.A, w_dot)
+        if self.rfa.basis is None:
+            return -decay + jnp.einsum("lkp,p->lk", self.rfa.A, u_dot)
+        return -decay + u_dot[None, :]
 
 
 class Thrust(AbstractStatelessLoads):

@@ -1,8 +1,8 @@
 """The rational function approximation of one model's aerodynamics:
 generalised rows (`G Q_jj(k)`) or grid rows (`T_g Q_jj(k)`, a nodal RFA for
-force summation with unsteady aerodynamics; theory §8)."""
+force summation with unsteady aerodynamics; theory §8), with lag states per
+row or per input direction (`input_basis`)."""
 
-import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
@@ -10,7 +10,10 @@ from .._model._model import Model
 from .._model._structure import rigid_body_modes
 from ._aic import dlm_aic
 from ._forces import AeroSystem
-from ._rfa import RationalApproximation, default_reduced_frequencies, fit_rfa
+from ._rfa import INPUT_STATE_SPREAD, RationalApproximation, default_poles, default_reduced_frequencies, fit_rfa
+
+# Gust patterns are resolved up to this multiple of the fitted frequency range.
+_GUST_BAND = 1.5
 
 
 def nodal_pressure_matrix(model: Model) -> np.ndarray:
@@ -27,19 +30,62 @@ def nodal_pressure_matrix(model: Model) -> np.ndarray:
     return T.reshape(6 * model.n_grids, panels.n_panels)
 
 
-def fit_model_rfa(model: Model, system: AeroSystem, *, k_reduced=None, n_poles: int = 14, Q_k=None,
-                  nodal: bool = False) -> RationalApproximation:
+def input_basis(system: AeroSystem, k_max_per_m: float, *, tol: float = 1e-6) -> np.ndarray:
+    """Orthonormal panel patterns `(P, m)` spanning the normalwash the
+    aircraft can produce (`AeroSystem.normalwash`, linear part):
+
+    - rigid motion: `n_j` (3, airspeed components) and `r_j x n_j` (3, rates);
+    - elastic motion: `n_j . u_j` per mode (rates) and `(theta_j x n_j)` along
+      body x and z per mode (displacements at incidence);
+    - control surfaces: `h_c x n_j` along body x and z;
+    - gusts: `n_j,c exp(-i k x_j)` for lateral and vertical wind (c = y, z)
+      over `0 <= k <= 1.5 k_max_per_m`, the panel-wise penetration delay
+      (the leading singular vectors down to `tol`).
+
+    The count `m = 6 + 3n + 2C + gust patterns` depends on the modes,
+    controls and panel geometry only, so that mass cases share it.
+    """
+    n = np.asarray(system.normal)
+    x = np.asarray(system.control_point)[:, 0]
+    tilt = np.cross(np.moveaxis(np.asarray(system.theta_j), 2, 1), n[:, None, :])  # (P, n, 3)
+    control = np.moveaxis(np.asarray(system.control_rotation), 0, 1)  # (P, C, 3)
+    motion = np.concatenate([n, np.asarray(system.r_cross_n), np.asarray(system.n_dot_u),
+                             tilt[..., 0], tilt[..., 2], control[..., 0], control[..., 2]], axis=1)
+    k = np.linspace(0.0, _GUST_BAND * k_max_per_m, 200)
+    phase = np.exp(-1j * np.outer(x - x.min(), k))
+    gust = np.concatenate([n[:, 1:2] * phase, n[:, 2:3] * phase], axis=1)
+    u, s, _ = np.linalg.svd(np.concatenate([gust.real, gust.imag], axis=1), full_matrices=False)
+    columns = np.concatenate([motion, u[:, s > tol * s[0]]], axis=1)
+    scale = np.linalg.norm(columns, axis=0)
+    columns = columns / np.where(scale > 0, scale, 1.0)
+    if columns.shape[1] > columns.shape[0]:
+        raise ValueError(f"input_basis: {columns.shape[1]} input patterns for {columns.shape[0]} panels; use "
+                         "row states (fit_model_rfa(..., states='rows'))")
+    q, _ = np.linalg.qr(columns)
+    return q
+
+
+def fit_model_rfa(model: Model, system: AeroSystem, *, k_reduced=None, n_poles: int | None = None, Q_k=None,
+                  nodal: bool = False, states: str | None = None, poles=None) -> RationalApproximation:
     """Fit the RFA of `H(k) = G Q_jj(k)` for a model's `AeroSystem`.
 
     With `nodal=True` the rows are the grid loads `T_g Q_jj(k)` (6N rows)
-    instead: lag states per grid DOF, needed to recover nodal (and station)
-    loads with unsteady aerodynamics; the generalised forces are their exact
-    projections (`G = Phi' T_g`, and least squares is linear).
+    instead, needed to recover nodal (and station) loads with unsteady
+    aerodynamics; the generalised forces are their exact projections
+    (`G = Phi' T_g`, and least squares is linear).
+
+    `states`: `"inputs"` (default for nodal rows; 8 poles) lags per input
+    direction of `input_basis`, L x m states; `"rows"` (default for
+    generalised rows; 14 poles) lags per row, Roger's classic realisation.
+    See `flexjax.aero.fit_rfa`.
 
     The DLM influence matrices `Q_jj(k)` (K, P, P) at `k = k_reduced / b`
     (b = half the reference chord) are taken from `Q_k`, else from the
     model's cache (`flexjax.aero.with_aic`), else computed with panelaero.
     """
+    states = ("inputs" if nodal else "rows") if states is None else states
+    if states not in ("inputs", "rows"):
+        raise ValueError(f"fit_model_rfa: states={states!r}, expected 'inputs' or 'rows'")
     b = 0.5 * model.aero.chord_m
     k_reduced = default_reduced_frequencies() if k_reduced is None else np.asarray(k_reduced, float)
     if Q_k is None:
@@ -47,10 +93,19 @@ def fit_model_rfa(model: Model, system: AeroSystem, *, k_reduced=None, n_poles: 
     if Q_k is None:
         Q_k = dlm_aic(model.aero.panels, float(system.mach), k_reduced / b)
     rows = nodal_pressure_matrix(model) if nodal else np.asarray(system.G)
-    H = np.einsum("hp,kpq->khq", rows, Q_k)
-    rfa = fit_rfa(H, k_reduced, b, n_poles=n_poles)
+    if states == "rows":
+        H = np.einsum("hp,kpq->khq", rows, Q_k)
+        rfa = fit_rfa(H, k_reduced, b, n_poles=14 if n_poles is None else n_poles, poles=poles)
+    else:
+        basis = input_basis(system, k_reduced.max() / b)
+        A0 = rows @ Q_k[0].real
+        HB = np.einsum("hp,kpm->khm", rows, Q_k @ basis)
+        if poles is None:
+            poles = default_poles(8 if n_poles is None else n_poles, k_reduced.max(), INPUT_STATE_SPREAD)
+        rfa = fit_rfa(HB, k_reduced, b, poles=poles)
+        rfa = RationalApproximation(jnp.asarray(A0), rfa.A1, rfa.A, rfa.poles, b, rfa.k_reduced, rfa.error,
+                                    basis=jnp.asarray(basis))
     if not nodal:
-        return rfa
+        return rfa.with_projection(None)
     phi = jnp.concatenate([rigid_body_modes(model.structure), model.modes.shapes], axis=2)
-    return eqx.tree_at(lambda r: r.projection, rfa, phi.reshape(6 * model.n_grids, -1).T,
-                       is_leaf=lambda x: x is None)
+    return rfa.with_projection(phi.reshape(6 * model.n_grids, -1).T)

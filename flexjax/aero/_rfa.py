@@ -1,27 +1,36 @@
 """Rational function approximation (Roger) of the unsteady panel aerodynamics.
 
-The generalised panel matrix `H(k) = G Q_jj(k)` maps the normalwash of every
-panel to the generalised forces (rigid body and elastic), per unit dynamic
-pressure. Roger's form in the reduced Laplace variable `p = i k b` (`b` the
-reference semichord, `k = omega / U` [1/m]):
+The panel matrix `H(k) = T Q_jj(k)` maps the normalwash of every panel to
+forces on some rows `T` (the generalised coordinates `G`, or the grid DOFs
+for force summation) per unit dynamic pressure. Roger's form in the reduced
+Laplace variable `p = i k b` (`b` the reference semichord, `k = omega / U`
+[1/m]):
 
     H(p) ~ A0 + A1 p + sum_l A_l p / (p + beta_l),     A0 = H(0) exactly
 
 is fitted by linear least squares over the reduced-frequency range, real and
-imaginary parts together. In the time domain, with `w(t)` the panel
-normalwash,
+imaginary parts together (`fit_rfa`). In the time domain, with `w(t)` the
+panel normalwash, the lag terms can be realised in two ways (theory §8):
 
-    F / q = A0 w + A1 (b / U) w_dot + sum_l x_l,
-    x_l_dot = -(U / b) beta_l x_l + A_l w_dot,
+- **row states** (`basis = None`): one lag vector per pole over the rows,
+  `x_l_dot = -(U/b) beta_l x_l + A_l w_dot`, forces `A0 w + A1 (b/U) w_dot +
+  sum_l x_l`. L x rows states; each evaluation costs `L x rows x P`.
+- **input states** (`basis` B, P x m, orthonormal): the lag terms are fitted
+  on the normalwash patterns the aircraft can produce, `w = B u` (its rigid
+  and elastic motion, control surfaces and the panel-wise delayed gust
+  patterns up to the fitted frequency, `input_basis`), and each pole filters
+  the input, `y_l_dot = -(U/b) beta_l y_l + B' w_dot`, forces `A0 w +
+  A1 (b/U) B' w_dot + sum_l A_l y_l` with `A1, A_l` rows x m. L x m states,
+  independent of grids and panels; the rows stay the grid DOFs, so nodal
+  loads are exact in this form, and the generalised forces need only the
+  small products `Phi' A_l` (`generalised`). `A0 w` keeps every panel pattern
+  (the quasi-steady part is exact for any normalwash); the part of `w_dot`
+  outside the span of `B` has no unsteady increment.
 
-so the lag states `x_l` are one vector per pole of the rows of `H`: 6 + n
-for the generalised form above (`fit_model_rfa`), 6N for the nodal form
-(`fit_model_rfa(..., nodal=True)`, rows `T_g Q_jj(k)` at the grid DOFs, for
-force summation; theory §8). The input stays panel-wise, a gust with each
-panel's own penetration delay included. The panel-input matrix contains the
-wake delays between surfaces (wing to tail), which are not rational: expect to
-need 10-16 poles for a 2 % fit up to reduced frequency 1; `fit_rfa` reports
-the error.
+The panel-input matrix contains the wake delays between surfaces (wing to
+tail), which are not rational: expect 8 poles with input states, 10-16 with
+row states, for a 2 % fit up to reduced frequency 1.2; `fit_rfa` reports the
+error per reduced frequency.
 """
 
 import equinox as eqx
@@ -31,62 +40,103 @@ from jaxtyping import Array, Float
 
 
 class RationalApproximation(eqx.Module):
-    """Fitted Roger approximation: `A0 (k, P)`, `A1 (k, P)`, lag matrices
-    `A (L, k, P)`, reduced `poles (L,)`, `semichord_m` [m], fitted reduced
-    frequencies `k_reduced (K,)` and the relative fit error per frequency
-    `error (K,)` (Frobenius norm of the misfit over that of `H(k)`);
-    `projection (6+n, R)` maps the rows to generalised forces when they are
-    grid DOFs (a nodal RFA), else `None`."""
+    """Fitted Roger approximation: `A0 (R, P)`, `A1 (R, I)`, lag matrices
+    `A (L, R, I)` (`I = P` panels, or `m` input directions with a `basis`),
+    reduced `poles (L,)`, `semichord_m` [m], fitted reduced frequencies
+    `k_reduced (K,)` and the relative fit error per frequency `error (K,)`
+    (Frobenius norm of the misfit over that of `H(k)`, on the input
+    directions `basis` where there is one); `projection (6+n, R)` maps the
+    rows to generalised forces when they are grid DOFs (a nodal RFA), else
+    `None`; `basis (P, m)` the orthonormal input directions of input-state
+    lags, else `None`.
 
-    A0: Float[Array, "k P"]
-    A1: Float[Array, "k P"]
-    A: Float[Array, "L k P"]
+    `generalised` holds the matrices the equations of motion use, `(Phi' A0
+    (6+n, P), Phi' A1 B' (6+n, P), Phi' A_l (L, 6+n, m) or None)`, so that
+    one vector-field evaluation needs only matrix-vector products with
+    `6+n` or `m` rows; set them with `with_projection` whenever `projection`
+    changes.
+    """
+
+    A0: Float[Array, "R P"]
+    A1: Float[Array, "R I"]
+    A: Float[Array, "L R I"]
     poles: Float[Array, " L"]
     semichord_m: float = eqx.field(static=True)
     k_reduced: Float[Array, " K"] = eqx.field(converter=np.asarray)
     error: Float[Array, " K"] = eqx.field(converter=np.asarray)
     projection: Float[Array, "k R"] | None = None
+    basis: Float[Array, "P m"] | None = None
+    generalised: tuple | None = None
 
     @property
     def n_poles(self) -> int:
         return self.poles.shape[0]
 
+    @property
+    def state_shape(self) -> tuple[int, int]:
+        """Shape of the lag states `(L, rows)` or `(L, m)` (input states)."""
+        return tuple(self.A.shape[:2]) if self.basis is None else (self.A.shape[0], self.basis.shape[1])
+
     def evaluate(self, k_reduced) -> np.ndarray:
-        """The approximation `H(i k b)` at reduced frequencies `(K,)`, complex."""
+        """The approximation `H(i k b)` at reduced frequencies `(K,)`, complex,
+        `(K, R, P)` (input states: on the panels, through `basis'`)."""
         p = 1j * np.atleast_1d(k_reduced)[:, None, None]
         A0, A1, A = (np.asarray(x) for x in (self.A0, self.A1, self.A))
         lags = sum(A[l] * p / (p + float(self.poles[l])) for l in range(self.n_poles))
-        return A0 + A1 * p + lags
+        unsteady = A1 * p + lags
+        if self.basis is not None:
+            unsteady = unsteady @ np.asarray(self.basis).T
+        return A0 + unsteady
+
+    def with_projection(self, projection) -> "RationalApproximation":
+        """The approximation with `projection (6+n, R)` (grid rows to
+        generalised forces, e.g. of other mode shapes) and its `generalised`
+        matrices; `None` for rows that are the generalised coordinates."""
+        P = (lambda a: a) if projection is None else (lambda a: jnp.einsum("kr,...ri->...ki", projection, a))
+        A1 = self.A1 if self.basis is None else self.A1 @ self.basis.T
+        lags = None if self.basis is None else P(self.A)
+        return eqx.tree_at(lambda r: (r.projection, r.generalised), self, (projection, (P(self.A0), P(A1), lags)),
+                           is_leaf=lambda x: x is None)
 
 
-def default_poles(n_poles: int, k_max: float) -> np.ndarray:
-    """Reduced poles spread geometrically over (0.03 .. 1) x k_max."""
-    return k_max * np.geomspace(0.03, 1.0, n_poles)
+def default_poles(n_poles: int, k_max: float, spread=(0.03, 1.0)) -> np.ndarray:
+    """Reduced poles spread geometrically over `spread` x k_max."""
+    return k_max * np.geomspace(spread[0], spread[1], n_poles)
+
+
+# Input states fit best with poles from 0.2 to 2 k_max (measured on the
+# transport: 8 poles 1.4 % max error, against 5 % over 0.03-1 k_max).
+INPUT_STATE_SPREAD = (0.2, 2.0)
 
 
 def fit_rfa(
-    H: np.ndarray, k_reduced, semichord_m: float, *, n_poles: int = 14, poles=None
+    H: np.ndarray, k_reduced, semichord_m: float, *, n_poles: int = 14, poles=None, basis=None,
 ) -> RationalApproximation:
-    """Fit Roger's form to `H (K, k, P)` (complex) given at `k_reduced (K,)`,
-    which must start with 0 (held exact)."""
+    """Fit Roger's form to `H (K, R, P)` (complex) given at `k_reduced (K,)`,
+    which must start with 0 (held exact). With an orthonormal `basis (P, m)`
+    the lag terms are fitted on `H B` (input states, see module docs)."""
     k = np.asarray(k_reduced, float)
     if k[0] != 0.0:
         raise ValueError("k_reduced[0] must be 0: Q(k = 0) is held exact")
     poles = default_poles(n_poles, k.max()) if poles is None else np.asarray(poles, float)
     H = np.asarray(H)
+    A0 = H[0].real
+    if basis is not None:
+        H = H @ np.asarray(basis)
     D = (H - H[0]).reshape(len(k), -1)
     re = [np.zeros_like(k)] + [k**2 / (k**2 + b**2) for b in poles]
     im = [k] + [k * b / (k**2 + b**2) for b in poles]
-    basis = np.concatenate([np.stack(re, 1), np.stack(im, 1)])
-    coef, *_ = np.linalg.lstsq(basis, np.concatenate([D.real, D.imag]), rcond=None)
+    fit_basis = np.concatenate([np.stack(re, 1), np.stack(im, 1)])
+    coef, *_ = np.linalg.lstsq(fit_basis, np.concatenate([D.real, D.imag]), rcond=None)
     coef = coef.reshape((1 + len(poles),) + H.shape[1:])
+    p = 1j * k[:, None, None]
+    fitted = H[0] + coef[0] * p + sum(coef[1 + l] * p / (p + b) for l, b in enumerate(poles))
+    error = np.linalg.norm((fitted - H).reshape(len(k), -1), axis=1) / np.linalg.norm(H.reshape(len(k), -1), axis=1)
     rfa = RationalApproximation(
-        jnp.asarray(H[0].real), jnp.asarray(coef[0]), jnp.asarray(coef[1:]), jnp.asarray(poles),
-        float(semichord_m), k, np.zeros(len(k)),
+        jnp.asarray(A0), jnp.asarray(coef[0]), jnp.asarray(coef[1:]), jnp.asarray(poles), float(semichord_m), k,
+        error, basis=None if basis is None else jnp.asarray(basis),
     )
-    misfit = rfa.evaluate(k) - H
-    error = np.linalg.norm(misfit.reshape(len(k), -1), axis=1) / np.linalg.norm(H.reshape(len(k), -1), axis=1)
-    return eqx.tree_at(lambda r: r.error, rfa, error)
+    return rfa.with_projection(None)
 
 
 def default_reduced_frequencies(k_max: float = 1.2, n: int = 14) -> np.ndarray:
