@@ -169,7 +169,8 @@ def _design_case(template: _Template, trim: Trim):
     if case.rfa is not None:  # a nodal RFA: only its projection on the modes changes
         eom = trim.condition.eom
         phi = jnp.concatenate([eom.rigid_modes, eom.shapes], axis=2)
-        case = eqx.tree_at(lambda c: c.rfa, case, case.rfa.with_projection(phi.reshape(-1, phi.shape[2]).T))
+        case = eqx.tree_at(lambda c: c.rfa, case,
+                           case.rfa.with_projection(phi.reshape(-1, phi.shape[2]).T, trim.condition.aero))
     return case
 
 

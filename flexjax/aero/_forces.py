@@ -56,7 +56,9 @@ class AeroSystem(eqx.Module):
     translation of the control points per unit modal coordinate;
     `control_rotation (C, P, 3)`: `h_c x n_j` on the surface's panels, in
     the order of `control_names`; `camber_twist (P,)` [rad] the static
-    normalwash of the panels' camber and twist.
+    normalwash of the panels' camber and twist; `tilt (3, 3, 6+n, P)` the
+    generalised lift tilt per unit normalwash, per pair of airspeed
+    components (`lift_tilt`).
     """
 
     Q: Float[Array, "P P"]
@@ -75,6 +77,7 @@ class AeroSystem(eqx.Module):
     u_load: Float[Array, "P 3 n"]
     mach: Float[Array, ""]
     camber_twist: Float[Array, " P"]
+    tilt: Float[Array, "3 3 k P"]
     control_names: tuple[str, ...] = eqx.field(static=True)
 
     @classmethod
@@ -99,22 +102,28 @@ class AeroSystem(eqx.Module):
             panels.hinge_axis[:, None, :], panels.normal[None, :, :]
         )
         Q = jnp.asarray(Q)
+        # Generalised direction of the tilt per airspeed component d: V (force),
+        # r x V (moment), u . V (modes), at each load point.
+        eye = jnp.broadcast_to(jnp.eye(3), (panels.n_panels, 3, 3))
+        direction = jnp.concatenate([eye, jnp.einsum("kid,pi->pkd", LEVI_CIVITA, r_load),
+                                     jnp.moveaxis(trans_l, 2, 1)], axis=1)  # (P, 6+n, 3)
+        tilt = jnp.einsum("p,pc,pkd,pq->cdkq", panels.area, panels.normal, direction, Q)
         return cls(Q, G, G @ Q, panels.normal, panels.control_point, theta_j, u_j,
                    rotation, jnp.einsum("pk,pka->pa", panels.normal, u_j),
                    jnp.cross(panels.control_point, panels.normal), aero.load, panels.area,
-                   r_load, trans_l, jnp.asarray(mach, dtype=float), panels.camber_twist, panels.control_names)
+                   r_load, trans_l, jnp.asarray(mach, dtype=float), panels.camber_twist, tilt,
+                   panels.control_names)
 
-    def lift_tilt(self, dynamic_pressure, cp, V) -> Float[Array, " k"]:
+    def lift_tilt(self, dynamic_pressure, w, V) -> Float[Array, " k"]:
         """Generalised force of the tilt of each panel force from its normal to
         the direction normal to the airflow (Kutta-Joukowski), `f_j = q A_j cp_j
         (n_j - (n_j.V) V / U^2)`: the part beyond `q A cp n`, i.e.
-        `-q A cp (n.V) V / U^2` at the load points. It gives the forward
-        component of lift at incidence that balances drag-free flight."""
-        a = dynamic_pressure * self.area * cp * (self.normal @ V) / jnp.sum(V**2)  # (P,)
-        force = -jnp.sum(a) * V
-        moment = -jnp.cross(a @ self.r_load, V)
-        modal = -jnp.einsum("p,pka,k->a", a, self.u_load, V)
-        return jnp.concatenate([force, moment, modal])
+        `-q A cp (n.V) V / U^2` at the load points, with the quasi-steady
+        `cp = Q w` of the normalwash `w`. It gives the forward component of
+        lift at incidence that balances drag-free flight. Quadratic in `V`,
+        so one product of the precomputed `tilt` with `w` gives it."""
+        per_component = (self.tilt.reshape(-1, self.tilt.shape[-1]) @ w).reshape(self.tilt.shape[:3])
+        return -dynamic_pressure * jnp.einsum("c,d,cdk->k", V, V, per_component) / jnp.sum(V**2)
 
     def panel_forces(self, dynamic_pressure, cp, V) -> Float[Array, "P 3"]:
         """Panel forces at the load points, tilt included [N]."""
@@ -192,7 +201,7 @@ class QuasiSteadyAerodynamics(AbstractStatelessLoads):
         s = self.system
         w = s.normalwash(state.V, state.Omega, state.eta, state.eta_dot, deflection, wind)
         q = 0.5 * self.density * jnp.sum(state.V**2)
-        f = q * (s.GQ @ w) + s.lift_tilt(q, s.Q @ w, state.V)
+        f = q * (s.GQ @ w) + s.lift_tilt(q, w, state.V)
         return GeneralizedLoads(f[:3], f[3:6], f[6:])
 
     def nodal(self, t, state, eom_system, accelerations=None):
@@ -279,7 +288,7 @@ class UnsteadyAerodynamics(AbstractLoads):
         U = jnp.linalg.norm(state.V)
         q = 0.5 * self.density * U**2
         b_U = self.rfa.semichord_m / U
-        G0, G1, G_lag = self.rfa.generalised
+        G0, G1, G_lag, G1_rates = self.rfa.generalised
         if G_lag is None:  # row states: the lag forces are the states' sum
             lags = jnp.sum(state.aero, axis=0)
             lags = lags if self.projection is None else self.projection @ lags
@@ -287,8 +296,13 @@ class UnsteadyAerodynamics(AbstractLoads):
             lags = jnp.einsum("lkm,lm->k", G_lag, state.aero)
         f = q * (G0 @ w + b_U * (G1 @ rest) + lags)
         # The lift tilt (second order) from the quasi-steady pressures.
-        f = f + self.system.lift_tilt(q, self.system.Q @ w, state.V)
-        return GeneralizedLoads(f[:3], f[3:6], f[6:], added_mass=-q * b_U * (G1 @ W))
+        f = f + self.system.lift_tilt(q, w, state.V)
+        # Added mass: only the airspeed columns of W change with the state.
+        if G1_rates is None:
+            G1_W = G1 @ W
+        else:
+            G1_W = jnp.concatenate([G1 @ W[:, :3], -G1_rates / U], axis=1)
+        return GeneralizedLoads(f[:3], f[3:6], f[6:], added_mass=-q * b_U * G1_W)
 
     def nodal(self, t, state, eom_system, accelerations=None):
         """Unsteady grid loads (N, 6) (nodal RFA only), including the part

@@ -106,6 +106,6 @@ def fit_model_rfa(model: Model, system: AeroSystem, *, k_reduced=None, n_poles: 
         rfa = RationalApproximation(jnp.asarray(A0), rfa.A1, rfa.A, rfa.poles, b, rfa.k_reduced, rfa.error,
                                     basis=jnp.asarray(basis))
     if not nodal:
-        return rfa.with_projection(None)
+        return rfa.with_projection(None, system)
     phi = jnp.concatenate([rigid_body_modes(model.structure), model.modes.shapes], axis=2)
-    return rfa.with_projection(phi.reshape(6 * model.n_grids, -1).T)
+    return rfa.with_projection(phi.reshape(6 * model.n_grids, -1).T, system)

@@ -51,10 +51,12 @@ class RationalApproximation(eqx.Module):
     lags, else `None`.
 
     `generalised` holds the matrices the equations of motion use, `(Phi' A0
-    (6+n, P), Phi' A1 B' (6+n, P), Phi' A_l (L, 6+n, m) or None)`, so that
-    one vector-field evaluation needs only matrix-vector products with
-    `6+n` or `m` rows; set them with `with_projection` whenever `projection`
-    changes.
+    (6+n, P), Phi' A1 B' (6+n, P), Phi' A_l (L, 6+n, m) or None, Phi' A1 B'
+    [r x n, n . u] (6+n, 3+n) or None)`, the last the added mass of the
+    angular and elastic accelerations for one `AeroSystem`, so that one
+    vector-field evaluation needs only matrix-vector products with `6+n` or
+    `m` rows; set them with `with_projection` whenever `projection` or the
+    mode shapes change.
     """
 
     A0: Float[Array, "R P"]
@@ -88,15 +90,18 @@ class RationalApproximation(eqx.Module):
             unsteady = unsteady @ np.asarray(self.basis).T
         return A0 + unsteady
 
-    def with_projection(self, projection) -> "RationalApproximation":
+    def with_projection(self, projection, system=None) -> "RationalApproximation":
         """The approximation with `projection (6+n, R)` (grid rows to
-        generalised forces, e.g. of other mode shapes) and its `generalised`
-        matrices; `None` for rows that are the generalised coordinates."""
+        generalised forces, e.g. of other mode shapes; `None` for rows that
+        are the generalised coordinates) and its `generalised` matrices, with
+        the added mass of `system` (an `AeroSystem` of the same modes) where
+        given."""
         P = (lambda a: a) if projection is None else (lambda a: jnp.einsum("kr,...ri->...ki", projection, a))
-        A1 = self.A1 if self.basis is None else self.A1 @ self.basis.T
+        A1 = P(self.A1 if self.basis is None else self.A1 @ self.basis.T)
         lags = None if self.basis is None else P(self.A)
-        return eqx.tree_at(lambda r: (r.projection, r.generalised), self, (projection, (P(self.A0), P(A1), lags)),
-                           is_leaf=lambda x: x is None)
+        added = None if system is None else A1 @ jnp.concatenate([system.r_cross_n, system.n_dot_u], axis=1)
+        return eqx.tree_at(lambda r: (r.projection, r.generalised), self,
+                           (projection, (P(self.A0), A1, lags, added)), is_leaf=lambda x: x is None)
 
 
 def default_poles(n_poles: int, k_max: float, spread=(0.03, 1.0)) -> np.ndarray:

@@ -180,13 +180,14 @@ def _taper(y, span, root, tip, power):
     return ratio**power
 
 
-# Panels per surface (span x chord): wing per side, HTP per side, VTP.
 # Panels (span x chord) of the wing per side, HTP per side, VTP and the
 # fuselage plate. The plate is two default wing strips (2 x 30/22 m) or one
 # coarse strip per side wide and lies in the wing's root plane, so that its
 # trailing vortices are the wing's (a plate with trailing vortices of its
 # own sheds them into the tail and makes the neutral point mesh-dependent).
-_MESHES = {"default": ((22, 8), (10, 6), (10, 6), (4, 8)), "coarse": ((11, 3), (4, 2), (4, 2), (2, 3))}
+# The fine mesh (1040 panels, for benchmarks) keeps the plate strip-aligned.
+_MESHES = {"default": ((22, 8), (10, 6), (10, 6), (4, 8)), "coarse": ((11, 3), (4, 2), (4, 2), (2, 3)),
+           "fine": ((33, 10), (14, 8), (12, 8), (6, 10))}
 
 
 def _refined(nodes, fine: bool, start=None):
@@ -438,8 +439,8 @@ def generic_transport(
     - `engine_mass_kg`: each engine with nacelle and pylon [kg].
     - `damping_ratio`: modal damping ratio of every elastic mode.
     - `wing_stiffness_scale`: factor on wing bending and torsion stiffness.
-    - `aero_mesh`: `"default"` (564 panels) or `"coarse"` (96 panels, for
-      tests).
+    - `aero_mesh`: `"default"` (564 panels), `"coarse"` (96 panels, for
+      tests) or `"fine"` (1040 panels, for benchmarks).
     - `cg`: `"mid"` (uniform cabin loading), `"forward"` or `"aft"` (the
       payload tilted towards the front or the back: the c.g. variants of a
       mass case, about -+5 % MAC at MTOW).
