@@ -9,7 +9,7 @@ at all stations, 101 outputs. Unsteady aerodynamics: the default nodal RFA
 direction; `flexjax.aero.fit_model_rfa(..., nodal=True)`).
 
 (a) one case after compilation on the fine transport (1040 panels, 20
-    modes), (b) `--cases` cases on the default transport (564 panels, 20
+    modes; `run_case`, median of 3 after the first), (b) `--cases` cases on the default transport (564 panels, 20
     modes), sweep chunks of 64, (c) per model: one vector-field evaluation
     (compiled loop), the sweep's compile time, the set-up (DLM, RFA fit with
     every projection). Targets of issue 13 beside each figure.
@@ -66,17 +66,35 @@ def evaluation_s(case):
     return per_evaluation(args, y0, loop=500)[0]
 
 
+def timed_cases(cases):
+    """Compile time and median seconds per case of `run_case` (trajectory and
+    station loads), compiled once for the first case."""
+    times = []
+    for case in cases:
+        t0 = time.perf_counter()
+        np.asarray(flexjax.run_case(case, n_out=101, dt=5e-3).station_loads)
+        times.append(time.perf_counter() - t0)
+    return times[0] - float(np.median(times[1:])), float(np.median(times[1:]))
+
+
 def one_model(model, n_cases, chunk):
+    """Set-up, evaluation cost and cases of one model; `chunk = 1` flies the
+    cases one at a time (`run_case`), else as a sweep in chunks."""
     trim, rfa, info = setup(model)
     out = {"n_panels": model.aero.panels.n_panels, "n_modes": model.n_modes, "n_grids": model.n_grids, **info}
     for name, r in (("quasi_steady", None), ("unsteady", rfa)):
         cases = gusts(trim, n_cases, r)
-        size = min(chunk, n_cases)
-        first = timed_sweep(cases[:size], size)
-        warm = timed_sweep(cases[:size], size)
-        total = warm if n_cases == size else timed_sweep(cases, size)
-        out[name] = {"vector_field_s": evaluation_s(cases[0]), "compile_s": first - warm, "sweep_s": total,
-                     "per_case_s": total / n_cases, "n_cases": n_cases, "chunk": size}
+        if chunk == 1:
+            compile_s, per_case = timed_cases(cases)
+            total, size = per_case * n_cases, 1
+        else:
+            size = min(chunk, n_cases)
+            first = timed_sweep(cases[:size], size)
+            warm = timed_sweep(cases[:size], size)
+            total = warm if n_cases == size else timed_sweep(cases, size)
+            compile_s, per_case = first - warm, total / n_cases
+        out[name] = {"vector_field_s": evaluation_s(cases[0]), "compile_s": compile_s, "sweep_s": total,
+                     "per_case_s": per_case, "n_cases": n_cases, "chunk": size}
     out["unsteady_over_quasi_steady"] = out["unsteady"]["per_case_s"] / out["quasi_steady"]["per_case_s"]
     return out
 

@@ -85,6 +85,12 @@ class AbstractLoads(eqx.Module):
         """Time derivative of `State.aero`; `accelerations = (V_dot,
         Omega_dot, eta_ddot)`."""
 
+    def loads_and_rate(self, t, state, system) -> tuple[GeneralizedLoads, Callable]:
+        """`(self(t, state, system), rate)`, `rate(accelerations)` the
+        `state_rate`: what the vector field calls, so that a load model with
+        states computes what both need (its inputs) once per evaluation."""
+        return self(t, state, system), lambda accelerations: self.state_rate(t, state, system, accelerations)
+
 
 class AbstractStatelessLoads(AbstractLoads):
     """A load model without states of its own."""
@@ -171,3 +177,13 @@ class SumOfLoads(AbstractLoads):
         if owner is None:
             return jax.tree_util.tree_map(jnp.zeros_like, state.aero)
         return owner.state_rate(t, state, system, accelerations)
+
+    def loads_and_rate(self, t, state, system):
+        owner = self._stateful(system)
+        if owner is None:
+            return super().loads_and_rate(t, state, system)
+        total, rate = owner.loads_and_rate(t, state, system)
+        for part in self.parts:
+            if part is not owner:
+                total = total + part(t, state, system)
+        return total, rate

@@ -172,9 +172,10 @@ def test_input_state_rfa_fit(unsteady, input_states):
     n, C = model.n_modes, len(system.control_names)
     assert m > 6 + 3 * n + 2 * C and nodal.state_shape == (8, m)
     assert_close(nodal.basis.T @ nodal.basis, np.eye(m), 1e-12)
-    G0, G1, G_lag, _ = nodal.generalised
-    assert_close(G_lag, jnp.einsum("kr,lrm->lkm", nodal.projection, nodal.A), 1e-12)
-    assert_close(G1, nodal.projection @ nodal.A1 @ nodal.basis.T, 1e-12)
+    g = nodal.generalised
+    assert_close(g.G_lag, jnp.einsum("kr,lrm->lkm", nodal.projection, nodal.A), 1e-12)
+    assert_close(g.F1, nodal.projection @ nodal.A1, 1e-12)
+    assert_close(g.B_n_dot_u, nodal.basis.T @ system.n_dot_u, 1e-12)
     # The gust patterns: a vertical gust's delayed normalwash at the highest
     # fitted frequency lies in the span of the input directions.
     k = 1.2 / (0.5 * model.aero.chord_m)

@@ -334,7 +334,7 @@ def vector_field(t, y: State, args: VectorFieldArgs) -> State:
     """Time derivative of the `State` ([R] eq. 5, 30, 32, 45; theory §5)."""
     R = body_to_earth(y.quaternion)
     g_b = R.T @ jnp.stack([jnp.zeros_like(args.gravity), jnp.zeros_like(args.gravity), args.gravity])
-    loads = args.loads(t, y, args.system)
+    loads, aero_rate = args.loads.loads_and_rate(t, y, args.system)
     V_dot, Omega_dot, eta_ddot = _solve_accelerations(
         args.coupling, args.system, y.V, y.Omega, y.eta, y.eta_dot, g_b, loads
     )
@@ -345,7 +345,7 @@ def vector_field(t, y: State, args: VectorFieldArgs) -> State:
         Omega=Omega_dot,
         eta=y.eta_dot,
         eta_dot=eta_ddot,
-        aero=args.loads.state_rate(t, y, args.system, (V_dot, Omega_dot, eta_ddot)),
+        aero=aero_rate((V_dot, Omega_dot, eta_ddot)),
     )
 
 

@@ -252,8 +252,8 @@ class UnsteadyAerodynamics(AbstractLoads):
         if rfa.A0.shape[1] != system.Q.shape[0]:
             raise ValueError(f"UnsteadyAerodynamics: the RFA has {rfa.A0.shape[1]} panel columns, the model "
                              f"{system.Q.shape[0]} panels")
-        if rfa.generalised is None:
-            rfa = rfa.with_projection(rfa.projection)
+        if rfa.generalised is None or rfa.generalised.F1_rates is None:
+            rfa = rfa.with_projection(rfa.projection, system)
         self.system, self.rfa = system, rfa
         self.density = isa(altitude_m).density
         self.controls, self.gust = controls, gust
@@ -265,13 +265,15 @@ class UnsteadyAerodynamics(AbstractLoads):
     def initial_state(self, eom_system):
         return jnp.zeros(self.rfa.state_shape)
 
-    def _inputs(self, t, state):
-        C = self.system.control_rotation.shape[0]
+    def _controls(self, t, state):
+        """Deflections (C,) [rad] and their rates [rad/s] at fixed state."""
         if self.controls is None:
-            deflection = deflection_rate = jnp.zeros(C)
-        else:
-            deflection, deflection_rate = jax.jvp(
-                lambda tt: jnp.asarray(self.controls(tt, state), dtype=float), (t,), (jnp.ones_like(t),))
+            zero = jnp.zeros(self.system.control_rotation.shape[0])
+            return zero, zero
+        return jax.jvp(lambda tt: jnp.asarray(self.controls(tt, state), dtype=float), (t,), (jnp.ones_like(t),))
+
+    def _inputs(self, t, state):
+        deflection, deflection_rate = self._controls(t, state)
         if self.gust is None:
             wind = wind_rate = jnp.zeros_like(self.system.control_point)
         else:
@@ -284,25 +286,62 @@ class UnsteadyAerodynamics(AbstractLoads):
         return w_dot if self.rfa.basis is None else self.rfa.basis.T @ w_dot
 
     def __call__(self, t, state, eom_system) -> GeneralizedLoads:
-        w, W, rest = self._inputs(t, state)
+        return self.loads_and_rate(t, state, eom_system)[0]
+
+    def loads_and_rate(self, t, state, eom_system):
+        """The generalised loads and the lag states' rate from one evaluation
+        of the normalwash and its rate."""
         U = jnp.linalg.norm(state.V)
         q = 0.5 * self.density * U**2
         b_U = self.rfa.semichord_m / U
-        G0, G1, G_lag, G1_rates = self.rfa.generalised
-        if G_lag is None:  # row states: the lag forces are the states' sum
-            lags = jnp.sum(state.aero, axis=0)
+        g = self.rfa.generalised
+        if self.rfa.basis is None:
+            w, W, rest = self._inputs(t, state)
+            lags = jnp.sum(state.aero, axis=0)  # row states: the lag forces are the states' sum
             lags = lags if self.projection is None else self.projection @ lags
+            f = q * (g.G0 @ w + b_U * (g.F1 @ rest) + lags)
+            added = jnp.concatenate([g.F1 @ W[:, :3], -g.F1_rates / U], axis=1)
+            rate = lambda acc: self._lag_rate(state, U, rest + W @ jnp.concatenate(acc))
         else:
-            lags = jnp.einsum("lkm,lm->k", G_lag, state.aero)
-        f = q * (G0 @ w + b_U * (G1 @ rest) + lags)
+            w, rest, per_V_dot = self._input_directions(t, state)
+            f = q * (g.G0 @ w + b_U * (g.F1 @ rest) + jnp.einsum("lkm,lm->k", g.G_lag, state.aero))
+            added = jnp.concatenate([g.F1 @ per_V_dot, -g.F1_rates / U], axis=1)
+
+            def rate(acc):
+                V_dot, Omega_dot, eta_ddot = acc
+                u_dot = rest + per_V_dot @ V_dot - (g.B_r_cross_n @ Omega_dot + g.B_n_dot_u @ eta_ddot) / U
+                return self._decay(state, U) + u_dot[None, :]
         # The lift tilt (second order) from the quasi-steady pressures.
         f = f + self.system.lift_tilt(q, w, state.V)
-        # Added mass: only the airspeed columns of W change with the state.
-        if G1_rates is None:
-            G1_W = G1 @ W
+        return GeneralizedLoads(f[:3], f[3:6], f[6:], added_mass=-q * b_U * added), rate
+
+    def _input_directions(self, t, state):
+        """Input states: the panel normalwash `w` (P,) and, in the input
+        directions, the part of its rate without accelerations `B' rest` (m,)
+        and its derivative by `V_dot`, `B' dw/dV` (m, 3), from the precomputed
+        kinematics (`GeneralisedRFA`): only the gust is panel-wise, one product
+        with `B'`."""
+        s, g = self.system, self.rfa.generalised
+        deflection, deflection_rate = self._controls(t, state)
+        V, U = state.V, jnp.linalg.norm(state.V)
+        if self.gust is None:
+            wind = jnp.zeros_like(s.control_point)
+            gust = gust_rate = jnp.zeros(g.B_normal.shape[0])
         else:
-            G1_W = jnp.concatenate([G1 @ W[:, :3], -G1_rates / U], axis=1)
-        return GeneralizedLoads(f[:3], f[3:6], f[6:], added_mass=-q * b_U * G1_W)
+            u, du = self.gust.profile(t, s.control_point[:, 0])
+            wind = u[:, None] * self.gust.direction[None, :]
+            along = s.normal @ self.gust.direction
+            # Two matrix-vector products (XLA's CPU matrix product with two columns is slower).
+            gust, gust_rate = self.rfa.basis.T @ (along * u), self.rfa.basis.T @ (along * du)
+        w = s.normalwash(V, state.Omega, state.eta, state.eta_dot, deflection, wind)
+        tilt = jnp.einsum("mda,a->md", g.B_tilt, state.eta) + jnp.einsum("cmd,c->md", g.B_control, deflection)
+        tilt_rate = jnp.einsum("mda,a->md", g.B_tilt, state.eta_dot) + jnp.einsum(
+            "cmd,c->md", g.B_control, deflection_rate)
+        motion = (gust - g.B_normal @ V - g.B_r_cross_n @ state.Omega - g.B_n_dot_u @ state.eta_dot
+                  - tilt @ V) / U
+        rest = (gust_rate - tilt_rate @ V) / U
+        per_V_dot = (-g.B_normal - tilt) / U - motion[:, None] * V[None, :] / U**2
+        return w, rest, per_V_dot
 
     def nodal(self, t, state, eom_system, accelerations=None):
         """Unsteady grid loads (N, 6) (nodal RFA only), including the part
@@ -332,13 +371,16 @@ class UnsteadyAerodynamics(AbstractLoads):
         return f.reshape(n_grids, 6) + s.load_spline.grid_loads(p_k, n_grids)
 
     def state_rate(self, t, state, eom_system, accelerations):
-        w, W, rest = self._inputs(t, state)
-        u_dot = self._lag_input(rest + W @ jnp.concatenate(accelerations))
-        U = jnp.linalg.norm(state.V)
-        decay = (U / self.rfa.semichord_m) * self.rfa.poles[:, None] * state.aero
+        _, W, rest = self._inputs(t, state)
+        return self._lag_rate(state, jnp.linalg.norm(state.V), rest + W @ jnp.concatenate(accelerations))
+
+    def _decay(self, state, U):
+        return -(U / self.rfa.semichord_m) * self.rfa.poles[:, None] * state.aero
+
+    def _lag_rate(self, state, U, w_dot):
         if self.rfa.basis is None:
-            return -decay + jnp.einsum("lkp,p->lk", self.rfa.A, u_dot)
-        return -decay + u_dot[None, :]
+            return self._decay(state, U) + jnp.einsum("lkp,p->lk", self.rfa.A, w_dot)
+        return self._decay(state, U) + (self.rfa.basis.T @ w_dot)[None, :]
 
 
 class Thrust(AbstractStatelessLoads):

@@ -88,6 +88,12 @@ class OneMinusCosineGust(eqx.Module):
     def wind(self, t, x: Float[Array, " P"]) -> tuple[Float[Array, "P 3"], Float[Array, "P 3"]]:
         """Wind velocity [m/s] and its time derivative [m/s^2] at points of
         body x, body axes."""
+        u, du = self.profile(t, x)
+        direction = self.direction[None, :]
+        return u[:, None] * direction, du[:, None] * direction
+
+    def profile(self, t, x: Float[Array, " P"]) -> tuple[Float[Array, " P"], Float[Array, " P"]]:
+        """Wind speed along `direction` [m/s] and its rate [m/s^2] at points of body x."""
         s = self.penetration(t, x)
         inside = (s >= 0) & (s <= 2 * self.gradient_m)
         arg = jnp.pi * s / self.gradient_m
@@ -95,5 +101,4 @@ class OneMinusCosineGust(eqx.Module):
         du = jnp.where(
             inside, 0.5 * self.velocity * jnp.sin(arg) * jnp.pi / self.gradient_m * self.airspeed, 0.0
         )
-        direction = self.direction[None, :]
-        return u[:, None] * direction, du[:, None] * direction
+        return u, du

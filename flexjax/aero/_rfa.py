@@ -50,12 +50,8 @@ class RationalApproximation(eqx.Module):
     `None`; `basis (P, m)` the orthonormal input directions of input-state
     lags, else `None`.
 
-    `generalised` holds the matrices the equations of motion use, `(Phi' A0
-    (6+n, P), Phi' A1 B' (6+n, P), Phi' A_l (L, 6+n, m) or None, Phi' A1 B'
-    [r x n, n . u] (6+n, 3+n) or None)`, the last the added mass of the
-    angular and elastic accelerations for one `AeroSystem`, so that one
-    vector-field evaluation needs only matrix-vector products with `6+n` or
-    `m` rows; set them with `with_projection` whenever `projection` or the
+    `generalised` (`GeneralisedRFA`) holds the matrices the equations of
+    motion use; set it with `with_projection` whenever `projection` or the
     mode shapes change.
     """
 
@@ -68,7 +64,7 @@ class RationalApproximation(eqx.Module):
     error: Float[Array, " K"] = eqx.field(converter=np.asarray)
     projection: Float[Array, "k R"] | None = None
     basis: Float[Array, "P m"] | None = None
-    generalised: tuple | None = None
+    generalised: "GeneralisedRFA | None" = None
 
     @property
     def n_poles(self) -> int:
@@ -94,14 +90,50 @@ class RationalApproximation(eqx.Module):
         """The approximation with `projection (6+n, R)` (grid rows to
         generalised forces, e.g. of other mode shapes; `None` for rows that
         are the generalised coordinates) and its `generalised` matrices, with
-        the added mass of `system` (an `AeroSystem` of the same modes) where
-        given."""
+        the added mass and input kinematics of `system` (an `AeroSystem` of
+        the same modes) where given."""
         P = (lambda a: a) if projection is None else (lambda a: jnp.einsum("kr,...ri->...ki", projection, a))
-        A1 = P(self.A1 if self.basis is None else self.A1 @ self.basis.T)
-        lags = None if self.basis is None else P(self.A)
-        added = None if system is None else A1 @ jnp.concatenate([system.r_cross_n, system.n_dot_u], axis=1)
-        return eqx.tree_at(lambda r: (r.projection, r.generalised), self,
-                           (projection, (P(self.A0), A1, lags, added)), is_leaf=lambda x: x is None)
+        g = GeneralisedRFA(P(self.A0), P(self.A1), None if self.basis is None else P(self.A))
+        if system is not None:
+            g = g.with_system(system, self.basis)
+        return eqx.tree_at(lambda r: (r.projection, r.generalised), self, (projection, g),
+                           is_leaf=lambda x: x is None)
+
+
+class GeneralisedRFA(eqx.Module):
+    """The matrices of an RFA that one vector-field evaluation needs, so that
+    it does only matrix-vector products with `6+n` or `m` rows (theory §8):
+
+    - `G0 (6+n, P)` = `Phi' A0`; `F1 (6+n, I)` = `Phi' A1`; `G_lag (L, 6+n, m)`
+      = `Phi' A_l` for input states, else `None` (row states carry the lag
+      forces themselves);
+    - with an `AeroSystem` (`with_system`): `F1_rates (6+n, 3+n)`, the added
+      mass of the angular and elastic accelerations, `F1 B' [r x n, n . u]`;
+      for input states the kinematics of the normalwash in the input
+      directions, `B' n (m, 3)`, `B' (r x n) (m, 3)`, `B' (n . u) (m, n)`,
+      `B' (theta_a x n) (m, 3, n)` and `B' (h_c x n) (C, m, 3)`.
+    """
+
+    G0: Float[Array, "k P"]
+    F1: Float[Array, "k I"]
+    G_lag: Float[Array, "L k m"] | None
+    F1_rates: Float[Array, "k r"] | None = None
+    B_normal: Float[Array, "m 3"] | None = None
+    B_r_cross_n: Float[Array, "m 3"] | None = None
+    B_n_dot_u: Float[Array, "m n"] | None = None
+    B_tilt: Float[Array, "m 3 n"] | None = None
+    B_control: Float[Array, "C m 3"] | None = None
+
+    def with_system(self, system, basis) -> "GeneralisedRFA":
+        rates = jnp.concatenate([system.r_cross_n, system.n_dot_u], axis=1)
+        if basis is None:
+            return eqx.tree_at(lambda g: g.F1_rates, self, self.F1 @ rates, is_leaf=lambda x: x is None)
+        Bt = basis.T
+        tilt = jnp.cross(jnp.moveaxis(system.theta_j, 2, 1), system.normal[:, None, :])  # (P, n, 3)
+        B_rates = Bt @ rates
+        return GeneralisedRFA(self.G0, self.F1, self.G_lag, self.F1 @ B_rates, Bt @ system.normal, B_rates[:, :3],
+                              B_rates[:, 3:], jnp.einsum("mp,pad->mda", Bt, tilt),
+                              jnp.einsum("mp,cpd->cmd", Bt, system.control_rotation))
 
 
 def default_poles(n_poles: int, k_max: float, spread=(0.03, 1.0)) -> np.ndarray:

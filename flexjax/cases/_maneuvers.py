@@ -47,7 +47,7 @@ class ControlSchedule(eqx.Module):
             )
 
     def __call__(self, t) -> Float[Array, " C"]:
-        return jax.vmap(lambda v: jnp.interp(t, self.times, v), in_axes=1)(self.values)
+        return _piecewise_linear(t, self.times, self.values)
 
     def padded(self, n_times: int) -> "ControlSchedule":
         """The same commands on `n_times` breakpoints (the last value held at
@@ -59,6 +59,34 @@ class ControlSchedule(eqx.Module):
         times = jnp.concatenate([self.times, self.times[-1] + jnp.arange(1.0, extra + 1.0)])
         values = jnp.concatenate([self.values, jnp.repeat(self.values[-1:], extra, axis=0)])
         return ControlSchedule(times, values)
+
+
+def _segment(t, times):
+    """Segment index `i` (times[i] <= t < times[i+1], clipped to the ends)
+    and the fraction of it `t` has covered (0 before, 1 after the schedule)."""
+    i = jnp.clip(jnp.searchsorted(times, t, side="right") - 1, 0, times.shape[0] - 2)
+    h = times[i + 1] - times[i]
+    return i, jnp.clip((t - times[i]) / h, 0.0, 1.0), h
+
+
+@jax.custom_jvp
+def _piecewise_linear(t, times, values):
+    """`values (K, C)` interpolated linearly at `t`, held beyond the ends;
+    its derivative is the segment's slope (cheap inside the vector field,
+    where unsteady aerodynamics need the control rates)."""
+    i, frac, _ = _segment(t, times)
+    return values[i] + frac * (values[i + 1] - values[i])
+
+
+@_piecewise_linear.defjvp
+def _piecewise_linear_jvp(primals, tangents):
+    t, times, values = primals
+    dt, dtimes, dvalues = tangents
+    i, frac, h = _segment(t, times)
+    step = values[i + 1] - values[i]
+    inside = (t >= times[0]) & (t < times[-1])
+    dfrac = jnp.where(inside, (dt - dtimes[i] * (1 - frac) - dtimes[i + 1] * frac) / h, 0.0)
+    return values[i] + frac * step, dvalues[i] + frac * (dvalues[i + 1] - dvalues[i]) + dfrac * step
 
 
 class Maneuver(AbstractCase):
