@@ -136,7 +136,7 @@ def _gust_sweep(args) -> int:
                    mass_cases=tuple(args.mass_cases.split(",")), mach=args.mach, speeds=speeds,
                    cgs=tuple(args.cgs.split(",")), maneuvers=args.maneuvers,
                    aero_mesh="coarse" if args.coarse else "default", n_modes=args.n_modes,
-                   chunk_size=args.chunk)
+                   chunk_size=args.chunk, quasi_steady=args.quasi_steady)
     return 0
 
 
@@ -156,7 +156,9 @@ def _sweep_arguments(p, *, gradients, altitudes, mass_cases, speeds, cgs, maneuv
     else:
         p.add_argument("--maneuvers", action="store_true",
                        help="also the CS 25.337 balanced maneuvers (n_z 2.5 and -1 at V_C, 2.5 and 0 at V_D)")
-    p.add_argument("--coarse", action="store_true", help="coarse panel mesh (106 panels)")
+    p.add_argument("--coarse", action="store_true", help="coarse panel mesh (96 panels)")
+    p.add_argument("--quasi-steady", action="store_true",
+                   help="quasi-steady aerodynamics (k = 0); default unsteady (DLM, nodal RFA with input states)")
     p.add_argument("--n-modes", type=int, default=20, help="elastic modes (default 20)")
     p.add_argument("--chunk", type=int, default=16, help="cases per compiled chunk (default 16)")
     p.set_defaults(run=_gust_sweep)

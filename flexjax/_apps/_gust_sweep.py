@@ -36,7 +36,7 @@ PARAMETERS = ("kind", "gradient_m", "lateral", "negative", "altitude_m", "mass_c
 
 def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0), mass_cases=("mtow", "mzfw"),
                    mach: float = 0.6, speeds=None, cgs=("mid",), maneuvers: bool = False,
-                   aero_mesh: str = "default", n_modes: int = 20, say=print):
+                   aero_mesh: str = "default", n_modes: int = 20, quasi_steady: bool = False, say=print):
     """The cases of a CS-25 loads campaign of the generic transport: for
     every mass case, c.g. variant (`cgs`: "mid", "forward", "aft"),
     altitude and speed a 1 g trim (stabiliser), then vertical and lateral,
@@ -54,6 +54,10 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
     at each altitude), with the flight profile alleviation `F_g` of the
     model's weights and `U_ref` at V_C, half of it at V_D (CS 25.341(a)(5)).
 
+    Aerodynamics are unsteady (DLM once per Mach number, a nodal RFA with
+    input states per mass case, c.g. and Mach: `fit_model_rfa(...,
+    nodal=True)`) unless `quasi_steady`.
+
     A point the aircraft cannot trim at (`TrimError`) is reported and left
     out. **Returns:** `(cases, parameters, models)`: the parameters of
     `PARAMETERS` per case (`kind` 0 gust, 1 balanced maneuver, 2 roll, 3
@@ -61,18 +65,24 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
     `cg`, `speed` indices into the arguments), and the model of every
     (mass case, c.g.) in order.
     """
+    import time
+
+    from ..aero._aic import dlm_aic
     from ..aero._gust import flight_profile_alleviation
+    from ..aero._model_rfa import fit_model_rfa
+    from ..aero._rfa import default_reduced_frequencies
     from ..cases import balanced_maneuver, roll_maneuver, still_air, yaw_maneuver
     from ..cases._trim import TrimError
     from ..models import DESIGN_SPEEDS, MAX_OPERATING_ALTITUDE_M, WEIGHTS_KG
 
     cases, params, models = [], {k: [] for k in PARAMETERS}, []
-    aics = {}
+    aics, dlms = {}, {}
     w = WEIGHTS_KG
     for im, mass in enumerate(mass_cases):
         for ic, cg in enumerate(cgs):
             model = transport_mass_case(mass, n_modes=n_modes, aero_mesh=aero_mesh, cg=cg)
             models.append(model)
+            rfas = {}
             for altitude in altitudes:
                 f_g = float(flight_profile_alleviation(w["mtow"], w["mlw"], w["mzfw"], MAX_OPERATING_ALTITUDE_M,
                                                        altitude))
@@ -86,6 +96,15 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
                         condition = FlightCondition(model, m, altitude, load_factor=n_z, extra_loads=loads,
                                                     aic=aics.get(m))
                         aics.setdefault(m, condition.aero.Q)
+                        if not quasi_steady and m not in rfas:
+                            k = default_reduced_frequencies() / (0.5 * model.aero.chord_m)
+                            t0 = time.perf_counter()
+                            if m not in dlms:
+                                dlms[m] = dlm_aic(model.aero.panels, m, k)
+                            rfas[m] = fit_model_rfa(model, condition.aero, Q_k=dlms[m], nodal=True)
+                            say(f"unsteady aerodynamics, {mass} {cg} c.g., Mach {m:.3f}: DLM and RFA in "
+                                f"{time.perf_counter() - t0:.1f} s, max fit error {float(rfas[m].error.max()):.4f}")
+                        rfa = None if quasi_steady else rfas[m]
                         try:
                             tr = trim(condition)
                         except TrimError as error:
@@ -101,24 +120,24 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
                             aileron = LATERAL_COMMANDS_DEG[speed][0]
                             for negative in (False, True):
                                 cases.append(roll_maneuver(tr, aileron_deg=-aileron if negative else aileron,
-                                                           gust=still_air(tr), label="roll"))
+                                                           gust=still_air(tr), label="roll", rfa=rfa))
                                 _append(params, kind=2, gradient_m=0.0, lateral=True, negative=negative, **common)
                             continue
                         if n_z != 1.0:
-                            cases.append(balanced_maneuver(tr, duration=0.2, label="balanced"))
+                            cases.append(balanced_maneuver(tr, duration=0.2, label="balanced", rfa=rfa))
                             _append(params, kind=1, gradient_m=0.0, lateral=False, negative=n_z < 0, **common)
                             continue
                         if maneuvers:
                             rudder = LATERAL_COMMANDS_DEG[speed][1]
                             for negative in (False, True):
                                 cases.append(yaw_maneuver(tr, rudder_deg=-rudder if negative else rudder,
-                                                          gust=still_air(tr), label="yaw"))
+                                                          gust=still_air(tr), label="yaw", rfa=rfa))
                                 _append(params, kind=3, gradient_m=0.0, lateral=True, negative=negative, **common)
                         for H in gradients:
                             for lateral in (False, True):
                                 for negative in (False, True):
                                     cases.append(gust_encounter(tr, gradient_m=H, lateral=lateral, negative=negative,
-                                                                alleviation=alleviation, label="gust",
+                                                                alleviation=alleviation, label="gust", rfa=rfa,
                                                                 duration=(10.0 + 2 * 107.0 + 60.0) / U + 1.0))
                                     _append(params, kind=0, gradient_m=H, lateral=lateral, negative=negative,
                                             **common)
@@ -136,7 +155,7 @@ def _append(params: dict, **values) -> None:
 def run_gust_sweep(out_dir, *, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0),
                    mass_cases=("mtow", "mzfw"), mach: float = 0.6, speeds=None, cgs=("mid",),
                    maneuvers: bool = False, aero_mesh: str = "default", n_modes: int = 20, chunk_size: int = 16,
-                   dt: float = 5e-3, say=print) -> dict:
+                   dt: float = 5e-3, quasi_steady: bool = False, say=print) -> dict:
     """Sweep the campaign of `campaign_cases` (same arguments); write
     `sweep.h5` (sweep, envelope, model of the first mass case) and figures.
     The parameter `speed` is the index into `speeds` (0 for a fixed Mach)."""
@@ -145,7 +164,8 @@ def run_gust_sweep(out_dir, *, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.
     path = out / "sweep.h5"
     cases, params, models = campaign_cases(gradients=gradients, altitudes=altitudes, mass_cases=mass_cases,
                                            mach=mach, speeds=speeds, cgs=cgs, maneuvers=maneuvers,
-                                           aero_mesh=aero_mesh, n_modes=n_modes, say=say)
+                                           aero_mesh=aero_mesh, n_modes=n_modes, quasi_steady=quasi_steady,
+                                           say=say)
     if not cases:
         raise ValueError("the campaign has no case: no point of it could be trimmed (see the messages above)")
     if not path.exists():

@@ -30,7 +30,7 @@ def nodal_pressure_matrix(model: Model) -> np.ndarray:
     return T.reshape(6 * model.n_grids, panels.n_panels)
 
 
-def input_basis(system: AeroSystem, k_max_per_m: float, *, tol: float = 1e-6) -> np.ndarray:
+def input_basis(system: AeroSystem, k_max_per_m: float, *, tol: float = 1e-10) -> np.ndarray:
     """Orthonormal panel patterns `(P, m)` spanning the normalwash the
     aircraft can produce (`AeroSystem.normalwash`, linear part):
 
@@ -42,8 +42,11 @@ def input_basis(system: AeroSystem, k_max_per_m: float, *, tol: float = 1e-6) ->
       over `0 <= k <= 1.5 k_max_per_m`, the panel-wise penetration delay
       (the leading singular vectors down to `tol`).
 
-    The count `m = 6 + 3n + 2C + gust patterns` depends on the modes,
-    controls and panel geometry only, so that mass cases share it.
+    The columns are orthonormal or zero (the rank of the patterns is
+    padded to the count `m = 6 + 3n + 2C + gust patterns`, which depends on
+    the number of modes, the controls and the panel geometry only, so that
+    mass cases share it); where `m` reaches the number of panels, the basis
+    is the identity (each panel an input).
     """
     n = np.asarray(system.normal)
     x = np.asarray(system.control_point)[:, 0]
@@ -58,11 +61,13 @@ def input_basis(system: AeroSystem, k_max_per_m: float, *, tol: float = 1e-6) ->
     columns = np.concatenate([motion, u[:, s > tol * s[0]]], axis=1)
     scale = np.linalg.norm(columns, axis=0)
     columns = columns / np.where(scale > 0, scale, 1.0)
-    if columns.shape[1] > columns.shape[0]:
-        raise ValueError(f"input_basis: {columns.shape[1]} input patterns for {columns.shape[0]} panels; use "
-                         "row states (fit_model_rfa(..., states='rows'))")
-    q, _ = np.linalg.qr(columns)
-    return q
+    P, m = columns.shape
+    if m >= P:  # as many patterns as panels: every panel is an input
+        return np.eye(P)
+    # The span itself (mirror-symmetric where the aircraft is), padded with
+    # zero directions to the fixed count m.
+    u, s, _ = np.linalg.svd(columns, full_matrices=False)
+    return np.where(s > tol * s[0], 1.0, 0.0)[None, :] * u
 
 
 def fit_model_rfa(model: Model, system: AeroSystem, *, k_reduced=None, n_poles: int | None = None, Q_k=None,
