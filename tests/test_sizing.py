@@ -8,7 +8,8 @@ import pytest
 import flexjax
 from flexjax._apps._size_wing import run_wing_sizing
 
-SMALL = dict(aero_mesh="coarse", n_modes=6, gradients=(40.0,), duration=0.6, n_out=31)
+# Quasi-steady: the optimiser is under test here (unsteady gradients: test_sensitivity).
+SMALL = dict(aero_mesh="coarse", n_modes=6, gradients=(40.0,), duration=0.6, n_out=31, quasi_steady=True)
 
 
 @pytest.fixture(scope="module")

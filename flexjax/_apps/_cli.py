@@ -180,7 +180,7 @@ def _size_wing(args) -> int:
 
     _, result = run_wing_sizing(args.out, aero_mesh="coarse" if args.coarse else "default", n_modes=args.n_modes,
                                 gradients=_floats(args.gradients), allowable_Pa=args.allowable_mpa * 1e6,
-                                max_iterations=args.max_iterations)
+                                max_iterations=args.max_iterations, quasi_steady=args.quasi_steady)
     return 0 if result.success else 1
 
 
@@ -260,6 +260,8 @@ def main(argv=None) -> int:
     p.add_argument("--gradients", default="30,60,107", help="gust gradients H [m], comma separated")
     p.add_argument("--allowable-mpa", type=float, default=130.0, help="allowable bending stress [MPa]")
     p.add_argument("--max-iterations", type=int, default=40, help="SLSQP iterations (default 40)")
+    p.add_argument("--quasi-steady", action="store_true",
+                   help="quasi-steady aerodynamics (k = 0); default unsteady (DLM, nodal RFA with input states)")
     p.set_defaults(run=_size_wing)
     args = parser.parse_args(argv)
     return args.run(args)

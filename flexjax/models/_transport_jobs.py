@@ -62,21 +62,27 @@ def transport_wing_sizing(problem: LoadsProblem, sections: dict, *, allowable_Pa
 
 def transport_wing_sizing_problem(*, aero_mesh: str = "default", n_modes: int = 20, mach: float = 0.6,
                                   altitude_m: float = 0.0, gradients=(30.0, 60.0, 107.0), duration: float = 1.5,
-                                  allowable_Pa: float = 130e6, dt: float = 5e-3, n_out: int = 76) -> WingSizing:
+                                  allowable_Pa: float = 130e6, dt: float = 5e-3, n_out: int = 76,
+                                  quasi_steady: bool = False) -> WingSizing:
     """The wing sizing example: the generic transport at MTOW, 1 g flexible
     trim at `mach` and `altitude_m`, vertical 1-cos gusts up and down of each
     gradient [m] (CS 25.341(a) design velocity), the drag correction, loads
     by the coupled force summation; the allowable bending stress
     `allowable_Pa` (130 MPa: about the nominal root stress of this model's
     box under these gusts, so that the inboard wing is critical and the
-    outboard wing has margin to give)."""
+    outboard wing has margin to give). Unsteady aerodynamics (a nodal RFA
+    with input states, whose grid rows hold for every design) unless
+    `quasi_steady`."""
+    from ..aero._model_rfa import fit_model_rfa
+
     kw = dict(aero_mesh=aero_mesh, n_modes=n_modes)
     model = generic_transport(**kw)
     condition = FlightCondition(model, mach, altitude_m,
                                 extra_loads=transport_aero_correction(model, mach, altitude_m))
+    rfa = None if quasi_steady else fit_model_rfa(model, condition.aero, nodal=True)
 
     def gusts(trim):
-        return [gust_encounter(trim, gradient_m=float(H), negative=negative, duration=duration, label="gust")
+        return [gust_encounter(trim, gradient_m=float(H), negative=negative, duration=duration, label="gust", rfa=rfa)
                 for H in gradients for negative in (False, True)]
 
     problem = LoadsProblem([condition], gusts, items=transport_structural_masses(**kw), dt=dt, n_out=n_out)
