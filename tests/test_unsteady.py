@@ -239,3 +239,24 @@ def test_input_states_agree_with_row_state_roger(coarse_trim, dlm):
         peaks.append(np.abs(root - root[0]).max(axis=0))  # the gust increment, per component
     fz_mx = [2, 3]
     np.testing.assert_allclose(peaks[0][fz_mx], peaks[1][fz_mx], rtol=0.01)
+
+
+def test_rfa_saved_in_and_loaded_from_the_model_file(unsteady, input_states, tmp_path):
+    """A fitted nodal RFA round-trips through the model file exactly, is
+    projected on the loading model's modes, and a Mach number without one is
+    refused by name."""
+    model, system, rfa = unsteady
+    path = tmp_path / "model.h5"
+    flexjax.save_model(model, path)
+    aero.save_rfa(path, input_states, MACH)
+    aero.save_rfa(path, rfa, MACH)  # the generalised rows beside it
+    loaded = aero.load_rfa(path, flexjax.load_model(path), system)
+    for name in ("A0", "A1", "A", "poles", "basis", "projection"):
+        np.testing.assert_array_equal(np.asarray(getattr(loaded, name)), np.asarray(getattr(input_states, name)))
+    for a, b in zip(jax.tree_util.tree_leaves(loaded.generalised), jax.tree_util.tree_leaves(input_states.generalised)):
+        assert_close(a, b, 1e-12)
+    assert loaded.semichord_m == input_states.semichord_m
+    assert aero.load_rfa(path, model, system, nodal=False).A.shape == rfa.A.shape
+    other = aero.AeroSystem.from_model(model, 0.7, Q=system.Q)
+    with pytest.raises(flexjax.ModelError, match="no nodal RFA at Mach 0.7"):
+        aero.load_rfa(path, model, other)

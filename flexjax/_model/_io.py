@@ -32,6 +32,8 @@ Layout, format version 1 (file attributes `format = "flexjax.model"`,
                     1/4- and 3/4-chord points; {load_arm, control_arm} (P,3) [m]
       /aero/aic/<i>/{k_per_m (K,), Q_real, Q_imag (K,P,P)}, attribute mach:
                     cached DLM influence matrices (flexjax.aero.with_aic)
+      /aero/rfa/<i>/...     fitted RFAs (flexjax.aero.save_rfa, load_rfa); save_model
+                    rewrites the file without them
 
     /stations               optional: monitoring stations
       /stations/{names (S,), point (S,3) [m], axes (S,3,3), outboard (S,N)}

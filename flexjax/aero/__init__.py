@@ -23,13 +23,19 @@ from ._gust import (
     flight_profile_alleviation as flight_profile_alleviation,
     reference_gust_velocity_eas as reference_gust_velocity_eas,
 )
-from ._model_rfa import fit_model_rfa as fit_model_rfa, nodal_pressure_matrix as nodal_pressure_matrix
+from ._model_rfa import (
+    fit_model_rfa as fit_model_rfa,
+    input_basis as input_basis,
+    nodal_pressure_matrix as nodal_pressure_matrix,
+)
 from ._rfa import (
+    GeneralisedRFA as GeneralisedRFA,
     RationalApproximation as RationalApproximation,
     default_poles as default_poles,
     default_reduced_frequencies as default_reduced_frequencies,
     fit_rfa as fit_rfa,
 )
+from ._rfa_io import load_rfa as load_rfa, save_rfa as save_rfa
 from ._stability import (
     longitudinal_stability as longitudinal_stability,
     mean_aerodynamic_chord as mean_aerodynamic_chord,

@@ -104,7 +104,12 @@ def fit_model_rfa(model: Model, system: AeroSystem, *, k_reduced=None, n_poles: 
     else:
         basis = input_basis(system, k_reduced.max() / b)
         A0 = rows @ Q_k[0].real
-        HB = np.einsum("hp,kpm->khm", rows, Q_k @ basis)
+        # H B = T (Q B): real and imaginary parts as two stacked real products.
+        K, P, _ = Q_k.shape
+        QB = np.concatenate([Q_k.real.reshape(K * P, P), Q_k.imag.reshape(K * P, P)]) @ basis  # (2KP, m)
+        QB = QB.reshape(2, K, P, -1).transpose(2, 0, 1, 3).reshape(P, -1)
+        HB = (rows @ QB).reshape(rows.shape[0], 2, K, -1)
+        HB = (HB[:, 0] + 1j * HB[:, 1]).transpose(1, 0, 2)
         if poles is None:
             poles = default_poles(8 if n_poles is None else n_poles, k_reduced.max(), INPUT_STATE_SPREAD)
         rfa = fit_rfa(HB, k_reduced, b, poles=poles)
