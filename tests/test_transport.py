@@ -3,6 +3,7 @@ trim with the stabiliser, the CS 25.337 balanced maneuvers over the
 campaign's altitudes, drag where it acts, the trim compiled once."""
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -175,3 +176,29 @@ def test_padded_schedule_commands_the_same(variants):
     assert float(roll.gust.velocity) == 0.0
     with pytest.raises(ValueError, match="padded"):
         roll.schedule.padded(3)
+
+
+def test_schedule_interpolates_and_its_rate_is_the_slope():
+    """`ControlSchedule` against numpy's linear interpolation (a repeated
+    time, a step, included), its derivative in time (the control rates of
+    unsteady aerodynamics) the segment's slope and 0 outside, and its
+    derivatives by the breakpoints and values against central differences."""
+    times = jnp.array([0.0, 0.5, 1.2, 3.0, 3.0])
+    values = jnp.array([[0.0, 1.0], [2.0, -1.0], [2.5, 0.0], [0.0, 0.3], [0.0, 0.3]])
+    schedule = flexjax.cases.ControlSchedule(times, values)
+    for t in (-0.5, 0.25, 0.9, 2.0, 2.999, 3.5):
+        ref = [np.interp(t, times, values[:, c]) for c in range(2)]
+        value, rate = jax.jvp(schedule, (jnp.asarray(t),), (jnp.asarray(1.0),))
+        np.testing.assert_allclose(value, ref, rtol=0, atol=1e-14)
+        h = 1e-6
+        np.testing.assert_allclose(rate, (np.asarray(schedule(t + h)) - np.asarray(schedule(t - h))) / (2 * h),
+                                   rtol=0, atol=1e-7)
+        for argnum, x in ((0, times), (1, values)):
+            f = lambda a: flexjax.cases.ControlSchedule(*((a, values) if argnum == 0 else (times, a)))(t)
+            jac = np.asarray(jax.jacfwd(f)(x))
+            e = np.eye(x.size).reshape((x.size,) + x.shape)
+            fd = np.stack([(np.asarray(f(x + h * d)) - np.asarray(f(x - h * d))) / (2 * h) for d in e], axis=-1)
+            if argnum == 0:  # the repeated last time moves only its own step (t = 3.5 is beyond it)
+                np.testing.assert_allclose(jac, fd.reshape(jac.shape), rtol=0, atol=1e-6)
+            else:
+                np.testing.assert_allclose(jac, fd.reshape(jac.shape), rtol=0, atol=1e-7)
