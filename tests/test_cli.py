@@ -33,6 +33,8 @@ def test_demo_writes_results_and_figures(capsys, tmp_path):
 def test_gust_sweep_and_envelope_commands(capsys, tmp_path):
     assert main(["gust-sweep", "--out", str(tmp_path), "--coarse", "--gradients", "30", "--altitudes", "0",
                  "--mass-cases", "mtow,oew", "--n-modes", "6", "--chunk", "8"]) == 0
+    # Unsteady by default: one DLM at the Mach number, an RFA per mass case.
+    assert capsys.readouterr().out.count("unsteady aerodynamics, ") == 2
     with h5py.File(tmp_path / "sweep.h5") as f:
         assert f["sweep/station_loads"].shape[0] == 8  # 1 gradient x 2 directions x 2 signs x 2 masses
         assert (f["sweep/status"][()] == 1).all()
@@ -112,9 +114,11 @@ def test_campaign_command_flies_every_dimension(capsys, tmp_path):
     parameters name each case, whose balanced maneuvers hold their load
     factor, and whose envelope gives critical case, time and n_z; the
     command's defaults are the full campaign (10 gradients, 3 mass cases,
-    3 c.g. variants, 4 altitudes)."""
+    3 c.g. variants, 4 altitudes). Quasi-steady, for time: the gust-sweep
+    test flies the default, unsteady aerodynamics."""
     assert main(["campaign", "--out", str(tmp_path), "--coarse", "--gradients", "9,107", "--altitudes", "0,8000",
-                 "--mass-cases", "mtow", "--cgs", "forward,aft", "--n-modes", "4", "--chunk", "32"]) == 0
+                 "--mass-cases", "mtow", "--cgs", "forward,aft", "--n-modes", "4", "--chunk", "32",
+                 "--quasi-steady"]) == 0
     out = capsys.readouterr().out
     assert "left out" not in out
     data = flexjax.SweepFile.read(tmp_path / "sweep.h5")

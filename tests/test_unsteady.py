@@ -232,8 +232,8 @@ def test_input_states_agree_with_row_state_roger(coarse_trim, dlm):
     assert np.prod(roger.state_shape) > 3 * np.prod(fast.state_shape)
     peaks = []
     for rfa in (fast, roger):
-        run = flexjax.run_case(flexjax.cases.gust_encounter(trim, gradient_m=40.0, rfa=rfa, duration=1.0),
-                               n_out=101, dt=2e-3)
+        run = flexjax.run_case(flexjax.cases.gust_encounter(trim, gradient_m=40.0, rfa=rfa, duration=0.8),
+                               n_out=81, dt=4e-3)
         assert float(run.residual_elastic.max()) < 1e-8 and float(run.residual_rigid.max()) < 1e-8
         root = np.asarray(run.station("wing_right_00"))
         peaks.append(np.abs(root - root[0]).max(axis=0))  # the gust increment, per component
