@@ -99,7 +99,7 @@ def fit_model_rfa(model: Model, system: AeroSystem, *, k_reduced=None, n_poles: 
         Q_k = dlm_aic(model.aero.panels, float(system.mach), k_reduced / b)
     rows = nodal_pressure_matrix(model) if nodal else np.asarray(system.G)
     if states == "rows":
-        H = np.einsum("hp,kpq->khq", rows, Q_k)
+        H = np.matmul(rows, Q_k.real) + 1j * np.matmul(rows, Q_k.imag)  # (K, rows, P), two real products
         rfa = fit_rfa(H, k_reduced, b, n_poles=14 if n_poles is None else n_poles, poles=poles)
     else:
         basis = input_basis(system, k_reduced.max() / b)
