@@ -281,10 +281,6 @@ class UnsteadyAerodynamics(AbstractLoads):
         return self.system.normalwash_rate(
             state.V, state.Omega, state.eta, state.eta_dot, deflection, wind, deflection_rate, wind_rate)
 
-    def _lag_input(self, w_dot):
-        """What drives the lag states: `w_dot` (row states) or `B' w_dot`."""
-        return w_dot if self.rfa.basis is None else self.rfa.basis.T @ w_dot
-
     def __call__(self, t, state, eom_system) -> GeneralizedLoads:
         return self.loads_and_rate(t, state, eom_system)[0]
 
@@ -301,7 +297,8 @@ class UnsteadyAerodynamics(AbstractLoads):
             lags = lags if self.projection is None else self.projection @ lags
             f = q * (g.G0 @ w + b_U * (g.F1 @ rest) + lags)
             added = jnp.concatenate([g.F1 @ W[:, :3], -g.F1_rates / U], axis=1)
-            rate = lambda acc: self._lag_rate(state, U, rest + W @ jnp.concatenate(acc))
+            rate = lambda acc: self._decay(state, U) + jnp.einsum(
+                "lkp,p->lk", self.rfa.A, rest + W @ jnp.concatenate(acc))
         else:
             w, rest, per_V_dot = self._input_directions(t, state)
             f = q * (g.G0 @ w + b_U * (g.F1 @ rest) + jnp.einsum("lkm,lm->k", g.G_lag, state.aero))
@@ -363,24 +360,20 @@ class UnsteadyAerodynamics(AbstractLoads):
             lags = jnp.sum(state.aero, axis=0)
         else:
             lags = jnp.einsum("lrm,lm->r", r.A, state.aero)
-        f = q * (r.A0 @ w + (r.semichord_m / U) * (r.A1 @ self._lag_input(w_dot)) + lags)
+        lag_input = w_dot if r.basis is None else r.basis.T @ w_dot
+        f = q * (r.A0 @ w + (r.semichord_m / U) * (r.A1 @ lag_input) + lags)
         s = self.system
-        tilt = s.panel_forces(q, s.Q @ w, state.V) - (q * s.area * (s.Q @ w))[:, None] * s.normal
+        cp = s.Q @ w
+        tilt = s.panel_forces(q, cp, state.V) - (q * s.area * cp)[:, None] * s.normal
         n_grids = eom_system.shapes.shape[0]
         p_k = jnp.concatenate([tilt, jnp.zeros_like(tilt)], axis=1)
         return f.reshape(n_grids, 6) + s.load_spline.grid_loads(p_k, n_grids)
 
     def state_rate(self, t, state, eom_system, accelerations):
-        _, W, rest = self._inputs(t, state)
-        return self._lag_rate(state, jnp.linalg.norm(state.V), rest + W @ jnp.concatenate(accelerations))
+        return self.loads_and_rate(t, state, eom_system)[1](accelerations)
 
     def _decay(self, state, U):
         return -(U / self.rfa.semichord_m) * self.rfa.poles[:, None] * state.aero
-
-    def _lag_rate(self, state, U, w_dot):
-        if self.rfa.basis is None:
-            return self._decay(state, U) + jnp.einsum("lkp,p->lk", self.rfa.A, w_dot)
-        return self._decay(state, U) + (self.rfa.basis.T @ w_dot)[None, :]
 
 
 class Thrust(AbstractStatelessLoads):

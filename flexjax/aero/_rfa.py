@@ -147,19 +147,16 @@ INPUT_STATE_SPREAD = (0.2, 2.0)
 
 
 def fit_rfa(
-    H: np.ndarray, k_reduced, semichord_m: float, *, n_poles: int = 14, poles=None, basis=None,
+    H: np.ndarray, k_reduced, semichord_m: float, *, n_poles: int = 14, poles=None,
 ) -> RationalApproximation:
     """Fit Roger's form to `H (K, R, P)` (complex) given at `k_reduced (K,)`,
-    which must start with 0 (held exact). With an orthonormal `basis (P, m)`
-    the lag terms are fitted on `H B` (input states, see module docs)."""
+    which must start with 0 (held exact). For input states pass `H B` and
+    set `A0` and `basis` afterwards (`fit_model_rfa`)."""
     k = np.asarray(k_reduced, float)
     if k[0] != 0.0:
         raise ValueError("k_reduced[0] must be 0: Q(k = 0) is held exact")
     poles = default_poles(n_poles, k.max()) if poles is None else np.asarray(poles, float)
     H = np.asarray(H)
-    A0 = H[0].real
-    if basis is not None:
-        H = H @ np.asarray(basis)
     D = (H - H[0]).reshape(len(k), -1)
     re = [np.zeros_like(k)] + [k**2 / (k**2 + b**2) for b in poles]
     im = [k] + [k * b / (k**2 + b**2) for b in poles]
@@ -170,8 +167,8 @@ def fit_rfa(
     fitted = H[0] + coef[0] * p + sum(coef[1 + l] * p / (p + b) for l, b in enumerate(poles))
     error = np.linalg.norm((fitted - H).reshape(len(k), -1), axis=1) / np.linalg.norm(H.reshape(len(k), -1), axis=1)
     rfa = RationalApproximation(
-        jnp.asarray(A0), jnp.asarray(coef[0]), jnp.asarray(coef[1:]), jnp.asarray(poles), float(semichord_m), k,
-        error, basis=None if basis is None else jnp.asarray(basis),
+        jnp.asarray(H[0].real), jnp.asarray(coef[0]), jnp.asarray(coef[1:]), jnp.asarray(poles), float(semichord_m),
+        k, error,
     )
     return rfa.with_projection(None)
 
