@@ -24,7 +24,7 @@ _jax.config.update("jax_enable_x64", True)
 from . import aero as aero, cases as cases, loads as loads, models as models, nastran as nastran
 from ._batch._envelope import envelope as envelope
 from ._batch._file import SweepFile as SweepFile
-from ._batch._sweep import stack_cases as stack_cases, sweep as sweep
+from ._batch._sweep import stack_cases as stack_cases, sweep as sweep, sweep_progress as sweep_progress
 from ._design._parameters import (
     MassItems as MassItems,
     Parameters as Parameters,
@@ -67,7 +67,13 @@ from ._dynamics._eom import (
     vector_field as vector_field,
 )
 from ._dynamics._simulate import Result as Result, SimulationError as SimulationError, simulate as simulate
-from ._errors import ModelError as ModelError
+from ._errors import (
+    FileConflictError as FileConflictError,
+    FlexjaxError as FlexjaxError,
+    InputError as InputError,
+    ModelError as ModelError,
+    SweepMismatchError as SweepMismatchError,
+)
 from ._forcing import (
     AbstractLoads as AbstractLoads,
     AbstractStatelessLoads as AbstractStatelessLoads,

@@ -49,8 +49,11 @@ def test_gust_sweep_and_envelope_commands(capsys, tmp_path):
     assert len(list((tmp_path / "figs").glob("*.png"))) == 3
     empty = tmp_path / "empty.h5"
     h5py.File(empty, "w").close()
+    capsys.readouterr()
+    assert main(["envelope", str(empty)]) == 2  # one line on stderr, no traceback (issue 15)
+    assert "no /sweep group" in capsys.readouterr().err
     with pytest.raises(ValueError, match="no /sweep group"):
-        main(["envelope", str(empty)])
+        main(["envelope", str(empty), "--debug"])
 
 
 def test_example_deck_import_and_info(capsys, tmp_path):

@@ -27,7 +27,7 @@ def test_round_trip_is_exact(kind, transport, tmp_path):
         model = make_random_model(0, stiffness=False)
     path = tmp_path / "model.h5"
     flexjax.save_model(model, path)
-    loaded = flexjax.load_model(path)
+    loaded = flexjax.load_model(path, free_free=kind != "modes_only")  # random shapes are not free-free
     assert_models_equal(model, loaded)
     assert loaded.name == model.name
     with h5py.File(path) as f:
@@ -72,6 +72,36 @@ BAD_FILES = {
                                   r"stiffness/connectivity names grid id 99999"),
     "duplicate grid id": (dict(dataset="structure/grid_id", value=_set(1, 1001)), r"structure/grid_id: id 1001 appears 2 times"),
     "mass as text": (dict(dataset="structure/mass", value=lambda a: np.array([b"x"] * a.size)), r"structure/mass has dtype"),
+    # Finite but wrong (issue 15, finding 2): each loaded silently before.
+    "complex masses": (dict(dataset="structure/mass", value=lambda a: a + 1j),
+                       r"structure/mass has dtype complex128: expected real numbers"),
+    "negative panel area": (dict(dataset="aero/panels/area", value=_set(7, -1.5)),
+                            r"aero/panels/area\[7\] = -1.5: must be > 0"),
+    "NaN panel corner": (dict(dataset="aero/panels/corners", value=_set((3, 1, 2), np.nan)),
+                         r"aero/panels/corners\[3, 1, 2\] = nan: values must be finite"),
+    "normal not unit": (dict(dataset="aero/panels/normal", value=lambda a: 2 * a),
+                        r"aero/panels/normal\[0\] has length 2: must be a unit vector"),
+    "control row count": (dict(dataset="aero/panels/control_panels", value=lambda a: a[:-1]),
+                          r"aero/panels/control_panels has \d+ rows, aero/panels/control_names \d+ names"),
+    "spline onto a missing grid": (dict(dataset="aero/spline/load_grid", value=_set(0, 424242)),
+                                   r"aero/spline/load_grid names grid id 424242"),
+    "station axes scaled": (dict(dataset="stations/axes", value=lambda a: 3 * a),
+                            r"stations/axes\[0\] .* is not a rotation"),
+    "outboard one half": (dict(dataset="stations/outboard", value=lambda a: 0.5 * a),
+                          r"stations/outboard\[0, \d+\] = 0.5 .* must be 0 or 1"),
+    "two station names": (dict(dataset="stations/names", value=np.array([b"a", b"b"])),
+                          r"stations/names has 2 names for \d+ stations"),
+    "NaN station point": (dict(dataset="stations/point", value=_set((1, 0), np.nan)),
+                          r"stations/point\[1, 0\] = nan"),
+    "mode rows shuffled": (dict(dataset="modes/shapes", value=lambda a: np.random.default_rng(0).permutation(a)),
+                           r"modes/shapes\[:, :, \d+\] is not free-free"),
+    "rigid-body mode as elastic": (dict(dataset="modes/shapes", value=lambda a: np.concatenate(
+        [np.broadcast_to(np.eye(6)[:, 2:3], (a.shape[0], 6, 1)), a[:, :, 1:]], axis=2)),
+        r"modes/shapes\[:, :, 0\] is not free-free: .* rigid-body z mode"),
+    "frequencies x10": (dict(dataset="modes/frequency_hz", value=lambda a: 10 * a),
+                        r"modes/frequency_hz\[\d+\] = .* the stored stiffness gives"),
+    "modes of another stiffness": (dict(dataset="stiffness/scale", value=lambda a: 2 * a),
+                                   r"modes and stiffness belong to different models"),
 }
 
 
@@ -82,6 +112,48 @@ def test_bad_files_raise_errors_naming_the_field(case, transport, tmp_path):
     edit, message = BAD_FILES[case]
     corrupt(path, **edit)
     with pytest.raises(flexjax.ModelError, match=message):
+        flexjax.load_model(path)
+
+
+def edit_attribute(path, group, name, value):
+    with h5py.File(path, "a") as f:
+        if value is None:
+            del f[group].attrs[name]
+        else:
+            f[group].attrs[name] = value
+
+
+BAD_ATTRIBUTES = {
+    "format_version as text": (("/", "format_version", "1.0"), r"format_version = '1.0', expected an integer"),
+    "no reference area": (("aero", "area_m2", None), r"aero: attribute area_m2 missing"),
+    "not a flexjax file": (("/", "format", "other"), r"attribute format = 'other'"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_ATTRIBUTES))
+def test_bad_attributes_raise_model_errors(case, transport, tmp_path):
+    path = tmp_path / "bad.h5"
+    flexjax.save_model(transport, path)
+    edit, message = BAD_ATTRIBUTES[case]
+    edit_attribute(path, *edit)
+    with pytest.raises(flexjax.ModelError, match=message):
+        flexjax.load_model(path)
+
+
+@pytest.mark.parametrize("damage", ["truncated", "text", "empty", "missing"])
+def test_unreadable_files_raise_model_errors(damage, transport, tmp_path):
+    path = tmp_path / "model.h5"
+    flexjax.save_model(transport, path)
+    if damage == "truncated":
+        data = path.read_bytes()
+        path.write_bytes(data[: len(data) // 2])
+    elif damage == "text":
+        path.write_text("GRID,1,,0.,0.,0.\n")
+    elif damage == "empty":
+        path.write_bytes(b"")
+    else:
+        path.unlink()
+    with pytest.raises(flexjax.ModelError, match="no such file" if damage == "missing" else "not a readable HDF5"):
         flexjax.load_model(path)
 
 

@@ -77,6 +77,95 @@ def test_resume_refuses_a_different_sweep(gusts, tmp_path):
         flexjax.sweep(gusts, tmp_path / "s.h5", chunk_size=2, n_out=21, dt=DT, progress=False)
 
 
+# Issue 15, finding 1: a sweep file of other cases or settings was resumed
+# or returned as it was. Each change is refused, naming what differs.
+CHANGES = {
+    "other gradients": (lambda g, tr: [flexjax.cases.gust_encounter(tr, gradient_m=H, lateral=lat, duration=1.2,
+                                                                    label="gust")
+                                       for H in (15.0, 50.0, 90.0) for lat in (False, True)], {}, "cases"),
+    "other step": (lambda g, tr: g, {"dt": DT / 2}, "solver"),
+    "other output count": (lambda g, tr: g, {"n_out": 21}, "output times"),
+    "other coupling": (lambda g, tr: g, {"coupling": "none"}, "coupling"),
+}
+
+
+@pytest.mark.parametrize("change", list(CHANGES))
+def test_resume_refuses_other_cases_naming_what_differs(change, gusts, coarse_trim, tmp_path):
+    with pytest.raises(Interrupt):
+        run(gusts, tmp_path / "s.h5", progress=stop_after_first_chunk)
+    build, settings, differs = CHANGES[change]
+    with pytest.raises(flexjax.SweepMismatchError, match=rf"different sweep \({differs} differ\).*restart=True"):
+        flexjax.sweep(build(gusts, coarse_trim), tmp_path / "s.h5", progress=False,
+                      **{"chunk_size": 2, "n_out": 31, "dt": DT, **settings})
+    partial = flexjax.SweepFile.read(tmp_path / "s.h5")  # left as it was
+    assert (partial.status[:2] == 1).all() and (partial.status[2:] == 0).all()
+
+
+def test_restart_replaces_a_finished_sweep_and_the_file_holds_its_model(gusts, coarse_trim, tmp_path):
+    path = tmp_path / "s.h5"
+    run(gusts[:2], path)
+    other = [flexjax.cases.gust_encounter(coarse_trim, gradient_m=H, duration=1.2, label="gust") for H in (20.0, 70.0)]
+    with pytest.raises(flexjax.SweepMismatchError, match="cases differ"):
+        run(other, path)
+    out, data = run(other, path, restart=True)
+    assert out["pending"] == 0 and (data["status"] == 1).all()
+    ref = np.asarray(flexjax.run_case(other[1], n_out=31, dt=DT).station_loads)
+    np.testing.assert_allclose(data["station_loads"][1], ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
+    # The model swept is in the file, and loads as the one flown.
+    stored = flexjax.SweepFile.read(path).model(0)
+    model = coarse_trim.condition.model
+    np.testing.assert_array_equal(np.asarray(stored.modes.shapes), np.asarray(model.modes.shapes))
+    np.testing.assert_array_equal(np.asarray(stored.structure.mass), np.asarray(model.structure.mass))
+    with h5py.File(path) as f:
+        np.testing.assert_array_equal(f["sweep/model_index"][()], [0, 0])
+    assert flexjax.sweep_progress(path)["state"] == "finished"
+
+
+def test_progress_file_follows_an_interrupted_sweep(gusts, tmp_path):
+    path = tmp_path / "s.h5"
+    seen = []
+    with pytest.raises(Interrupt):
+        run(gusts, path, progress=lambda done, total: (seen.append(flexjax.sweep_progress(path)),
+                                                       stop_after_first_chunk(done, total)))
+    assert seen[0]["state"] == "running" and seen[0]["done"] == 2 and seen[0]["pending"] == 4
+    assert flexjax.sweep_progress(path)["state"] == "stopped"
+
+
+HOLD = """
+import sys, time, h5py
+sys.path.insert(0, {src!r})
+if {lock}:
+    from flexjax._files import writer_lock
+    holder = writer_lock({path!r}); holder.__enter__()
+else:
+    f = h5py.File({path!r}, "r")
+print("holding", flush=True)
+time.sleep(60)
+"""
+
+
+@pytest.mark.parametrize("holder", ["a reader", "another sweep"])
+def test_a_held_file_is_refused_at_once_with_a_clear_error(holder, gusts, tmp_path):
+    """Issue 15, finding 5: a notebook holding sweep.h5 open, or a second
+    writer, failed with a raw BlockingIOError at the next chunk."""
+    path = tmp_path / "s.h5"
+    with pytest.raises(Interrupt):
+        run(gusts, path, progress=stop_after_first_chunk)
+    src = str(pathlib.Path(flexjax.__file__).parents[1])
+    code = HOLD.format(src=src, lock=holder == "another sweep", path=str(path))
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "holding"
+        message = "being written by process" if holder == "another sweep" else "open in another process"
+        with pytest.raises(flexjax.FileConflictError, match=message):
+            run(gusts, path)
+    finally:
+        proc.kill()
+        proc.wait()
+    out, _ = run(gusts, path)  # and resumes once the other process let go
+    assert out["pending"] == 0
+
+
 @pytest.mark.slow
 def test_physical_coupling_sweeps_with_the_coupled_force_summation(coarse, gusts, tmp_path):
     """`coupling="physical"` solves the same equations as "full" by grid sums

@@ -5,6 +5,8 @@ import sys
 
 import numpy as np
 
+from .._errors import FlexjaxError, InputError
+
 
 def _setup(args):
     """A ControlSetup from `--pitch A,B --roll A:-1,B:1 --yaw C --engines 1,2`, or None."""
@@ -32,7 +34,7 @@ def _load(args):
         return flexjax.models.generic_transport()
     if args.matrices or len(args.model) > 1 or not args.model[0].endswith((".h5", ".hdf5")):
         if not args.matrices:
-            raise SystemExit("flexjax: a Nastran deck needs --matrices (KGG, MGG, GM of the Nastran run)")
+            raise InputError("a Nastran deck needs --matrices (KGG, MGG, GM of the Nastran run)")
         return flexjax.read_nastran(args.model, matrices=args.matrices, n_modes=args.n_modes,
                                     control_setup=_setup(args))
     return flexjax.load_model(args.model[0])
@@ -128,15 +130,50 @@ def _floats(text):
     return tuple(float(x) for x in text.split(","))
 
 
+def _list(text: str, option: str, choices) -> tuple[str, ...]:
+    items = tuple(x.strip() for x in text.split(",") if x.strip())
+    bad = [x for x in items if x not in choices]
+    if bad or not items:
+        raise InputError(f"{option} {text!r}: choose from {', '.join(choices)} (comma separated)")
+    return items
+
+
+def _numbers(text: str, option: str, low: float, high: float, unit: str) -> tuple[float, ...]:
+    try:
+        values = _floats(text)
+    except ValueError:
+        raise InputError(f"{option} {text!r}: give numbers [{unit}], comma separated") from None
+    bad = [v for v in values if not low <= v <= high]
+    if bad:
+        raise InputError(f"{option}: {bad[0]:g} {unit} is outside {low:g}..{high:g} {unit}")
+    return values
+
+
+def _sweep_options(args) -> dict:
+    """The campaign's arguments, checked before any model is built."""
+    from ..aero._atmosphere import ALTITUDE_RANGE_M
+    from ..aero._gust import GRADIENT_RANGE_M
+    from ..models import MASS_CASES
+
+    if not 0.0 < args.mach < 1.0:
+        raise InputError(f"--mach {args.mach:g}: the doublet-lattice aerodynamics need 0 < Mach < 1")
+    for option, value in (("--chunk", args.chunk), ("--n-modes", args.n_modes)):
+        if value < 1:
+            raise InputError(f"{option} {value}: must be at least 1")
+    return dict(gradients=_numbers(args.gradients, "--gradients", *GRADIENT_RANGE_M, "m"),
+                altitudes=_numbers(args.altitudes, "--altitudes", *ALTITUDE_RANGE_M, "m"),
+                mass_cases=_list(args.mass_cases, "--mass-cases", tuple(MASS_CASES)),
+                cgs=_list(args.cgs, "--cgs", ("mid", "forward", "aft")),
+                speeds=_list(args.speeds, "--speeds", ("VC", "VD")) if args.speeds else None,
+                mach=args.mach, maneuvers=args.maneuvers, aero_mesh="coarse" if args.coarse else "default",
+                n_modes=args.n_modes, chunk_size=args.chunk, quasi_steady=args.quasi_steady,
+                restart=args.restart)
+
+
 def _gust_sweep(args) -> int:
     from ._gust_sweep import run_gust_sweep
 
-    speeds = tuple(args.speeds.split(",")) if args.speeds else None
-    run_gust_sweep(args.out, gradients=_floats(args.gradients), altitudes=_floats(args.altitudes),
-                   mass_cases=tuple(args.mass_cases.split(",")), mach=args.mach, speeds=speeds,
-                   cgs=tuple(args.cgs.split(",")), maneuvers=args.maneuvers,
-                   aero_mesh="coarse" if args.coarse else "default", n_modes=args.n_modes,
-                   chunk_size=args.chunk, quasi_steady=args.quasi_steady)
+    run_gust_sweep(args.out, **_sweep_options(args))
     return 0
 
 
@@ -161,6 +198,9 @@ def _sweep_arguments(p, *, gradients, altitudes, mass_cases, speeds, cgs, maneuv
                    help="quasi-steady aerodynamics (k = 0); default unsteady (DLM, nodal RFA with input states)")
     p.add_argument("--n-modes", type=int, default=20, help="elastic modes (default 20)")
     p.add_argument("--chunk", type=int, default=16, help="cases per compiled chunk (default 16)")
+    p.add_argument("--restart", action="store_true",
+                   help="discard the sweep in DIR/sweep.h5 and start afresh (default: resume it if it is this "
+                        "sweep, refuse if its cases differ)")
     p.set_defaults(run=_gust_sweep)
 
 
@@ -176,10 +216,14 @@ def _envelope(args) -> int:
 
 
 def _size_wing(args) -> int:
+    from ..aero._gust import GRADIENT_RANGE_M
     from ._size_wing import run_wing_sizing
 
+    gradients = _numbers(args.gradients, "--gradients", *GRADIENT_RANGE_M, "m")
+    if not args.allowable_mpa > 0:
+        raise InputError(f"--allowable-mpa {args.allowable_mpa:g}: must be > 0")
     _, result = run_wing_sizing(args.out, aero_mesh="coarse" if args.coarse else "default", n_modes=args.n_modes,
-                                gradients=_floats(args.gradients), allowable_Pa=args.allowable_mpa * 1e6,
+                                gradients=gradients, allowable_Pa=args.allowable_mpa * 1e6,
                                 max_iterations=args.max_iterations, quasi_steady=args.quasi_steady)
     return 0 if result.success else 1
 
@@ -191,6 +235,7 @@ def main(argv=None) -> int:
         prog="flexjax",
         description="Flight loads of free-flying elastic aircraft with inertially coupled equations of motion.",
     )
+    parser.add_argument("--debug", action="store_true", help="show the Python traceback of an error")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("info", help="summary of a model or a Nastran deck: mass, c.g., inertia, modes")
     _deck_arguments(p, required=False)
@@ -263,8 +308,23 @@ def main(argv=None) -> int:
     p.add_argument("--quasi-steady", action="store_true",
                    help="quasi-steady aerodynamics (k = 0); default unsteady (DLM, nodal RFA with input states)")
     p.set_defaults(run=_size_wing)
+    for p in sub.choices.values():
+        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                       help="show the Python traceback of an error")
     args = parser.parse_args(argv)
-    return args.run(args)
+    try:
+        return args.run(args)
+    except KeyboardInterrupt:
+        print(f"flexjax {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as error:  # one line on stderr, the traceback only with --debug
+        if args.debug:
+            raise
+        text = " ".join(str(error).split()) or type(error).__name__
+        if not isinstance(error, (FlexjaxError, ValueError, KeyError, OSError)):
+            text = f"internal error ({type(error).__name__}): {text}; run with --debug for the traceback"
+        print(f"flexjax {args.command}: error: {text}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

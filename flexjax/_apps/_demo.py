@@ -8,7 +8,8 @@ import time
 import numpy as np
 
 from .. import loads
-from .._model._io import save_model
+from .._files import atomic_path, check_overwrite
+from .._model._io import MODEL_GROUPS, save_model
 from .._model._model import Model
 from ..cases import roll_maneuver
 from ..cases._condition import FlightCondition
@@ -34,7 +35,29 @@ def run_demo(out_dir, *, aero_mesh: str = "default", n_modes: int = 30, altitude
     say(f"model: {model.n_grids} grids, {model.n_modes} modes, {model.aero.panels.n_panels} panels; "
         f"flight: Mach {mach}, {float(condition.airspeed):.1f} m/s, {altitude_m:.0f} m, n_z {load_factor}")
     path = out / "results.h5"
-    save_model(model, path)
+    # The file appears whole when both cases are in it; a rerun replaces only a demo's own results.
+    check_overwrite(path, MODEL_GROUPS | {"cases"}, overwrite=False, writer="flexjax demo")
+    with atomic_path(path) as partial:
+        save_model(model, partial)
+        runs, trims = _fly(condition, aileron_deg, partial, say)
+    table = _difference_table(model, runs)
+    say("\nlargest coupled-vs-uncoupled differences of peak station loads (|peak| > 5 % of the component's maximum):")
+    say(f"  {'station':22s} {'comp':4s} {'coupled':>12s} {'uncoupled':>12s} {'diff':>8s}")
+    for row in table[:12]:
+        say(f"  {row['station']:22s} {row['component']:4s} {row['coupled']:12.4g} {row['uncoupled']:12.4g} "
+            f"{100 * row['relative']:+7.2f}%")
+    figures = _figures(model, runs, out)
+    markdown = readme_table(model, runs, trims, condition)
+    (out / "table.md").write_text(markdown)
+    say(f"\nwritten {path}, table.md and {len(figures)} figures to {out} ({time.perf_counter() - t_start:.0f} s)")
+    return {"results": str(path), "figures": [str(f) for f in figures], "table": table, "markdown": markdown,
+            "residuals": {c: {"elastic": float(run.residual_elastic.max()), "rigid": float(run.residual_rigid.max())}
+                          for c, run in runs.items()}}
+
+
+def _fly(condition, aileron_deg: float, path, say) -> tuple[dict, dict]:
+    """Trim and fly the roll coupled ("full") and conventional ("none"),
+    saving each case to `path`; returns the runs and trims by coupling."""
     runs, trims = {}, {}
     for coupling in ("full", "none"):
         t0 = time.perf_counter()
@@ -49,19 +72,7 @@ def run_demo(out_dir, *, aero_mesh: str = "default", n_modes: int = 30, altitude
             f"{np.degrees(float(r.Omega[:, 0].max())):.1f} deg/s; {run.loads_method} identities: elastic "
             f"{float(run.residual_elastic.max()):.1e}, rigid {float(run.residual_rigid.max()):.1e} "
             f"({time.perf_counter() - t0:.1f} s)")
-    table = _difference_table(model, runs)
-    say("\nlargest coupled-vs-uncoupled differences of peak station loads (|peak| > 5 % of the component's maximum):")
-    say(f"  {'station':22s} {'comp':4s} {'coupled':>12s} {'uncoupled':>12s} {'diff':>8s}")
-    for row in table[:12]:
-        say(f"  {row['station']:22s} {row['component']:4s} {row['coupled']:12.4g} {row['uncoupled']:12.4g} "
-            f"{100 * row['relative']:+7.2f}%")
-    figures = _figures(model, runs, out)
-    markdown = readme_table(model, runs, trims, condition)
-    (out / "table.md").write_text(markdown)
-    say(f"\nwritten {path}, table.md and {len(figures)} figures to {out} ({time.perf_counter() - t_start:.0f} s)")
-    return {"results": str(path), "figures": [str(f) for f in figures], "table": table, "markdown": markdown,
-            "residuals": {c: {"elastic": float(run.residual_elastic.max()), "rigid": float(run.residual_rigid.max())}
-                          for c, run in runs.items()}}
+    return runs, trims
 
 
 README_START = "<!-- flexjax demo: table start -->"

@@ -10,7 +10,6 @@ import numpy as np
 
 from .._batch._file import SweepFile
 from .._batch._sweep import sweep
-from .._model._io import save_model
 from ..cases import gust_encounter
 from ..cases._condition import FlightCondition
 from ..cases._trim import trim
@@ -155,10 +154,11 @@ def _append(params: dict, **values) -> None:
 def run_gust_sweep(out_dir, *, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0),
                    mass_cases=("mtow", "mzfw"), mach: float = 0.6, speeds=None, cgs=("mid",),
                    maneuvers: bool = False, aero_mesh: str = "default", n_modes: int = 20, chunk_size: int = 16,
-                   dt: float = 5e-3, quasi_steady: bool = False, say=print) -> dict:
+                   dt: float = 5e-3, quasi_steady: bool = False, restart: bool = False, say=print) -> dict:
     """Sweep the campaign of `campaign_cases` (same arguments); write
-    `sweep.h5` (sweep, envelope, model of the first mass case) and figures.
-    The parameter `speed` is the index into `speeds` (0 for a fixed Mach)."""
+    `sweep.h5` (sweep with the model of every mass case and c.g., envelope)
+    and figures. The parameter `speed` is the index into `speeds` (0 for a
+    fixed Mach). A `sweep.h5` of other cases is refused unless `restart`."""
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "sweep.h5"
@@ -168,12 +168,10 @@ def run_gust_sweep(out_dir, *, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.
                                            say=say)
     if not cases:
         raise ValueError("the campaign has no case: no point of it could be trimmed (see the messages above)")
-    if not path.exists():
-        save_model(models[0], path)
     kinds = np.bincount(np.asarray(params["kind"], dtype=int), minlength=4)
     say(f"{len(cases)} cases ({kinds[0]} gusts, {kinds[1]} balanced maneuvers, {kinds[2]} rolls, {kinds[3]} yaws), "
         f"chunks of {chunk_size}")
-    result = sweep(cases, path, parameters=params, chunk_size=chunk_size, n_out=121, dt=dt)
+    result = sweep(cases, path, parameters=params, chunk_size=chunk_size, n_out=121, dt=dt, restart=restart)
     say(f"swept in {result['seconds']:.1f} s; failed cases: {result['failed']}")
     figures = write_envelope(path, out, stations=RIGHT_WING_STATIONS, say=say)
     return {**result, "figures": figures}

@@ -6,6 +6,8 @@ import os
 import h5py
 import numpy as np
 
+from .._errors import FileConflictError
+from .._files import open_for_writing, replaced_group
 from ._envelope import envelope
 
 
@@ -41,7 +43,15 @@ class SweepFile:
     @classmethod
     def read(cls, path: str | os.PathLike) -> "SweepFile":
         """Read `/sweep` of `path`; `ValueError` if the file holds none."""
-        with h5py.File(path, "r") as f:
+        try:
+            f = h5py.File(path, "r")
+        except OSError as error:
+            if isinstance(error, BlockingIOError) or "lock" in str(error) or "already open" in str(error):
+                raise FileConflictError(f"{path} is being written (a running sweep holds it); watch its progress "
+                                        "with flexjax.sweep_progress(path) and read it when the sweep ends"
+                                        ) from None
+            raise
+        with f:
             if "sweep" not in f:
                 raise ValueError(f"{path}: no /sweep group (not a flexjax sweep file)")
             g = f["sweep"]
@@ -49,12 +59,22 @@ class SweepFile:
             n = int(g.attrs["n_cases"])
             case_names = _strings(g["case_names"][()]) if "case_names" in g else tuple(f"case_{i}" for i in range(n))
             points = None
-            if "stations" in f and _strings(f["stations/names"][()]) == names:
-                points = f["stations/point"][()]
+            # The stations of the first model swept (older files: the model at the file's root).
+            for group in ("sweep/models/0/stations", "stations"):
+                if group in f and _strings(f[f"{group}/names"][()]) == names:
+                    points = f[f"{group}/point"][()]
+                    break
             return cls(str(path), g["station_loads"][()], g["time"][()], g["status"][()], names, case_names,
                        {k: v[()] for k, v in g["parameters"].items()}, str(g.attrs["coupling"]),
                        str(g.attrs["loads_method"]), points,
                        g["load_factor"][()] if "load_factor" in g else None)
+
+    def model(self, index: int = 0):
+        """The `index`-th model the sweep flew (`/sweep/models/<index>`; the
+        parameter or `model_index` of a case says which)."""
+        from .._model._io import load_model
+
+        return load_model(self.path, f"sweep/models/{index}")
 
     @property
     def valid(self) -> np.ndarray:
@@ -78,10 +98,7 @@ class SweepFile:
         """Compute the envelope and write it to `/envelope` of the file
         (`{max,min}/{value, case, time, correlated, load_factor}`, `station_names`)."""
         env = self.envelope()
-        with h5py.File(self.path, "a") as f:
-            if "envelope" in f:
-                del f["envelope"]
-            g = f.create_group("envelope")
+        with open_for_writing(self.path) as f, replaced_group(f, "envelope") as g:
             g.create_dataset("station_names", data=list(self.station_names), dtype=h5py.string_dtype())
             for kind in ("max", "min"):
                 for key, value in env[kind].items():

@@ -16,14 +16,22 @@ gradient, direction, velocity, trim state. Their leaves are stacked along a
 new leading case axis.
 
 File layout (`/sweep`): `station_loads (C, T, S, 6)` [N, N m], `time (C, T)`
-[s], `load_factor (C, T, 3)` (n_x, n_y, n_z at the c.g.), `status (C,)` (0 pending, 1 done, -1 failed), `parameters/<name> (C,)`
-user values describing each case, `station_names`, `case_names`; attributes
-`coupling`, `loads_method`, `n_cases`, `signature` (checked on resume).
-`flexjax.SweepFile` reads it back.
+[s], `load_factor (C, T, 3)` (n_x, n_y, n_z at the c.g.), `status (C,)` (0
+pending, 1 done, -1 failed), `parameters/<name> (C,)` user values describing
+each case, `station_names`, `case_names`, `models/<i>` the models swept (one
+per mass case, in the model file's layout, without cached DLM matrices;
+`flexjax.load_model(path, "sweep/models/0")`) and `model_index (C,)` each
+case's; attributes `coupling`, `loads_method`, `n_cases`, `signature` and
+`identity` (the parts of the signature, as JSON: checked on resume).
+`flexjax.SweepFile` reads it back; `<path>.progress.json` says how far a
+running sweep has come.
 """
 
+import contextlib
 import hashlib
+import json
 import os
+import pathlib
 import time
 from collections.abc import Callable, Sequence
 
@@ -38,7 +46,11 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .._dynamics._case import case_system, unlabelled
 from .._dynamics._eom import AbstractCoupling, CouplingName, EOMSystem, get_coupling
+from .._dynamics._inputs import check_inputs
 from .._dynamics._simulate import output_times, stepping
+from .._errors import SweepMismatchError
+from .._files import open_for_writing, writer_lock
+from .._model._io import write_model
 from .._model._model import Model
 from .._model._stations import Stations
 from ..loads._case_loads import case_loads
@@ -107,9 +119,45 @@ def _run_chunk(leaves, treedef, axes, size, coupling, n_out, solver, controller,
     return jax.vmap(one, in_axes=axes, axis_size=size)(*leaves)
 
 
-def _signature(n_cases, chunk, n_out, stations, coupling) -> str:
-    text = f"{n_cases}|{chunk}|{n_out}|{stations.names}|{coupling.name}|{coupling.loads_method}"
-    return hashlib.sha1(text.encode()).hexdigest()
+def _digest(columns, treedef=None) -> str:
+    """A hash of leaf columns as `stack_by_reference` gives them (a shared
+    leaf, or unique values and a per-case index), and of their tree."""
+    h = hashlib.blake2b(digest_size=16)
+    if treedef is not None:
+        h.update(str(treedef).encode())
+    for column in columns:
+        for a in (column if isinstance(column, tuple) else (column,)):
+            if isinstance(a, (jax.Array, np.ndarray, np.generic, float, int, bool)):
+                a = np.ascontiguousarray(np.asarray(a))
+                h.update(f"{a.dtype}{a.shape}".encode())
+                h.update(a.tobytes())
+            else:
+                h.update(repr(a).encode())
+    return h.hexdigest()
+
+
+def _identity(columns, first, models, *, n_out, chunk, coupling, solver, dt, rtol, atol,
+              max_steps) -> dict[str, str]:
+    """Everything that determines a sweep's results, part by part (so that a
+    mismatch can be named): the systems, stations and cases (their stacked
+    leaves and structure), the models, the output count, the chunking (the
+    batch size of the compiled call), the coupling and loads method, the
+    solver and its step settings, and the package version."""
+    from .. import __version__
+
+    parts, start = {}, 0
+    for name, tree in zip(("systems", "stations", "cases"), first):  # the first case's (system, stations, case)
+        leaves, structure = jax.tree_util.tree_flatten(tree)
+        parts[name] = _digest(columns[start:start + len(leaves)], structure)
+        start += len(leaves)
+    parts["models"] = _digest([_digest(jax.tree_util.tree_leaves(m), jax.tree_util.tree_structure(m))
+                               for m in models])
+    parts["output times"] = str(n_out)
+    parts["chunking"] = str(chunk)
+    parts["coupling"] = f"{coupling.name}/{coupling.loads_method}"
+    parts["solver"] = f"{type(solver).__name__} dt={dt!r} rtol={rtol!r} atol={atol!r} max_steps={max_steps}"
+    parts["flexjax version"] = __version__
+    return parts
 
 
 def _per_case(value, n: int, what: str) -> list:
@@ -136,6 +184,7 @@ def sweep(
     max_steps: int = 20_000,
     progress: bool | Callable[[int, int], None] = True,
     devices=None,
+    restart: bool = False,
 ) -> dict:
     """Run `cases` and stream their station loads to `path`.
 
@@ -145,9 +194,15 @@ def sweep(
       from the trims of several mass cases and conditions). A case flown from
       a trim flies on its own condition's model.
     - `path`: HDF5 file (group `/sweep`, see module docs; read it back with
-      `flexjax.SweepFile`). If it holds an unfinished sweep with the same
-      signature, finished chunks are kept and the sweep resumes; a finished
-      one is returned as it is.
+      `flexjax.SweepFile`). If it holds an unfinished sweep of the same
+      identity (a hash of everything that determines the results: systems,
+      stations, stacked case leaves, models, output count, chunking,
+      coupling, solver and step settings, flexjax version), finished chunks
+      are kept and the sweep resumes; a finished one is returned as it is.
+      A sweep of another identity is refused (`SweepMismatchError`, naming
+      what differs) unless `restart`. The file stays open for the whole run
+      (another writer, or a reader holding it open, gets a clear error);
+      progress is in `<path>.progress.json` (`flexjax.sweep_progress`).
     - `system`: for cases without a model of their own (free flights): the
       `Model` or `EOMSystem`, or one per case.
     - `stations`: monitoring stations, or one per case (default: each case's
@@ -163,6 +218,7 @@ def sweep(
       called after every chunk (to log, or to stop: an exception it raises
       ends the sweep with every finished chunk kept in the file).
     - `devices`: JAX devices to shard over (default: all).
+    - `restart`: discard a sweep of another identity in `path` and start afresh.
 
     **Returns:** `{"path", "n_cases", "failed": [case indices], "pending",
     "seconds"}`. Failed cases (step limit, NaN) are marked -1 in `status` and
@@ -174,9 +230,13 @@ def sweep(
     devices = list(jax.devices() if devices is None else devices)
     chunk = int(np.ceil(max(1, min(chunk_size, n)) / len(devices)) * len(devices))
     coupling = get_coupling(coupling)
+    given_models = _per_case(system, n, "systems")
     given = [None if s is None else (s if isinstance(s, EOMSystem) else EOMSystem.from_model(s))
-             for s in _per_case(system, n, "systems")]
+             for s in given_models]
     systems = [case_system(s, c) for s, c in zip(given, cases)]
+    seen: set = set()  # arrays the cases share are checked once
+    for s, c in zip(systems, cases):
+        check_inputs(s, c, dt=dt, seen=seen)
     station_list = [s.stations if st is None else st for s, st in zip(systems, _per_case(stations, n, "stations"))]
     if any(st is None for st in station_list):
         raise ValueError("sweep: a case's model has no monitoring stations; pass stations=")
@@ -187,10 +247,13 @@ def sweep(
     # system's copy is dropped so that it is not stacked twice.
     without = {id(s): eqx.tree_at(lambda s: s.stations, s, None) if s.stations is not None else s for s in systems}
     systems = [without[id(s)] for s in systems]  # once per distinct system, not per case
-    leaves, treedef, axes = stack_by_reference([(sy, st, lean(c)) for sy, st, c in zip(systems, station_list, cases)])
-    n_stations = stations.n_stations
-    sig = _signature(n, chunk, n_out, stations, coupling)
+    triples = [(sy, st, lean(c)) for sy, st, c in zip(systems, station_list, cases)]
+    leaves, treedef, axes = stack_by_reference(triples)
     solver = diffrax.Tsit5()
+    models, model_index = _models(cases, given_models)
+    identity = _identity(leaves, _unlabelled(triples[0]), models, n_out=n_out, chunk=chunk, coupling=coupling,
+                         solver=solver, dt=dt, rtol=rtol, atol=atol, max_steps=max_steps)
+    sig = hashlib.blake2b(json.dumps(identity, sort_keys=True).encode(), digest_size=16).hexdigest()
     controller, dt0 = stepping(dt, rtol, atol)
     mesh = Mesh(np.array(devices), ("case",))
     by_case, replicated = NamedSharding(mesh, PartitionSpec("case")), NamedSharding(mesh, PartitionSpec())
@@ -198,37 +261,97 @@ def sweep(
     # Shared leaves (aerodynamic matrices, one system for all cases) go to every device once.
     leaves = [_global(x, replicated) if a is None else x for x, a in zip(leaves, axes)]
 
-    status = np.zeros(n, np.int8)
-    other = False
-    if writer:
-        with h5py.File(path, "a") as f:
+    with contextlib.ExitStack() as stack:
+        f, status, differs = None, np.zeros(n, np.int8), ""
+        if writer:
+            stack.enter_context(writer_lock(path))
+            f = stack.enter_context(open_for_writing(path))  # open for the whole run: one writer
             g = f.get("sweep")
-            other = g is not None and g.attrs.get("signature") != sig
-            if g is None:
-                g = f.create_group("sweep")
-                g.attrs.update(signature=sig, coupling=coupling.name, loads_method=coupling.loads_method,
-                               n_cases=n, chunk_size=chunk)
-                g.create_dataset("station_loads", (n, n_out, n_stations, 6), dtype="f8", fillvalue=np.nan,
-                                 chunks=(min(chunk, n), n_out, n_stations, 6))
-                g.create_dataset("time", (n, n_out), dtype="f8", fillvalue=np.nan)
-                g.create_dataset("status", (n,), dtype="i1", fillvalue=0)
-                g.create_dataset("load_factor", (n, n_out, 3), dtype="f8", fillvalue=np.nan)
-                g.create_dataset("station_names", data=list(stations.names), dtype=h5py.string_dtype())
-                g.create_dataset("case_names", data=[c.name for c in cases], dtype=h5py.string_dtype())
-                p = g.create_group("parameters")
-                for key, values in (parameters or {}).items():
-                    p[key] = np.asarray(values)
-            if not other:
+            if g is not None and restart:
+                del f["sweep"]
+                g = None
+            if g is not None and g.attrs.get("signature") != sig:
+                differs = _differences(g, identity)
+            elif g is None:
+                g = _create(f, identity, sig, coupling, n, chunk, n_out, stations, cases, parameters, models,
+                            model_index)
+            if not differs:
                 status = g["status"][()]
-                if "load_factor" not in g:  # a file from before load factors were stored
-                    g.create_dataset("load_factor", (n, n_out, 3), dtype="f8", fillvalue=np.nan)
-    if jax.process_count() > 1:
-        other, status = multihost_utils.broadcast_one_to_all((np.int8(other), status))
-        other, status = bool(other), np.array(status, np.int8)
-    if other:
-        raise ValueError(f"{path}: /sweep holds a different sweep (cases, chunking, stations or coupling); "
-                         "use another file or delete the group")
+        if jax.process_count() > 1:
+            flag, status = multihost_utils.broadcast_one_to_all((np.int8(bool(differs)), status))
+            differs, status = (differs or "its cases") if flag else "", np.array(status, np.int8)
+        if differs:
+            raise SweepMismatchError(
+                f"{path}: /sweep holds a different sweep ({differs} differ); resuming would mix its results "
+                "with these. Use another file, or start afresh with restart=True (flexjax gust-sweep / "
+                "campaign: --restart)")
+        return _run(f, path, leaves, treedef, axes, status, chunk, n, coupling, n_out, solver, controller, dt0,
+                    max_steps, by_case, progress, writer)
 
+
+def _unlabelled(triple):
+    system, stations, case = triple
+    return system, stations, unlabelled(case)
+
+
+def _models(cases, given) -> tuple[list, np.ndarray]:
+    """The distinct models the cases fly on (a trim's model, else the one
+    given), without their cached DLM matrices, and each case's index into
+    them (-1 for a case flown on an `EOMSystem` alone)."""
+    models, index, where = [], [], {}
+    for case, model in zip(cases, given):
+        trim = getattr(case, "trim", None)
+        model = trim.condition.model if trim is not None and trim.condition.model is not None else model
+        if not isinstance(model, Model):
+            index.append(-1)
+            continue
+        if id(model) not in where:
+            where[id(model)] = len(models)
+            models.append(model if model.aero is None else eqx.tree_at(lambda m: m.aero.aic, model, ()))
+        index.append(where[id(model)])
+    return models, np.array(index, np.int64)
+
+
+def _differences(g: h5py.Group, identity: dict) -> str:
+    """The parts of the identity in which the file's sweep differs, in words."""
+    stored = json.loads(g.attrs["identity"]) if "identity" in g.attrs else None
+    if stored is None:
+        return "its signature, from an earlier flexjax,"
+    names = [k for k in identity if stored.get(k) != identity[k]]
+    return ", ".join(names) or "its signature"
+
+
+def _create(f: h5py.File, identity, sig, coupling, n, chunk, n_out, stations, cases, parameters, models,
+            model_index) -> h5py.Group:
+    """The `/sweep` group of a new sweep: datasets allocated in full at
+    once, so that a chunk's write changes data only, never the file's
+    structure (a sweep killed between chunks leaves a file as of its last
+    flush)."""
+    g = f.create_group("sweep")
+    g.attrs.update(signature=sig, identity=json.dumps(identity, sort_keys=True), coupling=coupling.name,
+                   loads_method=coupling.loads_method, n_cases=n, chunk_size=chunk)
+    early = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
+    early.set_alloc_time(h5py.h5d.ALLOC_TIME_EARLY)
+    rows = min(chunk, n)
+    for name, shape, fill, dtype in (("station_loads", (n, n_out, stations.n_stations, 6), np.nan, "f8"),
+                                     ("time", (n, n_out), np.nan, "f8"), ("load_factor", (n, n_out, 3), np.nan, "f8"),
+                                     ("status", (n,), 0, "i1")):
+        g.create_dataset(name, shape, dtype=dtype, fillvalue=fill, chunks=(rows,) + shape[1:], dcpl=early.copy())
+    g.create_dataset("station_names", data=list(stations.names), dtype=h5py.string_dtype())
+    g.create_dataset("case_names", data=[c.name for c in cases], dtype=h5py.string_dtype())
+    p = g.create_group("parameters")
+    for key, values in (parameters or {}).items():
+        p[key] = np.asarray(values)
+    g["model_index"] = model_index
+    for i, model in enumerate(models):
+        write_model(g.create_group(f"models/{i}"), model)
+    f.flush()
+    return g
+
+
+def _run(f, path, leaves, treedef, axes, status, chunk, n, coupling, n_out, solver, controller, dt0, max_steps,
+         by_case, progress, writer) -> dict:
+    """Fly the pending chunks, writing each into the open file `f` (process 0)."""
     starts = [s for s in range(0, n, chunk) if (status[s:s + chunk] == 0).any()]
     done = n - sum(min(chunk, n - s) for s in starts)
     bar = None
@@ -237,6 +360,9 @@ def sweep(
 
         bar = tqdm(total=n, initial=done, unit="case", desc="sweep")
     t0 = time.perf_counter()
+    report = _Progress(path, n, writer)
+    report.write(status, 0.0, "running")
+    state = "stopped"
     try:
         for start in starts:
             idx = np.minimum(np.arange(start, start + chunk), n - 1)  # pad the last chunk
@@ -248,22 +374,61 @@ def sweep(
             ts, S, nz, ok = ts[:m], S[:m], nz[:m], ok[:m]
             status[start:start + m] = np.where(ok, 1, -1)
             if writer:
-                with h5py.File(path, "a") as f:  # one write per chunk, closed at once: safe on interruption
-                    g = f["sweep"]
-                    g["station_loads"][start:start + m] = np.where(ok[:, None, None, None], S, np.nan)
-                    g["time"][start:start + m] = ts
-                    g["load_factor"][start:start + m] = np.where(ok[:, None, None], nz, np.nan)
-                    g["status"][start:start + m] = status[start:start + m]
+                g = f["sweep"]
+                g["station_loads"][start:start + m] = np.where(ok[:, None, None, None], S, np.nan)
+                g["time"][start:start + m] = ts
+                g["load_factor"][start:start + m] = np.where(ok[:, None, None], nz, np.nan)
+                g["status"][start:start + m] = status[start:start + m]
+                f.flush()  # each chunk on disk before the next: an interrupted sweep keeps it
+            report.write(status, time.perf_counter() - t0, "running")
             done += m
             if bar is not None:
                 bar.update(m)
             elif callable(progress):
                 progress(done, n)
+        state = "finished"
     finally:
         if bar is not None:
             bar.close()
+        report.write(status, time.perf_counter() - t0, state)
     return {"path": str(path), "n_cases": n, "failed": np.flatnonzero(status == -1).tolist(),
             "pending": int((status == 0).sum()), "seconds": time.perf_counter() - t0}
+
+
+class _Progress:
+    """The progress file beside a sweep file (`<path>.progress.json`),
+    replaced whole after each chunk, so that another process can watch a
+    running sweep (`sweep_progress`) while the sweep holds the HDF5 file."""
+
+    def __init__(self, path, n: int, writer: bool):
+        self.path, self.n, self.writer = progress_path(path), n, writer
+
+    def write(self, status: np.ndarray, seconds: float, state: str) -> None:
+        if not self.writer:
+            return
+        data = {"state": state, "n_cases": self.n, "done": int((status == 1).sum()),
+                "failed": int((status == -1).sum()), "pending": int((status == 0).sum()),
+                "seconds": round(seconds, 3), "process": os.getpid(), "updated": time.time()}
+        tmp = self.path.with_name(self.path.name + ".partial")
+        tmp.write_text(json.dumps(data))
+        os.replace(tmp, self.path)
+
+
+def progress_path(path) -> pathlib.Path:
+    path = pathlib.Path(path)
+    return path.with_name(path.name + ".progress.json")
+
+
+def sweep_progress(path: str | os.PathLike) -> dict:
+    """How far the sweep writing `path` has come: `{"state": "running" |
+    "finished" | "stopped", "n_cases", "done", "failed", "pending",
+    "seconds", "process", "updated"}` from its progress file, which a
+    running sweep replaces after every chunk. Safe to call while the sweep
+    runs (the HDF5 file itself is open for writing then)."""
+    file = progress_path(path)
+    if not file.exists():
+        raise FileNotFoundError(f"{file}: no progress file; {path} has not been swept by this flexjax")
+    return json.loads(file.read_text())
 
 
 def _global(x, sharding: NamedSharding):

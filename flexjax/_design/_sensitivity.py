@@ -52,6 +52,7 @@ from jaxtyping import Array, Float
 
 from .._batch._sweep import lean, stack_cases
 from .._dynamics._eom import get_coupling
+from .._dynamics._inputs import check_inputs
 from .._dynamics._simulate import SimulationError, output_times, stepping
 from .._model._model import Model
 from .._model._stations import COMPONENTS, Stations
@@ -122,13 +123,14 @@ class LoadsProblem(eqx.Module):
         if stations is None:
             raise ValueError(f"model {model.name!r} has no monitoring stations; pass stations=")
         Parameters.nominal(model, items)  # checks the stiffness kind
-        templates, names, durations = [], [], []
+        templates, names, durations, seen = [], [], [], set()
         for k, (cond, build) in enumerate(zip(conditions, builders)):
             tr = trim(cond, coupling=coupling)
             flown = list(build(tr))
             if not flown:
                 raise ValueError(f"FlightCondition {k}: the case builder returned no cases")
             for i, c in enumerate(flown):
+                check_inputs(cond.eom, c, dt=dt, seen=seen)
                 if getattr(c, "trim", None) is not tr:
                     raise ValueError(f"FlightCondition {k}, case {i}: build every case from the trim the builder "
                                      "is given (it is recomputed per design)")

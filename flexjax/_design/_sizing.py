@@ -164,13 +164,11 @@ class SizingResult:
     seconds: float
 
     def save(self, path, group: str = "sizing") -> None:
-        """Write every field to HDF5 group `group` of `path`."""
-        import h5py
+        """Write every field to HDF5 group `group` of `path` (an existing
+        group of that name is replaced once the new one is complete)."""
+        from .._files import open_for_writing, replaced_group
 
-        with h5py.File(path, "a") as f:
-            if group in f:
-                del f[group]
-            g = f.create_group(group)
+        with open_for_writing(path) as f, replaced_group(f, group) as g:
             for k, v in dataclasses.asdict(self).items():
                 if k == "history":
                     h = g.create_group("history")

@@ -36,7 +36,7 @@ from .._geometry import skew
 from .._kinematics import body_to_earth, quaternion_rate
 from .._model._model import Model
 from .._model._stations import Stations
-from .._model._structure import mass_matrix, rigid_body_modes
+from .._model._structure import mass_blocks, mass_matrix, rigid_body_modes
 from .._state import State
 from ._coupling import CouplingTensors, MassElements, coupling_tensors
 from ._grid_mass import GridMass
@@ -55,7 +55,10 @@ class EOMSystem(eqx.Module):
     and for loads recovery the grid positions, `MgR = M_gg,i Phi_R,i` per grid,
     the inverse rigid-body mass matrix `M_RR_inv`, the model's monitoring
     `stations` (or `None`), and for a general grid mass matrix its
-    `grid_mass` (theory §4b; `None` for mass elements only).
+    `grid_mass` (theory §4b; `None` for mass elements only). For the
+    divergence guard of a solve: `mode_reach` the largest grid translation
+    per unit of each modal coordinate [m], and `size_m` the largest distance
+    of a grid from the c.g. [m].
     """
 
     tensors: CouplingTensors
@@ -66,6 +69,8 @@ class EOMSystem(eqx.Module):
     grid_position: Float[Array, "N 3"]
     MgR: Float[Array, "N 6 6"]
     M_RR_inv: Float[Array, "6 6"]
+    mode_reach: Float[Array, " n"]
+    size_m: Float[Array, ""]
     stations: Stations | None = None
     grid_mass: GridMass | None = None
 
@@ -73,13 +78,14 @@ class EOMSystem(eqx.Module):
     def from_model(cls, model: Model) -> "EOMSystem":
         tensors = coupling_tensors(model)
         rigid = rigid_body_modes(model.structure)
-        n = model.n_grids
-        M_gg = mass_matrix(model.structure)
-        blocks = M_gg.reshape(n, 6, n, 6)[jnp.arange(n), :, jnp.arange(n), :]
-        MgR = blocks @ rigid  # M_gg,i Phi_R,i per grid
+        s = model.structure
+        MgR = mass_blocks(s) @ rigid  # M_gg,i Phi_R,i per grid (the lumped elements' blocks)
         general = None
-        if model.structure.coupled_mass is not None:
-            general = GridMass.build(M_gg, model.structure.position, model.modes.shapes)
+        if s.coupled_mass is not None:
+            n = model.n_grids
+            M_gg = mass_matrix(s)
+            MgR = M_gg.reshape(n, 6, n, 6)[jnp.arange(n), :, jnp.arange(n), :] @ rigid
+            general = GridMass.build(M_gg, s.position, model.modes.shapes)
         return cls(
             tensors,
             MassElements.from_model(model),
@@ -89,6 +95,8 @@ class EOMSystem(eqx.Module):
             model.structure.position,
             MgR,
             jnp.linalg.inv(jnp.einsum("nki,nkj->ij", rigid, MgR)),
+            jnp.max(jnp.linalg.norm(model.modes.shapes[:, :3, :], axis=1), axis=0, initial=0.0),
+            jnp.max(jnp.linalg.norm(s.position - s.center_of_gravity[None, :], axis=1)),
             model.stations,
             general,
         )

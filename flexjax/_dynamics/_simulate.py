@@ -12,6 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from .._errors import FlexjaxError
 from .._forcing import AbstractLoads, SumOfLoads
 from .._kinematics import euler_from_quaternion
 from .._model._model import Model
@@ -20,7 +21,7 @@ from ._case import AbstractCase, case_system, unlabelled
 from ._eom import AbstractCoupling, CouplingName, EOMSystem, VectorFieldArgs, get_coupling, vector_field
 
 
-class SimulationError(RuntimeError):
+class SimulationError(FlexjaxError, RuntimeError):
     """The time integration failed; the message says when and why."""
 
 
@@ -108,6 +109,28 @@ def prepare(system: EOMSystem, case: AbstractCase, coupling: AbstractCoupling, f
     return args, y0, jnp.asarray(case.t_end, dtype=float)
 
 
+MAX_RATE = 4 * jnp.pi
+"""Angular rate [rad/s] beyond which a response counts as diverged (720
+deg/s: beyond any aircraft's roll rate)."""
+
+
+def deflection_bound(system: EOMSystem, eta: Float[Array, "*T n"]) -> Float[Array, "*T"]:
+    """An upper bound [m] of the largest elastic grid translation,
+    `sum_a |eta_a| reach_a` (no product with the mode shapes)."""
+    return jnp.einsum("...a,a->...", jnp.abs(eta), system.mode_reach)
+
+
+def diverged(t, y: State, args: VectorFieldArgs, **kwargs):
+    """The divergence guard of every solve (a diffrax event, checked after
+    each step): the elastic translation bound beyond the aircraft's size, an
+    angular rate beyond `MAX_RATE`, or a state that is not finite. Such a
+    solve stops there and fails with the time and the quantity (`check`),
+    instead of running to the step limit."""
+    finite = jnp.all(jnp.isfinite(y.V)) & jnp.all(jnp.isfinite(y.Omega)) & jnp.all(jnp.isfinite(y.eta))
+    return ((deflection_bound(args.system, y.eta) > args.system.size_m)
+            | (jnp.linalg.norm(y.Omega) > MAX_RATE) | ~finite)
+
+
 def stepping(dt, rtol, atol):
     """Step-size controller and initial step: adaptive (PID) or fixed `dt` [s]."""
     if dt is None:
@@ -128,7 +151,7 @@ def solve_case(system: EOMSystem, case: AbstractCase, coupling: AbstractCoupling
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(vector_field), solver, 0.0, t1, dt0, y0, args=args,
         saveat=diffrax.SaveAt(ts=ts), stepsize_controller=controller,
-        max_steps=max_steps, throw=False, adjoint=adjoint,
+        max_steps=max_steps, throw=False, adjoint=adjoint, event=diffrax.Event(diverged),
     )
     dys = jax.vmap(lambda t, y: vector_field(t, y, args))(ts, sol.ys)
     return Solution(ts, sol.ys, (dys.V, dys.Omega, dys.eta_dot), args.gravity, forcing, sol.result,
@@ -200,11 +223,14 @@ def simulate(
     truncated or NaN trajectory.
     """
     system, case, coupling = resolve(model, case, coupling)
+    from ._inputs import check_inputs  # (it builds on this module's guard)
+
+    check_inputs(system, case, dt=dt, t_out=t_out)
     ts = output_times(case, t_out, n_out)
     controller, dt0 = stepping(dt, rtol, atol)
     solver = diffrax.Tsit5() if solver is None else solver
     sol, J, h = _simulate(system, unlabelled(case), coupling, forcing, ts, solver, controller, dt0, max_steps)
-    check(sol, case)
+    check(sol, case, system)
     V_dot, Omega_dot, eta_ddot = sol.accelerations
     return Result(ts, sol.states, V_dot, Omega_dot, eta_ddot, J, h, sol.gravity, coupling.name,
                   name or case.name)
@@ -221,7 +247,23 @@ def resolve(model: Model | EOMSystem | AbstractCase | None, case: AbstractCase |
     return case_system(model, case), case, get_coupling(coupling)
 
 
-def check(sol: Solution, case: AbstractCase) -> None:
+def divergence(sol: Solution, system: EOMSystem, good: np.ndarray) -> str:
+    """Which limit of `diverged` was crossed, in words, judged by the last
+    finite output of `good` (the one nearest its limit)."""
+    if not good.size:
+        return "the state stopped being finite at once"
+    last = int(good[-1])
+    t = float(np.asarray(sol.ts)[last])
+    size = float(system.size_m)
+    bound = float(deflection_bound(system, sol.states.eta[last]))
+    rate = float(np.linalg.norm(np.asarray(sol.states.Omega)[last]))
+    if bound / size >= rate / float(MAX_RATE):
+        return (f"the elastic deflection grew past the aircraft's size, {size:.3g} m (bound sum |eta_a| reach_a: "
+                f"{bound:.3g} m at t = {t:.6g} s)")
+    return f"the angular rate grew past {float(MAX_RATE):.3g} rad/s ({rate:.3g} rad/s at t = {t:.6g} s)"
+
+
+def check(sol: Solution, case: AbstractCase, system: EOMSystem) -> None:
     """Raise `SimulationError` unless the solve succeeded with finite states."""
     ts = np.asarray(sol.ts)
     finite = np.all(
@@ -234,6 +276,11 @@ def check(sol: Solution, case: AbstractCase) -> None:
     good = np.flatnonzero(finite)
     reached = float(ts[good[-1]]) if good.size else float(ts[0])
     following = float(ts[good[-1] + 1]) if good.size and good[-1] + 1 < len(ts) else float("nan")
+    if sol.result == diffrax.RESULTS.event_occurred:
+        raise SimulationError(f"{case.name}: the response diverged between t = {reached:.6g} s and "
+                              f"{following:.6g} s: {divergence(sol, system, good)}, or the state stopped being "
+                              "finite. Flutter or divergence at this flight point, or a load far beyond what the "
+                              "structure carries?")
     reason = (
         diffrax.RESULTS[sol.result] if sol.result != diffrax.RESULTS.successful
         else "the state became NaN or infinite"

@@ -1,6 +1,7 @@
 """The aircraft model: structure, modes and (optionally) stiffness."""
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -57,6 +58,14 @@ class Model(eqx.Module):
                 f"structure/grid_id has {self.structure.n_grids}: the modes "
                 "must be given at every structural grid, in the same order"
             )
+        # Values where they are concrete (not inside jit or grad): panels and
+        # stations are checked when the model is built, not first in a solve.
+        from ._validate import validate_aero, validate_stations
+
+        if self.aero is not None and _concrete(self.aero):
+            validate_aero(self.aero, self.structure.n_grids)
+        if self.stations is not None and _concrete(self.stations):
+            validate_stations(self.stations, self.structure.n_grids)
 
     @property
     def n_grids(self) -> int:
@@ -112,6 +121,10 @@ class Model(eqx.Module):
         return self.summary()
 
     __str__ = __repr__
+
+
+def _concrete(tree) -> bool:
+    return not any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(tree))
 
 
 def center_at_cg(structure: Structure) -> Structure:

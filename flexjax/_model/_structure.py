@@ -150,14 +150,12 @@ def combine_mass_elements(
     return m, jnp.where(m[:, None] > 0, cg - grid_position, 0.0), inertia
 
 
-def mass_matrix(structure: Structure) -> Float[Array, "dof dof"]:
-    """Grid mass matrix `M_gg` ([R] section II.B): the elements' blocks per
-    grid, with DOFs (T1 T2 T3 R1 R2 R3),
+def mass_blocks(structure: Structure) -> Float[Array, "N 6 6"]:
+    """The lumped elements' 6 x 6 mass block at each grid ([R] section II.B),
+    DOFs (T1 T2 T3 R1 R2 R3):
 
         [ m I        -m sk(s)           ]
         [ m sk(s)    J + m sk(s)' sk(s) ]
-
-    plus the structure's `coupled_mass` where it has one.
     """
     m, s, j = structure.mass, structure.mass_offset, structure.inertia
     sk = skew(s)
@@ -165,9 +163,15 @@ def mass_matrix(structure: Structure) -> Float[Array, "dof dof"]:
     top = jnp.concatenate([m[:, None, None] * eye, -m[:, None, None] * sk], axis=2)
     jg = j + m[:, None, None] * jnp.swapaxes(sk, 1, 2) @ sk
     bottom = jnp.concatenate([m[:, None, None] * sk, jg], axis=2)
-    blocks = jnp.concatenate([top, bottom], axis=1)  # (N, 6, 6)
+    return jnp.concatenate([top, bottom], axis=1)
+
+
+def mass_matrix(structure: Structure) -> Float[Array, "dof dof"]:
+    """Grid mass matrix `M_gg`: the blocks of `mass_blocks` on the diagonal,
+    plus the structure's `coupled_mass` where it has one."""
+    blocks = mass_blocks(structure)
     n = structure.n_grids
-    eye_n = jnp.eye(n, dtype=s.dtype)
+    eye_n = jnp.eye(n, dtype=blocks.dtype)
     lumped = jnp.einsum("ij,iab->iajb", eye_n, blocks).reshape(6 * n, 6 * n)
     return lumped if structure.coupled_mass is None else lumped + structure.coupled_mass
 

@@ -8,6 +8,7 @@ R_AIR = 287.05287  # [J/(kg K)]
 GAMMA = 1.4
 G0 = 9.80665  # [m/s^2]
 RHO0 = 1.225  # [kg/m^3]
+ALTITUDE_RANGE_M = (-500.0, 20_000.0)  # where flexjax uses this model (troposphere and lower stratosphere)
 
 
 class Atmosphere(eqx.Module):
@@ -21,7 +22,7 @@ class Atmosphere(eqx.Module):
 
 
 def isa(altitude_m) -> Atmosphere:
-    """ISA at geopotential altitude 0..20000 m."""
+    """ISA at geopotential altitude [m] within `ALTITUDE_RANGE_M` (callers check the range)."""
     h = jnp.asarray(altitude_m, dtype=float)
     t_trop = 288.15 - 0.0065 * h
     p_trop = 101325.0 * (t_trop / 288.15) ** (G0 / (0.0065 * R_AIR))

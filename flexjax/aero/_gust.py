@@ -14,7 +14,10 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from .._errors import InputError
 from ._atmosphere import isa
+
+GRADIENT_RANGE_M = (9.0, 107.0)  # CS/FAR 25.341(a)(2): gust gradients H from 9 to 107 m
 
 
 def reference_gust_velocity_eas(altitude_m) -> Float[Array, "*h"]:
@@ -71,15 +74,18 @@ class OneMinusCosineGust(eqx.Module):
             h = float(self.gradient_m)
         except Exception:
             return
-        if not 9.0 <= h <= 107.0:
-            raise ValueError(
+        if not GRADIENT_RANGE_M[0] <= h <= GRADIENT_RANGE_M[1]:
+            raise InputError(
                 f"OneMinusCosineGust.gradient_m = {h}: CS/FAR 25.341(a) gust gradients H "
                 "are 9 to 107 m"
             )
         if abs(float(jnp.linalg.norm(self.direction)) - 1.0) > 1e-9:
-            raise ValueError("OneMinusCosineGust.direction must be a unit vector (body axes)")
-        if float(self.airspeed) <= 0:
-            raise ValueError(f"OneMinusCosineGust.airspeed = {float(self.airspeed)}: must be > 0 m/s")
+            raise InputError("OneMinusCosineGust.direction must be a unit vector (body axes)")
+        if not float(self.airspeed) > 0:
+            raise InputError(f"OneMinusCosineGust.airspeed = {float(self.airspeed)}: must be > 0 m/s")
+        for name in ("velocity", "x_front"):
+            if not np.isfinite(float(getattr(self, name))):
+                raise InputError(f"OneMinusCosineGust.{name} = {float(getattr(self, name))}: must be finite")
 
     def penetration(self, t, x: Float[Array, " P"]) -> Float[Array, " P"]:
         """Distance [m] each point at body x has travelled into the gust."""

@@ -17,6 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._errors import ModelError
+from .._files import open_for_writing, replaced_group
 from .._model._model import Model
 from .._model._structure import rigid_body_modes
 from ._forces import AeroSystem
@@ -27,15 +28,15 @@ def save_rfa(path: str | os.PathLike, rfa: RationalApproximation, mach: float) -
     """Add `rfa`, fitted at Mach `mach`, to the model file at `path` (one per
     Mach number and row kind: an existing one is replaced)."""
     rows = "generalised" if rfa.projection is None else "nodal"
-    with h5py.File(path, "a") as f:
+    with open_for_writing(path) as f:
         group = f.require_group("aero/rfa")
-        for key in list(group):
-            if np.isclose(group[key].attrs["mach"], mach, rtol=0, atol=1e-9) and group[key].attrs["rows"] == rows:
-                del group[key]
-        g = group.create_group(str(max((int(k) for k in group), default=-1) + 1))
-        g.attrs.update(mach=float(mach), semichord_m=float(rfa.semichord_m), rows=rows)
-        for name in ("A0", "A1", "A", "poles", "k_reduced", "error") + (() if rfa.basis is None else ("basis",)):
-            g.create_dataset(name, data=np.asarray(getattr(rfa, name), dtype=np.float64))
+        old = [k for k in group if not k.endswith(".partial") and group[k].attrs["rows"] == rows
+               and np.isclose(group[k].attrs["mach"], mach, rtol=0, atol=1e-9)]
+        key = old[0] if old else str(max((int(k) for k in group if k.isdigit()), default=-1) + 1)
+        with replaced_group(group, key) as g:  # the previous fit stays until this one is complete
+            g.attrs.update(mach=float(mach), semichord_m=float(rfa.semichord_m), rows=rows)
+            for name in ("A0", "A1", "A", "poles", "k_reduced", "error") + (() if rfa.basis is None else ("basis",)):
+                g.create_dataset(name, data=np.asarray(getattr(rfa, name), dtype=np.float64))
 
 
 def load_rfa(path: str | os.PathLike, model: Model, system: AeroSystem, *, nodal: bool = True
@@ -47,8 +48,8 @@ def load_rfa(path: str | os.PathLike, model: Model, system: AeroSystem, *, nodal
     mach, rows = float(system.mach), "nodal" if nodal else "generalised"
     with h5py.File(path, "r") as f:
         group = f.get("aero/rfa")
-        keys = [] if group is None else [k for k in group if np.isclose(group[k].attrs["mach"], mach, rtol=0,
-                                                                          atol=1e-9) and group[k].attrs["rows"] == rows]
+        keys = [] if group is None else [k for k in group if k.isdigit() and group[k].attrs["rows"] == rows
+                                         and np.isclose(group[k].attrs["mach"], mach, rtol=0, atol=1e-9)]
         if not keys:
             raise ModelError(f"{path}: aero/rfa holds no {rows} RFA at Mach {mach:g}; fit one "
                              "(flexjax.aero.fit_model_rfa) and store it with flexjax.aero.save_rfa")

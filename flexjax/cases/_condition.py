@@ -17,9 +17,10 @@ import numpy as np
 from jaxtyping import Array, Float, Int
 
 from .._dynamics._eom import EOMSystem
+from .._errors import InputError
 from .._forcing import AbstractLoads
 from .._model._model import Model
-from ..aero._atmosphere import isa
+from ..aero._atmosphere import ALTITUDE_RANGE_M, isa
 from ..aero._forces import AeroSystem, Thrust
 
 _f64 = lambda x: jnp.asarray(x, dtype=float)
@@ -69,9 +70,13 @@ class FlightCondition(eqx.Module):
         if not isinstance(model, Model):
             raise TypeError(f"FlightCondition: model must be a flexjax.Model, got {type(model).__name__}")
         if not 0.0 < float(mach) < 1.0:
-            raise ValueError(f"FlightCondition: mach = {mach}: subsonic panel methods need 0 < mach < 1")
-        if not -500.0 <= float(altitude_m) <= 20_000.0:
-            raise ValueError(f"FlightCondition: altitude_m = {altitude_m}: ISA is tabulated for -500..20000 m")
+            raise InputError(f"FlightCondition: mach = {mach}: subsonic panel methods need 0 < mach < 1")
+        low, high = ALTITUDE_RANGE_M
+        if not low <= float(altitude_m) <= high:
+            raise InputError(f"FlightCondition: altitude_m = {altitude_m}: the ISA model holds for "
+                             f"{low:g}..{high:g} m (geopotential altitude, metres)")
+        if not np.isfinite(float(load_factor)):
+            raise InputError(f"FlightCondition: load_factor = {load_factor}: must be finite")
         self.model = model
         self.mach, self.altitude_m, self.load_factor = mach, altitude_m, load_factor
         self.airspeed = _f64(mach) * isa(altitude_m).speed_of_sound

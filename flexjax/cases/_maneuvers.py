@@ -24,6 +24,7 @@ from jaxtyping import Array, Float
 
 from .._dynamics._case import AbstractCase
 from .._dynamics._eom import STANDARD_GRAVITY, EOMSystem
+from .._errors import InputError
 from .._forcing import AbstractLoads, SumOfLoads
 from ..aero._forces import AeroSystem, QuasiSteadyAerodynamics, UnsteadyAerodynamics
 from ..aero._gust import OneMinusCosineGust, design_gust_velocity
@@ -208,6 +209,11 @@ def gust_encounter(trim: Trim, *, gradient_m: float, lateral: bool = False, nega
     `negative`: from port), gradient 9-107 m, design velocity
     `U_ref F_g (H/107)^(1/6)` at the trim altitude. The gust front is
     `lead_m` ahead of the foremost panel at t = 0."""
+    if not 0.0 < float(alleviation) <= 1.0:
+        raise InputError(f"gust_encounter: alleviation = {alleviation}: the flight profile alleviation factor "
+                         "F_g of CS 25.341(a)(6) is in (0, 1]")
+    if not float(lead_m) >= 0.0:
+        raise InputError(f"gust_encounter: lead_m = {lead_m}: the gust front starts ahead of the aircraft (>= 0 m)")
     condition = trim.condition
     U = float(condition.airspeed)
     sign = -1.0 if negative else 1.0

@@ -29,6 +29,7 @@ import optimistix as optx
 from jaxtyping import Array, Float
 
 from .._dynamics._eom import STANDARD_GRAVITY, VectorFieldArgs, get_coupling, vector_field
+from .._errors import FlexjaxError
 from .._forcing import SumOfLoads
 from .._kinematics import quaternion_from_euler
 from .._state import State
@@ -36,7 +37,7 @@ from ..aero._forces import QuasiSteadyAerodynamics, Thrust
 from ._condition import FlightCondition, check_trimmable
 
 
-class TrimError(RuntimeError):
+class TrimError(FlexjaxError, RuntimeError):
     """No trim exists within the limits; the message says which limit."""
 
 

@@ -19,6 +19,7 @@ from jaxtyping import Array, Bool, Float
 
 from .._dynamics._case import AbstractCase, unlabelled
 from .._dynamics._eom import AbstractCoupling, CouplingName, EOMSystem
+from .._dynamics._inputs import check_inputs
 from .._dynamics._simulate import (
     Result,
     SimulationError,
@@ -30,6 +31,7 @@ from .._dynamics._simulate import (
     solve_case,
     stepping,
 )
+from .._files import open_for_writing, replaced_group
 from .._forcing import AbstractLoads
 from .._model._model import Model
 from .._model._stations import COMPONENTS, Stations
@@ -108,8 +110,8 @@ class CaseResult(eqx.Module):
 
     def save(self, path: str | os.PathLike, name: str | None = None) -> str:
         """Write to HDF5 group `/cases/<name>` of `path` (default name: the
-        case's), replacing a group of that name and keeping the rest of the
-        file (write the model first with `save_model` to make the file
+        case's), replacing a group of that name only once the new one is
+        complete, and keeping the rest of the file (write the model first with `save_model` to make the file
         self-contained). Layout:
 
             /cases/<name>/time (T,) [s]
@@ -127,10 +129,7 @@ class CaseResult(eqx.Module):
         r = self.result
         name = name or r.case_name
         strings = h5py.string_dtype()
-        with h5py.File(path, "a") as f:
-            if f"cases/{name}" in f:
-                del f[f"cases/{name}"]
-            g = f.require_group("cases").create_group(name)
+        with open_for_writing(path) as f, replaced_group(f.require_group("cases"), name) as g:
             g.attrs.update(coupling=r.coupling, loads_method=self.loads_method, gravity_m_s2=float(r.gravity),
                            units="SI, body axes x fwd y stbd z down")
             g["time"] = np.asarray(r.t)
@@ -194,6 +193,7 @@ def run_case(
     **Raises:** `SimulationError` when the integration fails.
     """
     system, case, coupling = resolve(model, case, coupling)
+    check_inputs(system, case, dt=dt, t_out=t_out)
     stations = system.stations if stations is None else stations
     ts = output_times(case, t_out, n_out)
     controller, dt0 = stepping(dt, rtol, atol)
@@ -201,7 +201,7 @@ def run_case(
     out, J, h, controls = _run(system, unlabelled(case), coupling, forcing, stations, ts, solver, controller, dt0,
                                max_steps)
     sol = out.solution
-    check(sol, case)
+    check(sol, case, system)
     if not bool(out.ok):
         raise SimulationError(f"{case.name}: the loads are not finite (a load model returned NaN or inf); check "
                               "its inputs (e.g. a gust or a control schedule outside its table)")

@@ -1,0 +1,185 @@
+"""The bad-input catalogue (issue 15): each input a careful user tried that
+passed silently, destroyed data or failed late, reproduced, with the clear
+error it now gets. One parametrised test per category, so that the catalogue
+can only grow. Bad model files are in test_io.py, sweep identity and
+concurrent access in test_sweep.py."""
+
+import re
+
+import equinox as eqx
+import h5py
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import flexjax
+from flexjax.cli import main
+
+DT = 5e-3
+
+
+@pytest.fixture(scope="module")
+def gust(coarse_trim):
+    return flexjax.cases.gust_encounter(coarse_trim, gradient_m=60.0, duration=1.0)
+
+
+def free_flight(n, **change):
+    values = dict(V0=[150.0, 0, 0], Omega0=[0.0, 0, 0], eta0=jnp.zeros(n), eta_dot0=jnp.zeros(n), t_end=0.5)
+    values.update(change)
+    return flexjax.cases.FreeFlight(**values)
+
+
+# Finding 4: out-of-range inputs, each rejected before anything is traced.
+OUT_OF_RANGE = {
+    "altitude -50 km": (lambda m, tr, g: flexjax.FlightCondition(m, 0.5, -50_000.0), r"altitude_m = -50000.0"),
+    "altitude 30 km": (lambda m, tr, g: flexjax.FlightCondition(m, 0.5, 30_000.0), r"-500..20000 m"),
+    "Mach 1.2": (lambda m, tr, g: flexjax.FlightCondition(m, 1.2, 0.0), r"mach = 1.2"),
+    "negative duration": (lambda m, tr, g: flexjax.simulate(m, free_flight(m.n_modes, t_end=-1.0)),
+                          r"t_end = -1 s: must be > 0"),
+    "negative gust duration": (lambda m, tr, g: flexjax.run_case(
+        flexjax.cases.gust_encounter(tr, gradient_m=30.0, duration=-1.0), dt=DT), r"t_end = -1 s"),
+    "negative alleviation": (lambda m, tr, g: flexjax.cases.gust_encounter(tr, gradient_m=30.0, alleviation=-1.0),
+                             r"alleviation = -1.0: .* in \(0, 1\]"),
+    "alleviation above one": (lambda m, tr, g: flexjax.cases.gust_encounter(tr, gradient_m=30.0, alleviation=1.5),
+                              r"alleviation = 1.5"),
+    "gust gradient 5 m": (lambda m, tr, g: flexjax.cases.gust_encounter(tr, gradient_m=5.0), r"9 to 107 m"),
+    "negative step": (lambda m, tr, g: flexjax.run_case(g, dt=-1e-3), r"dt = -0.001 s: a fixed step must be > 0"),
+    "zero step": (lambda m, tr, g: flexjax.run_case(g, dt=0.0), r"dt = 0 s"),
+    "NaN step": (lambda m, tr, g: flexjax.simulate(g, dt=float("nan")), r"dt = nan s"),
+    "step longer than the case": (lambda m, tr, g: flexjax.run_case(g, dt=2.0), r"longer than the case"),
+    "NaN initial modal coordinate": (lambda m, tr, g: flexjax.simulate(
+        m, free_flight(m.n_modes, eta0=jnp.zeros(m.n_modes).at[1].set(jnp.nan))), r"FreeFlight.eta0\[1\] = nan"),
+    "NaN gust velocity": (lambda m, tr, g: flexjax.run_case(eqx.tree_at(lambda c: c.gust.velocity, g, jnp.nan),
+                                                            dt=DT), r"gust.velocity = nan"),
+    "roll rate in deg/s": (lambda m, tr, g: flexjax.simulate(m, free_flight(m.n_modes, Omega0=[30.0, 0, 0])),
+                           r"initial angular rate \|Omega\| = 30 rad/s"),
+    "initial deflection beyond the aircraft": (lambda m, tr, g: flexjax.simulate(
+        m, free_flight(m.n_modes, eta0=jnp.full(m.n_modes, 1e6))), r"more than the aircraft's size"),
+    "output times outside the case": (lambda m, tr, g: flexjax.simulate(g, t_out=jnp.array([0.0, 5.0])),
+                                      r"t_out must be .* within 0..1 s"),
+}
+
+
+@pytest.mark.parametrize("case", list(OUT_OF_RANGE))
+def test_out_of_range_inputs_are_refused_by_name(case, coarse, coarse_trim, gust):
+    call, message = OUT_OF_RANGE[case]
+    with pytest.raises(flexjax.InputError, match=message):
+        call(coarse, coarse_trim, gust)
+
+
+def test_a_diverging_response_fails_with_the_time_and_the_quantity(gust):
+    """A 50x gust: the wing deflects by more than the aircraft's size within
+    a second. The solve stops there (not at the step limit) and says so."""
+    nominal = flexjax.run_case(gust, dt=DT, n_out=51)
+    system = gust.trim.condition.eom
+    bound = float(jnp.max(flexjax._dynamics._simulate.deflection_bound(system, nominal.result.eta)))
+    assert bound < 0.2 * float(system.size_m)  # the guard is far from a real gust's response
+    huge = eqx.tree_at(lambda c: c.gust.velocity, gust, 50 * gust.gust.velocity)
+    with pytest.raises(flexjax.SimulationError, match=r"diverged between t = [\d.]+ s and [\d.]+ s: the elastic "
+                                                      r"deflection grew past the aircraft's size"):
+        flexjax.run_case(huge, dt=DT, n_out=51)
+
+
+# Finding 3: writes that destroyed data.
+def results_file(model, path):
+    flexjax.save_model(model, path)
+    with h5py.File(path, "a") as f:
+        f["cases/roll/time"] = np.linspace(0.0, 1.0, 11)
+
+
+def test_save_model_refuses_to_replace_a_results_file(coarse, tmp_path):
+    path = tmp_path / "results.h5"
+    results_file(coarse, path)
+    with pytest.raises(flexjax.FileConflictError, match=r"holds /cases besides what save_model writes"):
+        flexjax.save_model(coarse, path)
+    with h5py.File(path) as f:
+        assert "cases/roll/time" in f
+    flexjax.save_model(coarse, path, overwrite=True)  # asked for
+    with h5py.File(path) as f:
+        assert "cases" not in f
+    flexjax.save_model(coarse, path)  # a model file over a model file is fine
+
+
+def test_info_save_onto_its_own_results_file_keeps_them(coarse, tmp_path, capsys):
+    """`flexjax info RESULTS.h5 --save RESULTS.h5` deleted the results (2.5 MB
+    became 174 kB, exit code 0)."""
+    path = tmp_path / "results.h5"
+    results_file(coarse, path)
+    size = path.stat().st_size
+    assert main(["info", str(path), "--save", str(path)]) != 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "holds /cases" in err[0] and "Traceback" not in err[0]
+    assert path.stat().st_size == size
+    with h5py.File(path) as f:
+        assert "cases/roll/time" in f
+
+
+def test_an_interrupted_save_leaves_the_previous_file(coarse, tmp_path, monkeypatch):
+    path = tmp_path / "model.h5"
+    flexjax.save_model(coarse, path)
+    before = path.read_bytes()
+    import flexjax._model._io as io
+
+    def fail_halfway(f, model, **kwargs):
+        f.create_group("structure")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(io, "write_model", fail_halfway)
+    with pytest.raises(KeyboardInterrupt):
+        flexjax.save_model(coarse, path)
+    assert path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["model.h5"]  # no partial file left
+
+
+def test_an_interrupted_group_write_keeps_the_previous_group(tmp_path):
+    from flexjax._files import replaced_group
+
+    path = tmp_path / "r.h5"
+    with h5py.File(path, "w") as f, replaced_group(f, "envelope") as g:
+        g["value"] = np.arange(3.0)
+    with pytest.raises(KeyboardInterrupt), h5py.File(path, "a") as f, replaced_group(f, "envelope") as g:
+        g["value"] = np.zeros(3)
+        raise KeyboardInterrupt
+    with h5py.File(path) as f:
+        assert list(f) == ["envelope"]
+        np.testing.assert_array_equal(f["envelope/value"][()], np.arange(3.0))
+
+
+# Finding 6: the command line printed tracebacks and checked arguments late.
+BAD_ARGUMENTS = {
+    "gradient 5 m": (["gust-sweep", "--gradients", "5"], r"--gradients: 5 m is outside 9..107 m"),
+    "gradient not a number": (["gust-sweep", "--gradients", "9,x"], r"--gradients '9,x': give numbers"),
+    "altitude -50 km": (["campaign", "--altitudes", "0,-50000"], r"--altitudes: -50000 m is outside"),
+    "unknown mass case": (["gust-sweep", "--mass-cases", "mtow,heavy"], r"--mass-cases 'mtow,heavy': choose from"),
+    "unknown c.g.": (["gust-sweep", "--cgs", "middle"], r"--cgs 'middle'"),
+    "unknown speed": (["campaign", "--speeds", "VA"], r"--speeds 'VA': choose from VC, VD"),
+    "supersonic": (["gust-sweep", "--mach", "1.3"], r"--mach 1.3"),
+    "no chunk": (["gust-sweep", "--chunk", "0"], r"--chunk 0: must be at least 1"),
+    "sizing gradient": (["size-wing", "--gradients", "200"], r"--gradients: 200 m is outside"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_ARGUMENTS))
+def test_bad_arguments_fail_in_one_line_before_any_model_is_built(case, tmp_path, capsys, monkeypatch):
+    def no_model(*args, **kwargs):
+        raise AssertionError("a model was built before the arguments were checked")
+
+    monkeypatch.setattr(flexjax.models, "generic_transport", no_model)
+    monkeypatch.setattr(flexjax.models, "transport_mass_case", no_model)
+    argv, message = BAD_ARGUMENTS[case]
+    assert main(argv + ["--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith(f"flexjax {argv[0]}: error: ")
+    assert re.search(message, err[0]), err[0]
+
+
+def test_debug_shows_the_traceback(tmp_path):
+    with pytest.raises(flexjax.InputError, match="--gradients"):
+        main(["gust-sweep", "--gradients", "5", "--out", str(tmp_path), "--debug"])
+
+
+def test_a_missing_model_file_is_one_line(tmp_path, capsys):
+    assert main(["info", str(tmp_path / "nothing.h5")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"flexjax info: error: {tmp_path / 'nothing.h5'}: no such file"]
