@@ -389,5 +389,5 @@ def read_model(f: h5py.Group) -> Model:
         stations = Stations(jnp.asarray(_read(f, "stations/point", 2)), jnp.asarray(_read(f, "stations/axes", 3)),
                             jnp.asarray(outboard), _strings(f, "stations/names"))
     control_setup = _read_control_setup(f) if "control_setup" in f else None
-    return validate_model(Model(structure, modes, stiffness, name, aero=aero, stations=stations,
-                        control_setup=control_setup))
+    # Building the model checks its values (validate_model).
+    return Model(structure, modes, stiffness, name, aero=aero, stations=stations, control_setup=control_setup)

@@ -58,14 +58,13 @@ class Model(eqx.Module):
                 f"structure/grid_id has {self.structure.n_grids}: the modes "
                 "must be given at every structural grid, in the same order"
             )
-        # Values where they are concrete (not inside jit or grad): panels and
-        # stations are checked when the model is built, not first in a solve.
-        from ._validate import validate_aero, validate_stations
+        # Values where they are concrete (not inside jit or grad): a model is
+        # checked when it is built, not first in a solve. (`eqx.tree_at`
+        # builds no new model: `save_model` checks again.)
+        if _concrete(self):
+            from ._validate import validate_model
 
-        if self.aero is not None and _concrete(self.aero):
-            validate_aero(self.aero, self.structure.n_grids)
-        if self.stations is not None and _concrete(self.stations):
-            validate_stations(self.stations, self.structure.n_grids)
+            validate_model(self)
 
     @property
     def n_grids(self) -> int:

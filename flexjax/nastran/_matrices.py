@@ -20,6 +20,7 @@ import h5py
 import numpy as np
 
 from .._errors import ModelError
+from .._files import atomic_path, check_overwrite
 from ._compat import pynastran
 
 H5_GROUP = "NASTRAN/RESULT/MATRIX/GENERAL"
@@ -75,7 +76,8 @@ def write_h5(path, matrices: dict[str, np.ndarray]) -> None:
         names.append(name)
     ident = np.array(entries, dtype=[("NAME", "S8"), ("ROW", "i8"), ("COLUMN", "i8"), ("FORM", "i8"),
                                      ("COLUMN_POS", "i8"), ("DATA_POS", "i8"), ("NON_ZERO", "i8")])
-    with h5py.File(path, "w") as f:
+    check_overwrite(path, {H5_GROUP.strip("/").split("/")[0]}, overwrite=False, writer="write_h5")
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
         g = f.create_group(H5_GROUP)
         g["IDENTITY"] = ident
         g["COLUMN"] = np.array([(p,) for p in np.concatenate(pointers)], dtype=[("POSITION", "i8")])
