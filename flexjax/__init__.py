@@ -89,6 +89,7 @@ from ._kinematics import (
     euler_from_quaternion as euler_from_quaternion,
     quaternion_from_euler as quaternion_from_euler,
 )
+from ._linear._linearize import StateSpace as StateSpace, flight_modes as flight_modes, linearize as linearize
 from ._model._beam import beam_stiffness as beam_stiffness
 from ._model._controls import ControlSetup as ControlSetup
 from ._model._io import load_model as load_model, save_model as save_model

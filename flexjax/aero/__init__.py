@@ -18,7 +18,9 @@ from ._forces import (
     UnsteadyAerodynamics as UnsteadyAerodynamics,
 )
 from ._gust import (
+    AbstractGust as AbstractGust,
     OneMinusCosineGust as OneMinusCosineGust,
+    PanelGust as PanelGust,
     design_gust_velocity as design_gust_velocity,
     flight_profile_alleviation as flight_profile_alleviation,
     reference_gust_velocity_eas as reference_gust_velocity_eas,

@@ -34,7 +34,7 @@ from .._model._model import Model
 from .._model._spline import RigidSpline
 from ._aic import vlm_aic
 from ._atmosphere import isa
-from ._gust import OneMinusCosineGust
+from ._gust import AbstractGust
 from ._rfa import RationalApproximation
 
 
@@ -173,13 +173,13 @@ class QuasiSteadyAerodynamics(AbstractStatelessLoads):
     - `altitude_m`: flight altitude [m] (ISA density).
     - `controls`: `fn(t, state) -> (C,)` surface deflections [rad] in the
       order of `panels.control_names`, or `None` for none.
-    - `gust`: a `OneMinusCosineGust` or `None`.
+    - `gust`: a gust (`AbstractGust`: e.g. `OneMinusCosineGust`) or `None`.
     """
 
     system: AeroSystem
     density: Float[Array, ""]
     controls: Callable | None = None
-    gust: OneMinusCosineGust | None = None
+    gust: AbstractGust | None = None
 
     def __init__(self, system, altitude_m=0.0, controls=None, gust=None):
         self.system = system
@@ -243,7 +243,7 @@ class UnsteadyAerodynamics(AbstractLoads):
     rfa: RationalApproximation
     density: Float[Array, ""]
     controls: Callable | None = None
-    gust: OneMinusCosineGust | None = None
+    gust: AbstractGust | None = None
 
     def __init__(self, system, rfa, altitude_m=0.0, controls=None, gust=None):
         rows, k = rfa.A0.shape[0], system.G.shape[0]

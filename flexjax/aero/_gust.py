@@ -9,6 +9,8 @@ with gradient `H` (9 to 107 m) and design velocity
 profile alleviation factor, 1 at and above the maximum operating altitude.
 """
 
+import abc
+
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
@@ -46,7 +48,40 @@ def design_gust_velocity(gradient_m, altitude_m, alleviation=1.0) -> Float[Array
     return u_eas * jnp.sqrt(isa(0.0).density / isa(altitude_m).density)
 
 
-class OneMinusCosineGust(eqx.Module):
+class AbstractGust(eqx.Module):
+    """A wind field felt at points of body x: `profile(t, x)` gives the wind
+    speed along the unit `direction` (body axes) [m/s] and its rate
+    [m/s^2] at each point, `wind(t, x)` the vectors. The aerodynamics
+    evaluate it at the panels' control points."""
+
+    direction: eqx.AbstractVar[Float[Array, "3"]]
+
+    @abc.abstractmethod
+    def profile(self, t, x: Float[Array, " P"]) -> tuple[Float[Array, " P"], Float[Array, " P"]]:
+        """Wind speed along `direction` [m/s] and its rate [m/s^2] at points of body x."""
+
+    def wind(self, t, x: Float[Array, " P"]) -> tuple[Float[Array, "P 3"], Float[Array, "P 3"]]:
+        """Wind velocity [m/s] and its time derivative [m/s^2] at points of
+        body x, body axes."""
+        u, du = self.profile(t, x)
+        direction = self.direction[None, :]
+        return u[:, None] * direction, du[:, None] * direction
+
+
+class PanelGust(AbstractGust):
+    """A given wind speed `u (P,)` [m/s] and rate `du (P,)` [m/s^2] along
+    `direction` at each panel, the same at all times: the gust input a
+    linearisation perturbs (`flexjax.linearize`)."""
+
+    u: Float[Array, " P"]
+    du: Float[Array, " P"]
+    direction: Float[Array, "3"]
+
+    def profile(self, t, x: Float[Array, " P"]) -> tuple[Float[Array, " P"], Float[Array, " P"]]:
+        return self.u, self.du
+
+
+class OneMinusCosineGust(AbstractGust):
     """A 1-cos gust field fixed in the air, met by the aircraft flying at
     `airspeed` [m/s].
 
@@ -91,15 +126,7 @@ class OneMinusCosineGust(eqx.Module):
         """Distance [m] each point at body x has travelled into the gust."""
         return self.airspeed * t - (self.x_front - x)
 
-    def wind(self, t, x: Float[Array, " P"]) -> tuple[Float[Array, "P 3"], Float[Array, "P 3"]]:
-        """Wind velocity [m/s] and its time derivative [m/s^2] at points of
-        body x, body axes."""
-        u, du = self.profile(t, x)
-        direction = self.direction[None, :]
-        return u[:, None] * direction, du[:, None] * direction
-
     def profile(self, t, x: Float[Array, " P"]) -> tuple[Float[Array, " P"], Float[Array, " P"]]:
-        """Wind speed along `direction` [m/s] and its rate [m/s^2] at points of body x."""
         s = self.penetration(t, x)
         inside = (s >= 0) & (s <= 2 * self.gradient_m)
         arg = jnp.pi * s / self.gradient_m

@@ -27,7 +27,7 @@ from .._dynamics._eom import STANDARD_GRAVITY, EOMSystem
 from .._errors import InputError
 from .._forcing import AbstractLoads, SumOfLoads
 from ..aero._forces import AeroSystem, QuasiSteadyAerodynamics, UnsteadyAerodynamics
-from ..aero._gust import OneMinusCosineGust, design_gust_velocity
+from ..aero._gust import AbstractGust, OneMinusCosineGust, design_gust_velocity
 from ..aero._rfa import RationalApproximation
 from ._trim import Trim
 
@@ -103,7 +103,7 @@ class Maneuver(AbstractCase):
     schedule: ControlSchedule
     duration: Float[Array, ""] = eqx.field(converter=lambda x: jnp.asarray(x, dtype=float))
     rfa: RationalApproximation | None = None
-    gust: OneMinusCosineGust | None = None
+    gust: AbstractGust | None = None
     label: str = eqx.field(static=True, default="maneuver")
     g: Float[Array, ""] = eqx.field(converter=lambda x: jnp.asarray(x, dtype=float), default=STANDARD_GRAVITY)
 

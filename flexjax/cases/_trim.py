@@ -221,5 +221,5 @@ def _solve(condition, gains, fixed, x0, coupling, flexible):
     state, pitch, controls, thrust, _ = flight(x)
     alpha = x[0]
     n_achieved = (state.Omega[1] * U * jnp.cos(alpha) + g * jnp.cos(alpha)) / g
-    return (Trim(condition, state, alpha, pitch, controls, thrust, n_achieved, res, jnp.max(jnp.abs(elastic)),
+    return (Trim(condition, state, alpha, pitch, controls, thrust, n_achieved, res, jnp.max(jnp.abs(elastic), initial=0.0),
                  jnp.zeros_like(alpha), coupling), sol.result)

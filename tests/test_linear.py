@@ -1,0 +1,148 @@
+"""Linearisation of the vector field about a trim (issue 16, first part):
+against the nonlinear simulation, and the rigid aircraft's flight modes
+against a textbook linear model built by hand from the same derivatives."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import flexjax
+from flexjax.cases import gust_encounter
+
+DT = 4e-3
+
+
+@pytest.fixture(scope="module")
+def linear(coarse_trim):
+    return flexjax.linearize(coarse_trim)
+
+
+def test_the_trim_is_an_equilibrium_and_the_names_fit(linear, coarse_trim):
+    X = linear.A.shape[0]
+    assert len(linear.state_names) == X and linear.B.shape == (X, 2 * linear.n_controls + 2 * linear.n_panels)
+    assert len(linear.output_names) == linear.C.shape[0] == linear.y0.shape[0]
+    assert linear.output_names[-1] == "nz"
+    np.testing.assert_allclose(linear.y0[-1], 1.0, atol=1e-6)  # 1 g
+
+
+@pytest.mark.parametrize("lateral, unsteady", [(False, False), (True, False), (False, True)],
+                         ids=["vertical", "lateral", "vertical-unsteady"])
+def test_small_gust_response_equals_the_nonlinear_one_to_second_order(lateral, unsteady, coarse, coarse_trim):
+    """A 1-cos gust of amplitude a: the nonlinear loads minus the trim's and
+    the linear model's response differ by O(a^2), so the difference relative
+    to the response halves when a halves. Unsteady: the nodal RFA's lag
+    states are states of the linear model."""
+    rfa = flexjax.aero.fit_model_rfa(coarse, coarse_trim.condition.aero, nodal=True) if unsteady else None
+    linear = flexjax.linearize(coarse_trim, lateral=lateral, rfa=rfa)
+    gust = gust_encounter(coarse_trim, gradient_m=40.0, lateral=lateral, duration=1.0, rfa=rfa)
+    ts = jnp.linspace(0.0, 1.0, 51)
+    errors = []
+    for scale in (0.2, 0.1):
+        case = eqx.tree_at(lambda c: c.gust.velocity, gust, scale * gust.gust.velocity)
+        run = flexjax.run_case(case, t_out=ts, dt=DT)
+        nonlinear = jnp.concatenate([run.station_loads.reshape(len(ts), -1), run.load_factor], axis=1)
+        _, y = linear.gust_response(case.gust, ts, dt=DT)
+        response = nonlinear - linear.y0[None, :]
+        errors.append(float(jnp.linalg.norm(response - y) / jnp.linalg.norm(response)))
+    assert errors[0] < 0.05  # the linear model is the response
+    assert 1.6 < errors[0] / errors[1] < 2.4, errors  # and the difference is second order
+
+
+def test_gust_transfer_with_exact_delays_equals_the_transform_of_the_time_response(linear, coarse_trim):
+    """H(s) with the exact panel delays against the Laplace transform of the
+    linear time response to a 1-cos gust in which each panel meets its own
+    profile, at s = sigma + i omega: the weight exp(-sigma t) makes the 20 s
+    window exact to exp(-sigma 20 s) = 5e-5 despite the slow phugoid, and
+    the trapezoid rule on 5 ms steps is good to (omega dt)^2 / 12 = 4e-5."""
+    gust = gust_encounter(coarse_trim, gradient_m=107.0, duration=20.0).gust
+    ts = jnp.linspace(0.0, 20.0, 4001)
+    _, y = linear.gust_response(gust, ts, dt=5e-3)
+    s = 0.5 + 1j * np.array([0.0, 1.0, 2.0, 4.0])
+    t = np.asarray(ts)
+    # The gust at the reference point (the foremost control point), which H refers to.
+    u_ref = np.asarray(gust.profile(ts, jnp.full_like(ts, jnp.max(linear.panel_x)))[0])
+    transform = lambda f: np.trapz(f[None, :] * np.exp(-s[:, None] * t[None, :]), t, axis=1)
+    rows = [linear.output_names.index(k) for k in ("wing_right_00.Mx", "wing_right_00.Fz", "nz")]
+    H = np.asarray(linear.gust_transfer(s))[:, rows]
+    expected = np.stack([transform(np.asarray(y[:, r])) for r in rows], axis=1) / transform(u_ref)[:, None]
+    np.testing.assert_allclose(H, expected, rtol=1e-3)
+    # The frequency response is the transfer function on the imaginary axis.
+    np.testing.assert_allclose(linear.gust_frequency_response(np.array([2.0])), linear.gust_transfer(np.array([2j])))
+
+
+def rigid_textbook_eigenvalues(trim):
+    """Longitudinal (u, w, q, theta) and lateral (v, p, r, phi) body-axis
+    equations at the c.g. (Etkin and Reid, ch. 4), level flight, with the
+    dimensional derivatives of the case's external loads (aerodynamics,
+    thrust, database) at the trim by autodiff, about the c.g."""
+    case = gust_encounter(trim, gradient_m=107.0, duration=1.0)
+    case = eqx.tree_at(lambda c: c.gust.velocity, case, 0.0)
+    system = trim.condition.eom
+    t = system.tensors
+    m = float(t.mass)
+    r_cg = t.c0 / t.mass
+    J = np.asarray(t.J0 - t.mass * (jnp.dot(r_cg, r_cg) * jnp.eye(3) - jnp.outer(r_cg, r_cg)))  # about the c.g.
+    y0 = trim.state
+    loads = case.loads
+
+    def forces(v_cg, omega):
+        V = v_cg - jnp.cross(omega, r_cg)  # the origin's velocity
+        f = loads(0.0, eqx.tree_at(lambda y: (y.V, y.Omega), y0, (V, omega)), system)
+        return jnp.concatenate([f.force, f.moment - jnp.cross(r_cg, f.force)])
+
+    V0 = y0.V + jnp.cross(y0.Omega, r_cg)
+    dV, dO = jax.jacfwd(forces, argnums=(0, 1))(V0, y0.Omega)
+    F = np.concatenate([np.asarray(dV), np.asarray(dO)], axis=1)  # (6 loads, u v w p q r)
+    g = float(flexjax.STANDARD_GRAVITY)
+    theta = float(trim.state.euler[1]) if hasattr(trim.state, "euler") else float(
+        flexjax._kinematics.euler_from_quaternion(trim.state.quaternion)[1])
+    U0, W0 = float(V0[0]), float(V0[2])
+    X, Y, Z, L, M, N = F
+    u, v, w, p, q, r = range(6)
+    lon = np.array([
+        [X[u] / m, X[w] / m, X[q] / m - W0, -g * np.cos(theta)],
+        [Z[u] / m, Z[w] / m, Z[q] / m + U0, -g * np.sin(theta)],
+        [M[u] / J[1, 1], M[w] / J[1, 1], M[q] / J[1, 1], 0.0],
+        [0.0, 0.0, 1.0, 0.0]])
+    # Lateral: m (v_dot + r U0 - p W0) = Y + m g cos(theta) phi; J [p, r]_dot = [L, N].
+    inertia = np.array([[J[0, 0], J[0, 2]], [J[2, 0], J[2, 2]]])
+    moments = np.linalg.solve(inertia, np.array([[L[v], L[p], L[r]], [N[v], N[p], N[r]]]))
+    lat = np.array([
+        [Y[v] / m, Y[p] / m + W0, Y[r] / m - U0, g * np.cos(theta)],
+        [*moments[0], 0.0],
+        [*moments[1], 0.0],
+        [0.0, 1.0, np.tan(theta), 0.0]])
+    return np.linalg.eigvals(lon), np.linalg.eigvals(lat)
+
+
+def test_rigid_aircraft_flight_modes_match_the_textbook_model(coarse):
+    rigid = eqx.tree_at(lambda m: m.modes, coarse, coarse.modes.truncated(0))
+    condition = flexjax.FlightCondition(rigid, 0.5, 0.0, extra_loads=flexjax.models.transport_aero_correction(rigid, 0.5))
+    trim = flexjax.trim(condition)
+    linear = flexjax.linearize(trim)
+    full = np.asarray(linear.eigenvalues())
+    lon, lat = rigid_textbook_eigenvalues(trim)
+    reference = np.concatenate([lon, lat])
+    # The textbook model is exact at a trim without rotation; the trim flies
+    # n_z = 1 in body axes with a pitch rate Omega_0 (1.5e-5 rad/s here),
+    # whose couplings it leaves out: eigenvalues agree to a few Omega_0.
+    omega0 = float(np.linalg.norm(trim.state.Omega))
+    assert 0 < omega0 < 1e-4
+    tolerance = 5 * omega0
+    for ev in reference:
+        assert np.min(np.abs(full - ev)) <= tolerance, (ev, full)
+    # The 13 states: the textbook's 8, the position (3 zeros), the
+    # quaternion's norm (pulled back at -2/s) and the heading (of order Omega_0).
+    rest = [ev for ev in full if np.min(np.abs(reference - ev)) > tolerance]
+    assert len(rest) == 5
+    assert sum(abs(ev) < 1e-12 for ev in rest) == 3 and sum(abs(ev + 2.0) < 1e-6 for ev in rest) == 1
+    assert sum(abs(ev) < tolerance for ev in rest) == 4
+    modes = flexjax.flight_modes(linear)
+    sp, ph, dr = modes["short_period"], modes["phugoid"], modes["dutch_roll"]
+    assert 0.5 < sp["frequency_rad_s"] < 5.0 and 0.2 < sp["damping_ratio"] < 1.0
+    assert 20.0 < ph["period_s"] < 200.0 and abs(ph["damping_ratio"]) < 0.3
+    assert 0.3 < dr["frequency_rad_s"] < 3.0 and 0.0 < dr["damping_ratio"] < 0.5
+    assert 0.2 < modes["roll"]["time_constant_s"] < 5.0
+    assert abs(modes["spiral"]["eigenvalue"]) < 0.1
