@@ -90,6 +90,12 @@ from ._kinematics import (
     quaternion_from_euler as quaternion_from_euler,
 )
 from ._linear._linearize import StateSpace as StateSpace, flight_modes as flight_modes, linearize as linearize
+from ._linear._turbulence import (
+    Turbulence as Turbulence,
+    continuous_turbulence as continuous_turbulence,
+    design_turbulence_intensity as design_turbulence_intensity,
+    von_karman_psd as von_karman_psd,
+)
 from ._model._beam import beam_stiffness as beam_stiffness
 from ._model._controls import ControlSetup as ControlSetup
 from ._model._io import load_model as load_model, save_model as save_model

@@ -146,3 +146,55 @@ def test_rigid_aircraft_flight_modes_match_the_textbook_model(coarse):
     assert 0.3 < dr["frequency_rad_s"] < 3.0 and 0.0 < dr["damping_ratio"] < 0.5
     assert 0.2 < modes["roll"]["time_constant_s"] < 5.0
     assert abs(modes["spiral"]["eigenvalue"]) < 0.1
+
+
+# Continuous turbulence, CS 25.341(b).
+def test_von_karman_spectrum_has_unit_variance():
+    from scipy.integrate import quad
+
+    V = 170.0
+    total = quad(lambda w: flexjax.von_karman_psd(w, V), 0.0, np.inf, limit=500)[0]
+    # CS 25.341(b)'s 1.339 rounds Gamma(1/3) / (sqrt(pi) Gamma(5/6)) = 1.33898: 1.6e-5 off unit variance.
+    assert abs(total - 1.0) < 3e-5
+
+
+def plunge(a: float, k: float) -> flexjax.StateSpace:
+    """One degree of freedom: the plunge velocity x follows the gust u,
+    `x_dot = a (u - x)`, and the load is `k (u - x)` (lift of the relative
+    velocity); one panel, no delay: `H(i w) = k i w / (a + i w)`."""
+    one = jnp.ones((1, 1))
+    return flexjax.StateSpace(-a * one, jnp.array([[a, 0.0]]), -k * one, jnp.array([[k, 0.0]]), jnp.zeros(1),
+                              jnp.zeros(1), jnp.zeros(1), jnp.array([0.0, 0.0, -1.0]), jnp.zeros(1), 0, ("x",),
+                              ("load",))
+
+
+def test_plunge_a_bar_and_n0_equal_the_closed_form_integrals():
+    from scipy.integrate import quad
+
+    a, k, V = 2.5, 3.0e5, 170.0
+    result = flexjax.continuous_turbulence(plunge(a, k), airspeed=V)
+    h2 = lambda w: k**2 * w**2 / (a**2 + w**2)  # |H|^2
+    spectrum = lambda w: h2(w) * flexjax.von_karman_psd(w, V)
+    variance = quad(spectrum, 0.0, np.inf, limit=1000)[0]
+    np.testing.assert_allclose(result.a_bar[0], np.sqrt(variance), rtol=1e-4)
+    w_max = result.omega[-1]
+    second = quad(lambda w: w**2 * spectrum(w), result.omega[0], w_max, limit=2000)[0]
+    np.testing.assert_allclose(result.n0_hz[0], np.sqrt(second / variance) / (2 * np.pi), rtol=1e-3)
+    assert result.correlation[0, 0] == pytest.approx(1.0)
+
+
+def test_transport_turbulence_loads_and_correlations(linear):
+    result = flexjax.continuous_turbulence(linear)
+    root = result.names.index("wing_right_00.Mx")
+    assert result.a_bar[root] > 0 and 0.05 < result.n0_hz[root] < 10.0
+    np.testing.assert_allclose(np.diag(result.correlation), 1.0, atol=1e-9)
+    assert np.all(np.abs(result.correlation) <= 1.0 + 1e-9)
+    # The symmetric aircraft in vertical turbulence: both wing roots bend alike.
+    left = result.names.index("wing_left_00.Mx")
+    np.testing.assert_allclose(result.a_bar[left], result.a_bar[root], rtol=1e-6)
+    assert result.correlation[root, left] < -0.999  # Mx of the left wing has the opposite sign
+    U_sigma = float(flexjax.design_turbulence_intensity(0.0))
+    assert U_sigma == pytest.approx(27.43)
+    high, low = result.limit_loads(U_sigma)
+    assert high[root] - low[root] == pytest.approx(2 * U_sigma * result.a_bar[root])
+    np.testing.assert_allclose(result.correlated("wing_right_00.Mx", U_sigma)[root], high[root])

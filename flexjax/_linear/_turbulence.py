@@ -1,0 +1,132 @@
+"""Continuous turbulence, CS 25.341(b): von Karman spectrum, A-bar, N0 and
+correlated loads from the linear model's gust transfer functions (theory §12).
+
+For an output `y` with frequency response `H_y(omega)` per unit gust
+velocity (the gust reaching each panel with its own delay), and the
+one-sided von Karman spectrum `Phi(omega)` of unit intensity,
+
+    A_y   = sqrt( int_0^inf |H_y|^2 Phi d omega )                    (A-bar)
+    N0_y  = 1 / (2 pi) sqrt( int omega^2 |H_y|^2 Phi / int |H_y|^2 Phi )
+    rho_xy = int Re(H_x conj(H_y)) Phi / (A_x A_y)
+
+and the design loads are `y_1g +- U_sigma A_y`, with the loads correlated
+with the design value of `x`: `y_1g +- U_sigma A_y rho_xy`.
+"""
+
+import dataclasses
+
+import jax.numpy as jnp
+import numpy as np
+
+from ._linearize import StateSpace
+
+VON_KARMAN_SCALE_M = 762.0  # CS 25.341(b)(2): L = 2500 ft
+
+
+def von_karman_psd(omega, airspeed: float, scale_m: float = VON_KARMAN_SCALE_M) -> np.ndarray | float:
+    """One-sided von Karman spectrum of a vertical (or lateral) gust
+    component of unit intensity, per rad/s of circular frequency `omega`
+    [rad/s] met at `airspeed` [m/s] (CS 25.341(b)(2)):
+
+        Phi(omega) = L / (pi V) (1 + 8/3 (1.339 L omega / V)^2) / (1 + (1.339 L omega / V)^2)^(11/6)
+
+    so that `int_0^inf Phi d omega = 1` [(m/s)^2 per (m/s)^2]."""
+    omega = np.asarray(omega, float)
+    x = (1.339 * scale_m * omega / airspeed) ** 2
+    return scale_m / (np.pi * airspeed) * (1 + 8 / 3 * x) / (1 + x) ** (11 / 6)  # (a float for a float)
+
+
+def reference_turbulence_intensity(altitude_m) -> np.ndarray | float:
+    """`U_sigma,ref` [m/s TAS] of CS 25.341(b)(3): 27.43 m/s at sea level,
+    linearly to 24.08 m/s at 7315 m, then constant to 18288 m."""
+    h = np.asarray(altitude_m, float)
+    return np.where(h <= 7315.0, 27.43 + (24.08 - 27.43) * h / 7315.0, 24.08)
+
+
+def design_turbulence_intensity(altitude_m, alleviation: float = 1.0, speed: str = "VC") -> np.ndarray | float:
+    """`U_sigma = U_sigma,ref F_g` [m/s TAS] at V_C, half of it at V_D
+    (CS 25.341(b)(3)); `alleviation` is the flight profile alleviation
+    factor `F_g` of 25.341(a)(6)."""
+    if speed not in ("VC", "VD"):
+        raise ValueError(f"design_turbulence_intensity: speed = {speed!r}, expected 'VC' or 'VD'")
+    return reference_turbulence_intensity(altitude_m) * alleviation * (0.5 if speed == "VD" else 1.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class Turbulence:
+    """The continuous-turbulence response of every output of a linear model.
+
+    `names (Y,)`, `a_bar (Y,)` [output unit per m/s], `n0_hz (Y,)` [Hz],
+    `correlation (Y, Y)`, the steady outputs `y0 (Y,)` (1 g), the frequency
+    grid `omega (W,)` [rad/s] and output PSDs `psd (W, Y)` [output unit^2
+    per rad/s, per unit intensity], and the `airspeed` [m/s].
+    """
+
+    names: tuple[str, ...]
+    a_bar: np.ndarray
+    n0_hz: np.ndarray
+    correlation: np.ndarray
+    y0: np.ndarray
+    omega: np.ndarray
+    psd: np.ndarray
+    airspeed: float
+
+    def limit_loads(self, intensity: float) -> tuple[np.ndarray, np.ndarray]:
+        """`(y0 + U_sigma A, y0 - U_sigma A)` at the design intensity
+        `U_sigma` [m/s TAS] (CS 25.341(b)(1))."""
+        return self.y0 + intensity * self.a_bar, self.y0 - intensity * self.a_bar
+
+    def correlated(self, name: str, intensity: float, sign: float = 1.0) -> np.ndarray:
+        """Every output at the design value of output `name` (`sign` +1 for
+        its maximum, -1 for its minimum): `y0 + sign U_sigma A_y rho_xy`."""
+        if name not in self.names:
+            raise KeyError(f"no output {name!r}")
+        i = self.names.index(name)
+        return self.y0 + sign * intensity * self.a_bar * self.correlation[i]
+
+
+def frequency_grid(low: float = 1e-3, high: float = 300.0, n: int = 4000) -> np.ndarray:
+    """Log-spaced circular frequencies [rad/s]: fine enough for a rigid-body
+    mode of 2 % damping (about 20 points across its half-power band)."""
+    return np.geomspace(low, high, n)
+
+
+def continuous_turbulence(linear: StateSpace, *, airspeed: float | None = None, omega=None,
+                          scale_m: float = VON_KARMAN_SCALE_M) -> Turbulence:
+    """A-bar, N0 and the correlation coefficients of every output of
+    `linear` in von Karman turbulence along its gust direction (module docs).
+
+    `airspeed` [m/s] defaults to the trim's. `omega` [rad/s]: the
+    integration grid (default `frequency_grid()`); the integrals are the
+    trapezoid rule on that grid, plus the tail beyond the grid with `|H|` held
+    at its last value (`Phi` falls as omega^(-5/3): the tail is
+    `1.5 omega_max Phi(omega_max)` per unit |H|^2). N0 has no such tail: it
+    counts crossings of the frequencies on the grid.
+    """
+    if airspeed is None:
+        names = linear.state_names
+        airspeed = float(np.linalg.norm(np.asarray(linear.x0)[[names.index(f"V[{i}]") for i in range(3)]]))
+    omega = frequency_grid() if omega is None else np.asarray(omega, float)
+    H = np.asarray(linear.gust_frequency_response(jnp.asarray(omega)))  # (W, Y)
+    phi = von_karman_psd(omega, airspeed, scale_m)
+    weight = _trapezoid(omega) * phi  # d omega Phi per grid point
+    tail = 1.5 * omega[-1] * phi[-1]
+    cross = np.einsum("w,wx,wy->xy", weight, H, H.conj()).real + tail * (H[-1][:, None] * H[-1].conj()[None, :]).real
+    variance = np.diag(cross).copy()
+    a_bar = np.sqrt(variance)
+    second = np.einsum("w,wy->y", weight * omega**2, np.abs(H) ** 2)
+    safe = np.where(variance > 0, variance, 1.0)
+    n0 = np.where(variance > 0, np.sqrt(second / safe) / (2 * np.pi), 0.0)
+    scale = np.where(a_bar > 0, a_bar, 1.0)
+    correlation = cross / np.outer(scale, scale)
+    return Turbulence(linear.output_names, a_bar, n0, correlation, np.asarray(linear.y0), omega,
+                      np.abs(H) ** 2 * phi[:, None], airspeed)
+
+
+def _trapezoid(x: np.ndarray) -> np.ndarray:
+    """Trapezoid weights of `int f dx` on the grid `x`."""
+    w = np.zeros_like(x)
+    dx = np.diff(x)
+    w[:-1] += dx / 2
+    w[1:] += dx / 2
+    return w
