@@ -94,7 +94,6 @@ from ._linear._turbulence import (
     Turbulence as Turbulence,
     continuous_turbulence as continuous_turbulence,
     design_turbulence_intensity as design_turbulence_intensity,
-    von_karman_psd as von_karman_psd,
 )
 from ._model._beam import beam_stiffness as beam_stiffness
 from ._model._controls import ControlSetup as ControlSetup
@@ -112,6 +111,7 @@ from ._model._structure import (
 )
 from ._model._validate import validate_model as validate_model
 from ._state import State as State
+from .aero._gust import von_karman_psd as von_karman_psd
 from .cases._condition import FlightCondition as FlightCondition
 from .cases._trim import Trim as Trim, TrimError as TrimError, trim as trim, trim_solution as trim_solution
 from .loads._case_loads import CaseResult as CaseResult, run_case as run_case

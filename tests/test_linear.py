@@ -198,3 +198,28 @@ def test_transport_turbulence_loads_and_correlations(linear):
     high, low = result.limit_loads(U_sigma)
     assert high[root] - low[root] == pytest.approx(2 * U_sigma * result.a_bar[root])
     np.testing.assert_allclose(result.correlated("wing_right_00.Mx", U_sigma)[root], high[root])
+
+
+def test_a_seeded_turbulence_time_series_has_the_rms_a_bar_predicts():
+    """The plunge flown through a seeded von Karman series (harmonics of
+    0.05 rad/s in 0.1-30 rad/s, random Gaussian coefficients): over one full
+    period its mean square is Parseval's sum of the realisation (to the time
+    step), and that sum is sigma^2 A^2 of the band within its statistical
+    error (each harmonic's power is exponentially distributed)."""
+    a, k, V = 2.5, 3.0e5, 170.0
+    linear = plunge(a, k)
+    d_omega, band = 0.05, (0.1, 30.0)
+    gust = flexjax.aero.VonKarmanGust.seeded(7, 1.0, V, band=band, d_omega=d_omega)
+    period, warm = 2 * np.pi / d_omega, 10.0  # the plunge forgets its start in 1/a = 0.4 s
+    ts = jnp.asarray(warm + np.arange(4000) * period / 4000)
+    _, y = linear.gust_response(gust, jnp.concatenate([jnp.zeros(1), ts]), dt=5e-3)
+    mean_square = float(jnp.mean(y[1:, 0] ** 2))
+    H2 = np.abs(np.asarray(linear.gust_frequency_response(gust.omega))[:, 0]) ** 2
+    c2 = np.asarray(gust.coefficient_real) ** 2 + np.asarray(gust.coefficient_imag) ** 2
+    np.testing.assert_allclose(mean_square, np.sum(c2 * H2) / 2, rtol=1e-3)  # Parseval of the realisation
+    band_grid = np.geomspace(*band, 4000)
+    expected = flexjax.continuous_turbulence(linear, airspeed=V, omega=band_grid, tail=False).a_bar[0] ** 2
+    w = H2 * flexjax.von_karman_psd(np.asarray(gust.omega), V) * d_omega  # each harmonic's expected power
+    sigma = np.sqrt(np.sum(w**2))  # standard deviation of the realisation's mean square
+    assert abs(mean_square - expected) < 3 * sigma + 1e-3 * expected
+    assert sigma < 0.1 * expected  # and the check means something

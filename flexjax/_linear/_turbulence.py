@@ -18,22 +18,8 @@ import dataclasses
 import jax.numpy as jnp
 import numpy as np
 
+from ..aero._gust import VON_KARMAN_SCALE_M, von_karman_psd
 from ._linearize import StateSpace
-
-VON_KARMAN_SCALE_M = 762.0  # CS 25.341(b)(2): L = 2500 ft
-
-
-def von_karman_psd(omega, airspeed: float, scale_m: float = VON_KARMAN_SCALE_M) -> np.ndarray | float:
-    """One-sided von Karman spectrum of a vertical (or lateral) gust
-    component of unit intensity, per rad/s of circular frequency `omega`
-    [rad/s] met at `airspeed` [m/s] (CS 25.341(b)(2)):
-
-        Phi(omega) = L / (pi V) (1 + 8/3 (1.339 L omega / V)^2) / (1 + (1.339 L omega / V)^2)^(11/6)
-
-    so that `int_0^inf Phi d omega = 1` [(m/s)^2 per (m/s)^2]."""
-    omega = np.asarray(omega, float)
-    x = (1.339 * scale_m * omega / airspeed) ** 2
-    return scale_m / (np.pi * airspeed) * (1 + 8 / 3 * x) / (1 + x) ** (11 / 6)  # (a float for a float)
 
 
 def reference_turbulence_intensity(altitude_m) -> np.ndarray | float:
@@ -92,7 +78,7 @@ def frequency_grid(low: float = 1e-3, high: float = 300.0, n: int = 4000) -> np.
 
 
 def continuous_turbulence(linear: StateSpace, *, airspeed: float | None = None, omega=None,
-                          scale_m: float = VON_KARMAN_SCALE_M) -> Turbulence:
+                          scale_m: float = VON_KARMAN_SCALE_M, tail: bool = True) -> Turbulence:
     """A-bar, N0 and the correlation coefficients of every output of
     `linear` in von Karman turbulence along its gust direction (module docs).
 
@@ -100,8 +86,9 @@ def continuous_turbulence(linear: StateSpace, *, airspeed: float | None = None, 
     integration grid (default `frequency_grid()`); the integrals are the
     trapezoid rule on that grid, plus the tail beyond the grid with `|H|` held
     at its last value (`Phi` falls as omega^(-5/3): the tail is
-    `1.5 omega_max Phi(omega_max)` per unit |H|^2). N0 has no such tail: it
-    counts crossings of the frequencies on the grid.
+    `1.5 omega_max Phi(omega_max)` per unit |H|^2; `tail=False` integrates
+    over the grid alone, e.g. a band). N0 has no such tail: it counts
+    crossings of the frequencies on the grid.
     """
     if airspeed is None:
         names = linear.state_names
@@ -110,8 +97,9 @@ def continuous_turbulence(linear: StateSpace, *, airspeed: float | None = None, 
     H = np.asarray(linear.gust_frequency_response(jnp.asarray(omega)))  # (W, Y)
     phi = von_karman_psd(omega, airspeed, scale_m)
     weight = _trapezoid(omega) * phi  # d omega Phi per grid point
-    tail = 1.5 * omega[-1] * phi[-1]
-    cross = np.einsum("w,wx,wy->xy", weight, H, H.conj()).real + tail * (H[-1][:, None] * H[-1].conj()[None, :]).real
+    beyond = 1.5 * omega[-1] * phi[-1] if tail else 0.0
+    cross = (np.einsum("w,wx,wy->xy", weight, H, H.conj()).real
+             + beyond * (H[-1][:, None] * H[-1].conj()[None, :]).real)
     variance = np.diag(cross).copy()
     a_bar = np.sqrt(variance)
     second = np.einsum("w,wy->y", weight * omega**2, np.abs(H) ** 2)

@@ -21,9 +21,11 @@ from ._gust import (
     AbstractGust as AbstractGust,
     OneMinusCosineGust as OneMinusCosineGust,
     PanelGust as PanelGust,
+    VonKarmanGust as VonKarmanGust,
     design_gust_velocity as design_gust_velocity,
     flight_profile_alleviation as flight_profile_alleviation,
     reference_gust_velocity_eas as reference_gust_velocity_eas,
+    von_karman_psd as von_karman_psd,
 )
 from ._model_rfa import (
     fit_model_rfa as fit_model_rfa,

@@ -135,3 +135,61 @@ class OneMinusCosineGust(AbstractGust):
             inside, 0.5 * self.velocity * jnp.sin(arg) * jnp.pi / self.gradient_m * self.airspeed, 0.0
         )
         return u, du
+
+
+VON_KARMAN_SCALE_M = 762.0  # CS 25.341(b)(2): L = 2500 ft
+
+
+def von_karman_psd(omega, airspeed: float, scale_m: float = VON_KARMAN_SCALE_M) -> np.ndarray | float:
+    """One-sided von Karman spectrum of a vertical (or lateral) gust
+    component of unit intensity, per rad/s of circular frequency `omega`
+    [rad/s] met at `airspeed` [m/s] (CS 25.341(b)(2)):
+
+        Phi(omega) = L / (pi V) (1 + 8/3 (1.339 L omega / V)^2) / (1 + (1.339 L omega / V)^2)^(11/6)
+
+    so that `int_0^inf Phi d omega = 1` [(m/s)^2 per (m/s)^2]."""
+    omega = np.asarray(omega, float)
+    x = (1.339 * scale_m * omega / airspeed) ** 2
+    return scale_m / (np.pi * airspeed) * (1 + 8 / 3 * x) / (1 + x) ** (11 / 6)  # (a float for a float)
+
+
+class VonKarmanGust(AbstractGust):
+    """A frozen field of von Karman turbulence (Taylor's hypothesis: the
+    aircraft flies through it at `airspeed`), as a sum of harmonics of the
+    period `2 pi / d_omega` with complex Gaussian coefficients, so that a
+    point at body x meets
+
+        u(t) = Re sum_j c_j exp(i omega_j (t - (x_front - x) / airspeed)),
+        E |c_j|^2 / 2 = sigma^2 Phi(omega_j) d_omega.
+
+    Build it with `VonKarmanGust.seeded`; `profile` gives the speed along
+    `direction` [m/s] and its rate at each point."""
+
+    omega: Float[Array, " J"]
+    coefficient_real: Float[Array, " J"]
+    coefficient_imag: Float[Array, " J"]
+    direction: Float[Array, "3"]
+    x_front: Float[Array, ""]
+    airspeed: Float[Array, ""]
+
+    @classmethod
+    def seeded(cls, seed: int, intensity: float, airspeed: float, *, x_front: float = 0.0,
+               direction=(0.0, 0.0, -1.0), band=(0.1, 60.0), d_omega: float = 0.02,
+               scale_m: float = VON_KARMAN_SCALE_M) -> "VonKarmanGust":
+        """A seeded realisation of intensity `intensity` [m/s] (the standard
+        deviation of the full spectrum) on the harmonics of `d_omega`
+        [rad/s] within `band` [rad/s]; it repeats every `2 pi / d_omega` s."""
+        omega = np.arange(np.ceil(band[0] / d_omega), np.floor(band[1] / d_omega) + 1) * d_omega
+        rng = np.random.default_rng(seed)
+        # Complex Gaussian: E|c|^2 = 2 sigma^2 Phi d_omega, so that the mean square is sigma^2 Phi d_omega.
+        spread = intensity * np.sqrt(von_karman_psd(omega, airspeed, scale_m) * d_omega)
+        c = spread * (rng.standard_normal(omega.size) + 1j * rng.standard_normal(omega.size))
+        return cls(jnp.asarray(omega), jnp.asarray(c.real), jnp.asarray(c.imag), jnp.asarray(direction, dtype=float),
+                   jnp.asarray(x_front, dtype=float), jnp.asarray(airspeed, dtype=float))
+
+    def profile(self, t, x: Float[Array, " P"]) -> tuple[Float[Array, " P"], Float[Array, " P"]]:
+        phase = self.omega[None, :] * (t - (self.x_front - x)[:, None] / self.airspeed)  # (P, J)
+        cos, sin = jnp.cos(phase), jnp.sin(phase)
+        u = cos @ self.coefficient_real - sin @ self.coefficient_imag
+        du = -(sin @ (self.omega * self.coefficient_real) + cos @ (self.omega * self.coefficient_imag))
+        return u, du
