@@ -1,6 +1,12 @@
 """Embedded aircraft models, and what the example jobs need of them."""
 
 from ._example_deck import ExampleDeck as ExampleDeck, write_example_deck as write_example_deck
+from ._goland import (
+    GOLAND as GOLAND,
+    GOLAND_FLUTTER_FREQUENCY_RAD_S as GOLAND_FLUTTER_FREQUENCY_RAD_S,
+    GOLAND_FLUTTER_SPEED_M_S as GOLAND_FLUTTER_SPEED_M_S,
+    goland_wing as goland_wing,
+)
 from ._transport import (
     CONTROL_SETUP as CONTROL_SETUP,
     DESIGN_SPEEDS as DESIGN_SPEEDS,

@@ -1,0 +1,124 @@
+"""Flutter and divergence: the eigenvalues of the linearised aeroelastic
+aircraft over airspeed, tracked mode by mode (theory §12).
+
+At every airspeed the aircraft is trimmed (1 g) and linearised with the
+unsteady aerodynamics of a nodal RFA, whose lag states are states: the
+eigenvalues of `A` are then the aeroelastic roots without a p-k iteration.
+The RFA is fitted in reduced frequency at one Mach number, so a sweep over
+airspeed at fixed Mach and altitude is a non-matched analysis; a matched
+one sweeps altitude (or fits an RFA per Mach number).
+
+Tracking. Each elastic mode starts from its wind-off root (`-zeta omega +
+i omega sqrt(1 - zeta^2)`, shape the unit modal vector) and is followed
+from speed to speed by the assignment (Hungarian) that minimises
+`|lambda - lambda_prev| / |lambda_prev| + (1 - MAC)`, MAC the modal
+assurance criterion of the eigenvectors' modal parts `eta`: continuity in
+the root and in the shape, so that two modes that approach each other in
+frequency (a coalescence) keep their identities.
+"""
+
+import dataclasses
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+
+from .._state import State
+from ..cases._trim import Trim, trim
+from ._linearize import linearize
+
+
+@dataclasses.dataclass(frozen=True)
+class Flutter:
+    """A flutter sweep. `airspeed (V,)` [m/s]; per speed and tracked elastic
+    mode: `eigenvalue (V, n)` [1/s], `frequency_hz (V, n)` (damped,
+    `Im lambda / 2 pi`), `damping_ratio (V, n)` (`-Re lambda / |lambda|`;
+    `g = -2 zeta` is the V-g plot's damping, positive when unstable),
+    `mac (V, n)` of each step of the tracking; `crossings`: every speed where
+    a mode's damping crosses zero, `{"mode", "speed_m_s", "frequency_hz",
+    "kind"}` ("flutter", or "divergence" where the root is real)."""
+
+    airspeed: np.ndarray
+    eigenvalue: np.ndarray
+    frequency_hz: np.ndarray
+    damping_ratio: np.ndarray
+    mac: np.ndarray
+    crossings: tuple[dict, ...]
+
+    @property
+    def g(self) -> np.ndarray:
+        return -2.0 * self.damping_ratio
+
+    def speed(self, kind: str = "flutter") -> float:
+        """The lowest speed [m/s] of a crossing of `kind` ("flutter" or
+        "divergence"), `inf` where none is in the sweep."""
+        speeds = [c["speed_m_s"] for c in self.crossings if c["kind"] == kind]
+        return min(speeds, default=float("inf"))
+
+    def margin(self, v_d: float) -> float:
+        """The CS 25.629(b) margin: the lowest flutter or divergence speed
+        over 1.15 V_D (> 1 where the aircraft is free of both up to 1.15 V_D;
+        speeds in the same kind, e.g. TAS at the sweep's altitude)."""
+        return min(self.speed("flutter"), self.speed("divergence")) / (1.15 * v_d)
+
+
+def flutter_sweep(condition, airspeeds, *, rfa=None, coupling: str = "full", trimmed: bool = True) -> Flutter:
+    """The aeroelastic roots of `condition`'s aircraft at each of
+    `airspeeds` [m/s] (same Mach number and altitude: the RFA's), trimmed at
+    1 g at each speed and linearised with `rfa` (a nodal RFA; quasi-steady
+    aerodynamics without, which has no aerodynamic lag and so misses most
+    of the physics of flutter). `trimmed=False` linearises about straight
+    flight at zero incidence, controls and thrust instead (a wing on a
+    clamp, or where the 1 g preload does not matter: the elastic roots do
+    not see a uniform gravity field). Module docs for the tracking."""
+    from scipy.optimize import linear_sum_assignment
+
+    modes = condition.model.modes
+    n = modes.n_modes
+    omega = 2 * np.pi * np.asarray(modes.frequency_hz)
+    zeta = np.asarray(modes.damping_ratio)
+    previous = -zeta * omega + 1j * omega * np.sqrt(1 - zeta**2)
+    shapes = np.eye(n, dtype=complex)
+    airspeeds = np.asarray(airspeeds, float)
+    roots, macs = [], []
+    for V in airspeeds:
+        flown = eqx.tree_at(lambda c: c.airspeed, condition, jnp.asarray(V))
+        about = trim(flown, coupling=coupling) if trimmed else straight_flight(flown, coupling)
+        linear = linearize(about, coupling=coupling, rfa=rfa)
+        rows = [linear.state_names.index(f"eta[{a}]") for a in range(n)]
+        lam, vec = np.linalg.eig(np.asarray(linear.A))
+        keep = lam.imag >= -1e-9 * np.abs(lam).max()  # one root of each conjugate pair
+        lam, part = lam[keep], vec[rows][:, keep]
+        mac = np.abs(shapes.conj().T @ part) ** 2 / np.outer(np.sum(np.abs(shapes) ** 2, axis=0),
+                                                            np.maximum(np.sum(np.abs(part) ** 2, axis=0), 1e-300))
+        distance = np.abs(lam[None, :] - previous[:, None]) / np.abs(previous)[:, None]
+        mode, column = linear_sum_assignment(distance + (1 - mac))
+        order = column[np.argsort(mode)]
+        previous, shapes = lam[order], part[:, order]
+        roots.append(previous)
+        macs.append(mac[np.arange(n), order])
+    roots = np.array(roots)
+    damping = -roots.real / np.abs(roots)
+    crossings = []
+    for a in range(n):
+        for i in np.flatnonzero((damping[:-1, a] > 0) & (damping[1:, a] <= 0)):
+            f = damping[i, a] / (damping[i, a] - damping[i + 1, a])  # linear in speed between the two
+            speed = airspeeds[i] + f * (airspeeds[i + 1] - airspeeds[i])
+            frequency = (roots[i, a].imag + f * (roots[i + 1, a].imag - roots[i, a].imag)) / (2 * np.pi)
+            kind = "divergence" if abs(roots[i + 1, a].imag) < 1e-6 * np.abs(roots[i + 1, a]) else "flutter"
+            crossings.append({"mode": a, "speed_m_s": float(speed), "frequency_hz": float(frequency), "kind": kind})
+    return Flutter(airspeeds, roots, roots.imag / (2 * np.pi), damping, np.array(macs),
+                   tuple(sorted(crossings, key=lambda c: c["speed_m_s"])))
+
+
+def straight_flight(condition, coupling: str = "full") -> Trim:
+    """Straight flight along body x at the condition's airspeed, undeformed,
+    at zero incidence, controls and thrust: a reference state for stability
+    analyses that need no trim (it balances no loads: under gravity it is
+    not an equilibrium of the rigid-body equations)."""
+    n, c = condition.model.n_modes, len(condition.aero.control_names)
+    U = jnp.asarray(condition.airspeed, dtype=float)
+    zero = jnp.zeros_like(U)
+    state = State(jnp.zeros(3), jnp.array([1.0, 0.0, 0.0, 0.0]), jnp.stack([U, zero, zero]), jnp.zeros(3),
+                  jnp.zeros(n), jnp.zeros(n))
+    return Trim(condition, state, zero, zero, jnp.zeros(c), zero, zero, zero, zero, zero, coupling)

@@ -1,0 +1,67 @@
+"""Flutter (issue 16): the Goland wing's roots over airspeed, tracked by
+mode, against its published flutter frequency and against the nonlinear
+simulation on either side of the flutter speed."""
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import flexjax
+from flexjax.cases._maneuvers import ControlSchedule, Maneuver
+
+SPEEDS = np.arange(130.0, 166.0, 5.0)
+
+
+@pytest.fixture(scope="module")
+def goland():
+    model = flexjax.models.goland_wing(n_modes=6)
+    condition = flexjax.FlightCondition(model, 0.1, 0.0)  # sea level, near-incompressible doublet lattice
+    rfa = flexjax.aero.fit_model_rfa(model, condition.aero, nodal=True)
+    return model, condition, rfa
+
+
+@pytest.fixture(scope="module")
+def sweep(goland):
+    _, condition, rfa = goland
+    return flexjax.flutter_sweep(condition, SPEEDS, rfa=rfa, trimmed=False)
+
+
+def test_goland_wind_off_modes_are_the_coupled_cantilevers(goland):
+    """Symmetric and antisymmetric pairs (the heavy root clamps); the c.g.
+    behind the elastic axis couples bending and torsion, which pushes the
+    first frequency below the uncoupled bending one, 3.516 sqrt(EI / m L^4)
+    = 49.5 rad/s, and the second above the uncoupled torsion, pi/2
+    sqrt(GJ / I L^2) = 87.1 rad/s."""
+    model, _, _ = goland
+    w = 2 * np.pi * np.asarray(model.modes.frequency_hz)
+    np.testing.assert_allclose(w[0::2], w[1::2], rtol=1e-4)
+    p, L = flexjax.models.GOLAND, flexjax.models.GOLAND["semispan_m"]
+    bending = 1.8751**2 * np.sqrt(p["EI_Nm2"] / (p["mass_kg_m"] * L**4))
+    torsion = np.pi / 2 * np.sqrt(p["GJ_Nm2"] / (p["pitch_inertia_ea_kg_m"] * L**2))
+    assert 0.9 * bending < w[0] < bending and torsion < w[2] < 1.2 * torsion
+
+
+def test_goland_flutter_is_bending_torsion_at_the_published_frequency(sweep):
+    first = sweep.crossings[0]
+    assert first["kind"] == "flutter" and first["mode"] in (2, 3)  # the torsion branch goes unstable
+    # Goland (1945): 70.7 rad/s. The speed, 153 m/s, is 11 % above Goland's strip-theory 137.2 m/s: the
+    # doublet lattice has the finite wing's tip relief, which strip theory has not (docs/theory.md §12).
+    assert abs(2 * np.pi * first["frequency_hz"] - flexjax.models.GOLAND_FLUTTER_FREQUENCY_RAD_S) < 0.03 * 70.7
+    assert SPEEDS[0] < first["speed_m_s"] < SPEEDS[-1]
+    assert np.all(sweep.damping_ratio[0] > 0)  # stable at the lowest speed
+    assert sweep.mac.min() > 0.3  # the tracking followed every mode
+    assert sweep.margin(first["speed_m_s"] / 1.15) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("factor", [0.95, 1.05])
+def test_the_nonlinear_simulation_decays_below_and_grows_above_the_flutter_speed(factor, goland, sweep):
+    _, condition, rfa = goland
+    V = factor * sweep.speed("flutter")
+    flown = eqx.tree_at(lambda c: c.airspeed, condition, jnp.asarray(V))
+    start = eqx.tree_at(lambda t: t.state.eta, flexjax.straight_flight(flown), jnp.full(6, 1e-3))
+    case = Maneuver(start, ControlSchedule(jnp.array([0.0, 1.0]), jnp.zeros((2, 1))), 3.0, rfa=rfa, label="kick",
+                    g=0.0)
+    eta = np.abs(np.asarray(flexjax.simulate(case, n_out=601, dt=1e-3).eta))
+    ratio = eta[-150:].max() / eta[50:200].max()
+    assert (ratio < 0.5) if factor < 1 else (ratio > 2.0)
