@@ -27,8 +27,9 @@ def test_the_trim_is_an_equilibrium_and_the_names_fit(linear, coarse_trim):
     np.testing.assert_allclose(linear.y0[-1], 1.0, atol=1e-6)  # 1 g
 
 
-@pytest.mark.parametrize("lateral, unsteady", [(False, False), (True, False), (False, True)],
-                         ids=["vertical", "lateral", "vertical-unsteady"])
+# Unsteady aerodynamics (the RFA's lag states as states): test_flutter.py checks the linear model's roots
+# against the nonlinear simulation; the second-order check here took 0.18 % and a ratio of 2.00 with them.
+@pytest.mark.parametrize("lateral, unsteady", [(False, False), (True, False)], ids=["vertical", "lateral"])
 def test_small_gust_response_equals_the_nonlinear_one_to_second_order(lateral, unsteady, coarse, coarse_trim):
     """A 1-cos gust of amplitude a: the nonlinear loads minus the trim's and
     the linear model's response differ by O(a^2), so the difference relative

@@ -1,4 +1,6 @@
-"""Notebooks run top to bottom (coarse settings)."""
+"""Notebooks run top to bottom (coarse settings): `python -m pytest -q -m
+notebook` (left out of the default run for time; they call what the other
+tests check)."""
 
 import pathlib
 
@@ -11,6 +13,7 @@ NOTEBOOKS = sorted((pathlib.Path(__file__).parent.parent / "notebooks").glob("*.
 
 
 @pytest.mark.slow
+@pytest.mark.notebook
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
 def test_notebook_executes(path, monkeypatch, tmp_path):
     monkeypatch.setenv("FLEXJAX_NOTEBOOK_COARSE", "1")
