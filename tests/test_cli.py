@@ -77,7 +77,7 @@ def test_example_deck_import_and_info(capsys, tmp_path):
 
 
 @pytest.mark.parametrize("command", ["info", "import", "example-deck", "demo", "gust-sweep", "campaign", "envelope",
-                                     "size-wing"])
+                                     "size-wing", "flutter", "turbulence"])
 def test_every_command_has_help(command, capsys):
     with pytest.raises(SystemExit) as exit_:
         main([command, "--help"])
@@ -155,3 +155,25 @@ def test_campaign_command_flies_every_dimension(capsys, tmp_path):
     help_text = capsys.readouterr().out
     assert "9,15,22,30,40,50,62,76,91,107" in help_text and "mtow,mzfw,oew" in help_text
     assert "forward,mid,aft" in help_text and "0,4000,8000,12000" in help_text
+
+
+def test_flutter_command_finds_the_goland_flutter(capsys, tmp_path):
+    assert main(["flutter", "--goland", "--out", str(tmp_path), "--speeds", "140,150,160"]) == 0
+    assert "flutter of mode" in capsys.readouterr().out
+    with h5py.File(tmp_path / "flutter.h5") as f:
+        speed = f["flutter/crossing_speed"][()]
+        assert f["flutter/frequency_hz"].shape == (3, 8) and 150.0 < speed.min() < 160.0
+    assert (tmp_path / "flutter.png").exists()
+
+
+def test_turbulence_command_writes_limit_loads_and_figures(capsys, tmp_path):
+    assert main(["turbulence", "--coarse", "--n-modes", "4", "--out", str(tmp_path)]) == 0
+    with h5py.File(tmp_path / "turbulence.h5") as f:
+        U = f.attrs["intensity_m_s"]
+        for direction in ("vertical", "lateral"):
+            g = f[direction]
+            # (the difference of y_1g +- U A loses the digits of y_1g: round-off of the largest load)
+            np.testing.assert_allclose(g["limit_max"][()] - g["limit_min"][()], 2 * U * g["a_bar"][()],
+                                       rtol=1e-12, atol=1e-13 * np.abs(g["y_1g"][()]).max())
+        assert 15.0 < U < 27.43  # U_sigma,ref at 6000 m times F_g
+    assert len(list(tmp_path.glob("*.png"))) == 3

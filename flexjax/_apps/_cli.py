@@ -228,6 +228,54 @@ def _size_wing(args) -> int:
     return 0 if result.success else 1
 
 
+def _flight_point(args) -> None:
+    from ..aero._atmosphere import ALTITUDE_RANGE_M
+    from ..models import MASS_CASES
+
+    if not 0.0 < args.mach < 1.0:
+        raise InputError(f"--mach {args.mach:g}: the doublet-lattice aerodynamics need 0 < Mach < 1")
+    low, high = ALTITUDE_RANGE_M
+    if not low <= args.altitude <= high:
+        raise InputError(f"--altitude {args.altitude:g} m is outside {low:g}..{high:g} m")
+    _list(args.mass_case, "--mass-case", tuple(MASS_CASES))
+    if args.n_modes < 1:
+        raise InputError(f"--n-modes {args.n_modes}: must be at least 1")
+
+
+def _flutter(args) -> int:
+    from ._linear_jobs import run_flutter
+
+    _flight_point(args)
+    speeds = None
+    if args.speeds:
+        speeds = _numbers(args.speeds, "--speeds", 1.0, 1000.0, "m/s")
+        if len(speeds) < 2 or any(b <= a for a, b in zip(speeds, speeds[1:])):
+            raise InputError(f"--speeds {args.speeds!r}: give at least two increasing airspeeds [m/s]")
+    run_flutter(args.out, goland=args.goland, aero_mesh="coarse" if args.coarse else "default",
+                n_modes=args.n_modes, mass_case=args.mass_case, mach=args.mach, altitude_m=args.altitude, speeds=speeds)
+    return 0
+
+
+def _turbulence(args) -> int:
+    from ._linear_jobs import run_turbulence
+
+    _flight_point(args)
+    if args.speed not in ("VC", "VD"):
+        raise InputError(f"--speed {args.speed!r}: choose from VC, VD")
+    run_turbulence(args.out, aero_mesh="coarse" if args.coarse else "default", n_modes=args.n_modes,
+                   mass_case=args.mass_case, mach=args.mach, altitude_m=args.altitude, speed=args.speed)
+    return 0
+
+
+def _point_arguments(p, *, mach: float, altitude: float) -> None:
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--coarse", action="store_true", help="coarse panel mesh (96 panels)")
+    p.add_argument("--n-modes", type=int, default=20, help="elastic modes (default 20)")
+    p.add_argument("--mass-case", default="mtow", help="mass case: mtow, mzfw, oew (default mtow)")
+    p.add_argument("--mach", type=float, default=mach, help=f"Mach number of the aerodynamics (default {mach})")
+    p.add_argument("--altitude", type=float, default=altitude, help=f"altitude [m] (default {altitude:g})")
+
+
 def main(argv=None) -> int:
     from ._gust_sweep import CAMPAIGN_GRADIENTS
 
@@ -308,6 +356,23 @@ def main(argv=None) -> int:
     p.add_argument("--quasi-steady", action="store_true",
                    help="quasi-steady aerodynamics (k = 0); default unsteady (DLM, nodal RFA with input states)")
     p.set_defaults(run=_size_wing)
+    p = sub.add_parser(
+        "flutter", help="flutter sweep over airspeed (V-g, V-f, flutter and divergence speeds, CS 25.629 margin)",
+        description="Trim the generic transport at 1 g at each airspeed (fixed Mach and altitude), linearise with "
+        "unsteady aerodynamics (nodal RFA: its lag states are states), track the aeroelastic roots mode by mode; "
+        "or, with --goland, the Goland wing benchmark. Writes DIR/flutter.h5 and DIR/flutter.png.")
+    _point_arguments(p, mach=0.8, altitude=0.0)
+    p.add_argument("--goland", action="store_true", help="the Goland wing (Mach 0.1, sea level) instead")
+    p.add_argument("--speeds", help="airspeeds [m/s TAS], comma separated (default 0.6-1.4 V_D; Goland 100-170)")
+    p.set_defaults(run=_flutter)
+    p = sub.add_parser(
+        "turbulence", help="CS 25.341(b) continuous turbulence: A-bar, N0, limit loads of every station",
+        description="Trim the generic transport at one flight point, linearise with unsteady aerodynamics, and "
+        "compute the von Karman (L = 762 m) response of every station load, vertical and lateral: A-bar, N0, "
+        "correlation coefficients and the limit loads y_1g +- U_sigma A-bar. Writes DIR/turbulence.h5 and figures.")
+    _point_arguments(p, mach=0.8, altitude=6000.0)
+    p.add_argument("--speed", default="VC", help="VC (U_sigma) or VD (half of it); default VC")
+    p.set_defaults(run=_turbulence)
     for p in sub.choices.values():
         p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                        help="show the Python traceback of an error")

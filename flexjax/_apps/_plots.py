@@ -178,3 +178,59 @@ def mode_shapes(model, modes=(0, 1, 2, 3), path=None):
     ax[0][0].set_ylabel("height -z [m]")
     fig.tight_layout()
     return _finish(fig, path)
+
+
+def flutter_diagram(result, path=None, *, modes=None, v_d: float | None = None):
+    """V-g and V-f diagrams of a `flexjax.Flutter` sweep: `g = -2 zeta`
+    (positive: unstable) and the damped frequency [Hz] of each tracked mode
+    over airspeed [m/s], the crossings marked, and 1.15 V_D where `v_d` is
+    given (CS 25.629)."""
+    fig, (top, bottom) = subplots(2, 1, figsize=(7, 7), sharex=True)
+    modes = range(result.eigenvalue.shape[1]) if modes is None else modes
+    for a in modes:
+        top.plot(result.airspeed, result.g[:, a], "-", label=f"mode {a}")
+        bottom.plot(result.airspeed, result.frequency_hz[:, a], "-")
+    for i, c in enumerate(result.crossings):
+        top.plot(c["speed_m_s"], 0.0, "kx", ms=9)
+        bottom.plot(c["speed_m_s"], c["frequency_hz"], "kx", ms=9)
+        if i == 0:  # the lowest
+            top.annotate(f"{c['kind']} {c['speed_m_s']:.0f} m/s, {c['frequency_hz']:.2f} Hz", (c["speed_m_s"], 0.0),
+                         textcoords="offset points", xytext=(-60, 10), fontsize=8)
+    if v_d is not None:
+        for axis in (top, bottom):
+            axis.axvline(1.15 * v_d, color="grey", ls="--", lw=1)
+        top.annotate("1.15 V_D", (1.15 * v_d, top.get_ylim()[1]), fontsize=8, va="top")
+    top.axhline(0.0, color="k", lw=0.8)
+    top.set_ylabel("g = -2 zeta")
+    top.legend(fontsize=7, ncol=2)
+    bottom.set_ylabel("frequency [Hz]")
+    bottom.set_xlabel("airspeed [m/s]")
+    fig.tight_layout()
+    return _finish(fig, path)
+
+
+def turbulence_spectra(result, names, path=None):
+    """Output PSDs per unit intensity of a `flexjax.Turbulence` result at the
+    outputs `names`, with their A-bar and N0."""
+    fig, ax = subplots(figsize=(7, 4.5))
+    for name in names:
+        i = result.names.index(name)
+        ax.loglog(result.omega / (2 * np.pi), result.psd[:, i] * 2 * np.pi,
+                  label=f"{name}: A {result.a_bar[i]:.3g}, N0 {result.n0_hz[i]:.2f} Hz")
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("PSD per unit intensity [unit^2 / Hz]")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return _finish(fig, path)
+
+
+def spanwise_a_bar(result, stations: list[str], y, path=None, components=("Fz", "Mx", "My")):
+    """A-bar of `components` along `stations` (e.g. one wing, root to tip) at their y [m]."""
+    fig, ax = subplots(1, len(components), figsize=(4.5 * len(components), 3.8))
+    ax = np.atleast_1d(ax)
+    for a, c in zip(ax, components):
+        a.plot(y, [result.a_bar[result.names.index(f"{s}.{c}")] / 1e3 for s in stations], "o-")
+        a.set_xlabel("y [m]")
+        a.set_ylabel(f"A-bar {c} [k{'N' if c.startswith('F') else 'N m'} per m/s]")
+    fig.tight_layout()
+    return _finish(fig, path)

@@ -96,15 +96,15 @@ class StateSpace(eqx.Module):
             delay = jnp.exp(-s * self.gust_delay_s.astype(complex))
             return self._response(s, (B[:, w] + s * B[:, wd]) @ delay, (D[:, w] + s * D[:, wd]) @ delay)
 
-        return jax.vmap(one)(jnp.asarray(s, dtype=complex))
+        return _over_frequencies(one, jnp.asarray(s, dtype=complex))
 
     def control_frequency_response(self, omega: Float[ArrayLike, " W"]) -> Complex[Array, "W Y C"]:
         """Outputs per unit deflection [per rad] of each control surface at
         circular frequencies `omega` [rad/s] (inputs `delta` and their rates)."""
         c, cd = self._columns("delta"), self._columns("delta_dot")
         B, D = self.B.astype(complex), self.D.astype(complex)
-        return jax.vmap(lambda s: self._response(s, B[:, c] + s * B[:, cd], D[:, c] + s * D[:, cd]))(
-            _laplace(omega))
+        return _over_frequencies(lambda s: self._response(s, B[:, c] + s * B[:, cd], D[:, c] + s * D[:, cd]),
+                                 _laplace(omega))
 
     def _response(self, s, b, d):
         """`C (s I - A)^-1 b + d` at the complex frequency `s`."""
@@ -136,6 +136,12 @@ class StateSpace(eqx.Module):
             return self.C @ x + self.D[:, w] @ u + self.D[:, wd] @ du
 
         return sol.ys, jax.vmap(output)(ts, sol.ys)
+
+
+def _over_frequencies(fn, s):
+    """`fn` at each frequency of `s`, 32 at a time: each holds an X x X
+    complex matrix, so all of a 4000-point grid at once would not fit."""
+    return jax.lax.map(fn, s, batch_size=32)
 
 
 def _laplace(omega) -> Complex[Array, " W"]:

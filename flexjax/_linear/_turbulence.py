@@ -15,7 +15,6 @@ with the design value of `x`: `y_1g +- U_sigma A_y rho_xy`.
 
 import dataclasses
 
-import jax.numpy as jnp
 import numpy as np
 
 from ..aero._gust import VON_KARMAN_SCALE_M, von_karman_psd
@@ -78,7 +77,8 @@ def frequency_grid(low: float = 1e-3, high: float = 300.0, n: int = 4000) -> np.
 
 
 def continuous_turbulence(linear: StateSpace, *, airspeed: float | None = None, omega=None,
-                          scale_m: float = VON_KARMAN_SCALE_M, tail: bool = True) -> Turbulence:
+                          scale_m: float = VON_KARMAN_SCALE_M, tail: bool = True,
+                          constant_speed: bool = True) -> Turbulence:
     """A-bar, N0 and the correlation coefficients of every output of
     `linear` in von Karman turbulence along its gust direction (module docs).
 
@@ -89,12 +89,20 @@ def continuous_turbulence(linear: StateSpace, *, airspeed: float | None = None, 
     `1.5 omega_max Phi(omega_max)` per unit |H|^2; `tail=False` integrates
     over the grid alone, e.g. a band). N0 has no such tail: it counts
     crossings of the frequencies on the grid.
+
+    `constant_speed` (default) holds the forward speed `V[0]` at the trim,
+    as gust loads analyses usually do (the pilot or the autothrottle holds
+    it): free, the lightly damped phugoid answers the low-frequency end of
+    the spectrum, where von Karman puts most of its energy (on the coarse
+    transport at Mach 0.8, 6000 m it adds 9 % to the wing-root A-bar of
+    bending).
     """
     if airspeed is None:
         names = linear.state_names
         airspeed = float(np.linalg.norm(np.asarray(linear.x0)[[names.index(f"V[{i}]") for i in range(3)]]))
     omega = frequency_grid() if omega is None else np.asarray(omega, float)
-    H = np.asarray(linear.gust_frequency_response(jnp.asarray(omega)))  # (W, Y)
+    frozen = ("V[0]",) if constant_speed and "V[0]" in linear.state_names else ()
+    H = modal_gust_response(linear, omega, frozen=frozen)  # (W, Y)
     phi = von_karman_psd(omega, airspeed, scale_m)
     weight = _trapezoid(omega) * phi  # d omega Phi per grid point
     beyond = 1.5 * omega[-1] * phi[-1] if tail else 0.0
@@ -118,3 +126,43 @@ def _trapezoid(x: np.ndarray) -> np.ndarray:
     w[:-1] += dx / 2
     w[1:] += dx / 2
     return w
+
+
+def modal_gust_response(linear: StateSpace, omega, *, frozen=(), check_rtol: float = 1e-6) -> np.ndarray:
+    """The gust frequency response `(W, Y)` (`linear.gust_frequency_response`)
+    through the eigenvectors of `A`: `O(X P + Y X)` per frequency instead of
+    a complex `X x X` solve (4000 frequencies of a 650-state model: seconds,
+    not minutes). States that nothing depends on and no output sees (the
+    position) are left out, as are the states named in `frozen` (held at
+    the trim: e.g. `"V[0]"`, constant speed). Checked against the direct
+    solve at three frequencies; where the eigenvectors are too
+    ill-conditioned to pass (relative difference above `check_rtol`), the
+    direct solve is used at every frequency."""
+    A, B, C, D = (np.asarray(m) for m in (linear.A, linear.B, linear.C, linear.D))
+    held = [linear.state_names.index(name) for name in frozen]
+    keep = np.setdiff1d(np.flatnonzero(np.any(A != 0, axis=0) | np.any(C != 0, axis=0)), held)
+    w, wd = linear._columns("w"), linear._columns("w_dot")
+    A, Bw, Bwd, C = A[np.ix_(keep, keep)], B[keep][:, w], B[keep][:, wd], C[:, keep]
+    Dw, Dwd = D[:, w], D[:, wd]
+    tau = np.asarray(linear.gust_delay_s)
+    omega = np.asarray(omega, float)
+
+    def direct(om):
+        s = 1j * om
+        delay = np.exp(-s * tau)
+        x = np.linalg.solve(s * np.eye(A.shape[0]) - A, (Bw + s * Bwd) @ delay)
+        return C @ x + (Dw + s * Dwd) @ delay
+
+    lam, V = np.linalg.eig(A)
+    mw, mwd, CV = np.linalg.solve(V, Bw), np.linalg.solve(V, Bwd), C @ V
+    H = np.empty((omega.size, C.shape[0]), complex)
+    for start in range(0, omega.size, 256):
+        s = 1j * omega[start:start + 256]
+        delay = np.exp(-s[:, None] * tau[None, :])  # (w, P)
+        b = mw @ delay.T + s[None, :] * (mwd @ delay.T)  # (X, w), modal coordinates
+        H[start:start + 256] = (CV @ (b / (s[None, :] - lam[:, None]))).T + delay @ Dw.T + s[:, None] * (delay @ Dwd.T)
+    probe = [0, omega.size // 2, omega.size - 1]
+    exact = np.array([direct(omega[i]) for i in probe])
+    if np.linalg.norm(H[probe] - exact) > check_rtol * np.linalg.norm(exact):
+        return np.array([direct(om) for om in omega])
+    return H

@@ -1,0 +1,116 @@
+"""`flexjax flutter` and `flexjax turbulence`: the linearised aircraft's
+flutter sweep (V-g, V-f) and its CS 25.341(b) continuous-turbulence loads,
+each as one job with its figures and an HDF5 file."""
+
+import pathlib
+
+import h5py
+import numpy as np
+
+from .._files import atomic_path
+from .._linear._flutter import flutter_sweep
+from .._linear._linearize import linearize
+from .._linear._turbulence import continuous_turbulence, design_turbulence_intensity
+from ..aero._gust import flight_profile_alleviation
+from ..aero._model_rfa import fit_model_rfa
+from ..cases._condition import FlightCondition
+from ..cases._trim import trim
+from ._plots import flutter_diagram, spanwise_a_bar, turbulence_spectra
+
+
+def run_flutter(out_dir, *, goland: bool = False, aero_mesh: str = "default", n_modes: int = 20,
+                mass_case: str = "mtow", mach: float = 0.8, altitude_m: float = 0.0, speeds=None,
+                say=print) -> dict:
+    """A flutter sweep over airspeed at a fixed Mach number and altitude
+    (non-matched), unsteady aerodynamics (nodal RFA): the generic transport
+    trimmed at 1 g at each speed (default 0.6 to 1.4 V_D), or with `goland`
+    the Goland wing in straight flight (Mach 0.1, sea level, 100-170 m/s).
+    Writes `flutter.h5` and `flutter.png` (V-g, V-f) to `out_dir`."""
+    from ..models import DESIGN_SPEEDS, goland_wing, transport_aero_correction, transport_mass_case
+
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if goland:
+        model, mach, altitude_m, v_d = goland_wing(), 0.1, 0.0, None
+        condition = FlightCondition(model, mach, altitude_m)
+        speeds = np.arange(100.0, 171.0, 5.0) if speeds is None else np.asarray(speeds, float)
+    else:
+        model = transport_mass_case(mass_case, n_modes=n_modes, aero_mesh=aero_mesh)
+        condition = FlightCondition(model, mach, altitude_m, extra_loads=transport_aero_correction(model, mach,
+                                                                                                  altitude_m))
+        v_d = float(DESIGN_SPEEDS.vd(altitude_m))
+        speeds = np.linspace(0.6, 1.4, 17) * v_d if speeds is None else np.asarray(speeds, float)
+    say(f"{model.name}: {model.n_modes} modes, {model.aero.panels.n_panels} panels; Mach {mach}, {altitude_m:.0f} m, "
+        f"{len(speeds)} speeds {speeds[0]:.1f}-{speeds[-1]:.1f} m/s" + ("" if v_d is None else f", V_D {v_d:.1f} m/s"))
+    rfa = fit_model_rfa(model, condition.aero, nodal=True)
+    result = flutter_sweep(condition, speeds, rfa=rfa, trimmed=not goland)
+    for c in result.crossings:
+        say(f"  {c['kind']} of mode {c['mode']} at {c['speed_m_s']:.1f} m/s, {c['frequency_hz']:.2f} Hz")
+    if not result.crossings:
+        say("  no flutter or divergence in the sweep")
+    if v_d is not None:
+        margin = result.margin(v_d)
+        say(f"  CS 25.629: lowest instability / (1.15 V_D) = {margin:.2f} ({'met' if margin > 1 else 'NOT met'})")
+    path = out / "flutter.h5"
+    with atomic_path(path) as partial, h5py.File(partial, "w") as f:
+        g = f.create_group("flutter")
+        g.attrs.update(model=model.name, mach=mach, altitude_m=altitude_m, units="airspeed m/s, frequency Hz")
+        g["airspeed"], g["frequency_hz"], g["damping_ratio"] = result.airspeed, result.frequency_hz, \
+            result.damping_ratio
+        g["eigenvalue_real"], g["eigenvalue_imag"] = result.eigenvalue.real, result.eigenvalue.imag
+        g["crossing_speed"] = np.array([c["speed_m_s"] for c in result.crossings])
+        g["crossing_mode"] = np.array([c["mode"] for c in result.crossings], dtype=int)
+        g["crossing_frequency_hz"] = np.array([c["frequency_hz"] for c in result.crossings])
+        g.create_dataset("crossing_kind", data=[c["kind"] for c in result.crossings], dtype=h5py.string_dtype())
+    figure = flutter_diagram(result, out / "flutter.png", v_d=v_d)
+    return {"result": result, "path": str(path), "figures": [str(figure)]}
+
+
+def run_turbulence(out_dir, *, aero_mesh: str = "default", n_modes: int = 20, mass_case: str = "mtow",
+                   mach: float = 0.8, altitude_m: float = 6000.0, speed: str = "VC", say=print) -> dict:
+    """CS 25.341(b) continuous turbulence of the generic transport at one
+    flight point (1 g trim, unsteady aerodynamics): A-bar, N0 and the limit
+    loads `y_1g +- U_sigma A-bar` of every station, vertical and lateral,
+    with `U_sigma` of the altitude, the model's `F_g` and `speed` ("VC", or
+    "VD" for half). Writes `turbulence.h5` and figures to `out_dir`."""
+    from ..models import (
+        MAX_OPERATING_ALTITUDE_M,
+        RIGHT_WING_STATIONS,
+        WEIGHTS_KG,
+        transport_aero_correction,
+        transport_mass_case,
+    )
+
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    model = transport_mass_case(mass_case, n_modes=n_modes, aero_mesh=aero_mesh)
+    condition = FlightCondition(model, mach, altitude_m, extra_loads=transport_aero_correction(model, mach, altitude_m))
+    w = WEIGHTS_KG
+    f_g = float(flight_profile_alleviation(w["mtow"], w["mlw"], w["mzfw"], MAX_OPERATING_ALTITUDE_M, altitude_m))
+    intensity = float(design_turbulence_intensity(altitude_m, f_g, speed))
+    say(f"{model.name} {mass_case}: Mach {mach}, {altitude_m:.0f} m, {float(condition.airspeed):.1f} m/s; "
+        f"U_sigma {intensity:.2f} m/s TAS (F_g {f_g:.3f}, {speed})")
+    tr = trim(condition)
+    rfa = fit_model_rfa(model, condition.aero, nodal=True)
+    path, figures, results = out / "turbulence.h5", [], {}
+    with atomic_path(path) as partial, h5py.File(partial, "w") as f:
+        f.attrs.update(model=model.name, mass_case=mass_case, mach=mach, altitude_m=altitude_m,
+                       intensity_m_s=intensity, alleviation=f_g, speed=speed, scale_m=762.0)
+        for direction in ("vertical", "lateral"):
+            result = continuous_turbulence(linearize(tr, rfa=rfa, lateral=direction == "lateral"))
+            results[direction] = result
+            high, low = result.limit_loads(intensity)
+            g = f.create_group(direction)
+            g.create_dataset("names", data=list(result.names), dtype=h5py.string_dtype())
+            for key, value in (("a_bar", result.a_bar), ("n0_hz", result.n0_hz), ("y_1g", result.y0),
+                               ("limit_max", high), ("limit_min", low), ("correlation", result.correlation)):
+                g[key] = value
+            root = "wing_right_00.Mx" if direction == "vertical" else "vtp_root.Mx"
+            i = result.names.index(root)
+            say(f"  {direction}: {root} A-bar {result.a_bar[i] / 1e3:.1f} kN m per m/s, N0 {result.n0_hz[i]:.2f} Hz, "
+                f"limit {low[i] / 1e3:.0f} .. {high[i] / 1e3:.0f} kN m")
+            names = [root, root.replace("Mx", "Fz" if direction == "vertical" else "Fy")]
+            figures.append(turbulence_spectra(result, names, out / f"psd_{direction}.png"))
+        y = np.asarray(model.stations.point)[[model.stations.index(s) for s in RIGHT_WING_STATIONS], 1]
+        figures.append(spanwise_a_bar(results["vertical"], list(RIGHT_WING_STATIONS), y, out / "a_bar_wing.png"))
+    return {"results": results, "path": str(path), "figures": [str(p) for p in figures]}
