@@ -356,23 +356,28 @@ def main(argv=None) -> int:
     p.add_argument("--quasi-steady", action="store_true",
                    help="quasi-steady aerodynamics (k = 0); default unsteady (DLM, nodal RFA with input states)")
     p.set_defaults(run=_size_wing)
-    p = sub.add_parser(
-        "flutter", help="flutter sweep over airspeed (V-g, V-f, flutter and divergence speeds, CS 25.629 margin)",
-        description="Trim the generic transport at 1 g at each airspeed (fixed Mach and altitude), linearise with "
-        "unsteady aerodynamics (nodal RFA: its lag states are states), track the aeroelastic roots mode by mode; "
-        "or, with --goland, the Goland wing benchmark. Writes DIR/flutter.h5 and DIR/flutter.png.")
-    _point_arguments(p, mach=0.8, altitude=0.0)
-    p.add_argument("--goland", action="store_true", help="the Goland wing (Mach 0.1, sea level) instead")
-    p.add_argument("--speeds", help="airspeeds [m/s TAS], comma separated (default 0.6-1.4 V_D; Goland 100-170)")
-    p.set_defaults(run=_flutter)
-    p = sub.add_parser(
-        "turbulence", help="CS 25.341(b) continuous turbulence: A-bar, N0, limit loads of every station",
-        description="Trim the generic transport at one flight point, linearise with unsteady aerodynamics, and "
-        "compute the von Karman (L = 762 m) response of every station load, vertical and lateral: A-bar, N0, "
-        "correlation coefficients and the limit loads y_1g +- U_sigma A-bar. Writes DIR/turbulence.h5 and figures.")
-    _point_arguments(p, mach=0.8, altitude=6000.0)
-    p.add_argument("--speed", default="VC", help="VC (U_sigma) or VD (half of it); default VC")
-    p.set_defaults(run=_turbulence)
+    linear_jobs = {
+        "flutter": (_flutter, 0.0, "flutter sweep over airspeed (V-g, V-f, flutter and divergence speeds, CS 25.629 "
+                    "margin)", "Trim the generic transport at 1 g at each airspeed (fixed Mach and altitude), "
+                    "linearise with unsteady aerodynamics (nodal RFA: its lag states are states), track the "
+                    "aeroelastic roots mode by mode; or, with --goland, the Goland wing benchmark. Writes "
+                    "DIR/flutter.h5 and DIR/flutter.png."),
+        "turbulence": (_turbulence, 6000.0, "CS 25.341(b) continuous turbulence: A-bar, N0, limit loads of every "
+                       "station", "Trim the generic transport at one flight point, linearise with unsteady "
+                       "aerodynamics, and compute the von Karman (L = 762 m) response of every station load, "
+                       "vertical and lateral: A-bar, N0, correlation coefficients and the limit loads "
+                       "y_1g +- U_sigma A-bar. Writes DIR/turbulence.h5 and figures."),
+    }
+    for name, (run, altitude, text, description) in linear_jobs.items():
+        p = sub.add_parser(name, help=text, description=description)
+        _point_arguments(p, mach=0.8, altitude=altitude)
+        p.set_defaults(run=run)
+        if name == "flutter":
+            p.add_argument("--goland", action="store_true", help="the Goland wing (Mach 0.1, sea level) instead")
+            p.add_argument("--speeds", help="airspeeds [m/s TAS], comma separated (default 0.6-1.4 V_D; Goland "
+                           "100-170)")
+        else:
+            p.add_argument("--speed", default="VC", help="VC (U_sigma) or VD (half of it); default VC")
     for p in sub.choices.values():
         p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                        help="show the Python traceback of an error")
