@@ -75,12 +75,18 @@ def replaced_group(f: h5py.Group, name: str) -> Iterator[h5py.Group]:
     f.move(tmp, name)
 
 
+def held_elsewhere(error: OSError) -> bool:
+    """Whether h5py's `error` on opening a file means another process holds
+    it: HDF5's file lock (`BlockingIOError`), or a file open for writing."""
+    return isinstance(error, BlockingIOError) or "lock" in str(error) or "already open" in str(error)
+
+
 def open_for_writing(path: str | os.PathLike, **kwargs) -> h5py.File:
     """`h5py.File(path, "a")`, with a clear error where another process holds the file."""
     try:
         return h5py.File(path, "a", **kwargs)
-    except OSError as error:  # BlockingIOError from HDF5's file lock, or "already open for write"
-        if isinstance(error, BlockingIOError) or "lock" in str(error) or "already open" in str(error):
+    except OSError as error:
+        if held_elsewhere(error):
             raise FileConflictError(
                 f"{path} is open in another process (a second sweep, or a notebook reading it): close it "
                 "there and run again. A running sweep's progress is in its .progress.json file "

@@ -149,14 +149,18 @@ def _numbers(text: str, option: str, low: float, high: float, unit: str) -> tupl
     return values
 
 
+def _mach(mach: float) -> None:
+    if not 0.0 < mach < 1.0:
+        raise InputError(f"--mach {mach:g}: the doublet-lattice aerodynamics need 0 < Mach < 1")
+
+
 def _sweep_options(args) -> dict:
     """The campaign's arguments, checked before any model is built."""
     from ..aero._atmosphere import ALTITUDE_RANGE_M
     from ..aero._gust import GRADIENT_RANGE_M
     from ..models import MASS_CASES
 
-    if not 0.0 < args.mach < 1.0:
-        raise InputError(f"--mach {args.mach:g}: the doublet-lattice aerodynamics need 0 < Mach < 1")
+    _mach(args.mach)
     for option, value in (("--chunk", args.chunk), ("--n-modes", args.n_modes)):
         if value < 1:
             raise InputError(f"{option} {value}: must be at least 1")
@@ -232,8 +236,7 @@ def _flight_point(args) -> None:
     from ..aero._atmosphere import ALTITUDE_RANGE_M
     from ..models import MASS_CASES
 
-    if not 0.0 < args.mach < 1.0:
-        raise InputError(f"--mach {args.mach:g}: the doublet-lattice aerodynamics need 0 < Mach < 1")
+    _mach(args.mach)
     low, high = ALTITUDE_RANGE_M
     if not low <= args.altitude <= high:
         raise InputError(f"--altitude {args.altitude:g} m is outside {low:g}..{high:g} m")

@@ -7,7 +7,7 @@ import h5py
 import numpy as np
 
 from .._errors import FileConflictError
-from .._files import open_for_writing, replaced_group
+from .._files import held_elsewhere, open_for_writing, replaced_group
 from ._envelope import envelope
 
 
@@ -46,7 +46,7 @@ class SweepFile:
         try:
             f = h5py.File(path, "r")
         except OSError as error:
-            if isinstance(error, BlockingIOError) or "lock" in str(error) or "already open" in str(error):
+            if held_elsewhere(error):
                 raise FileConflictError(f"{path} is being written (a running sweep holds it); watch its progress "
                                         "with flexjax.sweep_progress(path) and read it when the sweep ends"
                                         ) from None

@@ -69,6 +69,12 @@ class StateSpace(eqx.Module):
     def n_panels(self) -> int:
         return self.gust_delay_s.shape[0]
 
+    @property
+    def airspeed(self) -> float:
+        """The trim's airspeed |V| [m/s]."""
+        rows = [self.state_names.index(f"V[{i}]") for i in range(3)]
+        return float(np.linalg.norm(np.asarray(self.x0)[rows]))
+
     def _columns(self, what: str) -> slice:
         c, p = self.n_controls, self.n_panels
         return {"delta": slice(0, c), "delta_dot": slice(c, 2 * c), "w": slice(2 * c, 2 * c + p),
@@ -244,7 +250,7 @@ def flight_modes(linear: StateSpace, *, neutral: float = 1e-7) -> dict:
     names = linear.state_names
     rows = lambda *keys: [names.index(k) for k in keys]
     lon, lat = rows("V[0]", "V[2]", "Omega[1]"), rows("V[1]", "Omega[0]", "Omega[2]")
-    U = float(jnp.linalg.norm(linear.x0[jnp.array(rows("V[0]", "V[1]", "V[2]"))]))
+    U = linear.airspeed
     lam, vec = np.linalg.eig(np.asarray(linear.A))
     elastic = [i for i, n in enumerate(names) if n.startswith("eta[")]
     limit = np.inf

@@ -97,9 +97,7 @@ def continuous_turbulence(linear: StateSpace, *, airspeed: float | None = None, 
     transport at Mach 0.8, 6000 m it adds 9 % to the wing-root A-bar of
     bending).
     """
-    if airspeed is None:
-        names = linear.state_names
-        airspeed = float(np.linalg.norm(np.asarray(linear.x0)[[names.index(f"V[{i}]") for i in range(3)]]))
+    airspeed = linear.airspeed if airspeed is None else airspeed
     omega = frequency_grid() if omega is None else np.asarray(omega, float)
     frozen = ("V[0]",) if constant_speed and "V[0]" in linear.state_names else ()
     H = modal_gust_response(linear, omega, frozen=frozen)  # (W, Y)
