@@ -91,6 +91,13 @@ class AbstractLoads(eqx.Module):
         states computes what both need (its inputs) once per evaluation."""
         return self(t, state, system), lambda accelerations: self.state_rate(t, state, system, accelerations)
 
+    def in_gust(self, gust) -> "AbstractLoads":
+        """This load model as flown through `gust` (an `AbstractGust`): a
+        model whose loads depend on the wind relative to the aircraft (an
+        aerodynamic database in angle of attack) returns a copy that sees
+        it. The default returns the model unchanged."""
+        return self
+
 
 class AbstractStatelessLoads(AbstractLoads):
     """A load model without states of its own."""
@@ -161,6 +168,9 @@ class SumOfLoads(AbstractLoads):
 
     def nodal(self, t, state, system, accelerations=None):
         return sum(part.nodal(t, state, system, accelerations) for part in self.parts)
+
+    def in_gust(self, gust) -> "SumOfLoads":
+        return SumOfLoads(tuple(part.in_gust(gust) for part in self.parts))
 
     def _stateful(self, system):
         owners = [p for p in self.parts if p.initial_state(system) is not None]

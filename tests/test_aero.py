@@ -332,3 +332,47 @@ def test_design_speeds_over_altitude():
     np.testing.assert_allclose(speeds.gust_reference_eas("VC", 0.0), 17.07)
     with pytest.raises(ValueError, match="must not be below V_C"):
         flexjax.cases.DesignSpeeds(170.0, 0.86, md=0.8)
+
+
+@pytest.mark.parametrize("states", [None, "inputs", "rows"])
+def test_a_gust_acts_as_the_equal_body_velocity(coarse_trim, states):
+    """A steady gust `u d` (d normal to the flight path, so the airspeed
+    stays put) with rate `a d` gives the loads, the lag states' rates and
+    the nodal loads of the body velocity `-u d` and acceleration `-a d`, on
+    the trimmed (deformed, elevator deflected) aircraft with the example
+    aerodynamic database: the panels' rotated normals and the database's
+    angles see the relative wind. What is left is second order, of relative
+    size u / U. Quasi-steady (`None`) and both nodal RFA realisations."""
+    condition = coarse_trim.condition
+    P = condition.model.aero.panels.n_panels
+    V = np.asarray(coarse_trim.state.V)
+    U = float(np.linalg.norm(V))
+    d = -np.cross(V / U, [0.0, 1.0, 0.0])  # up, normal to V in the symmetry plane
+    assert d[2] < 0
+    u, a = 0.05, 0.3
+    rfa = None if states is None else aero.fit_model_rfa(condition.model, condition.aero, nodal=True, states=states)
+    schedule = flexjax.cases.ControlSchedule(np.array([0.0, 1.0]), np.zeros((2, len(condition.aero.control_names))))
+    n = condition.model.n_modes
+
+    def loads(gust_u, gust_rate, dV, V_dot):
+        gust = aero.PanelGust(jnp.full(P, gust_u), jnp.full(P, gust_rate), jnp.asarray(d))
+        case = flexjax.cases.Maneuver(coarse_trim, schedule, 1.0, gust=gust, rfa=rfa)
+        y = eqx.tree_at(lambda s: (s.V, s.aero), coarse_trim.state,
+                        (coarse_trim.state.V + dV, case.loads.initial_state(condition.eom)), is_leaf=lambda x: x is None)
+        acc = (jnp.asarray(V_dot), jnp.zeros(3), jnp.zeros(n))
+        g, rate = case.loads.loads_and_rate(0.0, y, condition.eom)
+        total = jnp.concatenate([g.force, g.moment, g.modal])
+        if g.added_mass is not None:
+            total = total - g.added_mass @ jnp.concatenate(acc)
+        rates = jnp.zeros(1) if rfa is None else rate(acc).ravel()
+        return total, rates, case.loads.nodal(0.0, y, condition.eom, acc).ravel()
+
+    still = loads(0.0, 0.0, 0.0, np.zeros(3))
+    gust = loads(u, a, 0.0, np.zeros(3))
+    body = loads(0.0, 0.0, -u * d, -a * d)
+    for name, y0, y_gust, y_body in zip(("generalised loads", "lag rates", "nodal loads"), still, gust, body):
+        if rfa is None and name == "lag rates":
+            continue
+        increment = np.asarray(y_body - y0)
+        assert np.abs(increment).max() > 0, name
+        np.testing.assert_allclose(y_gust - y0, increment, rtol=0, atol=u / U * np.abs(increment).max(), err_msg=name)

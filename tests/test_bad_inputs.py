@@ -68,16 +68,20 @@ def test_out_of_range_inputs_are_refused_by_name(case, coarse, coarse_trim, gust
 
 
 def test_a_diverging_response_fails_with_the_time_and_the_quantity(gust):
-    """A 50x gust: the wing deflects by more than the aircraft's size within
-    a second. The solve stops there (not at the step limit) and says so."""
+    """The gust met by a structure of negative stiffness (a sign lost in a
+    model's import): the modes grow as exp(omega t) and the wing deflects
+    by more than the aircraft's size within a second. The solve stops there
+    (not at the step limit) and says so. (A 50x gust no longer serves: with
+    the relative wind tilting the lift, a gust of several times the
+    airspeed turns the lift forward instead of deflecting the wing.)"""
     nominal = flexjax.run_case(gust, dt=DT, n_out=51)
     system = gust.trim.condition.eom
     bound = float(jnp.max(flexjax._dynamics._simulate.deflection_bound(system, nominal.result.eta)))
     assert bound < 0.2 * float(system.size_m)  # the guard is far from a real gust's response
-    huge = eqx.tree_at(lambda c: c.gust.velocity, gust, 50 * gust.gust.velocity)
+    unstable = eqx.tree_at(lambda c: c.trim.condition.eom.tensors.K_EE, gust, -system.tensors.K_EE)
     with pytest.raises(flexjax.SimulationError, match=r"diverged between t = [\d.]+ s and [\d.]+ s: the elastic "
                                                       r"deflection grew past the aircraft's size"):
-        flexjax.run_case(huge, dt=DT, n_out=51)
+        flexjax.run_case(unstable, dt=DT, n_out=51)
 
 
 # Finding 3: writes that destroyed data.

@@ -221,7 +221,11 @@ def size_wing(sizing: WingSizing, x0=None, *, max_iterations: int = 40, toleranc
     out = minimize(
         lambda x: float(m @ x) / float(m.sum()), x0, jac=lambda x: m / m.sum(), method="SLSQP",
         bounds=[sizing.bounds] * k, callback=record,
-        constraints=[{"type": "ineq", "fun": lambda x: 1.0 - evaluate(x)[0], "jac": lambda x: -evaluate(x)[1]}],
+        # 1/r - 1 >= 0: a segment's stress ratio goes nearly as 1/x, so its
+        # reciprocal is nearly linear in x and SLSQP's linearised constraints
+        # hold over its steps (with 1 - r >= 0 it can stall infeasible).
+        constraints=[{"type": "ineq", "fun": lambda x: 1.0 / evaluate(x)[0] - 1.0,
+                      "jac": lambda x: -evaluate(x)[1] / evaluate(x)[0][:, None] ** 2}],
         options={"maxiter": max_iterations, "ftol": tolerance},
     )
     x = np.asarray(out.x)

@@ -18,6 +18,14 @@ generalised forces follow the same virtual work as every nodal load. A
 drag over the wing and fuselage grids, in shares of the total); the moment
 that keeps the resultant about the reference point exact goes to the
 reference grid, so the aircraft's balance does not depend on the spread.
+
+The angles are those of the aircraft relative to the air: in a gust
+(`in_gust`, which every case applies to its condition's extra loads) the
+velocity is `V - v_wind`, with the wind averaged over the model's panels by
+area (the panels' own, delayed, gust inputs: a gust met by the wing acts on
+the coefficients as it reaches the wing). An upward gust then changes the
+coefficients as the aircraft sinking at the gust's speed would. The
+dynamic pressure, like the panels', is that of the airspeed `|V|`.
 """
 
 from collections.abc import Callable
@@ -30,6 +38,7 @@ from jaxtyping import Array, Float
 from .._forcing import AbstractStatelessLoads, generalized_from_nodal
 from .._model._model import Model
 from ._atmosphere import isa
+from ._gust import AbstractGust
 
 
 class CoefficientCorrection(AbstractStatelessLoads):
@@ -49,6 +58,8 @@ class CoefficientCorrection(AbstractStatelessLoads):
     - `distribution`: `(grid_ids (K,), shares (K,))`: the force's shares at
       those grids (normalised to sum to 1), or `None` (all at the reference
       grid).
+    - `gust`: the gust the angles are taken relative to, or `None`; usually
+      left out and set by the case (`in_gust`).
     """
 
     exponents: tuple[tuple[int, ...], ...] = eqx.field(static=True)
@@ -61,9 +72,12 @@ class CoefficientCorrection(AbstractStatelessLoads):
     rows: tuple[int, ...] = eqx.field(static=True, default=())
     shares: Float[Array, " K"] | None = None
     lever: Float[Array, "K 3"] | None = None
+    gust: AbstractGust | None = None
+    gust_x: Float[Array, " P"] | None = None
+    gust_weights: Float[Array, " P"] | None = None
 
     def __init__(self, exponents, coefficients, mach_table, mach, model: Model, reference_point,
-                 altitude_m=0.0, controls=None, distribution=None):
+                 altitude_m=0.0, controls=None, distribution=None, gust=None):
         exponents = np.asarray(exponents, dtype=np.int64)
         coefficients = np.asarray(coefficients, dtype=float)
         mach_table = np.atleast_1d(np.asarray(mach_table, dtype=float))
@@ -99,11 +113,30 @@ class CoefficientCorrection(AbstractStatelessLoads):
             self.rows = tuple(int(r) for r in rows)
             self.shares = jnp.asarray(shares / shares.sum())
             self.lever = jnp.asarray(ref[None] - pos[rows])  # moment of each share about the reference
+        if model.aero is None:  # no panels: the wind at the reference point
+            self.gust_x, self.gust_weights = jnp.asarray(ref[:1]), jnp.ones(1)
+        else:
+            panels = model.aero.panels
+            self.gust_x = jnp.asarray(panels.control_point[:, 0])
+            self.gust_weights = jnp.asarray(panels.area / jnp.sum(panels.area))
+        self.gust = gust
+
+    def in_gust(self, gust) -> "CoefficientCorrection":
+        return eqx.tree_at(lambda c: c.gust, self, gust, is_leaf=lambda x: x is None)
+
+    def relative_velocity(self, t, state) -> Float[Array, "3"]:
+        """The aircraft's velocity relative to the air, `V - v_wind` [m/s],
+        body axes (the wind averaged over the panels by area)."""
+        if self.gust is None:
+            return state.V
+        wind, _ = self.gust.wind(t, self.gust_x)
+        return state.V - self.gust_weights @ wind
 
     def increments(self, t, state) -> Float[Array, "6"]:
-        """`Delta C` (6,) at this state."""
-        u, v, w = state.V
-        U = jnp.linalg.norm(state.V)
+        """`Delta C` (6,) at this state, angles relative to the air."""
+        V = self.relative_velocity(t, state)
+        u, v, w = V
+        U = jnp.linalg.norm(V)
         variables = [jnp.arctan2(w, u), jnp.arcsin(v / U)]
         n_controls = len(self.exponents[0]) - 2
         if n_controls:

@@ -4,17 +4,23 @@ Normalwash at each panel's control point (relative airflow along the panel
 normal over the airspeed `U = |V|`), linear in the small quantities:
 
     w_j = [ - n_j.(V + Omega x r_j)                rigid-body motion (alpha, beta, p, q, r)
-            - V.(theta_j(eta) x n_j)               elastic rotation of the panel
+            - (V - v_gust).(theta_j(eta) x n_j)    elastic rotation of the panel
             - n_j.u_j(eta_dot)                     elastic velocity
-            - V.(sum_c delta_c h_c x n_j)          control-surface rotation about hinge h_c
+            - (V - v_gust).(sum_c delta_c h_c x n_j)   control-surface rotation about hinge h_c
             + n_j.v_gust(t, x_j) ] / U             gust, analytic in t, per panel
           + w0_j                                   camber and twist (panels.downwash)
 
+The rotated normal sees the relative wind `V - v_gust`: a gust then acts on
+the deformed aircraft, deflected surfaces included, as the equal body
+velocity does.
+
 `Delta cp = Q_jj w`, panel forces `q A_j Delta cp_j n_j` at the 1/4-chord
 load points with `q = rho U^2 / 2`, tilted to be normal to the airflow
-(`n_j - (n_j.V) V / U^2`, Kutta-Joukowski; without it, lift at incidence
-has no forward component and trim thrust balances the weight's component
-along x), carried to the grids by the spline and projected on the
+(`n_j - (n_j.V_a) V_a / |V_a|^2`, Kutta-Joukowski; without it, lift at
+incidence has no forward component and trim thrust balances the weight's
+component along x; `V_a = V - mean(v_gust)` is the velocity relative to the
+air, the wind averaged over the panels by area, so that a gust tilts the
+lift as the equal body motion does), carried to the grids by the spline and projected on the
 rigid-body and elastic modes by one dense matrix `G` ([R] eq. 27, 57;
 theory §8). Everything is precomputed in `AeroSystem`; the vector field
 only does matrix products.
@@ -125,6 +131,13 @@ class AeroSystem(eqx.Module):
         per_component = (self.tilt.reshape(-1, self.tilt.shape[-1]) @ w).reshape(self.tilt.shape[:3])
         return -dynamic_pressure * jnp.einsum("c,d,cdk->k", V, V, per_component) / jnp.sum(V**2)
 
+    def relative_velocity(self, V, wind: Float[Array, "P 3"]) -> Float[Array, "3"]:
+        """`V - mean(wind)` [m/s]: the velocity relative to the air that the
+        lift tilt sees, the wind at the control points averaged by panel
+        area (one direction for all panels keeps the tilt a product with
+        the precomputed `tilt`)."""
+        return V - (self.area @ wind) / jnp.sum(self.area)
+
     def panel_forces(self, dynamic_pressure, cp, V) -> Float[Array, "P 3"]:
         """Panel forces at the load points, tilt included [N]."""
         a = dynamic_pressure * self.area * cp
@@ -143,8 +156,8 @@ class AeroSystem(eqx.Module):
         """The part of `w_j` that the motion, controls and gust make."""
         U = jnp.linalg.norm(V)
         num = (
-            jnp.sum(self.normal * (wind - V[None, :]), axis=1) - self.r_cross_n @ Omega
-            - self.n_dot_u @ eta_dot - self._tilt(eta, deflection) @ V
+            jnp.sum((self.normal + self._tilt(eta, deflection)) * (wind - V[None, :]), axis=1)
+            - self.r_cross_n @ Omega - self.n_dot_u @ eta_dot
         )
         return num / U
 
@@ -160,7 +173,8 @@ class AeroSystem(eqx.Module):
         theta_rate = jnp.einsum("pka,a->pk", self.theta_j, eta_dot)
         tilt_rate = jnp.cross(theta_rate, self.normal) + jnp.einsum(
             "c,cpk->pk", deflection_rate, self.control_rotation)
-        rest = (jnp.sum(self.normal * wind_rate, axis=1) - tilt_rate @ V) / U
+        rest = (jnp.sum((self.normal + self._tilt(eta, deflection)) * wind_rate, axis=1)
+                + jnp.sum(tilt_rate * (wind - V[None, :]), axis=1)) / U
         return w, W, rest
 
 
@@ -201,7 +215,7 @@ class QuasiSteadyAerodynamics(AbstractStatelessLoads):
         s = self.system
         w = s.normalwash(state.V, state.Omega, state.eta, state.eta_dot, deflection, wind)
         q = 0.5 * self.density * jnp.sum(state.V**2)
-        f = q * (s.GQ @ w) + s.lift_tilt(q, w, state.V)
+        f = q * (s.GQ @ w) + s.lift_tilt(q, w, s.relative_velocity(state.V, wind))
         return GeneralizedLoads(f[:3], f[3:6], f[6:])
 
     def nodal(self, t, state, eom_system, accelerations=None):
@@ -210,7 +224,7 @@ class QuasiSteadyAerodynamics(AbstractStatelessLoads):
         s = self.system
         w = s.normalwash(state.V, state.Omega, state.eta, state.eta_dot, deflection, wind)
         q = 0.5 * self.density * jnp.sum(state.V**2)
-        force = s.panel_forces(q, s.Q @ w, state.V)
+        force = s.panel_forces(q, s.Q @ w, s.relative_velocity(state.V, wind))
         p_k = jnp.concatenate([force, jnp.zeros_like(force)], axis=1)
         return s.load_spline.grid_loads(p_k, eom_system.shapes.shape[0])
 
@@ -273,13 +287,16 @@ class UnsteadyAerodynamics(AbstractLoads):
         return jax.jvp(lambda tt: jnp.asarray(self.controls(tt, state), dtype=float), (t,), (jnp.ones_like(t),))
 
     def _inputs(self, t, state):
+        """`(w, W, rest)` of `normalwash_rate` and the velocity relative to
+        the air (`AeroSystem.relative_velocity`)."""
         deflection, deflection_rate = self._controls(t, state)
         if self.gust is None:
             wind = wind_rate = jnp.zeros_like(self.system.control_point)
         else:
             wind, wind_rate = self.gust.wind(t, self.system.control_point[:, 0])
-        return self.system.normalwash_rate(
+        w, W, rest = self.system.normalwash_rate(
             state.V, state.Omega, state.eta, state.eta_dot, deflection, wind, deflection_rate, wind_rate)
+        return w, W, rest, self.system.relative_velocity(state.V, wind)
 
     def __call__(self, t, state, eom_system) -> GeneralizedLoads:
         return self.loads_and_rate(t, state, eom_system)[0]
@@ -292,7 +309,7 @@ class UnsteadyAerodynamics(AbstractLoads):
         b_U = self.rfa.semichord_m / U
         g = self.rfa.generalised
         if self.rfa.basis is None:
-            w, W, rest = self._inputs(t, state)
+            w, W, rest, V_air = self._inputs(t, state)
             lags = jnp.sum(state.aero, axis=0)  # row states: the lag forces are the states' sum
             lags = lags if self.projection is None else self.projection @ lags
             f = q * (g.G0 @ w + b_U * (g.F1 @ rest) + lags)
@@ -300,7 +317,7 @@ class UnsteadyAerodynamics(AbstractLoads):
             rate = lambda acc: self._decay(state, U) + jnp.einsum(
                 "lkp,p->lk", self.rfa.A, rest + W @ jnp.concatenate(acc))
         else:
-            w, rest, per_V_dot = self._input_directions(t, state)
+            w, rest, per_V_dot, V_air = self._input_directions(t, state)
             f = q * (g.G0 @ w + b_U * (g.F1 @ rest) + jnp.einsum("lkm,lm->k", g.G_lag, state.aero))
             added = jnp.concatenate([g.F1 @ per_V_dot, -g.F1_rates / U], axis=1)
 
@@ -309,7 +326,7 @@ class UnsteadyAerodynamics(AbstractLoads):
                 u_dot = rest + per_V_dot @ V_dot - (g.B_r_cross_n @ Omega_dot + g.B_n_dot_u @ eta_ddot) / U
                 return self._decay(state, U) + u_dot[None, :]
         # The lift tilt (second order) from the quasi-steady pressures.
-        f = f + self.system.lift_tilt(q, w, state.V)
+        f = f + self.system.lift_tilt(q, w, V_air)
         return GeneralizedLoads(f[:3], f[3:6], f[6:], added_mass=-q * b_U * added), rate
 
     def _input_directions(self, t, state):
@@ -326,10 +343,14 @@ class UnsteadyAerodynamics(AbstractLoads):
             gust = gust_rate = jnp.zeros(g.B_normal.shape[0])
         else:
             u, du = self.gust.profile(t, s.control_point[:, 0])
-            wind = u[:, None] * self.gust.direction[None, :]
-            along = s.normal @ self.gust.direction
+            d = self.gust.direction
+            wind = u[:, None] * d[None, :]
+            # The gust along each rotated normal, and the rate of the rotation.
+            along = (s.normal + s._tilt(state.eta, deflection)) @ d
+            along_rate = s._tilt(state.eta_dot, deflection_rate) @ d
             # Two matrix-vector products (XLA's CPU matrix product with two columns is slower).
-            gust, gust_rate = self.rfa.basis.T @ (along * u), self.rfa.basis.T @ (along * du)
+            gust = self.rfa.basis.T @ (along * u)
+            gust_rate = self.rfa.basis.T @ (along * du + along_rate * u)
         w = s.normalwash(V, state.Omega, state.eta, state.eta_dot, deflection, wind)
         tilt = jnp.einsum("mda,a->md", g.B_tilt, state.eta) + jnp.einsum("cmd,c->md", g.B_control, deflection)
         tilt_rate = jnp.einsum("mda,a->md", g.B_tilt, state.eta_dot) + jnp.einsum(
@@ -338,7 +359,7 @@ class UnsteadyAerodynamics(AbstractLoads):
                   - tilt @ V) / U
         rest = (gust_rate - tilt_rate @ V) / U
         per_V_dot = (-g.B_normal - tilt) / U - motion[:, None] * V[None, :] / U**2
-        return w, rest, per_V_dot
+        return w, rest, per_V_dot, s.relative_velocity(V, wind)
 
     def nodal(self, t, state, eom_system, accelerations=None):
         """Unsteady grid loads (N, 6) (nodal RFA only), including the part
@@ -351,7 +372,7 @@ class UnsteadyAerodynamics(AbstractLoads):
             )
         if accelerations is None:
             raise ValueError("UnsteadyAerodynamics.nodal needs the accelerations (V_dot, Omega_dot, eta_ddot)")
-        w, W, rest = self._inputs(t, state)
+        w, W, rest, V_air = self._inputs(t, state)
         w_dot = rest + W @ jnp.concatenate(accelerations)
         U = jnp.linalg.norm(state.V)
         q = 0.5 * self.density * U**2
@@ -364,7 +385,7 @@ class UnsteadyAerodynamics(AbstractLoads):
         f = q * (r.A0 @ w + (r.semichord_m / U) * (r.A1 @ lag_input) + lags)
         s = self.system
         cp = s.Q @ w
-        tilt = s.panel_forces(q, cp, state.V) - (q * s.area * cp)[:, None] * s.normal
+        tilt = s.panel_forces(q, cp, V_air) - (q * s.area * cp)[:, None] * s.normal
         n_grids = eom_system.shapes.shape[0]
         p_k = jnp.concatenate([tilt, jnp.zeros_like(tilt)], axis=1)
         return f.reshape(n_grids, 6) + s.load_spline.grid_loads(p_k, n_grids)

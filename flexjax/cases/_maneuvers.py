@@ -146,6 +146,8 @@ class Maneuver(AbstractCase):
     @property
     def loads(self) -> AbstractLoads:
         extra = self.trim.condition.extra_loads
+        if extra is not None and self.gust is not None:
+            extra = extra.in_gust(self.gust)  # an aerodynamic database sees the relative wind
         return SumOfLoads((self.aerodynamics, self.trim.thrust_loads()) + (() if extra is None else (extra,)))
 
     @property

@@ -558,9 +558,9 @@ def transport_aero_correction(model: Model, mach: float, altitude_m: float = 0.0
       wing-body effects; it puts the stick-fixed neutral point at 46-48 %
       MAC instead of the panels' 61-64 %), a nonlinear rolling moment `Delta C_l = -0.10 alpha
       beta` (the dihedral effect growing with incidence) and a side force
-      `Delta C_Y = -0.2 beta^3`, about the wing-root fuselage grid. Like any
-      coefficient database they see the aircraft's angle of attack, not the
-      gust's.
+      `Delta C_Y = -0.2 beta^3`, about the wing-root fuselage grid. Their
+      angles are those of the relative wind: in a gust case they see the
+      gust (`CoefficientCorrection.in_gust`).
 
     Returns the sum of the three (`flexjax.SumOfLoads`), for
     `FlightCondition(extra_loads=...)`. Illustrative numbers, not data of
