@@ -16,6 +16,8 @@ class State(eqx.Module):
     - `Omega`: angular velocity in body axes, `Omega_b` [rad/s].
     - `eta`, `eta_dot`: elastic modal coordinates and rates.
     - `aero`: aerodynamic lag states (a pytree; empty until a load model adds them).
+    - `control`: states of the flight control system and its actuators (a
+      pytree; empty without a controller, `flexjax.control`).
     """
 
     position: Float[Array, "3"]
@@ -25,3 +27,4 @@ class State(eqx.Module):
     eta: Float[Array, " n"]
     eta_dot: Float[Array, " n"]
     aero: PyTree = eqx.field(default_factory=lambda: jnp.zeros(0))
+    control: PyTree = eqx.field(default_factory=lambda: jnp.zeros(0))

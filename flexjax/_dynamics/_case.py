@@ -49,6 +49,12 @@ class AbstractCase(eqx.Module):
     def name(self) -> str:
         """A label for files and messages."""
 
+    @property
+    def flight_control(self):
+        """The flight control system flown (`flexjax.control.AbstractFlightControl`),
+        or `None`: controls, if any, are scheduled."""
+        return None
+
 
 def unlabelled(case):
     """The case with an empty label. Labels are static (they name files and

@@ -28,6 +28,7 @@ import abc
 from typing import ClassVar
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
@@ -336,6 +337,7 @@ class VectorFieldArgs(eqx.Module):
     coupling: AbstractCoupling
     loads: AbstractLoads
     gravity: Float[Array, ""]  # [m/s^2]; 0 for no gravity
+    flight_control: eqx.Module | None = None  # an `AbstractFlightControl` (_flight_control.py), or None
 
 
 def vector_field(t, y: State, args: VectorFieldArgs) -> State:
@@ -346,6 +348,10 @@ def vector_field(t, y: State, args: VectorFieldArgs) -> State:
     V_dot, Omega_dot, eta_ddot = _solve_accelerations(
         args.coupling, args.system, y.V, y.Omega, y.eta, y.eta_dot, g_b, loads
     )
+    if args.flight_control is None:
+        control = jax.tree_util.tree_map(jnp.zeros_like, y.control)
+    else:  # the sensors see the accelerations just solved for
+        control = args.flight_control.state_rate(t, y, args.system, (V_dot, Omega_dot, eta_ddot), g_b)
     return State(
         position=R @ y.V,
         quaternion=quaternion_rate(y.quaternion, y.Omega),
@@ -354,6 +360,7 @@ def vector_field(t, y: State, args: VectorFieldArgs) -> State:
         eta=y.eta_dot,
         eta_dot=eta_ddot,
         aero=aero_rate((V_dot, Omega_dot, eta_ddot)),
+        control=control,
     )
 
 

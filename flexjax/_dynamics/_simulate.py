@@ -101,11 +101,14 @@ class Solution(eqx.Module):
 def prepare(system: EOMSystem, case: AbstractCase, coupling: AbstractCoupling, forcing: AbstractLoads):
     """Vector-field arguments, initial state (with the load model's own
     states) and end time of a case."""
-    args = VectorFieldArgs(system, coupling, forcing, jnp.asarray(case.gravity, dtype=float))
+    flight_control = case.flight_control
+    args = VectorFieldArgs(system, coupling, forcing, jnp.asarray(case.gravity, dtype=float), flight_control)
     y0 = case.initial_state(system)
     aero0 = forcing.initial_state(system)
     if aero0 is not None:
         y0 = eqx.tree_at(lambda y: y.aero, y0, aero0)
+    if flight_control is not None:
+        y0 = eqx.tree_at(lambda y: y.control, y0, flight_control.initial_state())
     return args, y0, jnp.asarray(case.t_end, dtype=float)
 
 

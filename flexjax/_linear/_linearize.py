@@ -6,8 +6,10 @@ so its Jacobians at a trim are exact (`jax.jacfwd`, no finite differences):
     x_dot = A x + B u,     y = C x + D u
 
 about the trimmed state `x0` and zero input increments. The states are the
-flexjax `State` flattened (position, quaternion, V, Omega, eta, eta_dot and
-the aerodynamic lag states of an RFA). The inputs are, in this order, the
+flexjax `State` flattened (position, quaternion, V, Omega, eta, eta_dot,
+the aerodynamic lag states of an RFA and, in the closed loop, the flight
+control's states: its actuators, filters and integrators, whose inputs are
+then the pilot's instead of the deflections). The inputs are, in this order, the
 control deflection increments `delta (C,)` [rad] over the trim, their rates
 `delta_dot (C,)` [rad/s], the gust velocity at each panel's control point
 `w (P,)` [m/s] along `gust_direction`, and its rate `w_dot (P,)` [m/s^2]:
@@ -161,7 +163,7 @@ def _laplace(omega) -> Complex[Array, " W"]:
 
 
 def linearize(trim: Trim, *, coupling: str = "full", rfa=None, lateral: bool = False,
-              stations=None) -> StateSpace:
+              stations=None, flight_control=None) -> StateSpace:
     """The `StateSpace` of the aircraft about `trim` (see module docs).
 
     - `coupling`: the equations of motion and loads of "full" (default),
@@ -171,6 +173,10 @@ def linearize(trim: Trim, *, coupling: str = "full", rfa=None, lateral: bool = F
     - `lateral`: the gust input's direction: vertical (up, body -z) or
       lateral (from starboard, body -y).
     - `stations`: the monitoring stations of the outputs (default the model's).
+    - `flight_control`: a flight control system (`flexjax.control`) for the
+      closed loop: its states (actuators, filters, integrators) become
+      states, and the control inputs are then the pilot's (`pilot` columns,
+      e.g. stick and pedal, and their rates) instead of the deflections.
     """
     condition = trim.condition
     system = condition.eom
@@ -181,8 +187,16 @@ def linearize(trim: Trim, *, coupling: str = "full", rfa=None, lateral: bool = F
     aero = condition.aero
     C, P = len(aero.control_names), aero.control_point.shape[0]
     direction = jnp.array([0.0, -1.0, 0.0]) if lateral else jnp.array([0.0, 0.0, -1.0])
+    if flight_control is not None:
+        # The pilot's inputs through (-1, u - u_dot) and (1, u + u_dot), as the deflections below.
+        pilot = flight_control.pilot
+        flight_control = flight_control.flown_by(ControlSchedule(jnp.array([-1.0, 1.0]),
+                                                                 jnp.zeros((2, pilot.values.shape[1]))))
     base = Maneuver(trim, ControlSchedule(jnp.array([-1.0, 1.0]), jnp.zeros((2, C))), 1.0,
-                    gust=PanelGust(jnp.zeros(P), jnp.zeros(P), direction), label="linearisation", rfa=rfa)
+                    gust=PanelGust(jnp.zeros(P), jnp.zeros(P), direction), label="linearisation", rfa=rfa,
+                    flight_control=flight_control)
+    if flight_control is not None:
+        C = pilot.values.shape[1]
     _, y0, _ = prepare(system, base, coupling, base.loads)
     A, B, C_, D, x0, out0 = _linear_model(*_barrier((system, lean(base), coupling, stations, y0)))
     x_ref = jnp.max(aero.control_point[:, 0])
@@ -228,14 +242,17 @@ def _linear_model(system, base: Maneuver, coupling, stations, y0):
     """`(A, B, C, D, x0, y0)` by forward-mode Jacobians of the vector field
     and the loads at t = 0; compiled once per model shape (the trim, case and
     systems are arguments, not constants)."""
-    C, P = base.schedule.values.shape[1], base.gust.u.shape[0]
+    # The control inputs: the deflections, or with a flight control the pilot's inputs.
+    commands = ((lambda c: c.schedule.values) if base.flight_control is None
+                else (lambda c: c.flight_control.pilot.values))
+    C, P = commands(base).shape[1], base.gust.u.shape[0]
     x0, unravel = ravel_pytree(y0)
 
     def evaluate(x, u):
         """`(x_dot, outputs)` at state `x` and input increments `u`."""
         delta, delta_dot, w, w_dot = jnp.split(u, [C, 2 * C, 2 * C + P])
         # A schedule through (-1, delta - delta_dot) and (1, delta + delta_dot): delta and its rate at t = 0.
-        case = eqx.tree_at(lambda c: (c.schedule.values, c.gust.u, c.gust.du), base,
+        case = eqx.tree_at(lambda c: (commands(c), c.gust.u, c.gust.du), base,
                            (jnp.stack([delta - delta_dot, delta + delta_dot]), w, w_dot))
         args, _, _ = prepare(system, case, coupling, case.loads)
         y = unravel(x)
@@ -285,6 +302,7 @@ def _state_names(y) -> tuple[str, ...]:
     for field in ("position", "quaternion", "V", "Omega", "eta", "eta_dot"):
         names += [f"{field}[{i}]" for i in range(np.size(getattr(y, field)))]
     names += [f"aero[{i}]" for i in range(sum(np.size(a) for a in jax.tree_util.tree_leaves(y.aero)))]
+    names += [f"control[{i}]" for i in range(sum(np.size(a) for a in jax.tree_util.tree_leaves(y.control)))]
     return tuple(names)
 
 

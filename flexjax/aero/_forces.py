@@ -250,7 +250,9 @@ class UnsteadyAerodynamics(AbstractLoads):
     `rfa.generalised`), so the loads identities hold exactly.
 
     **Arguments:** as `QuasiSteadyAerodynamics`, plus `rfa` fitted for the
-    same model and Mach number.
+    same model and Mach number, and `control_rates`: `fn(t, state) -> (C,)`
+    [rad/s] where the deflections are states (actuators), else `None` (the
+    rates are `d controls / dt` at fixed state).
     """
 
     system: AeroSystem
@@ -258,8 +260,9 @@ class UnsteadyAerodynamics(AbstractLoads):
     density: Float[Array, ""]
     controls: Callable | None = None
     gust: AbstractGust | None = None
+    control_rates: Callable | None = None
 
-    def __init__(self, system, rfa, altitude_m=0.0, controls=None, gust=None):
+    def __init__(self, system, rfa, altitude_m=0.0, controls=None, gust=None, control_rates=None):
         rows, k = rfa.A0.shape[0], system.G.shape[0]
         if (rfa.projection is None and rows != k) or (rfa.projection is not None and rfa.projection.shape[0] != k):
             raise ValueError(f"UnsteadyAerodynamics: the RFA's {rows} rows do not fit this model ({k} coordinates)")
@@ -270,7 +273,7 @@ class UnsteadyAerodynamics(AbstractLoads):
             rfa = rfa.with_projection(rfa.projection, system)
         self.system, self.rfa = system, rfa
         self.density = isa(altitude_m).density
-        self.controls, self.gust = controls, gust
+        self.controls, self.gust, self.control_rates = controls, gust, control_rates
 
     @property
     def projection(self):
@@ -284,6 +287,8 @@ class UnsteadyAerodynamics(AbstractLoads):
         if self.controls is None:
             zero = jnp.zeros(self.system.control_rotation.shape[0])
             return zero, zero
+        if self.control_rates is not None:  # deflections that are states (actuators)
+            return jnp.asarray(self.controls(t, state), dtype=float), self.control_rates(t, state)
         return jax.jvp(lambda tt: jnp.asarray(self.controls(tt, state), dtype=float), (t,), (jnp.ones_like(t),))
 
     def _inputs(self, t, state):

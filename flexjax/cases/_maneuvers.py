@@ -24,6 +24,7 @@ from jaxtyping import Array, Float
 
 from .._dynamics._case import AbstractCase
 from .._dynamics._eom import STANDARD_GRAVITY, EOMSystem
+from .._dynamics._flight_control import AbstractFlightControl
 from .._errors import InputError
 from .._forcing import AbstractLoads, SumOfLoads
 from ..aero._forces import AeroSystem, QuasiSteadyAerodynamics, UnsteadyAerodynamics
@@ -97,6 +98,10 @@ class Maneuver(AbstractCase):
 
     `rfa = None` flies quasi-steady aerodynamics (k = 0), else unsteady with
     that rational approximation (fitted for the same model and Mach number).
+
+    `flight_control` (a `flexjax.control.AbstractFlightControl`), if given,
+    moves the surfaces instead of the schedule (which must then be zero):
+    the deflections are its actuators' states.
     """
 
     trim: Trim
@@ -106,6 +111,7 @@ class Maneuver(AbstractCase):
     gust: AbstractGust | None = None
     label: str = eqx.field(static=True, default="maneuver")
     g: Float[Array, ""] = eqx.field(converter=lambda x: jnp.asarray(x, dtype=float), default=STANDARD_GRAVITY)
+    flight_control: AbstractFlightControl | None = None
 
     def __check_init__(self):
         n_controls = self.trim.controls.shape[-1]
@@ -114,8 +120,18 @@ class Maneuver(AbstractCase):
                              f"columns, the trim's aerodynamics {n_controls} surfaces")
 
     def controls(self, t, state=None) -> Float[Array, " C"]:
-        """Control deflections [rad] at time t: trim plus schedule."""
+        """Control deflections [rad] at time t: trim plus schedule, or the
+        flight control's actuators (then `state` is needed)."""
+        if self.flight_control is not None:
+            if state is None:
+                raise ValueError(f"Maneuver {self.label!r} is flown by its flight control: its deflections are "
+                                 "states, pass the state")
+            return self.flight_control.deflection(t, state)
         return self.trim.controls + self.schedule(t)
+
+    def control_rates(self, t, state) -> Float[Array, " C"]:
+        """Deflection rates [rad/s] of a case flown by its flight control."""
+        return self.flight_control.deflection_rate(t, state, self.system)
 
     def initial_state(self, system):
         return self.trim.state
@@ -141,7 +157,8 @@ class Maneuver(AbstractCase):
         c = self.trim.condition
         if self.rfa is None:
             return QuasiSteadyAerodynamics(c.aero, c.altitude_m, self.controls, self.gust)
-        return UnsteadyAerodynamics(c.aero, self.rfa, c.altitude_m, self.controls, self.gust)
+        rates = None if self.flight_control is None else self.control_rates
+        return UnsteadyAerodynamics(c.aero, self.rfa, c.altitude_m, self.controls, self.gust, control_rates=rates)
 
     @property
     def loads(self) -> AbstractLoads:
@@ -168,39 +185,63 @@ def _schedule(trim: Trim, times, commands: dict[str, np.ndarray]) -> ControlSche
     return ControlSchedule(np.asarray(times, float), values)
 
 
+def _flown(trim: Trim, times, command: str, profile, duration, label, flight_control, stick, kwargs) -> Maneuver:
+    """A maneuver of one command: open loop, the profile [rad] through the
+    `ControlSetup` gains; through `flight_control`, the profile's shape
+    (peak 1) times `stick` as the pilot's input of that axis."""
+    if flight_control is None:
+        return Maneuver(trim, _schedule(trim, times, {command: profile}), duration, label=label, **kwargs)
+    from ..control._laws import PILOT
+
+    axis = {"pitch": "stick_pitch", "roll": "stick_roll", "yaw": "pedal"}[command]
+    shape = np.asarray(profile, float) / np.max(np.abs(profile))
+    pilot = np.zeros((len(times), len(PILOT)))
+    pilot[:, PILOT.index(axis)] = stick * shape
+    schedule = ControlSchedule(np.asarray(times, float), np.zeros((len(times), trim.controls.shape[-1])))
+    return Maneuver(trim, schedule, duration, label=label,
+                    flight_control=flight_control.flown_by(ControlSchedule(np.asarray(times, float), pilot)), **kwargs)
+
+
 def roll_maneuver(trim: Trim, *, aileron_deg: float = 15.0, duration: float = 6.0, label: str = "roll",
-                  **kwargs) -> Maneuver:
+                  flight_control=None, stick: float = 1.0, **kwargs) -> Maneuver:
     """CS/FAR 25.349(a) rolling maneuver as flown in [R] section V: from the
     trim (there a 1.67 g pull-up) the roll surfaces of the model's
     `ControlSetup` roll the aircraft to starboard (`aileron_deg` of roll
     command, ramp 0.5-1.0 s, hold) to reach a high roll rate near 3.5 s,
     then full opposite command (3.5-4.0 s, hold to 4.5 s) for a high roll
-    acceleration, then neutral by 5 s."""
+    acceleration, then neutral by 5 s.
+
+    With `flight_control` (e.g. `flexjax.control.control_laws(trim)`) the
+    pilot flies the same profile with the stick (`stick` = 1: full stick
+    in, hold, full opposite), and the laws move the surfaces."""
     times = [0.0, 0.5, 1.0, 3.5, 4.0, 4.5, 5.0, max(duration, 5.0)]
     roll = np.radians(aileron_deg) * np.array([0, 0, 1, 1, -1, -1, 0, 0.0])
-    return Maneuver(trim, _schedule(trim, times, {"roll": roll}), duration, label=label, **kwargs)
+    return _flown(trim, times, "roll", roll, duration, label, flight_control, stick, kwargs)
 
 
 def checked_pitch_maneuver(trim: Trim, *, elevator_deg: float = 8.0, duration: float = 5.0,
-                           label: str = "checked_pitch", **kwargs) -> Maneuver:
+                           label: str = "checked_pitch", flight_control=None, stick: float = 1.0,
+                           **kwargs) -> Maneuver:
     """CS/FAR 25.331(c)(2) checked maneuver: pitch command nose-up (elevator
     trailing edge up by `elevator_deg`) ramped in 0.2-0.7 s, held to 1.5 s,
     checked by an opposite command of half the amplitude (1.5-2.3 s),
-    neutral by 3 s."""
+    neutral by 3 s. With `flight_control`: the stick pulled to `stick`
+    (1: full pull, the law's `dn_max`) and checked by half of it."""
     times = [0.0, 0.2, 0.7, 1.5, 2.3, 3.0, max(duration, 3.0)]
     pitch = -np.radians(elevator_deg) * np.array([0, 0, 1, 1, -0.5, 0, 0.0])
-    return Maneuver(trim, _schedule(trim, times, {"pitch": pitch}), duration, label=label, **kwargs)
+    return _flown(trim, times, "pitch", pitch, duration, label, flight_control, -stick, kwargs)
 
 
 def yaw_maneuver(trim: Trim, *, rudder_deg: float = 10.0, duration: float = 8.0, label: str = "yaw",
-                 **kwargs) -> Maneuver:
+                 flight_control=None, stick: float = 1.0, **kwargs) -> Maneuver:
     """CS/FAR 25.351(a): sudden yaw command to `rudder_deg` (0.2-0.5 s,
     rudder trailing edge to port: nose left), held through the overswing
     sideslip and the steady sideslip (to 5 s), then suddenly back to neutral
-    (5.0-5.3 s)."""
+    (5.0-5.3 s). With `flight_control`: the pedal to `stick` (1: full
+    pedal, nose left) through the yaw law."""
     times = [0.0, 0.2, 0.5, 5.0, 5.3, max(duration, 5.3)]
     yaw = np.radians(rudder_deg) * np.array([0, 0, 1, 1, 0, 0.0])
-    return Maneuver(trim, _schedule(trim, times, {"yaw": yaw}), duration, label=label, **kwargs)
+    return _flown(trim, times, "yaw", yaw, duration, label, flight_control, stick, kwargs)
 
 
 def gust_encounter(trim: Trim, *, gradient_m: float, lateral: bool = False, negative: bool = False,

@@ -15,6 +15,7 @@ import h5py
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.flatten_util import ravel_pytree
 from jaxtyping import Array, Bool, Float
 
 from .._dynamics._case import AbstractCase, unlabelled
@@ -82,6 +83,9 @@ class CaseResult(eqx.Module):
     - `controls (T, C)` [rad] with `control_names`, for cases with controls.
     - `load_factor (T, 3)`: n_x, n_y, n_z at the c.g. (n_z = 1 in level
       flight; `flexjax.loads.load_factor`).
+    - `commands`: for a case flown by a flight control, its laws' commands
+      and the pilot's inputs `{name: (T,)}` (`flight_control.commands`),
+      else `None`; the actuators' states are `result.states.control`.
     - `loads_method`: "fsm" (coupled) or "conventional".
     - `residual_elastic`, `residual_rigid (T,)`: relative residuals of the
       loads identities (`flexjax.loads.residuals`), about 1e-15 for "fsm".
@@ -97,6 +101,7 @@ class CaseResult(eqx.Module):
     station_names: tuple[str, ...] = eqx.field(static=True)
     control_names: tuple[str, ...] = eqx.field(static=True)
     loads_method: str = eqx.field(static=True)
+    commands: dict[str, Float[Array, " T"]] | None = None
 
     @property
     def t(self) -> Float[Array, " T"]:
@@ -122,6 +127,7 @@ class CaseResult(eqx.Module):
               load_factor (T, 3) n_x, n_y, n_z at the c.g. (attribute components)
               stations/{loads (T, S, 6), names, components}   (with stations)
               controls/{deflection (T, C) [rad], names}        (with controls)
+              flight_control/{<command> (T,), state (T, K)}    (flown by a flight control)
             attributes: coupling, loads_method, gravity_m_s2, units
 
         **Returns:** the group's path in the file.
@@ -154,6 +160,11 @@ class CaseResult(eqx.Module):
                 ctl = g.create_group("controls")
                 ctl["deflection"] = np.asarray(self.controls)
                 ctl.create_dataset("names", data=list(self.control_names), dtype=strings)
+            if self.commands is not None:
+                fc = g.create_group("flight_control")
+                for key, value in self.commands.items():
+                    fc[key] = np.asarray(value)
+                fc["state"] = np.asarray(jax.vmap(lambda x: ravel_pytree(x)[0])(r.states.control))
         return f"/cases/{name}"
 
 
@@ -162,8 +173,14 @@ def _run(system, case, coupling, forcing, stations, ts, solver, controller, dt0,
     out = case_loads(system, case, coupling, ts, stations=stations, solver=solver, controller=controller,
                      dt0=dt0, max_steps=max_steps, forcing=forcing)
     J, h = coupling_history(system, coupling, out.solution.states)
-    controls = jax.vmap(case.controls)(ts) if isinstance(case, Maneuver) else None
-    return eqx.tree_at(lambda o: o.solution.forcing, out, None), J, h, controls
+    controls = commands = None
+    if isinstance(case, Maneuver) and case.flight_control is not None:
+        states = out.solution.states
+        controls = jax.vmap(case.controls)(ts, states)
+        commands = jax.vmap(lambda t, y: case.flight_control.commands(t, y, system))(ts, states)
+    elif isinstance(case, Maneuver):
+        controls = jax.vmap(case.controls)(ts)
+    return eqx.tree_at(lambda o: o.solution.forcing, out, None), J, h, controls, commands
 
 
 def run_case(
@@ -198,7 +215,7 @@ def run_case(
     ts = output_times(case, t_out, n_out)
     controller, dt0 = stepping(dt, rtol, atol)
     solver = diffrax.Tsit5() if solver is None else solver
-    out, J, h, controls = _run(system, unlabelled(case), coupling, forcing, stations, ts, solver, controller, dt0,
+    out, J, h, controls, commands = _run(system, unlabelled(case), coupling, forcing, stations, ts, solver, controller, dt0,
                                max_steps)
     sol = out.solution
     check(sol, case, system)
@@ -209,4 +226,4 @@ def run_case(
     res = residuals(system, result, out.nodal)
     control_names = case.aero_system.control_names if isinstance(case, Maneuver) else ()
     return CaseResult(result, out.nodal, out.stations, controls, res["elastic"], res["rigid"], out.load_factor,
-                      () if stations is None else stations.names, control_names, coupling.loads_method)
+                      () if stations is None else stations.names, control_names, coupling.loads_method, commands)

@@ -1,0 +1,189 @@
+"""Flight control in the loop: actuators, sensors, the example laws, closed-loop
+maneuvers and load alleviation."""
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import scipy.linalg
+
+import flexjax
+from flexjax.cases import ControlSchedule, gust_encounter, roll_maneuver
+from flexjax.control import Actuators, control_laws, smooth_clip
+
+DT = 5e-3
+
+
+def test_smooth_clip_stays_inside_and_is_the_identity_away_from_the_limits():
+    x = jnp.linspace(-3.0, 3.0, 601)
+    y = smooth_clip(x, -1.0, 2.0, 0.02)
+    assert bool(jnp.all((y >= -1.0) & (y <= 2.0)))  # equal far beyond a corner, in floating point
+    assert bool(jnp.all(jnp.diff(y) >= -1e-15))  # increasing, to round-off
+    inside = (x > -0.8) & (x < 1.8)  # 10 widths from both limits: exp(-10) w
+    np.testing.assert_allclose(y[inside], x[inside], rtol=0, atol=0.02 * np.exp(-10))
+    np.testing.assert_allclose(y[x > 2.5], 2.0, atol=0.02 * np.exp(-25))
+
+
+def test_actuator_input_errors(coarse_trim):
+    with pytest.raises(ValueError, match=r"rate_limit_rad_s = .*must be finite and > 0"):
+        Actuators(np.full(2, 25.0), np.array([1.0, 0.0]), -np.ones(2), np.ones(2))
+    with pytest.raises(ValueError, match=r"one shape"):
+        Actuators(np.full(3, 25.0), np.ones(2), -np.ones(2), np.ones(2))
+    laws = control_laws(coarse_trim)
+    with pytest.raises(ValueError, match=r"pilot schedule has 2 columns"):
+        laws.flown_by(ControlSchedule([0.0, 1.0], np.zeros((2, 2))))
+
+
+def test_the_laws_hold_the_trim_and_the_actuator_rate_is_the_state_rate(coarse_trim):
+    """Without pilot input the closed loop stays at the trim (every command
+    is zero there, the load factor filter starts at the trim's reading);
+    the deflection rate the aerodynamics use is the actuators' state rate."""
+    laws = control_laws(coarse_trim)
+    case = roll_maneuver(coarse_trim, duration=1.0, flight_control=laws, stick=0.0)
+    run = flexjax.run_case(case, dt=DT, n_out=21)
+    V0 = np.asarray(coarse_trim.state.V)
+    assert np.abs(np.asarray(run.result.V) - V0).max() < 1e-5 * np.linalg.norm(V0)
+    # The trim's own residual moves the surfaces by about 1e-7 rad in a second.
+    np.testing.assert_allclose(run.controls, np.broadcast_to(coarse_trim.controls, run.controls.shape), atol=1e-6)
+    # At a disturbed state (t = 0.5 s of a full-stick roll):
+    rolling = roll_maneuver(coarse_trim, duration=1.0, flight_control=laws)
+    y = jax.tree_util.tree_map(lambda a: a[-1], flexjax.run_case(rolling, dt=DT, n_out=3).result.states)
+    system = coarse_trim.condition.eom
+    acc = (jnp.zeros(3), jnp.zeros(3), jnp.zeros_like(y.eta))
+    g_b = jnp.array([0.0, 0.0, 9.80665])
+    rate = rolling.flight_control.state_rate(1.0, y, system, acc, g_b).deflection
+    np.testing.assert_allclose(rolling.control_rates(1.0, y), rate, rtol=1e-14)
+    assert float(jnp.max(jnp.abs(rate))) > 1e-3
+
+
+@pytest.fixture(scope="module")
+def closed_loop(coarse_trim):
+    laws = control_laws(coarse_trim)
+    return laws, flexjax.linearize(coarse_trim, flight_control=laws)
+
+
+def test_default_laws_are_stable_on_the_coarse_transport(closed_loop):
+    """Every closed-loop root in the left half-plane except the neutral ones
+    (position, heading) and the speed mode: a load-factor law holds the
+    flight path, not the speed (no autothrottle), 0.003/s here."""
+    _, linear = closed_loop
+    ev = np.asarray(linear.eigenvalues())
+    assert np.all(ev.real < 5e-3), np.sort(ev.real)[-4:]
+    assert np.sum(ev.real > 1e-6) <= 1
+
+
+def step_response(linear, u, ts):
+    """`x(t)` of `x_dot = A x + B u` from 0 for a constant input `u`:
+    the exponential of the augmented matrix (A is singular: position)."""
+    A, b = np.asarray(linear.A), np.asarray(linear.B) @ u
+    n = A.shape[0]
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n], M[:n, n] = A, b
+    return np.stack([scipy.linalg.expm(M * t)[:n, n] for t in ts])
+
+
+@pytest.mark.parametrize("axis", ["stick_roll", "stick_pitch"])
+def test_closed_loop_step_equals_the_linearised_closed_loop(coarse_trim, closed_loop, axis):
+    """A stick step of amplitude a through the laws: the nonlinear roll rate
+    (pitch rate) and wing-root bending minus the trim's and the linear
+    closed-loop model's step response differ by O(a^2): the difference
+    relative to the response halves when a halves."""
+    laws, linear = closed_loop
+    column = flexjax.control.PILOT.index(axis)
+    ts = np.linspace(0.0, 2.0, 41)
+    rate_row = linear.state_names.index("Omega[0]" if axis == "stick_roll" else "Omega[1]")
+    load_row = linear.output_names.index("wing_right_00.Mx")
+    root = list(coarse_trim.condition.model.stations.names).index("wing_right_00")
+    errors = []
+    for a in (0.1, 0.05):
+        u = np.zeros(linear.B.shape[1])
+        u[column] = a
+        x = step_response(linear, u, ts)
+        linear_rate = x[:, rate_row]
+        linear_load = x @ np.asarray(linear.C)[load_row] + np.asarray(linear.D)[load_row] @ u
+        pilot = np.zeros((2, 3))
+        pilot[:, column] = a
+        case = roll_maneuver(coarse_trim, duration=2.0, flight_control=laws)
+        case = eqx.tree_at(lambda c: c.flight_control.pilot, case, ControlSchedule([0.0, 2.0], pilot))
+        run = flexjax.run_case(case, t_out=jnp.asarray(ts), dt=DT)
+        rate = np.asarray(run.result.Omega)[:, 1 if axis == "stick_pitch" else 0] - float(
+            coarse_trim.state.Omega[1 if axis == "stick_pitch" else 0])
+        load = np.asarray(run.station_loads)[:, root, 3] - float(linear.y0[load_row])
+        e = [np.linalg.norm(rate - linear_rate) / np.linalg.norm(rate),
+             np.linalg.norm(load - linear_load) / np.linalg.norm(load)]
+        errors.append(max(e))
+    assert errors[0] < 0.05, errors  # the linear closed loop is the response
+    assert 1.6 < errors[0] / errors[1] < 2.4, errors  # and the difference is second order
+
+
+def test_a_saturating_roll_respects_the_actuator_limits_and_the_loads_identities(coarse_trim):
+    """Full stick with slow (10 deg/s), short-travel (+-8 deg) ailerons: the
+    deflections ride both limits and never pass them; force summation still
+    closes to round-off."""
+    base = control_laws(coarse_trim)
+    a = base.actuators
+    names = coarse_trim.condition.aero.control_names
+    aileron = np.array(["aileron" in n for n in names])
+    slow = Actuators(a.bandwidth_rad_s, jnp.where(aileron, np.radians(10.0), a.rate_limit_rad_s),
+                     jnp.where(aileron, np.radians(-8.0), a.lower_rad), jnp.where(aileron, np.radians(8.0), a.upper_rad))
+    laws = eqx.tree_at(lambda c: c.actuators, base, slow)
+    ts = jnp.linspace(0.0, 6.0, 1201)
+    run = flexjax.run_case(roll_maneuver(coarse_trim, flight_control=laws), t_out=ts, dt=DT)
+    delta = np.asarray(run.controls)[:, aileron]
+    rate = np.diff(delta, axis=0) / np.diff(np.asarray(ts))[:, None]
+    limit = np.radians(10.0)
+    assert np.abs(rate).max() <= limit * (1 + 1e-6)
+    assert np.abs(rate).max() > 0.95 * limit  # it does saturate
+    assert np.abs(delta).max() <= np.radians(8.0) * (1 + 1e-12)  # the integrated position, to round-off
+    assert np.abs(delta).max() > np.radians(7.5)
+    assert float(np.abs(run.residual_elastic).max()) < 1e-12
+    assert float(np.abs(run.residual_rigid).max()) < 1e-12
+    assert set(run.commands) >= {"pitch", "roll", "yaw", "gla", "stick_roll"}
+
+
+def test_load_alleviation_lowers_the_wing_root_bending_of_a_gust_sweep(coarse_trim, tmp_path):
+    """Vertical gusts flown through the normal sweep machinery with the laws,
+    load alleviation off and on: the ailerons unload the outer wing and the
+    peak upward wing-root bending falls (the right root's Mx is negative
+    upward)."""
+    cases = [gust_encounter(coarse_trim, gradient_m=h, duration=1.5, label=f"H{h:g}_gla{on}",
+                            flight_control=control_laws(coarse_trim, load_alleviation=on))
+             for on in (False, True) for h in (30.0, 90.0)]
+    out = flexjax.sweep(cases, tmp_path / "gla.h5", dt=DT, n_out=151, progress=False)
+    assert not out["failed"]
+    f = flexjax.SweepFile.read(tmp_path / "gla.h5")
+    root = f.station_names.index("wing_right_00")
+    bending = f.station_loads[:, :, root, 3] - f.station_loads[:, :1, root, 3]
+    peak = -bending.min(axis=1)
+    off, on = peak[:2], peak[2:]
+    assert np.all(on < 0.97 * off), (off, on)
+
+
+@pytest.mark.slow
+def test_gradient_of_a_peak_load_to_a_controller_gain_matches_central_differences(coarse_trim):
+    from flexjax._dynamics._eom import get_coupling
+    from flexjax.loads._case_loads import case_loads
+
+    system = coarse_trim.condition.eom
+    stations = system.stations
+    root = list(stations.names).index("wing_right_00")
+    laws = control_laws(coarse_trim, load_alleviation=True)
+    gust = gust_encounter(coarse_trim, gradient_m=60.0, duration=1.2, flight_control=laws)
+    ts = jnp.linspace(0.0, 1.2, 61)
+
+    @eqx.filter_jit
+    def peak(gain):
+        case = eqx.tree_at(lambda c: c.flight_control.gains.K_gla, gust, gain)
+        out = case_loads(system, case, get_coupling("full"), ts, stations=stations, solver=diffrax.Tsit5(),
+                         controller=diffrax.ConstantStepSize(), dt0=DT, max_steps=1000,
+                         adjoint=diffrax.ForwardMode())
+        return flexjax.ks_max(-out.stations[:, root, 3] / 1e6, 50.0)  # upward bending [MN m]
+
+    k = jnp.asarray(0.15)
+    value, slope = jax.jvp(peak, (k,), (jnp.ones(()),))
+    h = 1e-4
+    fd = (peak(k + h) - peak(k - h)) / (2 * h)
+    assert float(slope) < 0  # more alleviation, less bending
+    np.testing.assert_allclose(float(slope), float(fd), rtol=1e-4)
