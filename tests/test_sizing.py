@@ -56,13 +56,14 @@ def test_sizing_converges_to_a_feasible_lighter_wing(sizing, tmp_path):
     _, result = run_wing_sizing(tmp_path, max_iterations=40, sizing=sizing)
     assert result.success, result.message
     assert result.ratio0.max() > 1.0  # the start violates the allowable
-    assert result.ratio_max.max() <= 1.0 + 1e-3 and result.ratio.max() <= 1.0 + 1e-6
+    # SLSQP ends within its tolerance (size_wing's default 1e-5) of the constraints.
+    assert result.ratio_max.max() <= 1.0 + 1e-3 and result.ratio.max() <= 1.0 + 1e-5
     assert result.wing_mass_kg < result.wing_mass0_kg
     # Fully stressed where the strength governs: every inboard segment off its
     # lower thickness bound is at its allowable (one at the bound may be below).
     free = result.x[:5] > sizing.bounds[0] + 1e-6
     assert free.sum() >= 3 and np.all(result.ratio[:5][free] > 0.99)
-    assert np.all(result.ratio[:5][~free] <= 1.0 + 1e-6)
+    assert np.all(result.ratio[:5][~free] <= 1.0 + 1e-5)
     h = result.history
     assert h["x"].shape == (len(h["wing_mass_kg"]), sizing.n_segments)
     with h5py.File(tmp_path / "sizing.h5") as f:
