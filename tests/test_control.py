@@ -3,6 +3,7 @@ maneuvers and load alleviation."""
 
 import diffrax
 import equinox as eqx
+import h5py
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -10,7 +11,7 @@ import pytest
 import scipy.linalg
 
 import flexjax
-from flexjax.cases import ControlSchedule, gust_encounter, roll_maneuver
+from flexjax.cases import ControlSchedule, checked_pitch_maneuver, gust_encounter, roll_maneuver, yaw_maneuver
 from flexjax.control import Actuators, control_laws, smooth_clip
 
 DT = 5e-3
@@ -187,3 +188,30 @@ def test_gradient_of_a_peak_load_to_a_controller_gain_matches_central_difference
     fd = (peak(k + h) - peak(k - h)) / (2 * h)
     assert float(slope) < 0  # more alleviation, less bending
     np.testing.assert_allclose(float(slope), float(fd), rtol=1e-4)
+
+
+def test_pitch_and_yaw_maneuvers_fly_through_the_laws_and_save_their_commands(coarse_trim, tmp_path):
+    """The 25.331(c) checked pitch and the 25.351 yaw with one argument:
+    the pull commands n_z = 1 + 1.5 g and the law approaches it, the pedal
+    yaws the nose left (sideslip from starboard); the results hold the
+    commands and the controller's states, in memory and in the file."""
+    laws = control_laws(coarse_trim)
+    pitch = flexjax.run_case(checked_pitch_maneuver(coarse_trim, duration=3.0, flight_control=laws), dt=DT, n_out=61)
+    n_z = np.asarray(pitch.load_factor)[:, 2]
+    assert 1.5 < n_z.max() < 2.6, n_z.max()
+    np.testing.assert_allclose(np.asarray(pitch.commands["stick_pitch"]).max(), 1.0)
+    yaw = flexjax.run_case(yaw_maneuver(coarse_trim, duration=3.0, flight_control=laws), dt=DT, n_out=61)
+    V = np.asarray(yaw.result.V)
+    assert np.asarray(yaw.result.Omega)[:, 2].min() < -1e-3  # nose left
+    assert V[:, 1].max() > 0.5  # wind from starboard
+    names = coarse_trim.condition.aero.control_names
+    assert np.abs(np.asarray(yaw.controls)[:, names.index("rudder")]).max() > np.radians(3.0)
+    path = tmp_path / "yaw.h5"
+    group = yaw.save(path)
+    with h5py.File(path) as f:
+        fc = f[group]["flight_control"]
+        np.testing.assert_allclose(fc["pedal"][()], yaw.commands["pedal"])
+        assert fc["state"].shape[0] == 61
+    with pytest.raises(ValueError, match=r"leave the schedule at zero"):
+        flexjax.cases.Maneuver(coarse_trim, ControlSchedule([0.0, 1.0], np.ones((2, len(names)))), 1.0,
+                               flight_control=laws)

@@ -118,6 +118,15 @@ class Maneuver(AbstractCase):
         if self.schedule.values.shape[-1] != n_controls:
             raise ValueError(f"Maneuver {self.label!r}: the schedule has {self.schedule.values.shape[-1]} control "
                              f"columns, the trim's aerodynamics {n_controls} surfaces")
+        if self.flight_control is not None:
+            try:
+                scheduled = bool(np.any(np.asarray(self.schedule.values) != 0))
+            except Exception:  # traced: checked where concrete
+                return
+            if scheduled:
+                raise ValueError(f"Maneuver {self.label!r}: flown by a flight control, its surfaces follow the "
+                                 "actuators; give the pilot's inputs to the controller (flown_by) and leave the "
+                                 "schedule at zero")
 
     def controls(self, t, state=None) -> Float[Array, " C"]:
         """Control deflections [rad] at time t: trim plus schedule, or the

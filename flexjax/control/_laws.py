@@ -34,8 +34,10 @@ The stabiliser keeps its trim setting. The integral has no anti-windup: the
 laws are examples for loads cases, not a certified design.
 
 Gains are per command unit (rad of command) and are stated in `LawGains`;
-the defaults are for the generic transport about Mach 0.5-0.85 (checked by
-the closed-loop eigenvalues, docs/control.md).
+the defaults are for the generic transport. Its coarse-mesh closed loop
+is stable at Mach 0.5 sea level, 0.55 / 3000 m, 0.7 / 6000 m and 0.83 /
+10 668 m, with and without load alleviation, except for the slow speed
+root (theory §13).
 """
 
 import equinox as eqx
