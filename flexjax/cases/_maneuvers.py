@@ -203,7 +203,8 @@ def _flown(trim: Trim, times, command: str, profile, duration, label, flight_con
     from ..control._laws import PILOT
 
     axis = {"pitch": "stick_pitch", "roll": "stick_roll", "yaw": "pedal"}[command]
-    shape = np.asarray(profile, float) / np.max(np.abs(profile))
+    peak = np.max(np.abs(profile))
+    shape = np.asarray(profile, float) / (peak if peak > 0 else 1.0)
     pilot = np.zeros((len(times), len(PILOT)))
     pilot[:, PILOT.index(axis)] = stick * shape
     schedule = ControlSchedule(np.asarray(times, float), np.zeros((len(times), trim.controls.shape[-1])))
