@@ -334,6 +334,33 @@ def test_design_speeds_over_altitude():
         flexjax.cases.DesignSpeeds(170.0, 0.86, md=0.8)
 
 
+def test_low_design_speeds_against_the_rules_own_units():
+    """V_S1, V_A (CS 25.335(c)) and V_B (25.335(d)(1)) in SI against the
+    rule's formula in its own units: `V_B = V_S1 sqrt(1 + K_g U_ref V_c a /
+    (498 w))` with U_ref [ft/s], V_c [kt], w [lb/ft^2], V_S1 [kt], and
+    `mu = 2 w / (rho c a g)` in slug/ft^3, ft, ft/s^2; each not above V_C."""
+    speeds = flexjax.cases.DesignSpeeds(vc_eas_m_s=170.0, mc=0.86)
+    mass, S, c, cl_max, a = 250_000.0, 360.0, 7.3, 1.5, 5.0
+    out = flexjax.cases.low_speeds(speeds, mass, S, c, cl_max=cl_max, lift_slope=a, altitude_m=np.array([0.0, 6000.0]))
+    ft, kt, lb, slug = 0.3048, 0.514444, 4.4482216, 14.593903
+    w = mass * 9.80665 / lb / (S / ft**2)  # lb/ft^2
+    rho0 = 0.0023769  # slug/ft^3, ISA sea level
+    vs1_kt = np.sqrt(2 * w / (rho0 * cl_max)) / (kt / ft)  # ft/s to kt
+    np.testing.assert_allclose(out["vs1_eas"] / kt, vs1_kt, rtol=1e-4)
+    np.testing.assert_allclose(out["va_eas"], out["vs1_eas"] * np.sqrt(2.5), rtol=1e-12)
+    rho = np.array([float(aero.isa(h).density) for h in (0.0, 6000.0)]) / slug * ft**3
+    mu = 2 * w / (rho * (c / ft) * a * 32.174)
+    k_g = 0.88 * mu / (5.3 + mu)
+    np.testing.assert_allclose(out["k_g"], k_g, rtol=1e-4)
+    u_ref = np.asarray(speeds.gust_reference_eas("VC", np.array([0.0, 6000.0]))) / ft
+    vc_kt = out["vc_eas"] / kt
+    vb_kt = vs1_kt * np.sqrt(1 + k_g * u_ref * vc_kt * a / (498 * w))
+    np.testing.assert_allclose(out["vb_eas"] / kt, np.minimum(vb_kt, vc_kt), rtol=1e-3)
+    assert np.all(out["va_eas"] < out["vc_eas"]) and np.all(out["vb_eas"] <= out["vc_eas"])
+    with pytest.raises(ValueError, match="cl_max = 0"):
+        flexjax.cases.low_speeds(speeds, mass, S, c, cl_max=0.0, lift_slope=a)
+
+
 @pytest.mark.parametrize("states", [None, "inputs", "rows"])
 def test_a_gust_acts_as_the_equal_body_velocity(coarse_trim, states):
     """A steady gust `u d` (d normal to the flight path, so the airspeed

@@ -14,6 +14,7 @@ def test_info_prints_the_model_and_saves_it(capsys, tmp_path):
     model = flexjax.models.generic_transport()
     assert f"mass {float(model.structure.total_mass):,.1f} kg" in out and "first frequencies [Hz]" in out
     assert "% MAC" in out and "static margin" in out
+    assert "V_S1" in out and "V_A" in out and "V_B" in out
     assert main(["info", str(tmp_path / "m.h5")]) == 0
 
 

@@ -66,7 +66,8 @@ def _info(args) -> int:
 
 def _transport_cruise(model) -> None:
     """The embedded transport at its cruise point (Mach 0.83, 10,668 m) with
-    its example aerodynamic database: stability and the 1 g trim."""
+    its example aerodynamic database: stability and the 1 g trim; and its
+    low design speeds (V_S1, V_A, V_B of CS 25.335) at sea level and 6000 m."""
     import flexjax
     from flexjax.models import transport_aero_correction
 
@@ -79,6 +80,14 @@ def _transport_cruise(model) -> None:
           f"{st['neutral_point_percent_mac']:.1f} % MAC, static margin {st['static_margin_percent_mac']:.1f} % MAC; "
           f"1 g trim alpha {deg(tr.alpha):.2f} deg, stabiliser {deg(tr.stabiliser):.2f} deg, elevator "
           f"{deg(tr.pitch):.2f} deg, thrust {float(tr.thrust_N) / 1e3:.0f} kN")
+    from flexjax.models import DESIGN_SPEEDS, TRANSPORT_CL_MAX, TRANSPORT_LIFT_SLOPE
+
+    mass = float(model.structure.total_mass)
+    for h in (0.0, 6000.0):
+        low = flexjax.cases.low_speeds(DESIGN_SPEEDS, mass, model.aero.area_m2, model.aero.chord_m,
+                                       cl_max=TRANSPORT_CL_MAX, lift_slope=TRANSPORT_LIFT_SLOPE, altitude_m=h)
+        print(f"  {h:6.0f} m (C_L,max {TRANSPORT_CL_MAX}): V_S1 {float(low['vs1_eas']):.1f}, V_A "
+              f"{float(low['va_eas']):.1f}, V_B {float(low['vb_eas']):.1f}, V_C {float(low['vc_eas']):.1f} m/s EAS")
 
 
 def _import(args) -> int:

@@ -14,5 +14,5 @@ from ._maneuvers import (
     still_air as still_air,
     yaw_maneuver as yaw_maneuver,
 )
-from ._speeds import DesignSpeeds as DesignSpeeds
+from ._speeds import DesignSpeeds as DesignSpeeds, low_speeds as low_speeds, stall_speed_eas as stall_speed_eas
 from ._trim import Trim as Trim, TrimError as TrimError, trim as trim

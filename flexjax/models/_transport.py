@@ -71,6 +71,10 @@ MASS_CASES = {"mtow": (88_000.0, 40_000.0), "mzfw": (6_000.0, 40_000.0), "oew": 
 # 0.86, V_D/M_D 365 kt / 0.93; landing weight 76 % of take-off, maximum
 # operating altitude 41,000 ft), for gust campaigns (CS 25.335, 25.341).
 DESIGN_SPEEDS = DesignSpeeds(vc_eas_m_s=330 * 0.514444, mc=0.86, vd_eas_m_s=365 * 0.514444, md=0.93)
+# The clean maximum lift coefficient of the class at low Mach, for the low
+# design speeds (flexjax.cases.low_speeds, CS 25.335(c), (d)): the panels do
+# not stall.
+TRANSPORT_CL_MAX = 1.45
 WEIGHTS_KG = {"mtow": 250_500.0, "mlw": 190_000.0, "mzfw": 168_500.0}
 MAX_OPERATING_ALTITUDE_M = 12_497.0
 
@@ -530,6 +534,7 @@ _CD0 = np.array([0.016, 0.016, 0.0165, 0.030])
 _CL0 = np.array([0.213, 0.238, 0.300, 0.378])
 _CL_ALPHA = np.array([5.02, 5.49, 6.63, 7.88])
 _K_INDUCED = 0.045  # 1 / (pi A e), A = 9.2, e = 0.77
+TRANSPORT_LIFT_SLOPE = float(_CL_ALPHA[0])  # [1/rad] the panels' rigid lift slope at Mach 0.2
 # The destabilising pitching moment the lattice lacks (nacelles and pylons
 # ahead of the wing, the tail's dynamic pressure ratio, viscous wing-body
 # effects), per radian: it brings the stick-fixed neutral point from the
