@@ -215,3 +215,22 @@ def test_pitch_and_yaw_maneuvers_fly_through_the_laws_and_save_their_commands(co
     with pytest.raises(ValueError, match=r"leave the schedule at zero"):
         flexjax.cases.Maneuver(coarse_trim, ControlSchedule([0.0, 1.0], np.ones((2, len(names)))), 1.0,
                                flight_control=laws)
+
+
+def test_a_campaign_flies_through_the_laws(tmp_path):
+    """`campaign_cases(flight_control="gla")`: gusts, balanced maneuvers,
+    rolls and yaws of two mass cases all flown through the laws stack into
+    one sweep; the rolls are flown by the stick (the deflections come from
+    the laws, the schedule stays at zero)."""
+    from flexjax._apps._gust_sweep import campaign_cases
+
+    cases, params, _ = campaign_cases(gradients=(40.0,), altitudes=(3000.0,), mass_cases=("mtow", "mzfw"),
+                                      mach=0.55, maneuvers=True, aero_mesh="coarse", n_modes=6, quasi_steady=True,
+                                      flight_control="gla", say=lambda *a: None)
+    kinds = np.asarray(params["kind"])
+    assert set(kinds.tolist()) == {0, 1, 2, 3}
+    assert all(c.flight_control is not None and not np.any(np.asarray(c.schedule.values)) for c in cases)
+    rolls = [c for c, k in zip(cases, kinds) if k == 2]
+    assert np.abs(np.asarray(rolls[0].flight_control.pilot.values)[:, 1]).max() == pytest.approx(1.0)
+    out = flexjax.sweep(cases, tmp_path / "campaign.h5", dt=DT, n_out=21, progress=False, parameters=params)
+    assert not out["failed"]

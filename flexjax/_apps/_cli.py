@@ -180,7 +180,7 @@ def _sweep_options(args) -> dict:
                 speeds=_list(args.speeds, "--speeds", ("VC", "VD")) if args.speeds else None,
                 mach=args.mach, maneuvers=args.maneuvers, aero_mesh="coarse" if args.coarse else "default",
                 n_modes=args.n_modes, chunk_size=args.chunk, quasi_steady=args.quasi_steady,
-                restart=args.restart)
+                restart=args.restart, flight_control=args.flight_control)
 
 
 def _gust_sweep(args) -> int:
@@ -210,6 +210,9 @@ def _sweep_arguments(p, *, gradients, altitudes, mass_cases, speeds, cgs, maneuv
     p.add_argument("--quasi-steady", action="store_true",
                    help="quasi-steady aerodynamics (k = 0); default unsteady (DLM, nodal RFA with input states)")
     p.add_argument("--n-modes", type=int, default=20, help="elastic modes (default 20)")
+    p.add_argument("--flight-control", choices=("laws", "gla"),
+                   help="fly every case through the example control laws (flexjax.control.control_laws): 'laws', "
+                        "or 'gla' with load alleviation; rolls and yaws by stick and pedal (default: open loop)")
     p.add_argument("--chunk", type=int, default=16, help="cases per compiled chunk (default 16)")
     p.add_argument("--restart", action="store_true",
                    help="discard the sweep in DIR/sweep.h5 and start afresh (default: resume it if it is this "

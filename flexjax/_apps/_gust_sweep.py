@@ -23,10 +23,12 @@ CAMPAIGN_GRADIENTS = (9.0, 15.0, 22.0, 30.0, 40.0, 50.0, 62.0, 76.0, 91.0, 107.0
 # to V_D, -1 at V_C, falling linearly to 0 at V_D.
 MANEUVER_LOAD_FACTORS = {"VC": (2.5, -1.0), "VD": (2.5, 0.0), "fixed": (2.5, -1.0)}
 # CS 25.349(a) rolls from 2/3 of the positive maneuvering load factor and
-# 25.351 yaw from 1 g, to either side. The transport has no control laws, so
-# the command sizes are set per speed: full roll command and 10 deg of
-# rudder at V_C, half of each at V_D (25.349(a)(2) asks a third of the V_C
-# roll rate at V_D; a rudder limiter halves the travel).
+# 25.351 yaw from 1 g, to either side. Open loop the command sizes are set
+# per speed: full roll command and 10 deg of rudder at V_C, half of each at
+# V_D (25.349(a)(2) asks a third of the V_C roll rate at V_D; a rudder
+# limiter halves the travel). Through the example control laws
+# (`flight_control`) the pilot's stick and pedal take the same fractions
+# (1 at V_C, 0.5 at V_D).
 ROLL_LOAD_FACTOR = 2.5 * 2 / 3
 LATERAL_COMMANDS_DEG = {"VC": (15.0, 10.0), "VD": (7.5, 5.0), "fixed": (15.0, 10.0)}
 PARAMETERS = ("kind", "gradient_m", "lateral", "negative", "altitude_m", "mass_case", "cg", "speed", "mach",
@@ -35,7 +37,8 @@ PARAMETERS = ("kind", "gradient_m", "lateral", "negative", "altitude_m", "mass_c
 
 def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0), mass_cases=("mtow", "mzfw"),
                    mach: float = 0.6, speeds=None, cgs=("mid",), maneuvers: bool = False,
-                   aero_mesh: str = "default", n_modes: int = 20, quasi_steady: bool = False, say=print):
+                   aero_mesh: str = "default", n_modes: int = 20, quasi_steady: bool = False,
+                   flight_control: str | None = None, say=print):
     """The cases of a CS-25 loads campaign of the generic transport: for
     every mass case, c.g. variant (`cgs`: "mid", "forward", "aft"),
     altitude and speed a 1 g trim (stabiliser), then vertical and lateral,
@@ -57,6 +60,11 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
     input states per mass case, c.g. and Mach: `fit_model_rfa(...,
     nodal=True)`) unless `quasi_steady`.
 
+    `flight_control`: `None` (open loop, controls fixed in the gusts), "laws"
+    (every case flown through `flexjax.control.control_laws` of its trim:
+    the gusts with the stick at rest, the rolls and yaws by stick and
+    pedal) or "gla" (the same with load alleviation).
+
     A point the aircraft cannot trim at (`TrimError`) is reported and left
     out. **Returns:** `(cases, parameters, models)`: the parameters of
     `PARAMETERS` per case (`kind` 0 gust, 1 balanced maneuver, 2 roll, 3
@@ -72,10 +80,13 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
     from ..aero._rfa import default_reduced_frequencies
     from ..cases import balanced_maneuver, roll_maneuver, still_air, yaw_maneuver
     from ..cases._trim import TrimError
+    from ..control import control_laws
     from ..models import DESIGN_SPEEDS, MAX_OPERATING_ALTITUDE_M, WEIGHTS_KG
 
+    if flight_control not in (None, "laws", "gla"):
+        raise ValueError(f"campaign: flight_control = {flight_control!r}: None, 'laws' or 'gla'")
     cases, params, models = [], {k: [] for k in PARAMETERS}, []
-    aics, dlms = {}, {}
+    aics, dlms, sensor = {}, {}, None
     w = WEIGHTS_KG
     for im, mass in enumerate(mass_cases):
         for ic, cg in enumerate(cgs):
@@ -115,34 +126,48 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
                             f"elevator {np.degrees(float(tr.pitch)):.2f} deg, {U:.1f} m/s")
                         common = dict(altitude_m=altitude, mass_case=im, cg=ic, speed=i_speed, mach=m,
                                       trim_load_factor=n_z)
+                        # One sensor grid for every case, so that the cases stack.
+                        laws = None if flight_control is None else control_laws(
+                            tr, load_alleviation=flight_control == "gla", sensor_grid=sensor)
+                        if laws is not None and sensor is None:
+                            sensor = int(model.structure.grid_id[laws.sensor_row])
+                        fc = {} if laws is None else {"flight_control": laws}
                         if n_z == ROLL_LOAD_FACTOR:
                             aileron = LATERAL_COMMANDS_DEG[speed][0]
+                            stick = aileron / LATERAL_COMMANDS_DEG["VC"][0]
                             for negative in (False, True):
                                 cases.append(roll_maneuver(tr, aileron_deg=-aileron if negative else aileron,
-                                                           gust=still_air(tr), label="roll", rfa=rfa))
+                                                           gust=still_air(tr), label="roll", rfa=rfa,
+                                                           **fc, **({} if laws is None else {"stick": stick})))
                                 _append(params, kind=2, gradient_m=0.0, lateral=True, negative=negative, **common)
                             continue
                         if n_z != 1.0:
-                            cases.append(balanced_maneuver(tr, duration=0.2, label="balanced", rfa=rfa))
+                            cases.append(balanced_maneuver(tr, duration=0.2, label="balanced", rfa=rfa, **fc))
                             _append(params, kind=1, gradient_m=0.0, lateral=False, negative=n_z < 0, **common)
                             continue
                         if maneuvers:
                             rudder = LATERAL_COMMANDS_DEG[speed][1]
+                            pedal = rudder / LATERAL_COMMANDS_DEG["VC"][1]
                             for negative in (False, True):
                                 cases.append(yaw_maneuver(tr, rudder_deg=-rudder if negative else rudder,
-                                                          gust=still_air(tr), label="yaw", rfa=rfa))
+                                                          gust=still_air(tr), label="yaw", rfa=rfa,
+                                                          **fc, **({} if laws is None else {"stick": pedal})))
                                 _append(params, kind=3, gradient_m=0.0, lateral=True, negative=negative, **common)
                         for H in gradients:
                             for lateral in (False, True):
                                 for negative in (False, True):
                                     cases.append(gust_encounter(tr, gradient_m=H, lateral=lateral, negative=negative,
                                                                 alleviation=alleviation, label="gust", rfa=rfa,
-                                                                duration=(10.0 + 2 * 107.0 + 60.0) / U + 1.0))
+                                                                duration=(10.0 + 2 * 107.0 + 60.0) / U + 1.0, **fc))
                                     _append(params, kind=0, gradient_m=H, lateral=lateral, negative=negative,
                                             **common)
     if cases:
         n_times = max(c.schedule.times.shape[0] for c in cases)
         cases = [eqx.tree_at(lambda c: c.schedule, c, c.schedule.padded(n_times)) for c in cases]
+    if cases and flight_control is not None:  # the pilots' schedules too
+        n_times = max(c.flight_control.pilot.times.shape[0] for c in cases)
+        cases = [eqx.tree_at(lambda c: c.flight_control.pilot, c, c.flight_control.pilot.padded(n_times))
+                 for c in cases]
     return cases, params, models
 
 
@@ -154,7 +179,8 @@ def _append(params: dict, **values) -> None:
 def run_gust_sweep(out_dir, *, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0),
                    mass_cases=("mtow", "mzfw"), mach: float = 0.6, speeds=None, cgs=("mid",),
                    maneuvers: bool = False, aero_mesh: str = "default", n_modes: int = 20, chunk_size: int = 16,
-                   dt: float = 5e-3, quasi_steady: bool = False, restart: bool = False, say=print) -> dict:
+                   dt: float = 5e-3, quasi_steady: bool = False, restart: bool = False,
+                   flight_control: str | None = None, say=print) -> dict:
     """Sweep the campaign of `campaign_cases` (same arguments); write
     `sweep.h5` (sweep with the model of every mass case and c.g., envelope)
     and figures. The parameter `speed` is the index into `speeds` (0 for a
@@ -165,7 +191,7 @@ def run_gust_sweep(out_dir, *, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.
     cases, params, models = campaign_cases(gradients=gradients, altitudes=altitudes, mass_cases=mass_cases,
                                            mach=mach, speeds=speeds, cgs=cgs, maneuvers=maneuvers,
                                            aero_mesh=aero_mesh, n_modes=n_modes, quasi_steady=quasi_steady,
-                                           say=say)
+                                           flight_control=flight_control, say=say)
     if not cases:
         raise ValueError("the campaign has no case: no point of it could be trimmed (see the messages above)")
     kinds = np.bincount(np.asarray(params["kind"], dtype=int), minlength=4)
