@@ -57,7 +57,7 @@ def _memory_maps() -> tuple[int, int]:
 # order, so starting with these leaves the short ones to fill both workers at the end (measured: with
 # alphabetical order one worker ran four minutes longer than the other).
 LONGEST_FIRST = ("test_sensitivity.py", "test_sizing.py", "test_cli.py", "test_linear.py", "test_flutter.py",
-                 "test_sweep.py", "test_nastran.py", "test_loads.py", "test_unsteady.py", "test_eom.py",
+                 "test_sweep.py", "test_nastran.py", "test_control.py", "test_loads.py", "test_unsteady.py", "test_eom.py",
                  "test_transport.py")
 
 

@@ -12,7 +12,7 @@ import scipy.linalg
 
 import flexjax
 from flexjax.cases import ControlSchedule, checked_pitch_maneuver, gust_encounter, roll_maneuver, yaw_maneuver
-from flexjax.control import Actuators, control_laws, smooth_clip
+from flexjax.control import Actuators, LawGains, control_laws, smooth_clip
 
 DT = 5e-3
 
@@ -234,3 +234,22 @@ def test_a_campaign_flies_through_the_laws(tmp_path):
     assert np.abs(np.asarray(rolls[0].flight_control.pilot.values)[:, 1]).max() == pytest.approx(1.0)
     out = flexjax.sweep(cases, tmp_path / "campaign.h5", dt=DT, n_out=21, progress=False, parameters=params)
     assert not out["failed"]
+
+
+def test_bank_angle_protection_switches_from_hold_to_return(coarse_trim):
+    """Full stick right for 3 s, then released: with the protection (33 deg)
+    the bank returns to the limit; without it (K_return = 0) the law holds
+    the bank where the stick left it, well beyond. Below the limit the
+    switch is inactive (the small steps above are linear)."""
+    pilot = ControlSchedule([0.0, 0.5, 1.0, 3.5, 4.0, 12.0], np.array([[0, 0, 0], [0, 0, 0], [0, 1, 0], [0, 1, 0],
+                                                                        [0, 0, 0], [0, 0, 0.0]]))
+    banks = {}
+    for label, gains in (("protected", LawGains()), ("free", LawGains(K_return=0.0))):
+        laws = control_laws(coarse_trim, gains=gains).flown_by(pilot)
+        case = eqx.tree_at(lambda c: c.flight_control, roll_maneuver(coarse_trim, duration=12.0,
+                                                                         flight_control=laws), laws)
+        run = flexjax.run_case(case, dt=DT, n_out=25)
+        banks[label] = np.degrees(np.asarray(flexjax.euler_from_quaternion(run.result.quaternion))[:, 0])
+    assert banks["free"][-1] > 40.0, banks["free"]
+    assert abs(banks["protected"][-1] - 33.0) < 3.0, banks["protected"]
+    assert banks["protected"].max() > 36.0  # it went beyond and came back

@@ -8,11 +8,19 @@ nose left positive) are commands to the laws, not deflections:
     pitch  = -(K_n e_n + K_i int e_n) + K_q (q - q_0),
              e_n = n_0 + dn_max stick_pitch + (1/cos(phi) - 1) - n_z,f
     roll   = K_ff p_c + K_p (p_c - (p - p_0)) + K_phi (phi_ref - phi),
-             p_c = p_max stick_roll,   phi_ref_dot = p_c
+             p_c = p_max stick_roll,
+             phi_ref_dot = p_c - K_ret (phi_ref - clip(phi_ref, -phi_lim, phi_lim))
     yaw    = K_r r_w + K_ny n_y,f + delta_pedal pedal,
              r_w = (r - r_0 - r_turn) washed out over tau_w,
              r_turn = g0 sin(phi) cos(theta) / U (the rate of a coordinated turn)
     gla    = K_gla (n_z,f - n_0)
+
+The bank reference switches between two laws: below `phi_lim` (33 deg)
+the bank is held where the pilot leaves it; beyond it the reference
+returns to `phi_lim` at the rate `K_ret`, and full stick holds at most
+`phi_lim + p_max / K_ret` (63 deg), as a transport's bank-angle protection.
+The switch is the smooth clip of the actuators (`smooth_clip`, corner 1
+deg), so the vector field stays smooth across it.
 
 The bank term holds the level-turn load factor; the roll feedforward `K_ff`
 gives most of the roll rate, so that the feedback gain `K_p` can stay low:
@@ -71,6 +79,8 @@ class LawGains(eqx.Module):
     - `K_r` [rad/(rad/s)], `tau_washout_s` [s]: the yaw damper; `K_ny`
       [rad/g] turn coordination; `pedal_rad`: the yaw command at full pedal
       (10 deg).
+    - `bank_limit_rad` (33 deg), `K_return` [1/s] (0.5): the bank-angle
+      protection.
     - `K_gla` [rad/g]: load alleviation (0: off).
     - `tau_sensor_s` [s]: the load factor filter.
     """
@@ -87,6 +97,8 @@ class LawGains(eqx.Module):
     tau_washout_s: Float[Array, ""] = eqx.field(converter=_float, default=2.0)
     K_ny: Float[Array, ""] = eqx.field(converter=_float, default=2.0)
     pedal_rad: Float[Array, ""] = eqx.field(converter=_float, default=float(np.radians(10.0)))
+    bank_limit_rad: Float[Array, ""] = eqx.field(converter=_float, default=float(np.radians(33.0)))
+    K_return: Float[Array, ""] = eqx.field(converter=_float, default=0.5)
     K_gla: Float[Array, ""] = eqx.field(converter=_float, default=0.0)
     tau_sensor_s: Float[Array, ""] = eqx.field(converter=_float, default=0.05)
 
@@ -145,7 +157,10 @@ class ControlLaws(AbstractFlightControl):
             g.K_r * r_washed + g.K_ny * (c.n_filtered[1] - self.n_trim[1]) + g.pedal_rad * pedal,
             g.K_gla * (c.n_filtered[2] - self.n_trim[2]),
         ])
-        rates = dict(n_integral=n_error, bank_reference=p_command, washout=(r - r_turn - c.washout) / g.tau_washout_s)
+        phi_ref = c.bank_reference
+        excess = phi_ref - smooth_clip(phi_ref, -g.bank_limit_rad, g.bank_limit_rad, float(np.radians(1.0)))
+        rates = dict(n_integral=n_error, bank_reference=p_command - g.K_return * excess,
+                     washout=(r - r_turn - c.washout) / g.tau_washout_s)
         return commands, rates
 
     def surface_commands(self, t, state: State, system: EOMSystem) -> Float[Array, " C"]:
