@@ -1,6 +1,7 @@
 """Shared helpers of the benchmark scripts: timing inside a compiled loop and
 the JSON record (machine, JAX version and devices beside the figures)."""
 
+import argparse
 import json
 import pathlib
 import platform
@@ -31,6 +32,16 @@ def per_evaluation(vf_args, y0, loop: int = 2000, repeat: int = 5) -> tuple[floa
         jax.block_until_ready(run(y0))
         runs.append((time.perf_counter() - t0) / loop)
     return float(np.median(runs)), compile_s
+
+
+def mesh_arguments(doc: str, name: str):
+    """The command line of a benchmark on the transport: `--out` (default
+    `benchmarks/results/<name>.json`) and `--coarse`; `(args, mesh)`."""
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
+    parser.add_argument("--out", default=f"benchmarks/results/{name}.json")
+    parser.add_argument("--coarse", action="store_true", help="the coarse panel mesh")
+    args = parser.parse_args()
+    return args, "coarse" if args.coarse else "default"
 
 
 def write_result(path, benchmark: str, payload: dict) -> None:

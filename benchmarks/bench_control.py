@@ -13,11 +13,10 @@ apart), each open loop and through `flexjax.control.control_laws`:
   through the laws with load alleviation.
 """
 
-import argparse
 import time
 
 import numpy as np
-from _common import per_evaluation, write_result
+from _common import mesh_arguments, per_evaluation, write_result
 
 import flexjax
 from flexjax._dynamics._simulate import prepare
@@ -44,11 +43,7 @@ def timed(case, repeats=3):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="benchmarks/results/bench_control.json")
-    parser.add_argument("--coarse", action="store_true", help="the coarse panel mesh")
-    args = parser.parse_args()
-    mesh = "coarse" if args.coarse else "default"
+    args, mesh = mesh_arguments(__doc__, "bench_control")
     mach, altitude = 0.55, 3000.0
     model = flexjax.models.generic_transport(n_modes=20, aero_mesh=mesh)
     extra = flexjax.models.transport_aero_correction(model, mach, altitude)

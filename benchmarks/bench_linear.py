@@ -17,13 +17,12 @@ times apart):
 The set-up (model, DLM, RFA fit) is reported apart.
 """
 
-import argparse
 import time
 
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
-from _common import write_result
+from _common import mesh_arguments, write_result
 
 import flexjax
 from flexjax.models import DESIGN_SPEEDS
@@ -36,11 +35,7 @@ def timed(fn):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="benchmarks/results/bench_linear.json")
-    parser.add_argument("--coarse", action="store_true", help="the coarse panel mesh")
-    args = parser.parse_args()
-    mesh = "coarse" if args.coarse else "default"
+    args, mesh = mesh_arguments(__doc__, "bench_linear")
     mach, altitude = 0.8, 6000.0
 
     def setup():

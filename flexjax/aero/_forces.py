@@ -148,15 +148,18 @@ class AeroSystem(eqx.Module):
         theta = jnp.einsum("pka,a->pk", self.theta_j, eta)
         return jnp.cross(theta, self.normal) + jnp.einsum("c,cpk->pk", deflection, self.control_rotation)
 
-    def normalwash(self, V, Omega, eta, eta_dot, deflection, wind) -> Float[Array, " P"]:
-        """`w_j` [-] (see module docs); `deflection (C,)` [rad], `wind (P, 3)` [m/s]."""
-        return self._motion_normalwash(V, Omega, eta, eta_dot, deflection, wind) + self.camber_twist
+    def normalwash(self, V, Omega, eta, eta_dot, deflection, wind, tilt=None) -> Float[Array, " P"]:
+        """`w_j` [-] (see module docs); `deflection (C,)` [rad], `wind (P, 3)`
+        [m/s]; `tilt`: `_tilt(eta, deflection)` where the caller has it."""
+        tilt = self._tilt(eta, deflection) if tilt is None else tilt
+        return self._motion_normalwash(V, Omega, eta_dot, tilt, wind) + self.camber_twist
 
-    def _motion_normalwash(self, V, Omega, eta, eta_dot, deflection, wind):
-        """The part of `w_j` that the motion, controls and gust make."""
+    def _motion_normalwash(self, V, Omega, eta_dot, tilt, wind):
+        """The part of `w_j` that the motion, controls and gust make, with
+        the normals' rotation `tilt (P, 3)`."""
         U = jnp.linalg.norm(V)
         num = (
-            jnp.sum((self.normal + self._tilt(eta, deflection)) * (wind - V[None, :]), axis=1)
+            jnp.sum((self.normal + tilt) * (wind - V[None, :]), axis=1)
             - self.r_cross_n @ Omega - self.n_dot_u @ eta_dot
         )
         return num / U
@@ -165,15 +168,14 @@ class AeroSystem(eqx.Module):
         """`w_dot = W a + w_dot_rest`: the Jacobian `W (P, 6+n)` with respect to
         `a = (V_dot, Omega_dot, eta_ddot)` and the rest, both analytic."""
         U = jnp.linalg.norm(V)
-        w_motion = self._motion_normalwash(V, Omega, eta, eta_dot, deflection, wind)
+        tilt = self._tilt(eta, deflection)
+        w_motion = self._motion_normalwash(V, Omega, eta_dot, tilt, wind)
         w = w_motion + self.camber_twist
         # The camber and twist normalwash is fixed: it does not scale with 1/U.
-        dw_dV = (-self.normal - self._tilt(eta, deflection)) / U - w_motion[:, None] * V[None, :] / U**2
+        dw_dV = (-self.normal - tilt) / U - w_motion[:, None] * V[None, :] / U**2
         W = jnp.concatenate([dw_dV, -self.r_cross_n / U, -self.n_dot_u / U], axis=1)
-        theta_rate = jnp.einsum("pka,a->pk", self.theta_j, eta_dot)
-        tilt_rate = jnp.cross(theta_rate, self.normal) + jnp.einsum(
-            "c,cpk->pk", deflection_rate, self.control_rotation)
-        rest = (jnp.sum((self.normal + self._tilt(eta, deflection)) * wind_rate, axis=1)
+        tilt_rate = self._tilt(eta_dot, deflection_rate)
+        rest = (jnp.sum((self.normal + tilt) * wind_rate, axis=1)
                 + jnp.sum(tilt_rate * (wind - V[None, :]), axis=1)) / U
         return w, W, rest
 
@@ -343,6 +345,7 @@ class UnsteadyAerodynamics(AbstractLoads):
         s, g = self.system, self.rfa.generalised
         deflection, deflection_rate = self._controls(t, state)
         V, U = state.V, jnp.linalg.norm(state.V)
+        normal_tilt = s._tilt(state.eta, deflection)  # the normals' rotation, shared by the gust and w
         if self.gust is None:
             wind = jnp.zeros_like(s.control_point)
             gust = gust_rate = jnp.zeros(g.B_normal.shape[0])
@@ -351,12 +354,12 @@ class UnsteadyAerodynamics(AbstractLoads):
             d = self.gust.direction
             wind = u[:, None] * d[None, :]
             # The gust along each rotated normal, and the rate of the rotation.
-            along = (s.normal + s._tilt(state.eta, deflection)) @ d
+            along = (s.normal + normal_tilt) @ d
             along_rate = s._tilt(state.eta_dot, deflection_rate) @ d
             # Two matrix-vector products (XLA's CPU matrix product with two columns is slower).
             gust = self.rfa.basis.T @ (along * u)
             gust_rate = self.rfa.basis.T @ (along * du + along_rate * u)
-        w = s.normalwash(V, state.Omega, state.eta, state.eta_dot, deflection, wind)
+        w = s.normalwash(V, state.Omega, state.eta, state.eta_dot, deflection, wind, tilt=normal_tilt)
         tilt = jnp.einsum("mda,a->md", g.B_tilt, state.eta) + jnp.einsum("cmd,c->md", g.B_control, deflection)
         tilt_rate = jnp.einsum("mda,a->md", g.B_tilt, state.eta_dot) + jnp.einsum(
             "cmd,c->md", g.B_control, deflection_rate)

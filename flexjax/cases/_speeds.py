@@ -37,6 +37,7 @@ import dataclasses
 
 import numpy as np
 
+from .._dynamics._eom import STANDARD_GRAVITY
 from ..aero._atmosphere import isa
 from ..aero._gust import reference_gust_velocity_eas
 
@@ -95,8 +96,6 @@ class DesignSpeeds:
         factor = {"VC": 1.0, "VD": 0.5}[speed]
         return factor * np.asarray(reference_gust_velocity_eas(np.asarray(altitude_m, float)))
 
-
-STANDARD_GRAVITY = 9.80665  # [m/s^2]
 
 
 def stall_speed_eas(mass_kg, area_m2, cl_max, load_factor=1.0):

@@ -165,7 +165,10 @@ class ControlLaws(AbstractFlightControl):
 
     def surface_commands(self, t, state: State, system: EOMSystem) -> Float[Array, " C"]:
         """What the laws command each surface [rad] (before the actuators)."""
-        return self.trim_deflection + self.allocation @ self._laws(t, state, system)[0]
+        return self._surfaces(self._laws(t, state, system)[0])
+
+    def _surfaces(self, commands) -> Float[Array, " C"]:
+        return self.trim_deflection + self.allocation @ commands
 
     def deflection(self, t, state: State) -> Float[Array, " C"]:
         return state.control.deflection
@@ -178,7 +181,7 @@ class ControlLaws(AbstractFlightControl):
         measured = Sensors(system, state, self.sensor_row, accelerations, gravity_b).load_factor()
         c = state.control
         return LawState(
-            deflection=self.actuators.rate(c.deflection, self.trim_deflection + self.allocation @ commands),
+            deflection=self.actuators.rate(c.deflection, self._surfaces(commands)),
             n_filtered=(measured - c.n_filtered) / self.gains.tau_sensor_s,
             n_integral=rates["n_integral"],
             bank_reference=rates["bank_reference"],
