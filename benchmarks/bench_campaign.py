@@ -1,7 +1,7 @@
 """The generic transport as a loads engineer meets it: balance and trim of
 every mass case and c.g. variant, and the full CS-25 campaign.
 
-Run: python benchmarks/bench_campaign.py [--coarse] [--balance-only] [--out FILE.json]
+Run: python benchmarks/bench_campaign.py [--coarse] [--balance-only] [--quasi-steady] [--out FILE.json]
 
 1. Balance (default mesh, 20 modes): per mass case and c.g. variant the
    c.g. and the neutral point in % MAC (panels alone, and with the example
@@ -9,9 +9,11 @@ Run: python benchmarks/bench_campaign.py [--coarse] [--balance-only] [--out FILE
    (Mach 0.83, 10,668 m: alpha, stabiliser, elevator, thrust, tail load as
    a share of the weight, L/D) and the CS 25.337 trims at V_C, 3000 m.
 2. The campaign of `flexjax campaign` with its defaults (3 mass cases x 3
-   c.g. x 4 altitudes x V_C/V_D x 10 gradients x 4 directions, plus the
-   balanced maneuvers), quasi-steady aerodynamics, through the sweep
-   machinery: cases, points left out, set-up and sweep times, per case.
+   c.g. x 4 altitudes x V_A/V_B/V_C/V_D x 10 gradients x 4 directions, plus
+   the balanced maneuvers, rolls and yaws), through the sweep machinery:
+   cases, points left out, set-up and sweep times, per case, and the
+   envelope's critical cases. Unsteady aerodynamics (the command's
+   default) unless `--quasi-steady`.
 """
 
 import argparse
@@ -44,7 +46,7 @@ def balance(mesh: str) -> list[dict]:
     rows = []
     deg = lambda x: float(np.degrees(float(x)))
     for mass in ("mtow", "mzfw", "oew"):
-        for cg in ("forward", "mid", "aft"):
+        for cg in ("forward", "mid", "aft") if mass != "oew" else ("mid",):  # OEW: no payload, one loading
             model = transport_mass_case(mass, n_modes=20, aero_mesh=mesh, cg=cg)
             mach, altitude = CRUISE
             database = transport_aero_correction(model, mach, altitude)
@@ -72,11 +74,27 @@ def balance(mesh: str) -> list[dict]:
                   f"{row['cruise_elevator_deg']:5.2f} deg, tail {100 * row['cruise_tail_lift_per_weight']:+5.1f} % W, "
                   f"L/D {row['cruise_lift_to_drag']:4.1f}; V_C 3000 m 2.5 g elevator "
                   f"{row['vc_3000m_n+2.5_elevator_deg']:5.2f}, -1 g {row['vc_3000m_n-1_elevator_deg']:5.2f} deg")
+    print(markdown_table(rows))
     return rows
 
 
-def campaign(mesh: str) -> dict:
-    from flexjax._apps._gust_sweep import CAMPAIGN_GRADIENTS, campaign_cases
+def markdown_table(rows: list[dict]) -> str:
+    """The balance rows as the table of docs/transport.md ("Measured")."""
+    lines = ["| mass case | c.g. | c.g. [% MAC] | NP [% MAC] (panels alone) | static margin [% MAC] | cruise alpha "
+             "[deg] | stabiliser [deg] | tail lift [% W] | L/D | V_C, 3000 m: elevator at 2.5 g / -1 g [deg] |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['mass_case']} | {r['cg'] if r['mass_case'] != 'oew' else '-'} | {r['cg_percent_mac']:.1f} | "
+                     f"{r['np_percent_mac']:.1f} ({r['np_panels_percent_mac']:.1f}) | "
+                     f"{r['static_margin_percent_mac']:.1f} | {r['cruise_alpha_deg']:.2f} | "
+                     f"{r['cruise_stabiliser_deg']:.2f} | {100 * r['cruise_tail_lift_per_weight']:.1f} | "
+                     f"{r['cruise_lift_to_drag']:.1f} | {r['vc_3000m_n+2.5_elevator_deg']:.2f} / "
+                     f"{r['vc_3000m_n-1_elevator_deg']:.2f} |")
+    return "\n".join(lines)
+
+
+def campaign(mesh: str, quasi_steady: bool) -> dict:
+    from flexjax._apps._gust_sweep import CAMPAIGN_GRADIENTS, SPEEDS, campaign_cases
 
     left_out = []
 
@@ -87,9 +105,9 @@ def campaign(mesh: str) -> dict:
 
     t0 = time.perf_counter()
     cases, params, _ = campaign_cases(gradients=CAMPAIGN_GRADIENTS, altitudes=(0.0, 4000.0, 8000.0, 12000.0),
-                                      mass_cases=("mtow", "mzfw", "oew"), speeds=("VC", "VD"),
+                                      mass_cases=("mtow", "mzfw", "oew"), speeds=SPEEDS,
                                       cgs=("forward", "mid", "aft"), maneuvers=True, aero_mesh=mesh, n_modes=20,
-                                      say=say)
+                                      quasi_steady=quasi_steady, say=say)
     setup = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
@@ -97,15 +115,31 @@ def campaign(mesh: str) -> dict:
         out = flexjax.sweep(cases, pathlib.Path(d) / "campaign.h5", parameters=params, chunk_size=64, n_out=121,
                             dt=5e-3, progress=True)
         seconds = time.perf_counter() - t0
-        env = flexjax.SweepFile.read(pathlib.Path(d) / "campaign.h5").envelope()
+        data = flexjax.SweepFile.read(pathlib.Path(d) / "campaign.h5")
+        env = data.envelope()
+        names = data.station_names
     kind = np.asarray(params["kind"])
-    result = {"cases": len(cases), "gusts": int(np.sum(kind == 0)), "balanced_maneuvers": int(np.sum(kind == 1)),
+    critical = {}
+    for station in ("wing_right_00", "htp_right_root", "vtp_root", "fuselage_08"):
+        for component, axis in (("Fz", 2), ("Mx", 3), ("Fy", 1)):
+            for side in ("max", "min"):
+                c = int(env[side]["case"][names.index(station), axis])
+                critical[f"{station} {component} {side}"] = {
+                    "value": float(env[side]["value"][names.index(station), axis]),
+                    "n_z": float(env[side]["load_factor"][names.index(station), axis, 2]),
+                    **{k: float(np.asarray(v)[c]) for k, v in params.items()}}
+    result = {"quasi_steady": quasi_steady, "cases": len(cases),
+              **{name: int(np.sum(kind == k)) for k, name in enumerate(("gusts", "balanced_maneuvers", "rolls", "yaws"))},
               "points_left_out": left_out, "setup_s": setup, "sweep_s": seconds,
-              "sweep_s_per_case": seconds / len(cases), "failed": list(out["failed"]),
-              "critical_wing_root_Mx_case": int(env["max"]["case"][0, 3])}
-    print(f"campaign: {result['cases']} cases ({result['gusts']} gusts, {result['balanced_maneuvers']} balanced "
-          f"maneuvers), {len(left_out)} points left out; set-up (models, trims) {setup:.0f} s, sweep {seconds:.0f} s "
+              "sweep_s_per_case": seconds / len(cases), "failed": list(out["failed"]), "critical": critical}
+    print(f"campaign ({'quasi-steady' if quasi_steady else 'unsteady'}): {result['cases']} cases ({result['gusts']} "
+          f"gusts, {result['balanced_maneuvers']} balanced maneuvers, {result['rolls']} rolls, {result['yaws']} yaws), "
+          f"{len(left_out)} points left out; set-up (models, trims, RFAs) {setup:.0f} s, sweep {seconds:.0f} s "
           f"({1e3 * result['sweep_s_per_case']:.0f} ms per case, compile included)")
+    for key, row in critical.items():
+        print(f"  {key:22s} {row['value']:12.4g}  kind {row['kind']:.0f} speed {row['speed']:.0f} mass "
+              f"{row['mass_case']:.0f} c.g. {row['cg']:.0f} altitude {row['altitude_m']:.0f} m H {row['gradient_m']:.0f} "
+              f"n_z {row['n_z']:.2f}")
     return result
 
 
@@ -113,12 +147,13 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--coarse", action="store_true")
     parser.add_argument("--balance-only", action="store_true")
+    parser.add_argument("--quasi-steady", action="store_true")
     parser.add_argument("--out", default=str(pathlib.Path(__file__).parent / "results" / "bench_campaign.json"))
     args = parser.parse_args()
     mesh = "coarse" if args.coarse else "default"
     figures = {"mesh": mesh, "balance": balance(mesh)}
     if not args.balance_only:
-        figures["campaign"] = campaign(mesh)
+        figures["campaign"] = campaign(mesh, args.quasi_steady)
     write_result(args.out, "bench_campaign", figures)
 
 

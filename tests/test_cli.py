@@ -108,17 +108,53 @@ def test_campaign_cases_at_the_design_speeds():
     np.testing.assert_allclose(u[0, 0, 0], float(flexjax.aero.design_gust_velocity(30.0, 0.0, f_g)), rtol=1e-12)
 
 
+def test_campaign_cases_at_the_low_design_speeds():
+    """--speeds VA,VB,VC: V_A and V_B from each mass case's stall speed
+    (CS 25.335(c), (d)); at V_B gusts only, of the V_C gust velocity
+    (25.341(a)(5)(i)); at V_A maneuvers only (balanced 2.5 and -1 g, rolls
+    with the full aileron travel, yaws); a mass case without payload is
+    flown once, whatever the c.g. variants asked."""
+    from flexjax._apps._gust_sweep import LATERAL_COMMANDS_DEG, campaign_cases
+    from flexjax.models import DESIGN_SPEEDS, TRANSPORT_CL_MAX, TRANSPORT_LIFT_SLOPE
+
+    cases, params, models = campaign_cases(gradients=(30.0,), altitudes=(4000.0,), mass_cases=("mzfw", "oew"),
+                                           speeds=("VA", "VB", "VC"), cgs=("mid", "aft"), maneuvers=True,
+                                           aero_mesh="coarse", n_modes=4, quasi_steady=True, say=lambda *a: None)
+    assert len(models) == 3  # mzfw mid and aft, oew once
+    p = {k: np.asarray(v) for k, v in params.items()}
+    assert set(p["cg"][p["mass_case"] == 1]) == {0}
+    sound = float(flexjax.aero.isa(4000.0).speed_of_sound)
+    for im, model in ((0, models[0]), (1, models[2])):
+        low = flexjax.cases.low_speeds(DESIGN_SPEEDS, float(model.structure.total_mass), model.aero.area_m2,
+                                       model.aero.chord_m, cl_max=TRANSPORT_CL_MAX, lift_slope=TRANSPORT_LIFT_SLOPE,
+                                       altitude_m=4000.0)
+        for i_speed, key in ((0, "va_tas"), (1, "vb_tas")):
+            rows = (p["mass_case"] == im) & (p["speed"] == i_speed)
+            np.testing.assert_allclose(p["mach"][rows], float(low[key]) / sound, rtol=1e-12)
+    va, vb, vc = (p["speed"] == i for i in range(3))
+    assert set(p["kind"][vb]) == {0} and 0 not in set(p["kind"][va])
+    assert [int(np.sum(va & (p["kind"] == k))) for k in (1, 2, 3)] == [2 * 3, 2 * 3, 2 * 3]
+    assert sorted(set(p["trim_load_factor"][va & (p["kind"] == 1)])) == [-1.0, 2.5]
+    u = np.array([float(c.gust.velocity) for c in cases])
+    np.testing.assert_allclose(u[vb & (p["kind"] == 0)], u[vc & (p["kind"] == 0)], rtol=1e-12)
+    command = np.array([float(np.abs(np.asarray(c.schedule.values)).max()) for c in cases])
+    rolls = p["kind"] == 2
+    np.testing.assert_allclose(command[va & rolls] / command[vc & rolls],
+                               LATERAL_COMMANDS_DEG["VA"][0] / LATERAL_COMMANDS_DEG["VC"][0], rtol=1e-12)
+
+
 @pytest.mark.slow
 def test_campaign_command_flies_every_dimension(capsys, tmp_path):
     """`flexjax campaign` on the coarse mesh with two values of every
     dimension but the mass case (c.g., altitude, V_C/V_D, gradient; mass
-    cases mix in `test_gust_sweep_and_envelope_commands`) in four
-    directions plus the CS 25.337 balanced maneuvers and the 25.349 roll and
-    25.351 yaw maneuvers to both sides: one sweep file whose
+    cases mix in `test_gust_sweep_and_envelope_commands`) and all four
+    design speeds: gusts in four directions at V_B, V_C, V_D, the CS 25.337
+    balanced maneuvers and the 25.349 roll and 25.351 yaw maneuvers to
+    both sides at V_A, V_C, V_D: one sweep file whose
     parameters name each case, whose balanced maneuvers hold their load
     factor, and whose envelope gives critical case, time and n_z; the
     command's defaults are the full campaign (10 gradients, 3 mass cases,
-    3 c.g. variants, 4 altitudes). Quasi-steady, for time: the gust-sweep
+    3 c.g. variants, 4 altitudes, 4 speeds). Quasi-steady, for time: the gust-sweep
     test flies the default, unsteady aerodynamics."""
     assert main(["campaign", "--out", str(tmp_path), "--coarse", "--gradients", "9,107", "--altitudes", "0,8000",
                  "--mass-cases", "mtow", "--cgs", "forward,aft", "--n-modes", "4", "--chunk", "32",
@@ -127,10 +163,11 @@ def test_campaign_command_flies_every_dimension(capsys, tmp_path):
     assert "left out" not in out
     data = flexjax.SweepFile.read(tmp_path / "sweep.h5")
     p = {k: np.asarray(v) for k, v in data.parameters.items()}
-    points = 1 * 2 * 2 * 2  # mass x c.g. x altitude x speed
-    # Per point: 2 gradients x 4 directions, 2 balanced maneuvers, rolls and yaws to either side.
-    assert p["kind"].size == points * (2 * 4 + 2 + 2 + 2)
-    assert [int(np.sum(p["kind"] == k)) for k in range(4)] == [8 * points, 2 * points, 2 * points, 2 * points]
+    points = 1 * 2 * 2  # mass x c.g. x altitude
+    # Per point and speed: 2 gradients x 4 directions (V_B, V_C, V_D), 2 balanced maneuvers and
+    # rolls and yaws to either side (V_A, V_C, V_D).
+    assert [int(np.sum(p["kind"] == k)) for k in range(4)] == [3 * 8 * points] + 3 * [3 * 2 * points]
+    assert p["kind"].size == points * 3 * (8 + 2 + 2 + 2)
     assert data.valid.all()
     # The rolls roll both ways from 1.67 g; the yaws yaw both ways.
     roll = p["kind"] == 2
@@ -155,7 +192,7 @@ def test_campaign_command_flies_every_dimension(capsys, tmp_path):
         main(["campaign", "--help"])
     help_text = capsys.readouterr().out
     assert "9,15,22,30,40,50,62,76,91,107" in help_text and "mtow,mzfw,oew" in help_text
-    assert "forward,mid,aft" in help_text and "0,4000,8000,12000" in help_text
+    assert "forward,mid,aft" in help_text and "0,4000,8000,12000" in help_text and "VA,VB,VC,VD" in help_text
 
 
 def test_flutter_command_finds_the_goland_flutter(capsys, tmp_path):

@@ -39,8 +39,8 @@ def test_no_trim_raises_with_the_limit(coarse_condition):
     # The surfaces' own travel (ControlSetup.limits_deg): the elevator cannot push -1 g this slowly.
     with pytest.raises(flexjax.TrimError, match=r"elevator_right \d+\.\d+ deg needed, limits -30..15 deg"):
         model = coarse_condition.model
-        push = flexjax.FlightCondition(model, 0.42, 6000.0, load_factor=-1.0,
-                                       extra_loads=flexjax.models.transport_aero_correction(model, 0.42, 6000.0))
+        push = flexjax.FlightCondition(model, 0.35, 6000.0, load_factor=-1.0,
+                                       extra_loads=flexjax.models.transport_aero_correction(model, 0.35, 6000.0))
         flexjax.trim(push, pitch_limit_deg=90.0, alpha_limit_deg=30.0)
     slow = flexjax.FlightCondition(coarse_condition.model, 0.21, 0.0, load_factor=2.5)
     with pytest.raises(flexjax.TrimError, match=r"n_z = 2.5, U = 71.5 m/s"):

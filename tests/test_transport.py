@@ -29,14 +29,16 @@ def variants():
 def test_balance_and_static_margin(variants):
     """c.g. at 20-30 % MAC at MTOW (the MAC from the wing panels), forward
     and aft variants either side; with the example database the stick-fixed
-    neutral point lies aft of every c.g. of the variants by 5-30 % MAC."""
+    neutral point lies 5-20 % MAC aft of the nominal c.g. of every mass
+    case, and aft of the forward and aft limits by 3-25 %."""
     percent = {}
     for key, model in variants.items():
         mach, altitude = CRUISE
         st = flexjax.aero.longitudinal_stability(
             model, mach, extra_loads=transport_aero_correction(model, mach, altitude), altitude_m=altitude)
         percent[key] = st["cg_percent_mac"]
-        assert 5.0 < st["static_margin_percent_mac"] < 30.0, (key, st)
+        margin = (5.0, 20.0) if key[1] == "mid" else (3.0, 25.0)
+        assert margin[0] < st["static_margin_percent_mac"] < margin[1], (key, st)
         assert 7.0 < st["mac_m"] < 7.7
     assert 20.0 < percent["mtow", "mid"] < 30.0
     for mass in ("mtow", "mzfw"):

@@ -177,7 +177,7 @@ def _sweep_options(args) -> dict:
                 altitudes=_numbers(args.altitudes, "--altitudes", *ALTITUDE_RANGE_M, "m"),
                 mass_cases=_list(args.mass_cases, "--mass-cases", tuple(MASS_CASES)),
                 cgs=_list(args.cgs, "--cgs", ("mid", "forward", "aft")),
-                speeds=_list(args.speeds, "--speeds", ("VC", "VD")) if args.speeds else None,
+                speeds=_list(args.speeds, "--speeds", ("VA", "VB", "VC", "VD")) if args.speeds else None,
                 mach=args.mach, maneuvers=args.maneuvers, aero_mesh="coarse" if args.coarse else "default",
                 n_modes=args.n_modes, chunk_size=args.chunk, quasi_steady=args.quasi_steady,
                 restart=args.restart, flight_control=args.flight_control)
@@ -198,14 +198,17 @@ def _sweep_arguments(p, *, gradients, altitudes, mass_cases, speeds, cgs, maneuv
     p.add_argument("--cgs", default=cgs, help=f"c.g. variants: mid, forward, aft (default {cgs})")
     p.add_argument("--mach", type=float, default=0.6, help="Mach number (default 0.6; unless --speeds)")
     p.add_argument("--speeds", default=speeds,
-                   help="design speeds VC,VD: fly each altitude at V_C/M_C and V_D/M_D of the transport, gusts "
-                        f"U_ref at V_C and half at V_D, with F_g (default {speeds or 'none: --mach'})")
+                   help="design speeds from VA,VB,VC,VD: fly each altitude at V_A and V_B (CS 25.335(c), (d), "
+                        "from each mass case's stall speed) and V_C/M_C, V_D/M_D of the transport; gusts at V_B, "
+                        "V_C (U_ref) and V_D (half of it), with F_g; maneuvers at V_A, V_C, V_D "
+                        f"(default {speeds or 'none: --mach'})")
     if maneuvers:
         p.add_argument("--no-maneuvers", dest="maneuvers", action="store_false",
                        help="gusts only, without the CS 25.337 balanced maneuvers")
     else:
         p.add_argument("--maneuvers", action="store_true",
-                       help="also the CS 25.337 balanced maneuvers (n_z 2.5 and -1 at V_C, 2.5 and 0 at V_D)")
+                       help="also the CS 25.337 balanced maneuvers (n_z 2.5 and -1 at V_A and V_C, 2.5 and 0 at "
+                            "V_D) and the 25.349 rolls and 25.351 yaws")
     p.add_argument("--coarse", action="store_true", help="coarse panel mesh (96 panels)")
     p.add_argument("--quasi-steady", action="store_true",
                    help="quasi-steady aerodynamics (k = 0); default unsteady (DLM, nodal RFA with input states)")
@@ -338,15 +341,15 @@ def main(argv=None) -> int:
                      cgs="mid", maneuvers=False)
     p = sub.add_parser(
         "campaign",
-        help="a CS-25 loads campaign: mass x c.g. x altitude x V_C/V_D x 10 gust gradients x 4 directions, "
-             "plus balanced maneuvers, with envelope",
+        help="a CS-25 loads campaign: mass x c.g. x altitude x V_A/V_B/V_C/V_D x 10 gust gradients x 4 "
+             "directions, plus balanced maneuvers, rolls and yaws, with envelope",
         description="The full matrix of gust-sweep with the campaign's defaults: every mass case and c.g. "
-        "variant, four altitudes, V_C and V_D, ten gust gradients 9-107 m in four directions and the CS 25.337 "
-        "balanced maneuvers; resumable, with progress; envelope with critical case, time, n_z and correlated "
+        "variant, four altitudes, V_A, V_B, V_C and V_D, ten gust gradients 9-107 m in four directions (at V_B, V_C, "
+        "V_D), the CS 25.337 balanced maneuvers and the 25.349 rolls and 25.351 yaws (at V_A, V_C, V_D); resumable, with progress; envelope with critical case, time, n_z and correlated "
         "loads per station.",
     )
     _sweep_arguments(p, gradients=",".join(f"{h:g}" for h in CAMPAIGN_GRADIENTS), altitudes="0,4000,8000,12000",
-                     mass_cases="mtow,mzfw,oew", speeds="VC,VD", cgs="forward,mid,aft", maneuvers=True)
+                     mass_cases="mtow,mzfw,oew", speeds="VA,VB,VC,VD", cgs="forward,mid,aft", maneuvers=True)
     p = sub.add_parser("envelope", help="envelope and figures from a sweep file",
                        description="Compute the envelope of a sweep HDF5 file (written into its /envelope group) "
                        "and draw the envelope along the chosen stations and correlated-load plots.")

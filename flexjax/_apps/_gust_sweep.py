@@ -10,27 +10,39 @@ import numpy as np
 
 from .._batch._file import SweepFile
 from .._batch._sweep import sweep
+from .._errors import InputError
 from ..cases import gust_encounter
 from ..cases._condition import FlightCondition
 from ..cases._trim import trim
-from ..models import RIGHT_WING_STATIONS, transport_aero_correction, transport_mass_case
+from ..models import MASS_CASES, RIGHT_WING_STATIONS, transport_aero_correction, transport_mass_case
 from ._plots import correlated_loads, spanwise_envelope
 
 # A campaign's ten gust gradients, 9 to 107 m (CS 25.341(a)(2): enough of
 # them to find the critical one), about evenly spaced in H^(1/2).
 CAMPAIGN_GRADIENTS = (9.0, 15.0, 22.0, 30.0, 40.0, 50.0, 62.0, 76.0, 91.0, 107.0)
 # Balanced maneuvers of CS 25.337 at each design speed: n_z = 2.5 from V_A
-# to V_D, -1 at V_C, falling linearly to 0 at V_D.
-MANEUVER_LOAD_FACTORS = {"VC": (2.5, -1.0), "VD": (2.5, 0.0), "fixed": (2.5, -1.0)}
+# to V_D, -1 from V_A to V_C, falling linearly to 0 at V_D. At V_B the
+# campaign flies gusts only (CS 25.341(a)(5)(i)), at V_A maneuvers only.
+MANEUVER_LOAD_FACTORS = {"VA": (2.5, -1.0), "VB": (), "VC": (2.5, -1.0), "VD": (2.5, 0.0), "fixed": (2.5, -1.0)}
+GUST_SPEEDS = ("VB", "VC", "VD", "fixed")
 # CS 25.349(a) rolls from 2/3 of the positive maneuvering load factor and
-# 25.351 yaw from 1 g, to either side. Open loop the command sizes are set
-# per speed: full roll command and 10 deg of rudder at V_C, half of each at
-# V_D (25.349(a)(2) asks a third of the V_C roll rate at V_D; a rudder
-# limiter halves the travel). Through the example control laws
-# (`flight_control`) the pilot's stick and pedal take the same fractions
-# (1 at V_C, 0.5 at V_D).
+# 25.351 yaw from 1 g, to either side, at V_A, V_C and V_D. Open loop the
+# command sizes are set per speed: at V_A the full aileron travel (25 deg)
+# and 15 deg of rudder (the travel a rudder limiter of the class leaves at
+# V_A), 15 and 10 deg at V_C, half of those at V_D (25.349(a)(2) asks a
+# third of the V_C roll rate at V_D; the limiter halves the travel).
+# Through the example control laws (`flight_control`) the pilot's stick and
+# pedal take full travel at V_A and V_C, half at V_D (`PILOT_INPUTS`): the
+# roll-rate law gives the same rate at V_A and V_C.
 ROLL_LOAD_FACTOR = 2.5 * 2 / 3
-LATERAL_COMMANDS_DEG = {"VC": (15.0, 10.0), "VD": (7.5, 5.0), "fixed": (15.0, 10.0)}
+LATERAL_COMMANDS_DEG = {"VA": (25.0, 15.0), "VC": (15.0, 10.0), "VD": (7.5, 5.0), "fixed": (15.0, 10.0)}
+PILOT_INPUTS = {"VA": (1.0, 1.0), "VC": (1.0, 1.0), "VD": (0.5, 0.5), "fixed": (1.0, 1.0)}
+SPEEDS = ("VA", "VB", "VC", "VD")
+# At V_A the 2.5 g maneuver is at C_L,max by definition (CS 25.335(c)): the
+# linear panels reach that lift at 15-16 deg (the tail's download and the
+# elastic wash-out add to the rigid 14 deg), so the campaign's trims accept
+# up to 18 deg; `trim`'s own default is 15.
+ALPHA_LIMIT_DEG = 18.0
 PARAMETERS = ("kind", "gradient_m", "lateral", "negative", "altitude_m", "mass_case", "cg", "speed", "mach",
               "trim_load_factor")
 
@@ -40,21 +52,26 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
                    aero_mesh: str = "default", n_modes: int = 20, quasi_steady: bool = False,
                    flight_control: str | None = None, say=print):
     """The cases of a CS-25 loads campaign of the generic transport: for
-    every mass case, c.g. variant (`cgs`: "mid", "forward", "aft"),
-    altitude and speed a 1 g trim (stabiliser), then vertical and lateral,
-    positive and negative 1-cos gusts of every gradient (CS 25.341(a)), and
-    with `maneuvers` the balanced maneuvers of CS 25.337 at that speed
-    (`MANEUVER_LOAD_FACTORS`: n_z 2.5 and -1 at V_C, 2.5 and 0 at V_D),
-    trimmed with the elevator at the stabiliser's 1 g setting, and the
-    CS 25.349 roll (from n_z 1.67, to starboard and to port) and 25.351 yaw
-    (nose left and right) maneuvers (`LATERAL_COMMANDS_DEG`). All cases
-    carry a gust (still air for the maneuvers) and schedules padded to one
-    length, so that they stack into one sweep.
+    every mass case, c.g. variant (`cgs`: "mid", "forward", "aft"; a mass
+    case without payload has one loading, flown once), altitude and speed a
+    1 g trim (stabiliser), then vertical and lateral, positive and negative
+    1-cos gusts of every gradient (CS 25.341(a)), and with `maneuvers` the
+    balanced maneuvers of CS 25.337 at that speed (`MANEUVER_LOAD_FACTORS`:
+    n_z 2.5 and -1 at V_A and V_C, 2.5 and 0 at V_D), trimmed with the
+    elevator at the stabiliser's 1 g setting, and the CS 25.349 roll (from
+    n_z 1.67, to starboard and to port) and 25.351 yaw (nose left and
+    right) maneuvers (`LATERAL_COMMANDS_DEG`). All cases carry a gust
+    (still air for the maneuvers) and schedules padded to one length, so
+    that they stack into one sweep.
 
-    `speeds=None` flies every altitude at `mach`; `speeds=("VC", "VD")` at
-    the design speeds of `flexjax.models.DESIGN_SPEEDS` (V_C/M_C, V_D/M_D
-    at each altitude), with the flight profile alleviation `F_g` of the
-    model's weights and `U_ref` at V_C, half of it at V_D (CS 25.341(a)(5)).
+    `speeds=None` flies every altitude at `mach`; `speeds` from `SPEEDS`
+    ("VA", "VB", "VC", "VD") at the design speeds: V_C/M_C and V_D/M_D of
+    `flexjax.models.DESIGN_SPEEDS`, V_A and V_B of CS 25.335(c), (d) from
+    each mass case's stall speed (`flexjax.cases.low_speeds` with
+    `TRANSPORT_CL_MAX`), each not above V_C. Gusts fly at V_B, V_C and V_D
+    (`U_ref` with the flight profile alleviation `F_g` of the model's
+    weights at V_B and V_C, half of it at V_D: CS 25.341(a)(5)); maneuvers
+    at V_A, V_C and V_D.
 
     Aerodynamics are unsteady (DLM once per Mach number, a nodal RFA with
     input states per mass case, c.g. and Mach: `fit_model_rfa(...,
@@ -63,7 +80,7 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
     `flight_control`: `None` (open loop, controls fixed in the gusts), "laws"
     (every case flown through `flexjax.control.control_laws` of its trim:
     the gusts with the stick at rest, the rolls and yaws by stick and
-    pedal) or "gla" (the same with load alleviation).
+    pedal, `PILOT_INPUTS`) or "gla" (the same with load alleviation).
 
     A point the aircraft cannot trim at (`TrimError`) is reported and left
     out. **Returns:** `(cases, parameters, models)`: the parameters of
@@ -81,15 +98,23 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
     from ..cases import balanced_maneuver, roll_maneuver, still_air, yaw_maneuver
     from ..cases._trim import TrimError
     from ..control import control_laws
-    from ..models import DESIGN_SPEEDS, MAX_OPERATING_ALTITUDE_M, WEIGHTS_KG
+    from ..models import MAX_OPERATING_ALTITUDE_M, WEIGHTS_KG
 
     if flight_control not in (None, "laws", "gla"):
         raise ValueError(f"campaign: flight_control = {flight_control!r}: None, 'laws' or 'gla'")
+    if speeds is not None and not set(speeds) <= set(SPEEDS):
+        raise InputError(f"campaign: speeds = {speeds!r}: choose from {SPEEDS}")
+    if speeds is not None and not maneuvers and not set(speeds) & set(GUST_SPEEDS):
+        raise InputError(f"campaign: speeds = {speeds!r} without maneuvers flies nothing (V_A has maneuvers only): "
+                         "add a gust speed (VB, VC, VD) or the maneuvers")
     cases, params, models = [], {k: [] for k in PARAMETERS}, []
     aics, dlms, sensor = {}, {}, None
     w = WEIGHTS_KG
     for im, mass in enumerate(mass_cases):
         for ic, cg in enumerate(cgs):
+            if MASS_CASES[mass][1] == 0.0 and ic > 0:  # no payload: the c.g. variants are one loading
+                say(f"{mass}: no payload, so no c.g. variant; flown once, as c.g. {cgs[0]!r}")
+                continue
             model = transport_mass_case(mass, n_modes=n_modes, aero_mesh=aero_mesh, cg=cg)
             models.append(model)
             rfas = {}
@@ -97,10 +122,14 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
                 f_g = float(flight_profile_alleviation(w["mtow"], w["mlw"], w["mzfw"], MAX_OPERATING_ALTITUDE_M,
                                                        altitude))
                 for i_speed, speed in enumerate(speeds or ("fixed",)):
-                    m = mach if speeds is None else float(DESIGN_SPEEDS.mach(speed, altitude))
+                    m = mach if speeds is None else _design_mach(speed, model, altitude)
                     alleviation = 1.0 if speeds is None else f_g * (0.5 if speed == "VD" else 1.0)
                     loads = transport_aero_correction(model, m, altitude)
-                    load_factors = (1.0,) + (MANEUVER_LOAD_FACTORS[speed] + (ROLL_LOAD_FACTOR,) if maneuvers else ())
+                    gusts = speed in GUST_SPEEDS
+                    rolls_and_yaws = maneuvers and speed in LATERAL_COMMANDS_DEG
+                    load_factors = ((1.0,) if gusts or rolls_and_yaws else ()) + (
+                        MANEUVER_LOAD_FACTORS[speed] + ((ROLL_LOAD_FACTOR,) if rolls_and_yaws else ())
+                        if maneuvers else ())
                     for n_z in dict.fromkeys(load_factors):
                         # One influence matrix per Mach number, shared by every mass case and load factor.
                         condition = FlightCondition(model, m, altitude, load_factor=n_z, extra_loads=loads,
@@ -116,7 +145,7 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
                                 f"{time.perf_counter() - t0:.1f} s, max fit error {float(rfas[m].error.max()):.4f}")
                         rfa = None if quasi_steady else rfas[m]
                         try:
-                            tr = trim(condition)
+                            tr = trim(condition, alpha_limit_deg=ALPHA_LIMIT_DEG)
                         except TrimError as error:
                             say(f"left out: {mass} {cg} c.g. at {altitude:.0f} m, {speed}: {error}")
                             continue
@@ -133,8 +162,7 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
                             sensor = int(model.structure.grid_id[laws.sensor_row])
                         fc = {} if laws is None else {"flight_control": laws}
                         if n_z == ROLL_LOAD_FACTOR:
-                            aileron = LATERAL_COMMANDS_DEG[speed][0]
-                            stick = aileron / LATERAL_COMMANDS_DEG["VC"][0]
+                            aileron, stick = LATERAL_COMMANDS_DEG[speed][0], PILOT_INPUTS[speed][0]
                             for negative in (False, True):
                                 cases.append(roll_maneuver(tr, aileron_deg=-aileron if negative else aileron,
                                                            gust=still_air(tr), label="roll", rfa=rfa,
@@ -145,15 +173,14 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
                             cases.append(balanced_maneuver(tr, duration=0.2, label="balanced", rfa=rfa, **fc))
                             _append(params, kind=1, gradient_m=0.0, lateral=False, negative=n_z < 0, **common)
                             continue
-                        if maneuvers:
-                            rudder = LATERAL_COMMANDS_DEG[speed][1]
-                            pedal = rudder / LATERAL_COMMANDS_DEG["VC"][1]
+                        if rolls_and_yaws:
+                            rudder, pedal = LATERAL_COMMANDS_DEG[speed][1], PILOT_INPUTS[speed][1]
                             for negative in (False, True):
                                 cases.append(yaw_maneuver(tr, rudder_deg=-rudder if negative else rudder,
                                                           gust=still_air(tr), label="yaw", rfa=rfa,
                                                           **fc, **({} if laws is None else {"stick": pedal})))
                                 _append(params, kind=3, gradient_m=0.0, lateral=True, negative=negative, **common)
-                        for H in gradients:
+                        for H in gradients if gusts else ():
                             for lateral in (False, True):
                                 for negative in (False, True):
                                     cases.append(gust_encounter(tr, gradient_m=H, lateral=lateral, negative=negative,
@@ -169,6 +196,20 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
         cases = [eqx.tree_at(lambda c: c.flight_control.pilot, c, c.flight_control.pilot.padded(n_times))
                  for c in cases]
     return cases, params, models
+
+
+def _design_mach(speed: str, model, altitude_m: float) -> float:
+    """Mach number of design speed `speed` ("VA", "VB", "VC", "VD") of the
+    transport in mass case `model` at `altitude_m`."""
+    from ..aero._atmosphere import isa
+    from ..cases import low_speeds
+    from ..models import DESIGN_SPEEDS, TRANSPORT_CL_MAX, TRANSPORT_LIFT_SLOPE
+
+    if speed in ("VC", "VD"):
+        return float(DESIGN_SPEEDS.mach(speed, altitude_m))
+    low = low_speeds(DESIGN_SPEEDS, float(model.structure.total_mass), model.aero.area_m2, model.aero.chord_m,
+                     cl_max=TRANSPORT_CL_MAX, lift_slope=TRANSPORT_LIFT_SLOPE, altitude_m=altitude_m)
+    return float(low[speed.lower() + "_tas"]) / float(isa(altitude_m).speed_of_sound)
 
 
 def _append(params: dict, **values) -> None:

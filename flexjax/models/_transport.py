@@ -538,8 +538,9 @@ TRANSPORT_LIFT_SLOPE = float(_CL_ALPHA[0])  # [1/rad] the panels' rigid lift slo
 # The destabilising pitching moment the lattice lacks (nacelles and pylons
 # ahead of the wing, the tail's dynamic pressure ratio, viscous wing-body
 # effects), per radian: it brings the stick-fixed neutral point from the
-# panels' 61-64 % to 46-48 % MAC, typical of the class (docs/transport.md).
-_CM_ALPHA = np.array([0.95, 0.95, 1.3, 1.45])
+# panels' 61-64 % to 41-44 % MAC: static margins of 13-18 % MAC at the
+# nominal c.g. of every mass case (docs/transport.md).
+_CM_ALPHA = np.array([1.1, 1.2, 1.6, 1.85])
 # Where the profile drag acts: wing (by local chord), fuselage, nacelles, HTP, VTP.
 _DRAG_SHARES = {"wing": 0.45, "fuselage": 0.33, "engines": 0.10, "htp": 0.07, "vtp": 0.05}
 
@@ -558,9 +559,9 @@ def transport_aero_correction(model: Model, mach: float, altitude_m: float = 0.0
       the lift line of the model's own panels (`C_L0` 0.21-0.38 from camber
       and incidence, `a` 5.0-7.9 per rad), over the wing grids by local chord;
     - a destabilising pitching moment `Delta C_m = +C_m,alpha alpha`,
-      `C_m,alpha` 0.95 to 1.45 per rad with Mach (what the lattice lacks:
+      `C_m,alpha` 1.1 to 1.85 per rad with Mach (what the lattice lacks:
       nacelles and pylons, the tail's dynamic pressure ratio, viscous
-      wing-body effects; it puts the stick-fixed neutral point at 46-48 %
+      wing-body effects; it puts the stick-fixed neutral point at 41-44 %
       MAC instead of the panels' 61-64 %), a nonlinear rolling moment `Delta C_l = -0.10 alpha
       beta` (the dihedral effect growing with incidence) and a side force
       `Delta C_Y = -0.2 beta^3`, about the wing-root fuselage grid. Their
