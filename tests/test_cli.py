@@ -97,10 +97,12 @@ def test_campaign_cases_at_the_design_speeds():
                                       speeds=("VC", "VD"), aero_mesh="coarse", n_modes=4, say=lambda *a: None)
     assert len(cases) == 2 * 2 * 4
     speeds = flexjax.models.DESIGN_SPEEDS
-    mach = np.array(params["mach"]).reshape(2, 2, 4)[:, :, 0]
+    p = {k: np.asarray(v) for k, v in params.items()}
+    order = np.lexsort((p["negative"], p["lateral"], p["speed"], p["altitude_m"]))  # the file's order is by duration
+    mach = p["mach"][order].reshape(2, 2, 4)[:, :, 0]
     np.testing.assert_allclose(mach, [[speeds.mach(s, h) for s in ("VC", "VD")] for h in altitudes], rtol=1e-12)
     assert mach[1, 0] == pytest.approx(0.86) and mach[0, 0] < 0.86  # Mach-limited at 9 km, EAS at sea level
-    u = np.array([float(c.gust.velocity) for c in cases]).reshape(2, 2, 4)
+    u = np.array([float(c.gust.velocity) for c in cases])[order].reshape(2, 2, 4)
     np.testing.assert_allclose(u[:, 1], 0.5 * u[:, 0], rtol=1e-12)
     w = flexjax.models.WEIGHTS_KG
     f_g = float(flexjax.aero.flight_profile_alleviation(w["mtow"], w["mlw"], w["mzfw"],
@@ -122,7 +124,7 @@ def test_campaign_cases_at_the_low_design_speeds():
                                            aero_mesh="coarse", n_modes=4, quasi_steady=True, say=lambda *a: None)
     assert len(models) == 3  # mzfw mid and aft, oew once
     p = {k: np.asarray(v) for k, v in params.items()}
-    assert set(p["cg"][p["mass_case"] == 1]) == {0}
+    assert set(p["cg"][p["mass_case"] == 1]) == {0}  # as "mid"
     sound = float(flexjax.aero.isa(4000.0).speed_of_sound)
     for im, model in ((0, models[0]), (1, models[2])):
         low = flexjax.cases.low_speeds(DESIGN_SPEEDS, float(model.structure.total_mass), model.aero.area_m2,

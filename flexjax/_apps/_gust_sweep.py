@@ -111,9 +111,11 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
     aics, dlms, sensor = {}, {}, None
     w = WEIGHTS_KG
     for im, mass in enumerate(mass_cases):
+        # No payload: the c.g. variants are one loading, flown once (as "mid" where it is asked).
+        one = cgs.index("mid") if "mid" in cgs else 0
         for ic, cg in enumerate(cgs):
-            if MASS_CASES[mass][1] == 0.0 and ic > 0:  # no payload: the c.g. variants are one loading
-                say(f"{mass}: no payload, so no c.g. variant; flown once, as c.g. {cgs[0]!r}")
+            if MASS_CASES[mass][1] == 0.0 and ic != one:
+                say(f"{mass}: no payload, so no c.g. variant {cg!r}; flown once, as c.g. {cgs[one]!r}")
                 continue
             model = transport_mass_case(mass, n_modes=n_modes, aero_mesh=aero_mesh, cg=cg)
             models.append(model)
@@ -188,6 +190,12 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
                                                                 duration=(10.0 + 2 * 107.0 + 60.0) / U + 1.0, **fc))
                                     _append(params, kind=0, gradient_m=H, lateral=lateral, negative=negative,
                                             **common)
+    # A chunk of a sweep runs as long as its longest case: cases of like
+    # duration side by side (gusts, balanced maneuvers, rolls, yaws), not a
+    # yaw in every chunk. The order is the sweep file's.
+    order = sorted(range(len(cases)), key=lambda i: float(cases[i].t_end))
+    cases = [cases[i] for i in order]
+    params = {k: [v[i] for i in order] for k, v in params.items()}
     if cases:
         n_times = max(c.schedule.times.shape[0] for c in cases)
         cases = [eqx.tree_at(lambda c: c.schedule, c, c.schedule.padded(n_times)) for c in cases]
