@@ -106,6 +106,9 @@ def readme_table(model: Model, runs: dict, trims: dict, condition) -> str:
     t = np.asarray(full.result.t)
     lines.append(row("peak roll rate", deg(p["full"].max()), deg(p["none"].max()), "deg/s"))
     lines.append(f"| time of peak roll rate | {t[p['full'].argmax()]:.2f} | {t[p['none'].argmax()]:.2f} | s | |")
+    # The seed's "high roll rate condition" is the end of the aileron hold, 3.5 s: the roll rate there.
+    at = {c: np.interp(3.5, t, v) for c, v in p.items()}
+    lines.append(row("roll rate at 3.5 s (end of the hold)", deg(at["full"]), deg(at["none"]), "deg/s"))
     beta = {c: np.abs(np.arcsin(np.asarray(r.result.V[:, 1]) / np.linalg.norm(np.asarray(r.result.V), axis=1))).max()
             for c, r in runs.items()}
     lines.append(row("peak sideslip", deg(beta["full"]), deg(beta["none"]), "deg", digits=2))
