@@ -139,7 +139,10 @@ def test_campaign_cases_at_the_low_design_speeds():
     assert sorted(set(p["trim_load_factor"][va & (p["kind"] == 1)])) == [-1.0, 2.5]
     u = np.array([float(c.gust.velocity) for c in cases])
     np.testing.assert_allclose(u[vb & (p["kind"] == 0)], u[vc & (p["kind"] == 0)], rtol=1e-12)
-    command = np.array([float(np.abs(np.asarray(c.schedule.values)).max()) for c in cases])
+    # Open loop every case carries the wings-level hold, with gains on the yaws alone.
+    holding = np.array([float(c.flight_control.K_phi) > 0 for c in cases])
+    np.testing.assert_array_equal(holding, p["kind"] == 3)
+    command = np.array([float(np.abs(np.asarray(c.flight_control.schedule.values)).max()) for c in cases])
     rolls = p["kind"] == 2
     np.testing.assert_allclose(command[va & rolls] / command[vc & rolls],
                                LATERAL_COMMANDS_DEG["VA"][0] / LATERAL_COMMANDS_DEG["VC"][0], rtol=1e-12)

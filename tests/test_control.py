@@ -253,3 +253,34 @@ def test_bank_angle_protection_switches_from_hold_to_return(coarse_trim):
     assert banks["free"][-1] > 40.0, banks["free"]
     assert abs(banks["protected"][-1] - 33.0) < 3.0, banks["protected"]
     assert banks["protected"].max() > 36.0  # it went beyond and came back
+
+
+def test_the_yaw_holds_the_wings_level():
+    """CS 25.351 yaw at V_A (= V_C at 12 km), MTOW, aft c.g.: open loop the
+    sideslip rolls the aircraft beyond 90 deg of bank; `hold_wings_level`
+    keeps the bank below 20 deg on the ailerons, within their travel, and
+    with zero gains flies the open-loop case to round-off."""
+    from flexjax._apps._gust_sweep import _design_mach
+    from flexjax.control import hold_wings_level
+    from flexjax.models import transport_aero_correction, transport_mass_case
+
+    model = transport_mass_case("mtow", aero_mesh="coarse", n_modes=8, cg="aft")
+    mach = _design_mach("VA", model, 12_000.0)
+    trim = flexjax.trim(flexjax.FlightCondition(model, mach, 12_000.0,
+                                                extra_loads=transport_aero_correction(model, mach, 12_000.0)))
+    yaw = flexjax.cases.yaw_maneuver(trim, rudder_deg=10.0, gust=flexjax.cases.still_air(trim))
+    names = trim.condition.aero.control_names
+    runs, bank = {}, {}
+    for label, case in (("open", yaw), ("zero gains", hold_wings_level(yaw, K_phi=0.0, K_p=0.0)),
+                        ("held", hold_wings_level(yaw))):
+        runs[label] = flexjax.run_case(case, dt=DT, n_out=41)
+        bank[label] = np.abs(np.degrees(np.asarray(flexjax.euler_from_quaternion(
+            runs[label].result.quaternion))[:, 0])).max()
+    assert bank["open"] > 90.0 and bank["held"] < 20.0, bank
+    aileron = np.abs(np.degrees(np.asarray(runs["held"].controls)[:, names.index("aileron_outboard_right")]))
+    assert 2.0 < aileron.max() <= 25.0
+    rudder = [np.asarray(runs[k].controls)[:, names.index("rudder")] for k in ("open", "held")]
+    np.testing.assert_allclose(rudder[1], rudder[0], atol=1e-12)  # the schedule itself is flown
+    a, b = (np.asarray(runs[k].station_loads) for k in ("open", "zero gains"))
+    np.testing.assert_allclose(b, a, atol=1e-9 * np.abs(a).max())
+    assert float(runs["held"].residual_elastic.max()) < 1e-8 and float(runs["held"].residual_rigid.max()) < 1e-8

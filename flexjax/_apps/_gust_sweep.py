@@ -28,14 +28,17 @@ GUST_SPEEDS = ("VB", "VC", "VD", "fixed")
 # CS 25.349(a) rolls from 2/3 of the positive maneuvering load factor and
 # 25.351 yaw from 1 g, to either side, at V_A, V_C and V_D. Open loop the
 # command sizes are set per speed: at V_A the full aileron travel (25 deg)
-# and 15 deg of rudder (the travel a rudder limiter of the class leaves at
-# V_A), 15 and 10 deg at V_C, half of those at V_D (25.349(a)(2) asks a
-# third of the V_C roll rate at V_D; the limiter halves the travel).
+# and 10 deg of rudder, 15 and 10 deg at V_C, half of those at V_D
+# (25.349(a)(2) asks a third of the V_C roll rate at V_D; a rudder limiter
+# halves the travel). A limiter of the class leaves more rudder at V_A, but
+# the transport sideslips 1.2-1.5 deg per deg of rudder, and beyond 10 deg
+# the ailerons cannot hold its wings level against the dihedral effect. The
+# open-loop yaws hold the wings level (`hold_wings_level`).
 # Through the example control laws (`flight_control`) the pilot's stick and
 # pedal take full travel at V_A and V_C, half at V_D (`PILOT_INPUTS`): the
 # roll-rate law gives the same rate at V_A and V_C.
 ROLL_LOAD_FACTOR = 2.5 * 2 / 3
-LATERAL_COMMANDS_DEG = {"VA": (25.0, 15.0), "VC": (15.0, 10.0), "VD": (7.5, 5.0), "fixed": (15.0, 10.0)}
+LATERAL_COMMANDS_DEG = {"VA": (25.0, 10.0), "VC": (15.0, 10.0), "VD": (7.5, 5.0), "fixed": (15.0, 10.0)}
 PILOT_INPUTS = {"VA": (1.0, 1.0), "VC": (1.0, 1.0), "VD": (0.5, 0.5), "fixed": (1.0, 1.0)}
 SPEEDS = ("VA", "VB", "VC", "VD")
 # At V_A the 2.5 g maneuver is at C_L,max by definition (CS 25.335(c)): the
@@ -60,9 +63,10 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
     n_z 2.5 and -1 at V_A and V_C, 2.5 and 0 at V_D), trimmed with the
     elevator at the stabiliser's 1 g setting, and the CS 25.349 roll (from
     n_z 1.67, to starboard and to port) and 25.351 yaw (nose left and
-    right) maneuvers (`LATERAL_COMMANDS_DEG`). All cases carry a gust
-    (still air for the maneuvers) and schedules padded to one length, so
-    that they stack into one sweep.
+    right) maneuvers (`LATERAL_COMMANDS_DEG`), the yaws with the wings held
+    level (`flexjax.control.hold_wings_level`). All cases carry a gust
+    (still air for the maneuvers), the same controller and schedules padded
+    to one length, so that they stack into one sweep.
 
     `speeds=None` flies every altitude at `mach`; `speeds` from `SPEEDS`
     ("VA", "VB", "VC", "VD") at the design speeds: V_C/M_C and V_D/M_D of
@@ -97,7 +101,7 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
     from ..aero._rfa import default_reduced_frequencies
     from ..cases import balanced_maneuver, roll_maneuver, still_air, yaw_maneuver
     from ..cases._trim import TrimError
-    from ..control import control_laws
+    from ..control import control_laws, hold_wings_level
     from ..models import MAX_OPERATING_ALTITUDE_M, WEIGHTS_KG
 
     if flight_control not in (None, "laws", "gla"):
@@ -199,6 +203,12 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
     if cases:
         n_times = max(c.schedule.times.shape[0] for c in cases)
         cases = [eqx.tree_at(lambda c: c.schedule, c, c.schedule.padded(n_times)) for c in cases]
+    if cases and flight_control is None:
+        # Open loop the yaws hold the wings level (CS 25.351 assumes it; left
+        # alone the sideslip rolls the aircraft over), so every case carries
+        # the same controller, with zero gains where it flies open loop.
+        cases = [hold_wings_level(c, **({} if kind == 3 else {"K_phi": 0.0, "K_p": 0.0}))
+                 for c, kind in zip(cases, params["kind"])]
     if cases and flight_control is not None:  # the pilots' schedules too
         n_times = max(c.flight_control.pilot.times.shape[0] for c in cases)
         cases = [eqx.tree_at(lambda c: c.flight_control.pilot, c, c.flight_control.pilot.padded(n_times))
