@@ -152,27 +152,27 @@ def test_campaign_cases_at_the_low_design_speeds():
 def test_campaign_command_flies_every_dimension(capsys, tmp_path):
     """`flexjax campaign` on the coarse mesh with two values of every
     dimension but the mass case (c.g., altitude, V_C/V_D, gradient; mass
-    cases mix in `test_gust_sweep_and_envelope_commands`) and all four
-    design speeds: gusts in four directions at V_B, V_C, V_D, the CS 25.337
-    balanced maneuvers and the 25.349 roll and 25.351 yaw maneuvers to
-    both sides at V_A, V_C, V_D: one sweep file whose
+    cases mix in `test_gust_sweep_and_envelope_commands`), at V_A and V_C:
+    gusts in four directions at V_C, the CS 25.337 balanced maneuvers and
+    the 25.349 roll and 25.351 yaw maneuvers to both sides at both speeds:
+    one sweep file whose
     parameters name each case, whose balanced maneuvers hold their load
     factor, and whose envelope gives critical case, time and n_z; the
     command's defaults are the full campaign (10 gradients, 3 mass cases,
     3 c.g. variants, 4 altitudes, 4 speeds). Quasi-steady, for time: the gust-sweep
     test flies the default, unsteady aerodynamics."""
     assert main(["campaign", "--out", str(tmp_path), "--coarse", "--gradients", "9,107", "--altitudes", "0,8000",
-                 "--mass-cases", "mtow", "--cgs", "forward,aft", "--n-modes", "4", "--chunk", "32",
-                 "--quasi-steady"]) == 0
+                 "--mass-cases", "mtow", "--cgs", "forward,aft", "--speeds", "VA,VC", "--n-modes", "4",
+                 "--chunk", "32", "--quasi-steady"]) == 0
     out = capsys.readouterr().out
     assert "left out" not in out
     data = flexjax.SweepFile.read(tmp_path / "sweep.h5")
     p = {k: np.asarray(v) for k, v in data.parameters.items()}
     points = 1 * 2 * 2  # mass x c.g. x altitude
-    # Per point and speed: 2 gradients x 4 directions (V_B, V_C, V_D), 2 balanced maneuvers and
-    # rolls and yaws to either side (V_A, V_C, V_D).
-    assert [int(np.sum(p["kind"] == k)) for k in range(4)] == [3 * 8 * points] + 3 * [3 * 2 * points]
-    assert p["kind"].size == points * 3 * (8 + 2 + 2 + 2)
+    # Per point: 2 gradients x 4 directions at V_C; 2 balanced maneuvers, rolls and yaws to
+    # either side at V_A and V_C (V_B and V_D: test_campaign_cases_at_the_*_design_speeds).
+    assert [int(np.sum(p["kind"] == k)) for k in range(4)] == [8 * points] + 3 * [2 * 2 * points]
+    assert p["kind"].size == points * (8 + 2 * (2 + 2 + 2))
     assert data.valid.all()
     # The rolls roll both ways from 1.67 g; the yaws yaw both ways.
     roll = p["kind"] == 2
@@ -184,7 +184,7 @@ def test_campaign_command_flies_every_dimension(capsys, tmp_path):
         assert np.abs(starboard).max() > 1e3
         np.testing.assert_allclose(port, -starboard, atol=1e-6 * np.abs(starboard).max())
     nz = np.asarray(data.load_factor)[..., 2]  # (C, T)
-    for n_trim in (2.5, -1.0, 0.0):
+    for n_trim in (2.5, -1.0):
         rows = (p["kind"] == 1) & (p["trim_load_factor"] == n_trim)
         assert rows.any()
         np.testing.assert_allclose(nz[rows], n_trim, atol=5e-3)

@@ -53,7 +53,9 @@ def test_constraint_jacobian_matches_central_differences(sizing):
 @pytest.mark.slow
 def test_sizing_converges_to_a_feasible_lighter_wing(sizing, tmp_path):
     """`run_wing_sizing` (what `flexjax size-wing` runs) on the fixture's problem."""
-    _, result = run_wing_sizing(tmp_path, max_iterations=40, sizing=sizing)
+    # SLSQP needs 47 iterations here (29 before the transport's static margin
+    # moved to 18 %: it lingers a while with one constraint 6 % violated).
+    _, result = run_wing_sizing(tmp_path, max_iterations=60, sizing=sizing)
     assert result.success, result.message
     assert result.ratio0.max() > 1.0  # the start violates the allowable
     # SLSQP ends within its tolerance (size_wing's default 1e-5) of the constraints.

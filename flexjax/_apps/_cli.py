@@ -370,7 +370,7 @@ def main(argv=None) -> int:
     p.add_argument("--n-modes", type=int, default=20, help="elastic modes (default 20)")
     p.add_argument("--gradients", default="30,60,107", help="gust gradients H [m], comma separated")
     p.add_argument("--allowable-mpa", type=float, default=130.0, help="allowable bending stress [MPa]")
-    p.add_argument("--max-iterations", type=int, default=40, help="SLSQP iterations (default 40)")
+    p.add_argument("--max-iterations", type=int, default=80, help="SLSQP iterations (default 80)")
     p.add_argument("--quasi-steady", action="store_true",
                    help="quasi-steady aerodynamics (k = 0); default unsteady (DLM, nodal RFA with input states)")
     p.set_defaults(run=_size_wing)

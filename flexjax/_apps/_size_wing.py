@@ -7,7 +7,7 @@ from ..models import transport_wing_sizing_problem
 from ._plots import sizing_distribution, sizing_history
 
 
-def run_wing_sizing(out, *, max_iterations: int = 40, sizing=None, **kwargs):
+def run_wing_sizing(out, *, max_iterations: int = 80, sizing=None, **kwargs):
     """Size the wing, write `out/sizing.h5` and two figures, print a table.
     `sizing`: a `WingSizing` (default: `transport_wing_sizing_problem(**kwargs)`).
     **Returns:** `(sizing, result)`."""

@@ -180,7 +180,7 @@ class SizingResult:
                     g[k] = np.asarray(v)
 
 
-def size_wing(sizing: WingSizing, x0=None, *, max_iterations: int = 40, tolerance: float = 1e-5,
+def size_wing(sizing: WingSizing, x0=None, *, max_iterations: int = 80, tolerance: float = 1e-5,
          progress: bool = True) -> SizingResult:
     """Minimise the wing mass subject to `stress_ratio <= 1` (SLSQP).
 
