@@ -1,7 +1,8 @@
 """The generic transport as a loads engineer meets it: balance and trim of
 every mass case and c.g. variant, and the full CS-25 campaign.
 
-Run: python benchmarks/bench_campaign.py [--coarse] [--balance-only] [--quasi-steady] [--out FILE.json]
+Run: python benchmarks/bench_campaign.py [--coarse] [--balance-only] [--quasi-steady] [--kinds 1,3]
+     [--out FILE.json]
 
 1. Balance (default mesh, 20 modes): per mass case and c.g. variant the
    c.g. and the neutral point in % MAC (panels alone, and with the example
@@ -13,7 +14,9 @@ Run: python benchmarks/bench_campaign.py [--coarse] [--balance-only] [--quasi-st
    the balanced maneuvers, rolls and yaws), through the sweep machinery:
    cases, points left out, set-up and sweep times, per case, and the
    envelope's critical cases. Unsteady aerodynamics (the command's
-   default) unless `--quasi-steady`.
+   default) unless `--quasi-steady`; `--kinds` flies only those kinds of
+   case (0 gusts, 1 balanced maneuvers, 2 rolls, 3 yaws) and skips the
+   balance.
 """
 
 import argparse
@@ -93,7 +96,7 @@ def markdown_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def campaign(mesh: str, quasi_steady: bool) -> dict:
+def campaign(mesh: str, quasi_steady: bool, kinds=None) -> dict:
     from flexjax._apps._gust_sweep import CAMPAIGN_GRADIENTS, SPEEDS, campaign_cases
 
     left_out = []
@@ -108,6 +111,10 @@ def campaign(mesh: str, quasi_steady: bool) -> dict:
                                       mass_cases=("mtow", "mzfw", "oew"), speeds=SPEEDS,
                                       cgs=("forward", "mid", "aft"), maneuvers=True, aero_mesh=mesh, n_modes=20,
                                       quasi_steady=quasi_steady, say=say)
+    if kinds is not None:
+        keep = np.flatnonzero(np.isin(params["kind"], kinds))
+        cases = [cases[i] for i in keep]
+        params = {k: [v[i] for i in keep] for k, v in params.items()}
     setup = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
@@ -148,12 +155,15 @@ def main():
     parser.add_argument("--coarse", action="store_true")
     parser.add_argument("--balance-only", action="store_true")
     parser.add_argument("--quasi-steady", action="store_true")
+    parser.add_argument("--kinds", help="kinds of case to fly, comma separated (default all)")
     parser.add_argument("--out", default=str(pathlib.Path(__file__).parent / "results" / "bench_campaign.json"))
     args = parser.parse_args()
     mesh = "coarse" if args.coarse else "default"
-    figures = {"mesh": mesh, "balance": balance(mesh)}
+    kinds = None if args.kinds is None else [int(k) for k in args.kinds.split(",")]
+    figures = {"mesh": mesh} if kinds else {"mesh": mesh, "balance": balance(mesh)}
     if not args.balance_only:
-        figures["campaign"] = campaign(mesh, args.quasi_steady)
+        figures["campaign"] = campaign(mesh, args.quasi_steady, kinds)
+        figures["campaign"]["kinds"] = kinds
     write_result(args.out, "bench_campaign", figures)
 
 
