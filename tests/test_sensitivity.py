@@ -112,6 +112,7 @@ def test_ks_gradient_tends_to_the_hard_max_gradient(root_bending):
 
 
 @pytest.mark.slow
+@pytest.mark.long  # the sensitivity tests check the same gradients against central differences
 def test_forward_mode_equals_reverse_mode(problem, root_bending):
     """Two design variables (right and left wing stiffness factors) by
     forward mode, against the reverse-mode element gradient summed."""

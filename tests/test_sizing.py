@@ -37,6 +37,7 @@ def test_design_map(sizing):
 
 
 @pytest.mark.slow
+@pytest.mark.long  # the sensitivity tests check the same gradients against central differences
 def test_constraint_jacobian_matches_central_differences(sizing):
     x = jnp.full(sizing.n_segments, 1.0).at[3].set(0.8)
     r, ok, jac = sizing.constraints_and_jacobian(x)
