@@ -96,7 +96,7 @@ def test_sign_conventions(coarse):
     assert base.force[2] < -1e5
     np.testing.assert_allclose([base.force[1], base.moment[0], base.moment[2]], 0.0, atol=1e-6 * abs(base.force[2]))
     # The signs of the motion and control terms, on the flat panels.
-    system = eqx.tree_at(lambda s: s.camber_twist, cambered, jnp.zeros_like(cambered.camber_twist))
+    system = cambered.with_camber_twist(jnp.zeros_like(cambered.camber_twist))
     np.testing.assert_allclose(rigid_loads(coarse, system, [U, 0, 0]).force, 0.0, atol=1e-6)
     # Positive angle of attack (wind from below) lifts: F_z < 0.
     alpha = rigid_loads(coarse, system, [U, 0, U * 0.05])

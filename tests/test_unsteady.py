@@ -1,7 +1,6 @@
 """Unsteady aerodynamics: RFA fit, time domain against the frequency-domain DLM."""
 
 import diffrax
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -125,7 +124,7 @@ def test_default_aircraft_flies_through_a_vertical_gust(unsteady):
     near the rigid Pratt estimate and below the quasi-steady result, which
     lacks the lift lag."""
     model, system, rfa = unsteady
-    system = eqx.tree_at(lambda s: s.camber_twist, system, jnp.zeros_like(system.camber_twist))
+    system = system.with_camber_twist(jnp.zeros_like(system.camber_twist))
     n = model.n_modes
     H = 107.0
     u_ds = aero.design_gust_velocity(H, 0.0)

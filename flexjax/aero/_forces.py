@@ -4,15 +4,21 @@ Normalwash at each panel's control point (relative airflow along the panel
 normal over the airspeed `U = |V|`), linear in the small quantities:
 
     w_j = [ - n_j.(V + Omega x r_j)                rigid-body motion (alpha, beta, p, q, r)
-            - (V - v_gust).(theta_j(eta) x n_j)    elastic rotation of the panel
+            - V_a.(theta_j(eta) x n_j)             elastic rotation of the panel
             - n_j.u_j(eta_dot)                     elastic velocity
-            - (V - v_gust).(sum_c delta_c h_c x n_j)   control-surface rotation about hinge h_c
+            - V_a.(sum_c delta_c h_c x n_j)        control-surface rotation about hinge h_c
             + n_j.v_gust(t, x_j) ] / U             gust, analytic in t, per panel
           + w0_j                                   camber and twist (panels.downwash)
 
-The rotated normal sees the relative wind `V - v_gust`: a gust then acts on
-the deformed aircraft, deflected surfaces included, as the equal body
-velocity does.
+The rotated normals see the relative wind `V_a = V - mean(v_gust)`, the
+gust averaged over the panels by area: a gust then acts on the deformed
+aircraft, deflected surfaces included, as the equal body velocity does
+(exactly for a uniform gust). The rotation terms are second order (the
+rotation times the gust angle, and zero to first order on a surface whose
+normal is along the gust), and with the mean gust they are a combination
+of fixed panel patterns (`motion_patterns`): the gust is then panel-wise
+in the one term `n_j.v_gust(t, x_j)`, which a 1-cos gust evaluates in
+closed form (`GustSums`).
 
 `Delta cp = Q_jj w`, panel forces `q A_j Delta cp_j n_j` at the 1/4-chord
 load points with `q = rho U^2 / 2`, tilted to be normal to the airflow
@@ -41,6 +47,7 @@ from .._model._spline import RigidSpline
 from ._aic import vlm_aic
 from ._atmosphere import isa
 from ._gust import AbstractGust
+from ._patterns import motion_patterns
 from ._rfa import RationalApproximation
 
 
@@ -65,6 +72,14 @@ class AeroSystem(eqx.Module):
     normalwash of the panels' camber and twist; `tilt (3, 3, 6+n, P)` the
     generalised lift tilt per unit normalwash, per pair of airspeed
     components (`lift_tilt`).
+
+    The normalwash of the motion and the controls is a fixed combination
+    of `M = 6 + 4n + 3C` panel patterns (`motion_patterns`) with
+    coefficients from the state (`motion_coordinates`), so its generalised
+    force and lift tilt are precomputed per pattern: `GQ_motion (6+n, M)`,
+    `tilt_motion (3, 3, 6+n, M)`, and those of the camber and twist,
+    `GQ_camber`, `tilt_camber`. An evaluation then touches a panel-sized
+    matrix only for the gust, the one panel-wise input (theory §8).
     """
 
     Q: Float[Array, "P P"]
@@ -84,6 +99,10 @@ class AeroSystem(eqx.Module):
     mach: Float[Array, ""]
     camber_twist: Float[Array, " P"]
     tilt: Float[Array, "3 3 k P"]
+    GQ_motion: Float[Array, "k M"]
+    GQ_camber: Float[Array, " k"]
+    tilt_motion: Float[Array, "3 3 k M"]
+    tilt_camber: Float[Array, "3 3 k"]
     control_names: tuple[str, ...] = eqx.field(static=True)
 
     @classmethod
@@ -114,11 +133,48 @@ class AeroSystem(eqx.Module):
         direction = jnp.concatenate([eye, jnp.einsum("kid,pi->pkd", LEVI_CIVITA, r_load),
                                      jnp.moveaxis(trans_l, 2, 1)], axis=1)  # (P, 6+n, 3)
         tilt = jnp.einsum("p,pc,pkd,pq->cdkq", panels.area, panels.normal, direction, Q)
-        return cls(Q, G, G @ Q, panels.normal, panels.control_point, theta_j, u_j,
-                   rotation, jnp.einsum("pk,pka->pa", panels.normal, u_j),
-                   jnp.cross(panels.control_point, panels.normal), aero.load, panels.area,
-                   r_load, trans_l, jnp.asarray(mach, dtype=float), panels.camber_twist, tilt,
-                   panels.control_names)
+        n_dot_u = jnp.einsum("pk,pka->pa", panels.normal, u_j)
+        r_cross_n = jnp.cross(panels.control_point, panels.normal)
+        K = motion_patterns(panels.normal, r_cross_n, n_dot_u, theta_j, rotation)
+        GQ = G @ Q
+        camber = jnp.asarray(panels.camber_twist, dtype=float)
+        return cls(Q, G, GQ, panels.normal, panels.control_point, theta_j, u_j, rotation, n_dot_u, r_cross_n,
+                   aero.load, panels.area, r_load, trans_l, jnp.asarray(mach, dtype=float), panels.camber_twist,
+                   tilt, GQ @ K, GQ @ camber, tilt @ K, tilt @ camber, panels.control_names)
+
+    def with_camber_twist(self, camber_twist: Float[Array, " P"]) -> "AeroSystem":
+        """The system with another static normalwash `camber_twist (P,)`
+        [rad], its precomputed forces (`GQ_camber`, `tilt_camber`) updated
+        (set it this way, not with `eqx.tree_at` alone)."""
+        w0 = jnp.asarray(camber_twist, dtype=float)
+        return eqx.tree_at(lambda s: (s.camber_twist, s.GQ_camber, s.tilt_camber), self,
+                           (w0, self.GQ @ w0, self.tilt @ w0))
+
+    def motion_coordinates(self, V, Omega, eta, eta_dot, deflection, V_air=None) -> Float[Array, " M"]:
+        """The coefficients of `motion_patterns` in the normalwash of the
+        motion and the controls, `-(V, Omega, eta_dot, eta x V_a, deflection
+        x V_a) / U` [-], with `V_air` the velocity relative to the mean gust
+        (`relative_velocity`; `V` without a gust)."""
+        U = jnp.linalg.norm(V)
+        V_air = V if V_air is None else V_air
+        return -jnp.concatenate([V, Omega, eta_dot, jnp.outer(eta, V_air).ravel(),
+                                 jnp.outer(deflection, V_air).ravel()]) / U
+
+    def gust_inputs(self, gust: AbstractGust, t):
+        """The gust at the panels: speed `u` [m/s] and rate `du` [m/s^2]
+        along its direction (`gust.profile`), the normals' alignment
+        `n_j . d` with it, all `(P,)`, and the area-weighted mean wind (3,)
+        [m/s] and its rate (`relative_velocity`). The gust's panel-wise
+        normalwash is `alignment u / U`."""
+        u, du = gust.profile(t, self.control_point[:, 0])
+        d = gust.direction
+        weights = self.area / jnp.sum(self.area)
+        return u, du, self.normal @ d, d * (weights @ u), d * (weights @ du)
+
+    def lift_tilt_of(self, dynamic_pressure, per_component, V) -> Float[Array, " k"]:
+        """The lift tilt (`lift_tilt`) from its per-component generalised
+        force `(3, 3, 6+n)` per unit dynamic pressure and airspeed."""
+        return -dynamic_pressure * jnp.einsum("c,d,cdk->k", V, V, per_component) / jnp.sum(V**2)
 
     def lift_tilt(self, dynamic_pressure, w, V) -> Float[Array, " k"]:
         """Generalised force of the tilt of each panel force from its normal to
@@ -128,8 +184,7 @@ class AeroSystem(eqx.Module):
         `cp = Q w` of the normalwash `w`. It gives the forward component of
         lift at incidence that balances drag-free flight. Quadratic in `V`,
         so one product of the precomputed `tilt` with `w` gives it."""
-        per_component = (self.tilt.reshape(-1, self.tilt.shape[-1]) @ w).reshape(self.tilt.shape[:3])
-        return -dynamic_pressure * jnp.einsum("c,d,cdk->k", V, V, per_component) / jnp.sum(V**2)
+        return self.lift_tilt_of(dynamic_pressure, self.tilt @ w, V)
 
     def relative_velocity(self, V, wind: Float[Array, "P 3"]) -> Float[Array, "3"]:
         """`V - mean(wind)` [m/s]: the velocity relative to the air that the
@@ -156,10 +211,11 @@ class AeroSystem(eqx.Module):
 
     def _motion_normalwash(self, V, Omega, eta_dot, tilt, wind):
         """The part of `w_j` that the motion, controls and gust make, with
-        the normals' rotation `tilt (P, 3)`."""
+        the normals' rotation `tilt (P, 3)`: the rotation sees the mean
+        relative wind."""
         U = jnp.linalg.norm(V)
         num = (
-            jnp.sum((self.normal + tilt) * (wind - V[None, :]), axis=1)
+            jnp.sum(self.normal * (wind - V[None, :]), axis=1) - tilt @ self.relative_velocity(V, wind)
             - self.r_cross_n @ Omega - self.n_dot_u @ eta_dot
         )
         return num / U
@@ -175,8 +231,9 @@ class AeroSystem(eqx.Module):
         dw_dV = (-self.normal - tilt) / U - w_motion[:, None] * V[None, :] / U**2
         W = jnp.concatenate([dw_dV, -self.r_cross_n / U, -self.n_dot_u / U], axis=1)
         tilt_rate = self._tilt(eta_dot, deflection_rate)
-        rest = (jnp.sum((self.normal + tilt) * wind_rate, axis=1)
-                + jnp.sum(tilt_rate * (wind - V[None, :]), axis=1)) / U
+        weights = self.area / jnp.sum(self.area)
+        rest = (jnp.sum(self.normal * wind_rate, axis=1) + tilt @ (weights @ wind_rate)
+                - tilt_rate @ self.relative_velocity(V, wind)) / U
         return w, W, rest
 
 
@@ -213,11 +270,21 @@ class QuasiSteadyAerodynamics(AbstractStatelessLoads):
         return deflection, wind, dwind
 
     def __call__(self, t, state, eom_system) -> GeneralizedLoads:
-        deflection, wind, _ = self.inputs(t, state)
-        s = self.system
-        w = s.normalwash(state.V, state.Omega, state.eta, state.eta_dot, deflection, wind)
-        q = 0.5 * self.density * jnp.sum(state.V**2)
-        f = q * (s.GQ @ w) + s.lift_tilt(q, w, s.relative_velocity(state.V, wind))
+        # The motion's normalwash through its precomputed patterns; only the
+        # gust is panel-wise.
+        s, V = self.system, state.V
+        C = s.control_rotation.shape[0]
+        deflection = jnp.zeros(C) if self.controls is None else jnp.asarray(self.controls(t, state))
+        V_air, force, per_component = V, s.GQ_camber, s.tilt_camber
+        if self.gust is not None:
+            u, _, along, mean_wind, _ = s.gust_inputs(self.gust, t)
+            V_air = V - mean_wind
+            w_gust = along * u / jnp.linalg.norm(V)
+            force, per_component = force + s.GQ @ w_gust, per_component + s.tilt @ w_gust
+        x = s.motion_coordinates(V, state.Omega, state.eta, state.eta_dot, deflection, V_air)
+        force, per_component = force + s.GQ_motion @ x, per_component + s.tilt_motion @ x
+        q = 0.5 * self.density * jnp.sum(V**2)
+        f = q * force + s.lift_tilt_of(q, per_component, V_air)
         return GeneralizedLoads(f[:3], f[3:6], f[6:])
 
     def nodal(self, t, state, eom_system, accelerations=None):
@@ -323,51 +390,54 @@ class UnsteadyAerodynamics(AbstractLoads):
             added = jnp.concatenate([g.F1 @ W[:, :3], -g.F1_rates / U], axis=1)
             rate = lambda acc: self._decay(state, U) + jnp.einsum(
                 "lkp,p->lk", self.rfa.A, rest + W @ jnp.concatenate(acc))
+            f = f + self.system.lift_tilt(q, w, V_air)  # the lift tilt (second order), quasi-steady pressures
         else:
-            w, rest, per_V_dot, V_air = self._input_directions(t, state)
-            f = q * (g.G0 @ w + b_U * (g.F1 @ rest) + jnp.einsum("lkm,lm->k", g.G_lag, state.aero))
+            x, w_gust, gust, rest, per_V_dot, V_air = self._input_directions(t, state)
+            # (G0 on the camber here, not precomputed: it follows the system's `camber_twist`.)
+            quasi_steady = g.G0 @ self.system.camber_twist + g.G0_motion @ x
+            per_component = self.system.tilt_camber + self.system.tilt_motion @ x
+            if w_gust is not None:
+                # The lift tilt (second order) of the gust through its input coordinates.
+                quasi_steady, per_component = quasi_steady + g.G0 @ w_gust, per_component + g.tilt_basis @ gust
+            f = q * (quasi_steady + b_U * (g.F1 @ rest) + jnp.einsum("lkm,lm->k", g.G_lag, state.aero))
+            f = f + self.system.lift_tilt_of(q, per_component, V_air)
             added = jnp.concatenate([g.F1 @ per_V_dot, -g.F1_rates / U], axis=1)
 
             def rate(acc):
                 V_dot, Omega_dot, eta_ddot = acc
                 u_dot = rest + per_V_dot @ V_dot - (g.B_r_cross_n @ Omega_dot + g.B_n_dot_u @ eta_ddot) / U
                 return self._decay(state, U) + u_dot[None, :]
-        # The lift tilt (second order) from the quasi-steady pressures.
-        f = f + self.system.lift_tilt(q, w, V_air)
         return GeneralizedLoads(f[:3], f[3:6], f[6:], added_mass=-q * b_U * added), rate
 
     def _input_directions(self, t, state):
-        """Input states: the panel normalwash `w` (P,) and, in the input
-        directions, the part of its rate without accelerations `B' rest` (m,)
-        and its derivative by `V_dot`, `B' dw/dV` (m, 3), from the precomputed
-        kinematics (`GeneralisedRFA`): only the gust is panel-wise, one product
-        with `B'`."""
+        """Input states: the motion's coordinates (`AeroSystem.motion_coordinates`),
+        the gust's panel normalwash `w_gust (P,)` and its input coordinates
+        `B' w_gust (m,)` (`None` and zeros without a gust), in the input
+        directions the part of the normalwash rate without accelerations
+        `B' rest` (m,) and its derivative by `V_dot`, `B' dw/dV` (m, 3), and
+        the velocity relative to the air: only the gust is panel-wise, one
+        pass over the panels for it and its rate."""
         s, g = self.system, self.rfa.generalised
         deflection, deflection_rate = self._controls(t, state)
         V, U = state.V, jnp.linalg.norm(state.V)
-        normal_tilt = s._tilt(state.eta, deflection)  # the normals' rotation, shared by the gust and w
         if self.gust is None:
-            wind = jnp.zeros_like(s.control_point)
+            w_gust, V_air, wind_rate = None, V, jnp.zeros(3)
             gust = gust_rate = jnp.zeros(g.B_normal.shape[0])
         else:
-            u, du = self.gust.profile(t, s.control_point[:, 0])
-            d = self.gust.direction
-            wind = u[:, None] * d[None, :]
-            # The gust along each rotated normal, and the rate of the rotation.
-            along = (s.normal + normal_tilt) @ d
-            along_rate = s._tilt(state.eta_dot, deflection_rate) @ d
+            u, du, along, mean_wind, wind_rate = s.gust_inputs(self.gust, t)
+            w_gust, V_air = along * u / U, V - mean_wind
             # Two matrix-vector products (XLA's CPU matrix product with two columns is slower).
             gust = self.rfa.basis.T @ (along * u)
-            gust_rate = self.rfa.basis.T @ (along * du + along_rate * u)
-        w = s.normalwash(V, state.Omega, state.eta, state.eta_dot, deflection, wind, tilt=normal_tilt)
+            gust_rate = self.rfa.basis.T @ (along * du)
+        x = s.motion_coordinates(V, state.Omega, state.eta, state.eta_dot, deflection, V_air)
         tilt = jnp.einsum("mda,a->md", g.B_tilt, state.eta) + jnp.einsum("cmd,c->md", g.B_control, deflection)
         tilt_rate = jnp.einsum("mda,a->md", g.B_tilt, state.eta_dot) + jnp.einsum(
             "cmd,c->md", g.B_control, deflection_rate)
         motion = (gust - g.B_normal @ V - g.B_r_cross_n @ state.Omega - g.B_n_dot_u @ state.eta_dot
-                  - tilt @ V) / U
-        rest = (gust_rate - tilt_rate @ V) / U
+                  - tilt @ V_air) / U
+        rest = (gust_rate - tilt_rate @ V_air + tilt @ wind_rate) / U
         per_V_dot = (-g.B_normal - tilt) / U - motion[:, None] * V[None, :] / U**2
-        return w, rest, per_V_dot, s.relative_velocity(V, wind)
+        return x, w_gust, gust / U, rest, per_V_dot, V_air
 
     def nodal(self, t, state, eom_system, accelerations=None):
         """Unsteady grid loads (N, 6) (nodal RFA only), including the part
@@ -392,7 +462,13 @@ class UnsteadyAerodynamics(AbstractLoads):
         lag_input = w_dot if r.basis is None else r.basis.T @ w_dot
         f = q * (r.A0 @ w + (r.semichord_m / U) * (r.A1 @ lag_input) + lags)
         s = self.system
-        cp = s.Q @ w
+        w_tilt = w
+        if r.basis is not None and self.gust is not None:
+            # As `loads_and_rate`: the gust's lift tilt through its input coordinates.
+            u, _, along, _, _ = s.gust_inputs(self.gust, t)
+            w_gust = along * u / U
+            w_tilt = w - w_gust + r.basis @ (r.basis.T @ w_gust)
+        cp = s.Q @ w_tilt
         tilt = s.panel_forces(q, cp, V_air) - (q * s.area * cp)[:, None] * s.normal
         n_grids = eom_system.shapes.shape[0]
         p_k = jnp.concatenate([tilt, jnp.zeros_like(tilt)], axis=1)

@@ -38,6 +38,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from ._patterns import motion_patterns
+
 
 class RationalApproximation(eqx.Module):
     """Fitted Roger approximation: `A0 (R, P)`, `A1 (R, I)`, lag matrices
@@ -111,7 +113,9 @@ class GeneralisedRFA(eqx.Module):
       mass of the angular and elastic accelerations, `F1 B' [r x n, n . u]`;
       for input states the kinematics of the normalwash in the input
       directions, `B' n (m, 3)`, `B' (r x n) (m, 3)`, `B' (n . u) (m, n)`,
-      `B' (theta_a x n) (m, 3, n)` and `B' (h_c x n) (C, m, 3)`.
+      `B' (theta_a x n) (m, 3, n)` and `B' (h_c x n) (C, m, 3)`; `G0` on
+      the motion patterns (`G0_motion (6+n, M)`, `AeroSystem.motion_coordinates`) and the lift tilt on the input
+      directions, `tilt_basis (3, 3, 6+n, m)` (`AeroSystem.tilt B`).
     """
 
     G0: Float[Array, "k P"]
@@ -123,6 +127,8 @@ class GeneralisedRFA(eqx.Module):
     B_n_dot_u: Float[Array, "m n"] | None = None
     B_tilt: Float[Array, "m 3 n"] | None = None
     B_control: Float[Array, "C m 3"] | None = None
+    G0_motion: Float[Array, "k M"] | None = None
+    tilt_basis: Float[Array, "3 3 k m"] | None = None
 
     def with_system(self, system, basis) -> "GeneralisedRFA":
         rates = jnp.concatenate([system.r_cross_n, system.n_dot_u], axis=1)
@@ -131,9 +137,12 @@ class GeneralisedRFA(eqx.Module):
         Bt = basis.T
         tilt = jnp.cross(jnp.moveaxis(system.theta_j, 2, 1), system.normal[:, None, :])  # (P, n, 3)
         B_rates = Bt @ rates
+        K = motion_patterns(system.normal, system.r_cross_n, system.n_dot_u, system.theta_j,
+                            system.control_rotation)
         return GeneralisedRFA(self.G0, self.F1, self.G_lag, self.F1 @ B_rates, Bt @ system.normal, B_rates[:, :3],
                               B_rates[:, 3:], jnp.einsum("mp,pad->mda", Bt, tilt),
-                              jnp.einsum("mp,cpd->cmd", Bt, system.control_rotation))
+                              jnp.einsum("mp,cpd->cmd", Bt, system.control_rotation), self.G0 @ K,
+                              system.tilt @ basis)
 
 
 def default_poles(n_poles: int, k_max: float, spread=(0.03, 1.0)) -> np.ndarray:
