@@ -11,12 +11,24 @@ and `Q_E = Phi_gE' P_g`.
 """
 
 import abc
+import dataclasses
 from collections.abc import Callable
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
+
+
+def with_fields(module: eqx.Module, **fields) -> eqx.Module:
+    """A copy of `module` with some fields replaced, without its `__init__`
+    (for fields that may be `None`, which `eqx.tree_at` cannot tell apart)."""
+    new = object.__new__(type(module))
+    for f in dataclasses.fields(module):
+        object.__setattr__(new, f.name, fields.pop(f.name, getattr(module, f.name)))
+    if fields:
+        raise TypeError(f"{type(module).__name__} has no fields {sorted(fields)}")
+    return new
 
 
 class GeneralizedLoads(eqx.Module):
@@ -90,6 +102,13 @@ class AbstractLoads(eqx.Module):
         `state_rate`: what the vector field calls, so that a load model with
         states computes what both need (its inputs) once per evaluation."""
         return self(t, state, system), lambda accelerations: self.state_rate(t, state, system, accelerations)
+
+    def for_integration(self, system) -> "AbstractLoads":
+        """The load model as the integrator evaluates it: what depends on
+        the case but not on time (a gust's closed-form sums,
+        `flexjax.aero.GustSums`) made once per solve, inside the compiled
+        function (`prepare`). The default returns the model unchanged."""
+        return self
 
     def in_gust(self, gust) -> "AbstractLoads":
         """This load model as flown through `gust` (an `AbstractGust`): a
@@ -171,6 +190,9 @@ class SumOfLoads(AbstractLoads):
 
     def in_gust(self, gust) -> "SumOfLoads":
         return SumOfLoads(tuple(part.in_gust(gust) for part in self.parts))
+
+    def for_integration(self, system) -> "SumOfLoads":
+        return SumOfLoads(tuple(part.for_integration(system) for part in self.parts))
 
     def _stateful(self, system):
         owners = [p for p in self.parts if p.initial_state(system) is not None]

@@ -102,6 +102,7 @@ def prepare(system: EOMSystem, case: AbstractCase, coupling: AbstractCoupling, f
     """Vector-field arguments, initial state (with the load model's own
     states) and end time of a case."""
     flight_control = case.flight_control
+    forcing = forcing.for_integration(system)
     args = VectorFieldArgs(system, coupling, forcing, jnp.asarray(case.gravity, dtype=float), flight_control)
     y0 = case.initial_state(system)
     aero0 = forcing.initial_state(system)

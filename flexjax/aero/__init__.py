@@ -27,6 +27,7 @@ from ._gust import (
     reference_gust_velocity_eas as reference_gust_velocity_eas,
     von_karman_psd as von_karman_psd,
 )
+from ._gust_sums import GustSums as GustSums
 from ._model_rfa import (
     fit_model_rfa as fit_model_rfa,
     input_basis as input_basis,

@@ -35,10 +35,11 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from .._forcing import AbstractStatelessLoads, generalized_from_nodal
+from .._forcing import AbstractStatelessLoads, generalized_from_nodal, with_fields
 from .._model._model import Model
 from ._atmosphere import isa
-from ._gust import AbstractGust
+from ._gust import AbstractGust, OneMinusCosineGust
+from ._gust_sums import GustSums
 
 
 class CoefficientCorrection(AbstractStatelessLoads):
@@ -75,6 +76,7 @@ class CoefficientCorrection(AbstractStatelessLoads):
     gust: AbstractGust | None = None
     gust_x: Float[Array, " P"] | None = None
     gust_weights: Float[Array, " P"] | None = None
+    gust_sums: GustSums | None = None
 
     def __init__(self, exponents, coefficients, mach_table, mach, model: Model, reference_point,
                  altitude_m=0.0, controls=None, distribution=None, gust=None):
@@ -122,15 +124,24 @@ class CoefficientCorrection(AbstractStatelessLoads):
         self.gust = gust
 
     def in_gust(self, gust) -> "CoefficientCorrection":
-        return eqx.tree_at(lambda c: c.gust, self, gust, is_leaf=lambda x: x is None)
+        return with_fields(self, gust=gust, gust_sums=None)
+
+    def for_integration(self, system) -> "CoefficientCorrection":
+        if not isinstance(self.gust, OneMinusCosineGust):
+            return self
+        sums = GustSums.of(self.gust, self.gust_x, self.gust_weights[:, None])
+        return with_fields(self, gust_sums=sums)
 
     def relative_velocity(self, t, state) -> Float[Array, "3"]:
         """The aircraft's velocity relative to the air, `V - v_wind` [m/s],
         body axes (the wind averaged over the panels by area)."""
         if self.gust is None:
             return state.V
-        wind, _ = self.gust.wind(t, self.gust_x)
-        return state.V - self.gust_weights @ wind
+        if self.gust_sums is not None:
+            mean = self.gust_sums(t)[0][0]
+        else:
+            mean = self.gust_weights @ self.gust.profile(t, self.gust_x)[0]
+        return state.V - mean * self.gust.direction
 
     def increments(self, t, state) -> Float[Array, "6"]:
         """`Delta C` (6,) at this state, angles relative to the air."""

@@ -40,13 +40,14 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
-from .._forcing import AbstractLoads, AbstractStatelessLoads, GeneralizedLoads, generalized_from_nodal
+from .._forcing import AbstractLoads, AbstractStatelessLoads, GeneralizedLoads, generalized_from_nodal, with_fields
 from .._geometry import LEVI_CIVITA
 from .._model._model import Model
 from .._model._spline import RigidSpline
 from ._aic import vlm_aic
 from ._atmosphere import isa
-from ._gust import AbstractGust
+from ._gust import AbstractGust, OneMinusCosineGust
+from ._gust_sums import GustSums
 from ._patterns import motion_patterns
 from ._rfa import RationalApproximation
 
@@ -253,12 +254,25 @@ class QuasiSteadyAerodynamics(AbstractStatelessLoads):
     density: Float[Array, ""]
     controls: Callable | None = None
     gust: AbstractGust | None = None
+    gust_sums: GustSums | None = None
 
     def __init__(self, system, altitude_m=0.0, controls=None, gust=None):
         self.system = system
         self.density = isa(altitude_m).density
         self.controls = controls
         self.gust = gust
+
+    def for_integration(self, system) -> "QuasiSteadyAerodynamics":
+        """With a 1-cos gust: its generalised force, lift tilt and mean
+        over the panels in closed form (`GustSums`)."""
+        if not isinstance(self.gust, OneMinusCosineGust):
+            return self
+        s = self.system
+        along = s.normal @ self.gust.direction
+        # Columns: GQ and the lift tilt on the gust's normalwash n.d u, and the area mean of u.
+        rows = jnp.concatenate([s.GQ, s.tilt.reshape(-1, s.tilt.shape[-1])]) * along[None, :]
+        sums = GustSums.of(self.gust, s.control_point[:, 0], jnp.concatenate([rows, s.area[None] / jnp.sum(s.area)]).T)
+        return with_fields(self, gust_sums=sums)
 
     def inputs(self, t, state):
         C = self.system.control_rotation.shape[0]
@@ -276,7 +290,12 @@ class QuasiSteadyAerodynamics(AbstractStatelessLoads):
         C = s.control_rotation.shape[0]
         deflection = jnp.zeros(C) if self.controls is None else jnp.asarray(self.controls(t, state))
         V_air, force, per_component = V, s.GQ_camber, s.tilt_camber
-        if self.gust is not None:
+        if self.gust_sums is not None:
+            k = s.GQ.shape[0]
+            sums = self.gust_sums(t)[0] / jnp.linalg.norm(V)  # (n.d u) / U through GQ, the tilt and the mean
+            V_air = V - self.gust.direction * sums[-1] * jnp.linalg.norm(V)
+            force, per_component = force + sums[:k], per_component + sums[k:-1].reshape(s.tilt.shape[:3])
+        elif self.gust is not None:
             u, _, along, mean_wind, _ = s.gust_inputs(self.gust, t)
             V_air = V - mean_wind
             w_gust = along * u / jnp.linalg.norm(V)
@@ -330,6 +349,8 @@ class UnsteadyAerodynamics(AbstractLoads):
     controls: Callable | None = None
     gust: AbstractGust | None = None
     control_rates: Callable | None = None
+    gust_sums: GustSums | None = None
+    camber_force: Float[Array, " k"] | None = None
 
     def __init__(self, system, rfa, altitude_m=0.0, controls=None, gust=None, control_rates=None):
         rows, k = rfa.A0.shape[0], system.G.shape[0]
@@ -350,6 +371,21 @@ class UnsteadyAerodynamics(AbstractLoads):
 
     def initial_state(self, eom_system):
         return jnp.zeros(self.rfa.state_shape)
+
+    def for_integration(self, system) -> "UnsteadyAerodynamics":
+        """Input states: the camber's generalised force `G0 w0`, and with a
+        1-cos gust its input coordinates `B'(n.d u)`, their rate, `G0 (n.d
+        u)` and the mean over the panels in closed form (`GustSums`)."""
+        if self.rfa.basis is None:
+            return self
+        s, g = self.system, self.rfa.generalised
+        sums = None
+        if isinstance(self.gust, OneMinusCosineGust):
+            along = s.normal @ self.gust.direction
+            columns = jnp.concatenate([self.rfa.basis * along[:, None], (g.G0 * along[None, :]).T,
+                                       (s.area / jnp.sum(s.area))[:, None]], axis=1)
+            sums = GustSums.of(self.gust, s.control_point[:, 0], columns)
+        return with_fields(self, gust_sums=sums, camber_force=g.G0 @ s.camber_twist)
 
     def _controls(self, t, state):
         """Deflections (C,) [rad] and their rates [rad/s] at fixed state."""
@@ -392,13 +428,14 @@ class UnsteadyAerodynamics(AbstractLoads):
                 "lkp,p->lk", self.rfa.A, rest + W @ jnp.concatenate(acc))
             f = f + self.system.lift_tilt(q, w, V_air)  # the lift tilt (second order), quasi-steady pressures
         else:
-            x, w_gust, gust, rest, per_V_dot, V_air = self._input_directions(t, state)
-            # (G0 on the camber here, not precomputed: it follows the system's `camber_twist`.)
-            quasi_steady = g.G0 @ self.system.camber_twist + g.G0_motion @ x
+            x, gust_force, gust, rest, per_V_dot, V_air = self._input_directions(t, state)
+            # (G0 on the camber made per solve, not stored: it follows the system's `camber_twist`.)
+            camber = g.G0 @ self.system.camber_twist if self.camber_force is None else self.camber_force
+            quasi_steady = camber + g.G0_motion @ x
             per_component = self.system.tilt_camber + self.system.tilt_motion @ x
-            if w_gust is not None:
+            if gust_force is not None:
                 # The lift tilt (second order) of the gust through its input coordinates.
-                quasi_steady, per_component = quasi_steady + g.G0 @ w_gust, per_component + g.tilt_basis @ gust
+                quasi_steady, per_component = quasi_steady + gust_force, per_component + g.tilt_basis @ gust
             f = q * (quasi_steady + b_U * (g.F1 @ rest) + jnp.einsum("lkm,lm->k", g.G_lag, state.aero))
             f = f + self.system.lift_tilt_of(q, per_component, V_air)
             added = jnp.concatenate([g.F1 @ per_V_dot, -g.F1_rates / U], axis=1)
@@ -411,8 +448,9 @@ class UnsteadyAerodynamics(AbstractLoads):
 
     def _input_directions(self, t, state):
         """Input states: the motion's coordinates (`AeroSystem.motion_coordinates`),
-        the gust's panel normalwash `w_gust (P,)` and its input coordinates
-        `B' w_gust (m,)` (`None` and zeros without a gust), in the input
+        the gust's generalised force per unit dynamic pressure `G0 w_gust`
+        and its input coordinates `B' w_gust (m,)` (`None` and zeros without
+        a gust), in the input
         directions the part of the normalwash rate without accelerations
         `B' rest` (m,) and its derivative by `V_dot`, `B' dw/dV` (m, 3), and
         the velocity relative to the air: only the gust is panel-wise, one
@@ -420,12 +458,18 @@ class UnsteadyAerodynamics(AbstractLoads):
         s, g = self.system, self.rfa.generalised
         deflection, deflection_rate = self._controls(t, state)
         V, U = state.V, jnp.linalg.norm(state.V)
+        m = g.B_normal.shape[0]
         if self.gust is None:
-            w_gust, V_air, wind_rate = None, V, jnp.zeros(3)
-            gust = gust_rate = jnp.zeros(g.B_normal.shape[0])
+            gust_force, V_air, wind_rate = None, V, jnp.zeros(3)
+            gust = gust_rate = jnp.zeros(m)
+        elif self.gust_sums is not None:  # a 1-cos gust in closed form
+            sums, rates = self.gust_sums(t)
+            d = self.gust.direction
+            gust, gust_rate, gust_force = sums[:m], rates[:m], sums[m:-1] / U
+            V_air, wind_rate = V - d * sums[-1], d * rates[-1]
         else:
             u, du, along, mean_wind, wind_rate = s.gust_inputs(self.gust, t)
-            w_gust, V_air = along * u / U, V - mean_wind
+            gust_force, V_air = g.G0 @ (along * u) / U, V - mean_wind
             # Two matrix-vector products (XLA's CPU matrix product with two columns is slower).
             gust = self.rfa.basis.T @ (along * u)
             gust_rate = self.rfa.basis.T @ (along * du)
@@ -437,7 +481,7 @@ class UnsteadyAerodynamics(AbstractLoads):
                   - tilt @ V_air) / U
         rest = (gust_rate - tilt_rate @ V_air + tilt @ wind_rate) / U
         per_V_dot = (-g.B_normal - tilt) / U - motion[:, None] * V[None, :] / U**2
-        return x, w_gust, gust / U, rest, per_V_dot, V_air
+        return x, gust_force, gust / U, rest, per_V_dot, V_air
 
     def nodal(self, t, state, eom_system, accelerations=None):
         """Unsteady grid loads (N, 6) (nodal RFA only), including the part
