@@ -54,15 +54,18 @@ def gusts(trim, n, rfa):
                                          label="gust") for i, h in enumerate(H)]
 
 
-def evaluation_s(case):
+def evaluation_s(case, panel_wise: bool = False):
     """Seconds per vector-field evaluation of a case's loads (all of them:
-    aerodynamics, thrust, drag table) with full coupling."""
+    aerodynamics, thrust, drag table) with full coupling, as the integrator
+    evaluates them (`for_integration`: the 1-cos gust in closed form), or
+    `panel_wise` (the gust evaluated at every panel, as before issue 13)."""
     eom = case.system
     y0 = case.initial_state(eom)
     state = case.loads.initial_state(eom)
     if state is not None:
         y0 = flexjax.State(y0.position, y0.quaternion, y0.V, y0.Omega, y0.eta, y0.eta_dot, aero=state)
-    args = flexjax.VectorFieldArgs(eom, flexjax.FullCoupling(), case.loads, jnp.asarray(9.80665))
+    loads = case.loads if panel_wise else case.loads.for_integration(eom)
+    args = flexjax.VectorFieldArgs(eom, flexjax.FullCoupling(), loads, jnp.asarray(9.80665))
     return per_evaluation(args, y0, loop=500)[0]
 
 
@@ -93,7 +96,9 @@ def one_model(model, n_cases, chunk):
             warm = timed_sweep(cases[:size], size)
             total = warm if n_cases == size else timed_sweep(cases, size)
             compile_s, per_case = first - warm, total / n_cases
-        out[name] = {"vector_field_s": evaluation_s(cases[0]), "compile_s": compile_s, "sweep_s": total,
+        out[name] = {"vector_field_s": evaluation_s(cases[0]),
+                     "vector_field_panel_wise_s": evaluation_s(cases[0], panel_wise=True),
+                     "compile_s": compile_s, "sweep_s": total,
                      "per_case_s": per_case, "n_cases": n_cases, "chunk": size}
     out["unsteady_over_quasi_steady"] = out["unsteady"]["per_case_s"] / out["quasi_steady"]["per_case_s"]
     return out
@@ -106,7 +111,8 @@ def report(label, r, target_case_s=None):
           f"(target 5 s at ~1000 panels); repeated trim {r['trim_repeat_s']:.3f} s (target 0.3 s)")
     for name in ("quasi_steady", "unsteady"):
         x = r[name]
-        print(f"  {name:12s}: {x['vector_field_s'] * 1e6:7.1f} us per evaluation; {x['n_cases']} cases in "
+        print(f"  {name:12s}: {x['vector_field_s'] * 1e6:7.1f} us per evaluation (gust panel by panel "
+              f"{x['vector_field_panel_wise_s'] * 1e6:.1f} us); {x['n_cases']} cases in "
               f"{x['sweep_s']:.2f} s ({x['per_case_s']:.3f} s per case, chunks of {x['chunk']}); compile "
               f"{x['compile_s']:.1f} s (target 20 s)")
     ratio = r["unsteady_over_quasi_steady"]

@@ -218,16 +218,30 @@ def size_wing(sizing: WingSizing, x0=None, *, max_iterations: int = 80, toleranc
     t0 = time.perf_counter()
     record(x0)
     ratio0 = evaluate(x0)[0]
-    out = minimize(
-        lambda x: float(m @ x) / float(m.sum()), x0, jac=lambda x: m / m.sum(), method="SLSQP",
-        bounds=[sizing.bounds] * k, callback=record,
-        # 1/r - 1 >= 0: a segment's stress ratio goes nearly as 1/x, so its
-        # reciprocal is nearly linear in x and SLSQP's linearised constraints
-        # hold over its steps (with 1 - r >= 0 it can stall infeasible).
-        constraints=[{"type": "ineq", "fun": lambda x: 1.0 / evaluate(x)[0] - 1.0,
-                      "jac": lambda x: -evaluate(x)[1] / evaluate(x)[0][:, None] ** 2}],
-        options={"maxiter": max_iterations, "ftol": tolerance},
-    )
+    def slsqp(start, budget):
+        return minimize(
+            lambda x: float(m @ x) / float(m.sum()), start, jac=lambda x: m / m.sum(), method="SLSQP",
+            bounds=[sizing.bounds] * k, callback=record,
+            # 1/r - 1 >= 0: a segment's stress ratio goes nearly as 1/x, so its
+            # reciprocal is nearly linear in x and SLSQP's linearised constraints
+            # hold over its steps (with 1 - r >= 0 it can stall infeasible).
+            constraints=[{"type": "ineq", "fun": lambda x: 1.0 / evaluate(x)[0] - 1.0,
+                          "jac": lambda x: -evaluate(x)[1] / evaluate(x)[0][:, None] ** 2}],
+            options={"maxiter": budget, "ftol": tolerance},
+        )
+
+    out = slsqp(x0, max_iterations)
+    iterations = int(out.nit)
+    # SLSQP may stop on a short step with every stress ratio slack, which is
+    # no optimum (the mass falls with every free segment): restart it there,
+    # with a fresh Hessian estimate, within the iteration budget.
+    for _ in range(2):
+        free = np.asarray(out.x) > sizing.bounds[0] + 1e-6
+        if not out.success or not free.any() or evaluate(out.x)[0].max() > 1.0 - 1e-2 \
+                or iterations >= max_iterations:
+            break
+        out = slsqp(np.asarray(out.x), max_iterations - iterations)
+        iterations += int(out.nit)
     x = np.asarray(out.x)
     _, S, ok = sizing.problem.station_loads(sizing.parameters(jnp.asarray(x)))
     _check(ok, sizing.problem)
@@ -235,5 +249,5 @@ def size_wing(sizing: WingSizing, x0=None, *, max_iterations: int = 80, toleranc
     return SizingResult(
         x, float(m @ x), evaluate(x)[0], ratio_max, x0, float(m @ x0), ratio0,
         {key: np.asarray(v) for key, v in history.items()}, bool(out.success), str(out.message),
-        int(out.nit), evaluate.count, time.perf_counter() - t0,
+        iterations, evaluate.count, time.perf_counter() - t0,
     )
