@@ -52,11 +52,13 @@ def test_constraint_jacobian_matches_central_differences(sizing):
 
 
 @pytest.mark.slow
+@pytest.mark.long  # 50-70 SLSQP iterations, 5-6 min: beyond the CI's time (see issue 13's note)
 def test_sizing_converges_to_a_feasible_lighter_wing(sizing, tmp_path):
     """`run_wing_sizing` (what `flexjax size-wing` runs) on the fixture's problem."""
-    # SLSQP needs 47 iterations here (29 before the transport's static margin
-    # moved to 18 %: it lingers a while with one constraint 6 % violated).
-    _, result = run_wing_sizing(tmp_path, max_iterations=60, sizing=sizing)
+    # SLSQP lingers here a while with the inboard constraints a few % violated,
+    # and may stop short of the allowable (then `size_wing` resizes and
+    # restarts it): 50-60 iterations, within the default budget.
+    _, result = run_wing_sizing(tmp_path, sizing=sizing)
     assert result.success, result.message
     assert result.ratio0.max() > 1.0  # the start violates the allowable
     # SLSQP ends within its tolerance (size_wing's default 1e-5) of the constraints.

@@ -219,28 +219,33 @@ def size_wing(sizing: WingSizing, x0=None, *, max_iterations: int = 80, toleranc
     record(x0)
     ratio0 = evaluate(x0)[0]
     def slsqp(start, budget):
+        # The mass over ten times the initial wing's: SLSQP's first steps
+        # (identity Hessian) then stay short against the constraints' curvature.
+        scale = 0.1 / float(m.sum())
         return minimize(
-            lambda x: float(m @ x) / float(m.sum()), start, jac=lambda x: m / m.sum(), method="SLSQP",
+            lambda x: scale * float(m @ x), start, jac=lambda x: scale * m, method="SLSQP",
             bounds=[sizing.bounds] * k, callback=record,
             # 1/r - 1 >= 0: a segment's stress ratio goes nearly as 1/x, so its
             # reciprocal is nearly linear in x and SLSQP's linearised constraints
             # hold over its steps (with 1 - r >= 0 it can stall infeasible).
             constraints=[{"type": "ineq", "fun": lambda x: 1.0 / evaluate(x)[0] - 1.0,
                           "jac": lambda x: -evaluate(x)[1] / evaluate(x)[0][:, None] ** 2}],
-            options={"maxiter": budget, "ftol": tolerance},
+            options={"maxiter": budget, "ftol": 0.1 * tolerance},
         )
 
     out = slsqp(x0, max_iterations)
     iterations = int(out.nit)
     # SLSQP may stop on a short step with every stress ratio slack, which is
-    # no optimum (the mass falls with every free segment): restart it there,
-    # with a fresh Hessian estimate, within the iteration budget.
+    # no optimum (the mass falls with every free segment). Resize there as a
+    # fully stressed design would (a segment's stress goes nearly as 1/x:
+    # x r), and restart SLSQP from it with a fresh Hessian estimate, within
+    # the iteration budget.
     for _ in range(2):
-        free = np.asarray(out.x) > sizing.bounds[0] + 1e-6
-        if not out.success or not free.any() or evaluate(out.x)[0].max() > 1.0 - 1e-2 \
-                or iterations >= max_iterations:
+        x, r = np.asarray(out.x), evaluate(out.x)[0]
+        free = x > sizing.bounds[0] + 1e-6
+        if not out.success or not free.any() or r.max() > 1.0 - 1e-3 or iterations >= max_iterations:
             break
-        out = slsqp(np.asarray(out.x), max_iterations - iterations)
+        out = slsqp(np.clip(x * r, *sizing.bounds), max_iterations - iterations)
         iterations += int(out.nit)
     x = np.asarray(out.x)
     _, S, ok = sizing.problem.station_loads(sizing.parameters(jnp.asarray(x)))
