@@ -169,8 +169,19 @@ class AeroSystem(eqx.Module):
         normalwash is `alignment u / U`."""
         u, du = gust.profile(t, self.control_point[:, 0])
         d = gust.direction
-        weights = self.area / jnp.sum(self.area)
-        return u, du, self.normal @ d, d * (weights @ u), d * (weights @ du)
+        return u, du, self.normal @ d, d * (self.area_weights @ u), d * (self.area_weights @ du)
+
+    @property
+    def area_weights(self) -> Float[Array, " P"]:
+        """Panel areas over their sum: the weights of the mean wind."""
+        return self.area / jnp.sum(self.area)
+
+    def gust_sums(self, gust: OneMinusCosineGust, rows: Float[Array, "r P"]) -> GustSums:
+        """`GustSums` of `rows` on a 1-cos gust's panel normalwash `n.d u`
+        (times U) and, as the last column, of the area mean of `u`."""
+        along = self.normal @ gust.direction
+        columns = jnp.concatenate([rows * along[None, :], self.area_weights[None]]).T
+        return GustSums.of(gust, self.control_point[:, 0], columns)
 
     def lift_tilt_of(self, dynamic_pressure, per_component, V) -> Float[Array, " k"]:
         """The lift tilt (`lift_tilt`) from its per-component generalised
@@ -192,7 +203,7 @@ class AeroSystem(eqx.Module):
         lift tilt sees, the wind at the control points averaged by panel
         area (one direction for all panels keeps the tilt a product with
         the precomputed `tilt`)."""
-        return V - (self.area @ wind) / jnp.sum(self.area)
+        return V - self.area_weights @ wind
 
     def panel_forces(self, dynamic_pressure, cp, V) -> Float[Array, "P 3"]:
         """Panel forces at the load points, tilt included [N]."""
@@ -232,8 +243,7 @@ class AeroSystem(eqx.Module):
         dw_dV = (-self.normal - tilt) / U - w_motion[:, None] * V[None, :] / U**2
         W = jnp.concatenate([dw_dV, -self.r_cross_n / U, -self.n_dot_u / U], axis=1)
         tilt_rate = self._tilt(eta_dot, deflection_rate)
-        weights = self.area / jnp.sum(self.area)
-        rest = (jnp.sum(self.normal * wind_rate, axis=1) + tilt @ (weights @ wind_rate)
+        rest = (jnp.sum(self.normal * wind_rate, axis=1) + tilt @ (self.area_weights @ wind_rate)
                 - tilt_rate @ self.relative_velocity(V, wind)) / U
         return w, W, rest
 
@@ -268,11 +278,8 @@ class QuasiSteadyAerodynamics(AbstractStatelessLoads):
         if not isinstance(self.gust, OneMinusCosineGust):
             return self
         s = self.system
-        along = s.normal @ self.gust.direction
-        # Columns: GQ and the lift tilt on the gust's normalwash n.d u, and the area mean of u.
-        rows = jnp.concatenate([s.GQ, s.tilt.reshape(-1, s.tilt.shape[-1])]) * along[None, :]
-        sums = GustSums.of(self.gust, s.control_point[:, 0], jnp.concatenate([rows, s.area[None] / jnp.sum(s.area)]).T)
-        return with_fields(self, gust_sums=sums)
+        rows = jnp.concatenate([s.GQ, s.tilt.reshape(-1, s.tilt.shape[-1])])  # GQ and the lift tilt
+        return with_fields(self, gust_sums=s.gust_sums(self.gust, rows))
 
     def inputs(self, t, state):
         C = self.system.control_rotation.shape[0]
@@ -291,10 +298,10 @@ class QuasiSteadyAerodynamics(AbstractStatelessLoads):
         deflection = jnp.zeros(C) if self.controls is None else jnp.asarray(self.controls(t, state))
         V_air, force, per_component = V, s.GQ_camber, s.tilt_camber
         if self.gust_sums is not None:
-            k = s.GQ.shape[0]
-            sums = self.gust_sums(t)[0] / jnp.linalg.norm(V)  # (n.d u) / U through GQ, the tilt and the mean
-            V_air = V - self.gust.direction * sums[-1] * jnp.linalg.norm(V)
-            force, per_component = force + sums[:k], per_component + sums[k:-1].reshape(s.tilt.shape[:3])
+            k, U = s.GQ.shape[0], jnp.linalg.norm(V)
+            sums = self.gust_sums(t)[0]  # GQ and the lift tilt on n.d u, the mean of u
+            V_air = V - self.gust.direction * sums[-1]
+            force, per_component = force + sums[:k] / U, per_component + sums[k:-1].reshape(s.tilt.shape[:3]) / U
         elif self.gust is not None:
             u, _, along, mean_wind, _ = s.gust_inputs(self.gust, t)
             V_air = V - mean_wind
@@ -381,10 +388,7 @@ class UnsteadyAerodynamics(AbstractLoads):
         s, g = self.system, self.rfa.generalised
         sums = None
         if isinstance(self.gust, OneMinusCosineGust):
-            along = s.normal @ self.gust.direction
-            columns = jnp.concatenate([self.rfa.basis * along[:, None], (g.G0 * along[None, :]).T,
-                                       (s.area / jnp.sum(s.area))[:, None]], axis=1)
-            sums = GustSums.of(self.gust, s.control_point[:, 0], columns)
+            sums = s.gust_sums(self.gust, jnp.concatenate([self.rfa.basis.T, g.G0]))  # B' and G0
         return with_fields(self, gust_sums=sums, camber_force=g.G0 @ s.camber_twist)
 
     def _controls(self, t, state):
