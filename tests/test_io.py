@@ -1,4 +1,6 @@
+import equinox as eqx
 import h5py
+import jax
 import numpy as np
 import pytest
 from conftest import make_random_model
@@ -7,8 +9,8 @@ import flexjax
 
 
 def assert_models_equal(a, b):
-    la, ta = __import__("jax").tree_util.tree_flatten(a)
-    lb, tb = __import__("jax").tree_util.tree_flatten(b)
+    la, ta = jax.tree_util.tree_flatten(a)
+    lb, tb = jax.tree_util.tree_flatten(b)
     assert ta == tb
     for x, y in zip(la, lb):
         assert x.dtype == y.dtype and x.shape == y.shape
@@ -169,6 +171,16 @@ def test_save_refuses_invalid_model(transport, tmp_path):
     bad = __import__("equinox").tree_at(lambda m: m.structure.mass, transport, transport.structure.mass.at[2].set(-1.0))
     with pytest.raises(flexjax.ModelError, match=r"structure/mass\[2\]"):
         flexjax.save_model(bad, tmp_path / "x.h5")
+
+
+def test_cases_do_not_carry_the_cached_aic(coarse_trim):
+    """A case's load model holds only what the solve needs: not the
+    model's cached DLM matrices (complex; diffrax warns on them)."""
+    model = flexjax.aero.with_aic(coarse_trim.condition.model, 0.5, [0.05])
+    trim = eqx.tree_at(lambda t: t.condition.model, coarse_trim, model)
+    case = flexjax.cases.gust_encounter(trim, gradient_m=30.0, duration=0.2)
+    assert any(np.iscomplexobj(x) for x in jax.tree_util.tree_leaves(case))  # the case keeps its trim
+    assert not any(np.iscomplexobj(x) for x in jax.tree_util.tree_leaves(case.loads))
 
 
 def test_aero_and_cached_aic_round_trip(tmp_path):

@@ -26,7 +26,7 @@ def run_wing_sizing(out, *, max_iterations: int = 80, sizing=None, **kwargs):
         print(f"{k:7d} {float(edges[k]):7.2f} {result.x0[k]:8.3f} {result.x[k]:8.3f} {result.ratio0[k]:12.4f} "
               f"{result.ratio_max[k]:12.4f}")
     print(f"wing structural mass {result.wing_mass0_kg:.0f} kg -> {result.wing_mass_kg:.0f} kg "
-          f"({result.iterations} iterations, {result.evaluations} load evaluations, {result.seconds:.0f} s; "
+          f"({result.iterations} iterations, {result.evaluations} load evaluations ({result.jacobians} with the Jacobian), {result.seconds:.0f} s; "
           f"{result.message})")
     print(f"written {out / 'sizing.h5'}, {out / 'sizing_history.png'}, {out / 'sizing_distribution.png'}")
     return sizing, result

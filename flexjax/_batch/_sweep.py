@@ -44,7 +44,7 @@ import numpy as np
 from jax.experimental import multihost_utils
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from .._dynamics._case import case_system, unlabelled
+from .._dynamics._case import case_system, lean, unlabelled
 from .._dynamics._eom import AbstractCoupling, CouplingName, EOMSystem, get_coupling
 from .._dynamics._inputs import check_inputs
 from .._dynamics._simulate import output_times, stepping
@@ -54,17 +54,6 @@ from .._model._io import write_model
 from .._model._model import Model
 from .._model._stations import Stations
 from ..loads._case_loads import case_loads
-
-
-def lean(case):
-    """The case without its condition's `Model`. The compiled computation
-    uses only the condition's systems; the model itself (mode shapes, panels,
-    cached DLM matrices) would otherwise be carried, and stacked once per
-    case where cases come from several mass cases."""
-    trim = getattr(case, "trim", None)
-    if trim is None or trim.condition.model is None:
-        return case
-    return eqx.tree_at(lambda c: c.trim.condition.model, case, None)
 
 
 def stack_cases(cases: Sequence):

@@ -50,7 +50,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from .._batch._sweep import lean, stack_cases
+from .._batch._sweep import stack_cases
+from .._dynamics._case import lean
 from .._dynamics._eom import get_coupling
 from .._dynamics._inputs import check_inputs
 from .._dynamics._simulate import SimulationError, output_times, stepping

@@ -15,12 +15,15 @@ and so the constraints, depend on `x` through the stiffness (modes, static
 aeroelastic trim, dynamic response) and the mass (inertia relief, trim),
 all differentiated exactly (`flexjax.LoadsProblem`).
 
-Optimiser: SciPy's SLSQP with the JAX gradients (the objective is linear;
-the constraint Jacobian `(K, K)` by forward mode, one tangent per segment).
+Optimiser: a fully stressed resizing (`x <- x r`, loads only) brings the
+design near the optimum, and SciPy's SLSQP with the JAX gradients ends it
+at a KKT point (the objective is linear; the constraint Jacobian `(K, K)`
+by forward mode, one tangent per segment). See `size_wing`.
 """
 
 import dataclasses
 import time
+import warnings
 
 import equinox as eqx
 import jax
@@ -28,7 +31,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
-from ._parameters import Parameters
+from .._model._structure import mass_matrix
+from ._parameters import Parameters, parametrized_model
 from ._sensitivity import LoadsProblem, _check, ks_max
 
 YOUNGS_MODULUS_PA = 70e9  # aluminium alloy
@@ -146,8 +150,10 @@ class SizingResult:
     """Outcome of `size_wing`: final `x`, `wing_mass_kg`, KS stress ratios
     `ratio` and true maxima `ratio_max` per segment; the start `x0`,
     `wing_mass0_kg`, `ratio0`; per-iteration `history` (`x`, `wing_mass_kg`,
-    `max_ratio`); SLSQP's `success`, `message`, `iterations`, and
-    `evaluations` (loads + Jacobian), `seconds`."""
+    `max_ratio`, `stage`: "start", "resize" or "slsqp"); SLSQP's
+    `success`, `message` and `iterations`; `evaluations` (load
+    evaluations), `jacobians` (those with the constraint Jacobian), and
+    `seconds`."""
 
     x: np.ndarray
     wing_mass_kg: float
@@ -161,6 +167,7 @@ class SizingResult:
     message: str
     iterations: int
     evaluations: int
+    jacobians: int
     seconds: float
 
     def save(self, path, group: str = "sizing") -> None:
@@ -173,7 +180,8 @@ class SizingResult:
                 if k == "history":
                     h = g.create_group("history")
                     for hk, hv in v.items():
-                        h[hk] = np.asarray(hv)
+                        hv = np.asarray(hv)
+                        h[hk] = hv.astype("S") if hv.dtype.kind == "U" else hv  # HDF5 holds bytes
                 elif isinstance(v, str):
                     g.attrs[k] = v
                 else:
@@ -181,8 +189,29 @@ class SizingResult:
 
 
 def size_wing(sizing: WingSizing, x0=None, *, max_iterations: int = 80, tolerance: float = 1e-5,
-         progress: bool = True) -> SizingResult:
-    """Minimise the wing mass subject to `stress_ratio <= 1` (SLSQP).
+              resize_iterations: int = 30, resize_tolerance: float = 1e-3, progress: bool = True) -> SizingResult:
+    """Minimise the wing mass subject to `stress_ratio <= 1`.
+
+    Two stages:
+
+    1. Fully stressed resizing, `x <- clip(x r(x))`: a segment's stress goes
+       nearly as `1 / x`, so each resize brings its ratio close to 1 at the
+       cost of one load evaluation (no Jacobian). It stops after
+       `resize_iterations` or when every free segment's ratio is within
+       `resize_tolerance` of 1 (each one at its lower bound below 1).
+    2. SLSQP from there with the forward-mode Jacobian: the fully stressed
+       design is near the optimum where strength governs, and SLSQP makes
+       it a KKT point (load redistribution between segments, bounds) in a
+       few iterations, each a load evaluation with its Jacobian.
+
+    `max_iterations` bounds SLSQP's iterations and `tolerance` is its
+    tolerance on the (linear) mass. Every design is recorded in `history`.
+
+    **Warns** (`RuntimeWarning`) where a retained mode swaps with a
+    discarded one between two recorded designs (MAC below 0.5 against
+    every retained mode of the previous design): the truncated basis then
+    changes and the loads jump, which no gradient-based optimiser handles;
+    keep more modes in the model.
 
     **Raises:** `SimulationError` if a case fails at some design (the
     bounds keep the design away from that).
@@ -191,68 +220,112 @@ def size_wing(sizing: WingSizing, x0=None, *, max_iterations: int = 80, toleranc
 
     k = sizing.n_segments
     x0 = np.ones(k) if x0 is None else np.asarray(x0, float)
+    lower, upper = sizing.bounds
     cache: dict = {}
+    counts = {"loads": 0, "jacobians": 0}
 
-    def evaluate(x):
+    def evaluate(x, jacobian: bool = True):
         key = np.asarray(x, float).tobytes()
-        if key not in cache:
-            r, ok, jac = sizing.constraints_and_jacobian(x)
+        if key not in cache or (jacobian and cache[key][1] is None):
+            if jacobian:
+                r, ok, jac = sizing.constraints_and_jacobian(x)
+                counts["jacobians"] += 1
+            else:
+                r, _, ok = _ratios(sizing, jnp.asarray(x, dtype=float))
+                jac = None
+            counts["loads"] += 1
             _check(ok, sizing.problem)
             cache.clear()
-            cache[key] = (np.asarray(r), np.asarray(jac))
-            evaluate.count += 1
+            cache[key] = (np.asarray(r), None if jac is None else np.asarray(jac))
         return cache[key]
 
-    evaluate.count = 0
     m = np.asarray(sizing.segment_mass_kg)
-    history = {"x": [], "wing_mass_kg": [], "max_ratio": []}
+    history = {"x": [], "wing_mass_kg": [], "max_ratio": [], "stage": []}
+    watch = _ModeWatch(sizing)
 
-    def record(x):
-        r, _ = evaluate(x)
+    def record(x, stage="slsqp"):
+        r = evaluate(x, jacobian=False)[0]
+        watch(x)
         history["x"].append(np.array(x))
         history["wing_mass_kg"].append(float(m @ x))
         history["max_ratio"].append(float(r.max()))
+        history["stage"].append(stage)
         if progress:
-            print(f"iteration {len(history['x']) - 1:3d}: wing mass {m @ x:9.1f} kg, max stress ratio {r.max():.4f}")
+            print(f"{stage:>6} {len(history['x']) - 1:3d}: wing mass {m @ x:9.1f} kg, max stress ratio {r.max():.4f}")
 
     t0 = time.perf_counter()
-    record(x0)
-    ratio0 = evaluate(x0)[0]
-    def slsqp(start, budget):
-        # The mass over ten times the initial wing's: SLSQP's first steps
-        # (identity Hessian) then stay short against the constraints' curvature.
-        scale = 0.1 / float(m.sum())
-        return minimize(
-            lambda x: scale * float(m @ x), start, jac=lambda x: scale * m, method="SLSQP",
-            bounds=[sizing.bounds] * k, callback=record,
-            # 1/r - 1 >= 0: a segment's stress ratio goes nearly as 1/x, so its
-            # reciprocal is nearly linear in x and SLSQP's linearised constraints
-            # hold over its steps (with 1 - r >= 0 it can stall infeasible).
-            constraints=[{"type": "ineq", "fun": lambda x: 1.0 / evaluate(x)[0] - 1.0,
-                          "jac": lambda x: -evaluate(x)[1] / evaluate(x)[0][:, None] ** 2}],
-            options={"maxiter": budget, "ftol": 0.1 * tolerance},
-        )
-
-    out = slsqp(x0, max_iterations)
-    iterations = int(out.nit)
-    # SLSQP may stop on a short step with every stress ratio slack, which is
-    # no optimum (the mass falls with every free segment). Resize there as a
-    # fully stressed design would (a segment's stress goes nearly as 1/x:
-    # x r), and restart SLSQP from it with a fresh Hessian estimate, within
-    # the iteration budget.
-    for _ in range(2):
-        x, r = np.asarray(out.x), evaluate(out.x)[0]
-        free = x > sizing.bounds[0] + 1e-6
-        if not out.success or not free.any() or r.max() > 1.0 - 1e-3 or iterations >= max_iterations:
+    ratio0 = evaluate(x0, jacobian=False)[0]
+    record(x0, "start")
+    x = x0
+    for _ in range(resize_iterations):
+        r = evaluate(x, jacobian=False)[0]
+        if _fully_stressed(x, r, lower, resize_tolerance):
             break
-        out = slsqp(np.clip(x * r, *sizing.bounds), max_iterations - iterations)
-        iterations += int(out.nit)
-    x = np.asarray(out.x)
-    _, S, ok = sizing.problem.station_loads(sizing.parameters(jnp.asarray(x)))
-    _check(ok, sizing.problem)
-    ratio_max = np.asarray(sizing.stress_ratio(jnp.asarray(x), S, smooth=False))
-    return SizingResult(
-        x, float(m @ x), evaluate(x)[0], ratio_max, x0, float(m @ x0), ratio0,
-        {key: np.asarray(v) for key, v in history.items()}, bool(out.success), str(out.message),
-        iterations, evaluate.count, time.perf_counter() - t0,
+        x = np.clip(x * r, lower, upper)
+        record(x, "resize")
+
+    # The mass over ten times the initial wing's: SLSQP's first steps
+    # (identity Hessian) then stay short against the constraints' curvature.
+    scale = 0.1 / float(m.sum())
+    out = minimize(
+        lambda x: scale * float(m @ x), x, jac=lambda x: scale * m, method="SLSQP",
+        bounds=[sizing.bounds] * k, callback=record,
+        # 1/r - 1 >= 0: a segment's stress ratio goes nearly as 1/x, so its
+        # reciprocal is nearly linear in x and SLSQP's linearised constraints
+        # hold over its steps (with 1 - r >= 0 it can stall infeasible).
+        constraints=[{"type": "ineq", "fun": lambda x: 1.0 / evaluate(x)[0] - 1.0,
+                      "jac": lambda x: -evaluate(x)[1] / evaluate(x)[0][:, None] ** 2}],
+        options={"maxiter": max_iterations, "ftol": 0.1 * tolerance},
     )
+    x = np.asarray(out.x)
+    ratio, ratio_max, ok = (np.asarray(a) for a in _ratios(sizing, jnp.asarray(x)))
+    _check(ok, sizing.problem)
+    return SizingResult(
+        x, float(m @ x), ratio, ratio_max, x0, float(m @ x0), ratio0,
+        {key: np.asarray(v) for key, v in history.items()}, bool(out.success), str(out.message),
+        int(out.nit), counts["loads"], counts["jacobians"], time.perf_counter() - t0,
+    )
+
+
+def _fully_stressed(x, r, lower, tolerance) -> bool:
+    """Every segment within `tolerance` of its allowable, or at its lower
+    bound with margin."""
+    at_bound = x <= lower * (1 + 1e-9)
+    return bool(np.all(np.where(at_bound, r <= 1 + tolerance, np.abs(r - 1) <= tolerance)))
+
+
+@eqx.filter_jit
+def _ratios(sizing: WingSizing, x):
+    """`(KS ratios, true maxima (K,), ok (C,))` of design `x`, loads only."""
+    _, S, ok = sizing.problem.station_loads(sizing.parameters(x), forward_mode=True)
+    return sizing.stress_ratio(x, S), sizing.stress_ratio(x, S, smooth=False), ok
+
+
+@eqx.filter_jit
+def _mode_shapes(sizing: WingSizing, x):
+    problem = sizing.problem
+    model = parametrized_model(problem.model, sizing.parameters(x), problem.items)
+    return model.modes.shapes.reshape(-1, model.modes.n_modes), mass_matrix(model.structure)
+
+
+class _ModeWatch:
+    """Warns where the retained modes of consecutive designs do not match
+    (a retained mode swapped with a discarded one): MAC in the mass
+    metric of the newer design."""
+
+    def __init__(self, sizing: WingSizing):
+        self.sizing, self.previous = sizing, None
+
+    def __call__(self, x) -> None:
+        phi, M = (np.asarray(a) for a in _mode_shapes(self.sizing, jnp.asarray(x, dtype=float)))
+        if self.previous is not None:
+            # Both sets are mass-normalised, each in its own design's metric.
+            mac = (self.previous.T @ M @ phi) ** 2 / np.einsum("ia,ij,ja->a", self.previous, M, self.previous)[:, None]
+            lost = np.flatnonzero(mac.max(axis=1) < 0.5)
+            if lost.size:
+                warnings.warn(
+                    f"size_wing: between two designs, retained mode(s) {', '.join(str(i + 1) for i in lost)} "
+                    f"swapped with modes beyond the {phi.shape[1]} kept (MAC < 0.5): the truncated basis "
+                    "changes there and the loads jump; build the model with more modes",
+                    RuntimeWarning, stacklevel=3)
+        self.previous = phi

@@ -65,6 +65,17 @@ def unlabelled(case):
     return dataclasses.replace(case, label="")
 
 
+def lean(case):
+    """The case without its condition's `Model`. The compiled computation
+    uses only the condition's systems; the model itself (mode shapes, panels,
+    cached DLM matrices) would otherwise be carried, and stacked once per
+    case where cases come from several mass cases."""
+    trim = getattr(case, "trim", None)
+    if trim is None or trim.condition.model is None:
+        return case
+    return eqx.tree_at(lambda c: c.trim.condition.model, case, None)
+
+
 def case_system(model: Model | EOMSystem | None, case: AbstractCase) -> EOMSystem:
     """The `EOMSystem` to fly `case` on: its own, or the one of `model` (a
     `Model` or an `EOMSystem`) for a case without one.

@@ -33,7 +33,7 @@ import numpy as np
 from jax.flatten_util import ravel_pytree
 from jaxtyping import Array, ArrayLike, Complex, Float
 
-from .._batch._sweep import lean
+from .._dynamics._case import lean
 from .._dynamics._eom import get_coupling, vector_field
 from .._dynamics._simulate import prepare
 from .._kinematics import body_to_earth

@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from .._dynamics._case import AbstractCase
+from .._dynamics._case import AbstractCase, lean
 from .._dynamics._eom import STANDARD_GRAVITY, EOMSystem
 from .._dynamics._flight_control import AbstractFlightControl
 from .._errors import InputError
@@ -164,10 +164,14 @@ class Maneuver(AbstractCase):
     @property
     def aerodynamics(self) -> AbstractLoads:
         c = self.trim.condition
+        # The methods bound to the case without its Model: the solve needs
+        # none of it, and its cached DLM matrices (complex) would travel in
+        # the vector field's arguments.
+        case = lean(self)
         if self.rfa is None:
-            return QuasiSteadyAerodynamics(c.aero, c.altitude_m, self.controls, self.gust)
-        rates = None if self.flight_control is None else self.control_rates
-        return UnsteadyAerodynamics(c.aero, self.rfa, c.altitude_m, self.controls, self.gust, control_rates=rates)
+            return QuasiSteadyAerodynamics(c.aero, c.altitude_m, case.controls, self.gust)
+        rates = None if self.flight_control is None else case.control_rates
+        return UnsteadyAerodynamics(c.aero, self.rfa, c.altitude_m, case.controls, self.gust, control_rates=rates)
 
     @property
     def loads(self) -> AbstractLoads:
