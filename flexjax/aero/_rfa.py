@@ -150,9 +150,15 @@ def default_poles(n_poles: int, k_max: float, spread=(0.03, 1.0)) -> np.ndarray:
     return k_max * np.geomspace(spread[0], spread[1], n_poles)
 
 
-# Input states fit best with poles from 0.2 to 2 k_max (measured on the
-# transport: 8 poles 1.4 % max error, against 5 % over 0.03-1 k_max).
-INPUT_STATE_SPREAD = (0.2, 2.0)
+# Input-state poles from 0.15 to 1.5 k_max. Measured on the default transport
+# (8 poles, k_max = 1.2; benchmarks/bench_rfa_agreement.py): peak wing-root
+# shear and bending of 1-cos gusts H = 9-107 m within 0.44 % of the 16-pole
+# row-state Roger RFA, max fit error 0.7 %. Neighbouring spreads fit as well
+# but agree less: (0.2, 2) 1.8 % (H = 9 m) and -1.1 % (30 m), (0.15, 1.2)
+# -1.3 %, (0.1, 1.5) -2.5 %; (0.3, 3) diverges at H = 9 m (its fastest lag
+# is stiff at a 5 ms step). Over 0.03-1 k_max (Roger's spread) the fit error
+# is 5 %.
+INPUT_STATE_SPREAD = (0.15, 1.5)
 
 
 def fit_rfa(
