@@ -273,7 +273,8 @@ def size_wing(sizing: WingSizing, x0=None, *, max_iterations: int = 80, toleranc
         # 1/r - 1 >= 0: a segment's stress ratio goes nearly as 1/x, so its
         # reciprocal is nearly linear in x and SLSQP's linearised constraints
         # hold over its steps (with 1 - r >= 0 it can stall infeasible).
-        constraints=[{"type": "ineq", "fun": lambda x: 1.0 / evaluate(x)[0] - 1.0,
+        # (Trial points of its line search need the ratios only.)
+        constraints=[{"type": "ineq", "fun": lambda x: 1.0 / evaluate(x, jacobian=False)[0] - 1.0,
                       "jac": lambda x: -evaluate(x)[1] / evaluate(x)[0][:, None] ** 2}],
         options={"maxiter": max_iterations, "ftol": 0.1 * tolerance},
     )

@@ -59,6 +59,24 @@ def _point_modes(spline: RigidSpline, shapes) -> tuple[Float[Array, "K 3 n"], Fl
     return trans, s[:, 3:]
 
 
+# The lift tilt is a quadratic form in the airspeed, `V' T V`: stored on the
+# six distinct products `V_c V_d` (c <= d), with `T_cd + T_dc` off the
+# diagonal, it costs two thirds of the nine.
+_PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+
+
+def symmetric_pairs(T: Float[Array, "3 3 ..."]) -> Float[Array, "6 ..."]:
+    """`T_cd` per pair of airspeed components to the six distinct products:
+    `T_cc`, and `T_cd + T_dc` for c < d (see `airspeed_products`)."""
+    return jnp.stack([T[c, d] if c == d else T[c, d] + T[d, c] for c, d in _PAIRS])
+
+
+def airspeed_products(V: Float[Array, "3"]) -> Float[Array, "6"]:
+    """`(Vx^2, Vy^2, Vz^2, Vx Vy, Vx Vz, Vy Vz)`: with `symmetric_pairs`,
+    `sum_cd V_c V_d T_cd = airspeed_products(V) @ symmetric_pairs(T)`."""
+    return jnp.stack([V[c] * V[d] for c, d in _PAIRS])
+
+
 class AeroSystem(eqx.Module):
     """Dense matrices of the quasi-steady panel aerodynamics of one model at
     one Mach number, built once (`from_model`).
@@ -70,15 +88,15 @@ class AeroSystem(eqx.Module):
     translation of the control points per unit modal coordinate;
     `control_rotation (C, P, 3)`: `h_c x n_j` on the surface's panels, in
     the order of `control_names`; `camber_twist (P,)` [rad] the static
-    normalwash of the panels' camber and twist; `tilt (3, 3, 6+n, P)` the
-    generalised lift tilt per unit normalwash, per pair of airspeed
-    components (`lift_tilt`).
+    normalwash of the panels' camber and twist; `tilt (6, 6+n, P)` the
+    generalised lift tilt per unit normalwash, per distinct product of two
+    airspeed components (`airspeed_products`, `lift_tilt`).
 
     The normalwash of the motion and the controls is a fixed combination
     of `M = 6 + 4n + 3C` panel patterns (`motion_patterns`) with
     coefficients from the state (`motion_coordinates`), so its generalised
     force and lift tilt are precomputed per pattern: `GQ_motion (6+n, M)`,
-    `tilt_motion (3, 3, 6+n, M)`, and those of the camber and twist,
+    `tilt_motion (6, 6+n, M)`, and those of the camber and twist,
     `GQ_camber`, `tilt_camber`. An evaluation then touches a panel-sized
     matrix only for the gust, the one panel-wise input (theory §8).
     """
@@ -99,11 +117,11 @@ class AeroSystem(eqx.Module):
     u_load: Float[Array, "P 3 n"]
     mach: Float[Array, ""]
     camber_twist: Float[Array, " P"]
-    tilt: Float[Array, "3 3 k P"]
+    tilt: Float[Array, "6 k P"]
     GQ_motion: Float[Array, "k M"]
     GQ_camber: Float[Array, " k"]
-    tilt_motion: Float[Array, "3 3 k M"]
-    tilt_camber: Float[Array, "3 3 k"]
+    tilt_motion: Float[Array, "6 k M"]
+    tilt_camber: Float[Array, "6 k"]
     control_names: tuple[str, ...] = eqx.field(static=True)
 
     @classmethod
@@ -133,7 +151,7 @@ class AeroSystem(eqx.Module):
         eye = jnp.broadcast_to(jnp.eye(3), (panels.n_panels, 3, 3))
         direction = jnp.concatenate([eye, jnp.einsum("kid,pi->pkd", LEVI_CIVITA, r_load),
                                      jnp.moveaxis(trans_l, 2, 1)], axis=1)  # (P, 6+n, 3)
-        tilt = jnp.einsum("p,pc,pkd,pq->cdkq", panels.area, panels.normal, direction, Q)
+        tilt = symmetric_pairs(jnp.einsum("p,pc,pkd,pq->cdkq", panels.area, panels.normal, direction, Q))
         n_dot_u = jnp.einsum("pk,pka->pa", panels.normal, u_j)
         r_cross_n = jnp.cross(panels.control_point, panels.normal)
         K = motion_patterns(panels.normal, r_cross_n, n_dot_u, theta_j, rotation)
@@ -184,9 +202,10 @@ class AeroSystem(eqx.Module):
         return GustSums.of(gust, self.control_point[:, 0], columns)
 
     def lift_tilt_of(self, dynamic_pressure, per_component, V) -> Float[Array, " k"]:
-        """The lift tilt (`lift_tilt`) from its per-component generalised
-        force `(3, 3, 6+n)` per unit dynamic pressure and airspeed."""
-        return -dynamic_pressure * jnp.einsum("c,d,cdk->k", V, V, per_component) / jnp.sum(V**2)
+        """The lift tilt (`lift_tilt`) from its generalised force per unit
+        dynamic pressure and distinct product of airspeed components, `(6,
+        6+n)` (`airspeed_products`)."""
+        return -dynamic_pressure * (airspeed_products(V) @ per_component) / jnp.sum(V**2)
 
     def lift_tilt(self, dynamic_pressure, w, V) -> Float[Array, " k"]:
         """Generalised force of the tilt of each panel force from its normal to
@@ -301,7 +320,7 @@ class QuasiSteadyAerodynamics(AbstractStatelessLoads):
             k, U = s.GQ.shape[0], jnp.linalg.norm(V)
             sums = self.gust_sums(t)[0]  # GQ and the lift tilt on n.d u, the mean of u
             V_air = V - self.gust.direction * sums[-1]
-            force, per_component = force + sums[:k] / U, per_component + sums[k:-1].reshape(s.tilt.shape[:3]) / U
+            force, per_component = force + sums[:k] / U, per_component + sums[k:-1].reshape(s.tilt.shape[:2]) / U
         elif self.gust is not None:
             u, _, along, mean_wind, _ = s.gust_inputs(self.gust, t)
             V_air = V - mean_wind

@@ -115,7 +115,7 @@ class GeneralisedRFA(eqx.Module):
       directions, `B' n (m, 3)`, `B' (r x n) (m, 3)`, `B' (n . u) (m, n)`,
       `B' (theta_a x n) (m, 3, n)` and `B' (h_c x n) (C, m, 3)`; `G0` on
       the motion patterns (`G0_motion (6+n, M)`, `AeroSystem.motion_coordinates`) and the lift tilt on the input
-      directions, `tilt_basis (3, 3, 6+n, m)` (`AeroSystem.tilt B`).
+      directions, `tilt_basis (6, 6+n, m)` (`AeroSystem.tilt B`).
     """
 
     G0: Float[Array, "k P"]
@@ -128,7 +128,7 @@ class GeneralisedRFA(eqx.Module):
     B_tilt: Float[Array, "m 3 n"] | None = None
     B_control: Float[Array, "C m 3"] | None = None
     G0_motion: Float[Array, "k M"] | None = None
-    tilt_basis: Float[Array, "3 3 k m"] | None = None
+    tilt_basis: Float[Array, "6 k m"] | None = None
 
     def with_system(self, system, basis) -> "GeneralisedRFA":
         rates = jnp.concatenate([system.r_cross_n, system.n_dot_u], axis=1)
