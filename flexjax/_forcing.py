@@ -67,6 +67,24 @@ def generalized_from_nodal(
     return GeneralizedLoads(rigid[:3], rigid[3:], jnp.einsum("ika,ik->a", shapes, P_g))
 
 
+def generalized_of_linear(nodal_of: Callable, n_inputs: int, system) -> Float[Array, "k d"]:
+    """`(6+n, d)`: the generalised loads per unit input of nodal loads that
+    are linear in `d` inputs, `nodal_of(v (d,)) -> (N, 6)`; column `i` is
+    `Phi' nodal_of(e_i)`. Made once per solve, it replaces the projection
+    of a nodal load on every mode in each evaluation by `(6+n, d) @ v`."""
+
+    def column(e):
+        g = generalized_from_nodal(nodal_of(e), system.rigid_modes, system.shapes)
+        return jnp.concatenate([g.force, g.moment, g.modal])
+
+    return jax.vmap(column, out_axes=1)(jnp.eye(n_inputs))
+
+
+def generalized_from_vector(f: Float[Array, " k"]) -> GeneralizedLoads:
+    """`GeneralizedLoads` of a stacked `(force, moment, modal)` vector."""
+    return GeneralizedLoads(f[:3], f[3:6], f[6:])
+
+
 class AbstractLoads(eqx.Module):
     """A load model: external loads as a function of time and state.
 

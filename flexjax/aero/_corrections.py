@@ -35,7 +35,13 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from .._forcing import AbstractStatelessLoads, generalized_from_nodal, with_fields
+from .._forcing import (
+    AbstractStatelessLoads,
+    generalized_from_nodal,
+    generalized_from_vector,
+    generalized_of_linear,
+    with_fields,
+)
 from .._model._model import Model
 from ._atmosphere import isa
 from ._gust import AbstractGust, OneMinusCosineGust
@@ -77,6 +83,7 @@ class CoefficientCorrection(AbstractStatelessLoads):
     gust_x: Float[Array, " P"] | None = None
     gust_weights: Float[Array, " P"] | None = None
     gust_sums: GustSums | None = None
+    per_load: Float[Array, "k 6"] | None = None  # generalised loads per unit force and moment (`for_integration`)
 
     def __init__(self, exponents, coefficients, mach_table, mach, model: Model, reference_point,
                  altitude_m=0.0, controls=None, distribution=None, gust=None):
@@ -127,10 +134,14 @@ class CoefficientCorrection(AbstractStatelessLoads):
         return with_fields(self, gust=gust, gust_sums=None)
 
     def for_integration(self, system) -> "CoefficientCorrection":
-        if not isinstance(self.gust, OneMinusCosineGust):
-            return self
-        sums = GustSums.of(self.gust, self.gust_x, self.gust_weights[:, None])
-        return with_fields(self, gust_sums=sums)
+        """The generalised loads per unit force and moment (`(6+n, 6)`, the
+        spread to the grids is linear in them) and, with a 1-cos gust, its
+        mean over the panels in closed form (`GustSums`)."""
+        per_load = generalized_of_linear(lambda fm: self._nodal_of(fm, system.shapes.shape[0]), 6, system)
+        sums = None
+        if isinstance(self.gust, OneMinusCosineGust):
+            sums = GustSums.of(self.gust, self.gust_x, self.gust_weights[:, None])
+        return with_fields(self, gust_sums=sums, per_load=per_load)
 
     def relative_velocity(self, t, state) -> Float[Array, "3"]:
         """The aircraft's velocity relative to the air, `V - v_wind` [m/s],
@@ -158,11 +169,17 @@ class CoefficientCorrection(AbstractStatelessLoads):
         ])
         return monomials @ self.coefficients
 
-    def nodal(self, t, state, eom_system, accelerations=None):
+    def _loads(self, t, state) -> Float[Array, "6"]:
+        """Force [N] and moment about the reference point [N m], body axes."""
         q = 0.5 * self.density * jnp.sum(state.V**2)
-        fm = q * self.scale * self.increments(t, state)
+        return q * self.scale * self.increments(t, state)
+
+    def nodal(self, t, state, eom_system, accelerations=None):
+        return self._nodal_of(self._loads(t, state), eom_system.shapes.shape[0])
+
+    def _nodal_of(self, fm, n_grids):
+        """The nodal loads (N, 6) of force and moment `fm (6,)` (linear)."""
         force, moment = fm[:3], fm[3:] + jnp.cross(self.arm, fm[:3])
-        n_grids = eom_system.shapes.shape[0]
         if not self.rows:
             return jnp.zeros((n_grids, 6)).at[self.grid].set(jnp.concatenate([force, moment]))
         shared = self.shares[:, None] * force[None]  # (K, 3)
@@ -172,4 +189,6 @@ class CoefficientCorrection(AbstractStatelessLoads):
         return out.at[self.grid, 3:].add(moment)
 
     def __call__(self, t, state, eom_system):
+        if self.per_load is not None:
+            return generalized_from_vector(self.per_load @ self._loads(t, state))
         return generalized_from_nodal(self.nodal(t, state, eom_system), eom_system.rigid_modes, eom_system.shapes)

@@ -40,7 +40,15 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
-from .._forcing import AbstractLoads, AbstractStatelessLoads, GeneralizedLoads, generalized_from_nodal, with_fields
+from .._forcing import (
+    AbstractLoads,
+    AbstractStatelessLoads,
+    GeneralizedLoads,
+    generalized_from_nodal,
+    generalized_from_vector,
+    generalized_of_linear,
+    with_fields,
+)
 from .._geometry import LEVI_CIVITA
 from .._model._model import Model
 from .._model._spline import RigidSpline
@@ -555,10 +563,23 @@ class Thrust(AbstractStatelessLoads):
     grid: Int[Array, " E"]
     force: Float[Array, "E 3"]
     throttle: Callable | None = None
+    per_force: Float[Array, "k d"] | None = None  # generalised loads per unit force (`for_integration`)
+
+    def _forces(self, t, state):
+        return self.force if self.throttle is None else self.force * jnp.asarray(self.throttle(t, state))[:, None]
+
+    def _nodal_of(self, f, n_grids):
+        return jnp.zeros((n_grids, 6)).at[self.grid, :3].add(f.reshape(-1, 3))
 
     def nodal(self, t, state, eom_system, accelerations=None):
-        f = self.force if self.throttle is None else self.force * jnp.asarray(self.throttle(t, state))[:, None]
-        return jnp.zeros((eom_system.shapes.shape[0], 6)).at[self.grid, :3].add(f)
+        return self._nodal_of(self._forces(t, state), eom_system.shapes.shape[0])
+
+    def for_integration(self, system) -> "Thrust":
+        """The generalised loads per unit engine force, made once per solve."""
+        per_force = generalized_of_linear(lambda f: self._nodal_of(f, system.shapes.shape[0]), self.force.size, system)
+        return with_fields(self, per_force=per_force)
 
     def __call__(self, t, state, eom_system) -> GeneralizedLoads:
+        if self.per_force is not None:
+            return generalized_from_vector(self.per_force @ self._forces(t, state).reshape(-1))
         return generalized_from_nodal(self.nodal(t, state, eom_system), eom_system.rigid_modes, eom_system.shapes)
