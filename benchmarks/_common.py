@@ -34,6 +34,16 @@ def per_evaluation(vf_args, y0, loop: int = 2000, repeat: int = 5) -> tuple[floa
     return float(np.median(runs)), compile_s
 
 
+def evaluation_cost(vf_args, y0) -> dict[str, float]:
+    """XLA's cost analysis of one compiled vector-field evaluation: `flops`
+    and `bytes` accessed. Deterministic, unlike a timing on a shared
+    machine, so that a change of formulation can be compared exactly."""
+    compiled = jax.jit(lambda y, a: flexjax.vector_field(0.1, y, a)).lower(y0, vf_args).compile()
+    cost = compiled.cost_analysis()
+    cost = cost[0] if isinstance(cost, list) else cost
+    return {"flops": float(cost.get("flops", float("nan"))), "bytes": float(cost.get("bytes accessed", float("nan")))}
+
+
 def mesh_arguments(doc: str, name: str):
     """The command line of a benchmark on the transport: `--out` (default
     `benchmarks/results/<name>.json`) and `--coarse`; `(args, mesh)`."""

@@ -11,7 +11,8 @@ direction; `flexjax.aero.fit_model_rfa(..., nodal=True)`).
 (a) one case after compilation on the fine transport (1040 panels, 20
     modes; `run_case`, median of 3 after the first), (b) `--cases` cases on the default transport (564 panels, 20
     modes), sweep chunks of 64, (c) per model: one vector-field evaluation
-    (compiled loop), the sweep's compile time, the set-up (DLM, RFA fit with
+    (compiled loop; and its flops and bytes by XLA's cost analysis, which do
+    not vary with the machine's load), the sweep's compile time, the set-up (DLM, RFA fit with
     every projection). Targets of issue 13 beside each figure.
 """
 
@@ -20,7 +21,7 @@ import time
 
 import jax.numpy as jnp
 import numpy as np
-from _common import per_evaluation, write_result
+from _common import evaluation_cost, per_evaluation, write_result
 from bench_sweep import timed_sweep
 
 import flexjax
@@ -66,7 +67,7 @@ def evaluation_s(case, panel_wise: bool = False):
         y0 = flexjax.State(y0.position, y0.quaternion, y0.V, y0.Omega, y0.eta, y0.eta_dot, aero=state)
     loads = case.loads if panel_wise else case.loads.for_integration(eom)
     args = flexjax.VectorFieldArgs(eom, flexjax.FullCoupling(), loads, jnp.asarray(9.80665))
-    return per_evaluation(args, y0, loop=500)[0]
+    return per_evaluation(args, y0, loop=500)[0], evaluation_cost(args, y0)
 
 
 def timed_cases(cases):
@@ -96,8 +97,10 @@ def one_model(model, n_cases, chunk):
             warm = timed_sweep(cases[:size], size)
             total = warm if n_cases == size else timed_sweep(cases, size)
             compile_s, per_case = first - warm, total / n_cases
-        out[name] = {"vector_field_s": evaluation_s(cases[0]),
-                     "vector_field_panel_wise_s": evaluation_s(cases[0], panel_wise=True),
+        seconds, cost = evaluation_s(cases[0])
+        out[name] = {"vector_field_s": seconds, "vector_field_flops": cost["flops"],
+                     "vector_field_bytes": cost["bytes"],
+                     "vector_field_panel_wise_s": evaluation_s(cases[0], panel_wise=True)[0],
                      "compile_s": compile_s, "sweep_s": total,
                      "per_case_s": per_case, "n_cases": n_cases, "chunk": size}
     out["unsteady_over_quasi_steady"] = out["unsteady"]["per_case_s"] / out["quasi_steady"]["per_case_s"]
@@ -111,7 +114,8 @@ def report(label, r, target_case_s=None):
           f"(target 5 s at ~1000 panels); repeated trim {r['trim_repeat_s']:.3f} s (target 0.3 s)")
     for name in ("quasi_steady", "unsteady"):
         x = r[name]
-        print(f"  {name:12s}: {x['vector_field_s'] * 1e6:7.1f} us per evaluation (gust panel by panel "
+        print(f"  {name:12s}: {x['vector_field_s'] * 1e6:7.1f} us per evaluation ({x['vector_field_flops'] / 1e3:.0f} "
+              f"kflop, {x['vector_field_bytes'] / 1e6:.2f} MB by XLA's cost analysis; gust panel by panel "
               f"{x['vector_field_panel_wise_s'] * 1e6:.1f} us); {x['n_cases']} cases in "
               f"{x['sweep_s']:.2f} s ({x['per_case_s']:.3f} s per case, chunks of {x['chunk']}); compile "
               f"{x['compile_s']:.1f} s (target 20 s)")
