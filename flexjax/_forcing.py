@@ -80,9 +80,9 @@ def generalized_of_linear(nodal_of: Callable, n_inputs: int, system) -> Float[Ar
     return jax.vmap(column, out_axes=1)(jnp.eye(n_inputs))
 
 
-def generalized_from_vector(f: Float[Array, " k"]) -> GeneralizedLoads:
+def generalized_from_vector(f: Float[Array, " k"], added_mass: Float[Array, "k k"] | None = None) -> GeneralizedLoads:
     """`GeneralizedLoads` of a stacked `(force, moment, modal)` vector."""
-    return GeneralizedLoads(f[:3], f[3:6], f[6:])
+    return GeneralizedLoads(f[:3], f[3:6], f[6:], added_mass)
 
 
 class AbstractLoads(eqx.Module):

@@ -93,8 +93,13 @@ class WingSizing(eqx.Module):
 
     def constraints(self, x) -> tuple[Float[Array, " K"], Array]:
         """`(r (K,), ok (C,))`: the KS stress ratios of design `x`."""
+        r, _, ok = self.ratios(x)
+        return r, ok
+
+    def ratios(self, x) -> tuple[Float[Array, " K"], Float[Array, " K"], Array]:
+        """`(KS ratios, true maxima (K,), ok (C,))` of design `x`."""
         _, S, ok = self.problem.station_loads(self.parameters(x), forward_mode=True)
-        return self.stress_ratio(x, S), ok
+        return self.stress_ratio(x, S), self.stress_ratio(x, S, smooth=False), ok
 
     def constraints_and_jacobian(self, x) -> tuple[Float[Array, " K"], Array, Float[Array, "K K"]]:
         """`(r (K,), ok (C,), dr/dx (K, K))`, the Jacobian by forward mode."""
@@ -297,9 +302,7 @@ def _fully_stressed(x, r, lower, tolerance) -> bool:
 
 @eqx.filter_jit
 def _ratios(sizing: WingSizing, x):
-    """`(KS ratios, true maxima (K,), ok (C,))` of design `x`, loads only."""
-    _, S, ok = sizing.problem.station_loads(sizing.parameters(x), forward_mode=True)
-    return sizing.stress_ratio(x, S), sizing.stress_ratio(x, S, smooth=False), ok
+    return sizing.ratios(x)
 
 
 @eqx.filter_jit

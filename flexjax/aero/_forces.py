@@ -338,7 +338,7 @@ class QuasiSteadyAerodynamics(AbstractStatelessLoads):
         force, per_component = force + s.GQ_motion @ x, per_component + s.tilt_motion @ x
         q = 0.5 * self.density * jnp.sum(V**2)
         f = q * force + s.lift_tilt_of(q, per_component, V_air)
-        return GeneralizedLoads(f[:3], f[3:6], f[6:])
+        return generalized_from_vector(f)
 
     def nodal(self, t, state, eom_system, accelerations=None):
         """Panel forces (tilt included) carried to the grids by the spline."""
@@ -475,7 +475,7 @@ class UnsteadyAerodynamics(AbstractLoads):
                 V_dot, Omega_dot, eta_ddot = acc
                 u_dot = rest + per_V_dot @ V_dot - (g.B_r_cross_n @ Omega_dot + g.B_n_dot_u @ eta_ddot) / U
                 return self._decay(state, U) + u_dot[None, :]
-        return GeneralizedLoads(f[:3], f[3:6], f[6:], added_mass=-q * b_U * added), rate
+        return generalized_from_vector(f, -q * b_U * added), rate
 
     def _input_directions(self, t, state):
         """Input states: the motion's coordinates (`AeroSystem.motion_coordinates`),
