@@ -1,7 +1,8 @@
 """Test set-up: strict JAX numerics, runtime shape checks, a persistent
 compilation cache, and the few shared models the tests fly.
 
-- Two CPU devices, so that sharding is exercised without a GPU.
+- Two CPU devices, so that sharding is exercised without a GPU; XLA's
+  backend at optimisation level 0 (compiling is most of the suite's time).
 - float64, strict dtype promotion, rank promotion raises: an implicit
   broadcast or a silent float32 is a bug.
 - Runtime jaxtyping checks (beartype) of every annotated flexjax function
@@ -19,7 +20,10 @@ import gc
 import os
 import pathlib
 
-os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
+# LLVM without its expensive passes: the suite is mostly compilation (measured: 20 % less time for the
+# demo's test), and the tests' solves are short.
+os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2 --xla_backend_optimization_level=0 "
+                      "--xla_llvm_disable_expensive_passes=true")
 os.environ.setdefault("EQX_ON_ERROR", "nan")  # before equinox is imported
 
 import jax  # noqa: E402

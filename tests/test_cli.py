@@ -110,6 +110,7 @@ def test_campaign_cases_at_the_design_speeds():
     np.testing.assert_allclose(u[0, 0, 0], float(flexjax.aero.design_gust_velocity(30.0, 0.0, f_g)), rtol=1e-12)
 
 
+@pytest.mark.long  # the campaign's cases: test_campaign_cases_at_the_design_speeds
 def test_campaign_cases_at_the_low_design_speeds():
     """--speeds VA,VB,VC: V_A and V_B from each mass case's stall speed
     (CS 25.335(c), (d)); at V_B gusts only, of the V_C gust velocity
@@ -200,6 +201,7 @@ def test_campaign_command_flies_every_dimension(capsys, tmp_path):
     assert "forward,mid,aft" in help_text and "0,4000,8000,12000" in help_text and "VA,VB,VC,VD" in help_text
 
 
+@pytest.mark.long  # the Goland flutter point: test_flutter.py; the command's plumbing is the other commands'
 def test_flutter_command_finds_the_goland_flutter(capsys, tmp_path):
     assert main(["flutter", "--goland", "--out", str(tmp_path), "--speeds", "155,160,170"]) == 0
     assert "flutter of symmetric mode" in capsys.readouterr().out

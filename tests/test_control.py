@@ -163,6 +163,7 @@ def test_load_alleviation_lowers_the_wing_root_bending_of_a_gust_sweep(coarse_tr
 
 
 @pytest.mark.slow
+@pytest.mark.long  # reverse mode through a closed-loop solve: the adjoint is checked by test_sensitivity.py
 def test_gradient_of_a_peak_load_to_a_controller_gain_matches_central_differences(coarse_trim):
     from flexjax._dynamics._eom import get_coupling
     from flexjax.loads._case_loads import case_loads
@@ -190,6 +191,7 @@ def test_gradient_of_a_peak_load_to_a_controller_gain_matches_central_difference
     np.testing.assert_allclose(float(slope), float(fd), rtol=1e-4)
 
 
+@pytest.mark.long  # the laws in flight: test_the_laws_hold_the_trim..., test_a_saturating_roll...
 def test_pitch_and_yaw_maneuvers_fly_through_the_laws_and_save_their_commands(coarse_trim, tmp_path):
     """The 25.331(c) checked pitch and the 25.351 yaw with one argument:
     the pull commands n_z = 1 + 1.5 g and the law approaches it, the pedal
@@ -217,6 +219,7 @@ def test_pitch_and_yaw_maneuvers_fly_through_the_laws_and_save_their_commands(co
                                flight_control=laws)
 
 
+@pytest.mark.long  # 60 s; the campaign command with its laws: test_cli.py::test_campaign_command_flies_every_dimension
 def test_a_campaign_flies_through_the_laws(tmp_path):
     """`campaign_cases(flight_control="gla")`: gusts, balanced maneuvers,
     rolls and yaws of two mass cases all flown through the laws stack into
@@ -255,6 +258,7 @@ def test_bank_angle_protection_switches_from_hold_to_return(coarse_trim):
     assert banks["protected"].max() > 36.0  # it went beyond and came back
 
 
+@pytest.mark.long  # the lateral law: test_bank_angle_protection_switches_from_hold_to_return
 def test_the_yaw_holds_the_wings_level():
     """CS 25.351 yaw at V_A (= V_C at 12 km), MTOW, aft c.g.: open loop the
     sideslip rolls the aircraft beyond 90 deg of bank; `hold_wings_level`

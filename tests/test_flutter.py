@@ -89,6 +89,7 @@ def test_the_nonlinear_simulation_decays_below_and_grows_above_the_flutter_speed
 
 
 @pytest.mark.slow
+@pytest.mark.long  # 130 s; the flutter point itself is checked by test_goland_flutter_is_the_published_three_dimensional_point
 def test_flutter_point_and_its_gradient_match_central_differences(goland, sweep):
     """The crossing refined by Newton's method; dV_F/dp by implicit differentiation through the modes, the nodal
     RFA's projection and the eigenvalue problem, against central

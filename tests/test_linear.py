@@ -210,6 +210,7 @@ def test_the_differentiable_a_bar_equals_the_modal_one(linear):
 
 
 @pytest.mark.slow
+@pytest.mark.long  # 90 s; A-bar itself is checked by test_a_seeded_turbulence_time_series_has_the_rms_a_bar_predicts
 def test_a_bar_derivatives_match_central_differences(coarse_condition):
     """dA/dp in forward mode through the modes, the trim and the
     linearisation, compiled as one function of the design (the linear model
@@ -269,6 +270,7 @@ def test_a_seeded_turbulence_time_series_has_the_rms_a_bar_predicts():
     assert sigma < 0.1 * expected  # and the check means something
 
 
+@pytest.mark.long  # 50 s; the turbulence sweep end to end: test_cli.py::test_turbulence_command_writes_limit_loads_and_figures
 def test_turbulence_sweep_over_mass_cases_and_altitudes_equals_one_point_at_a_time():
     """One vmapped linearisation of two mass cases at two altitudes against
     each point linearised alone."""

@@ -425,6 +425,7 @@ def test_own_aircraft_from_nastran_trims_flies_a_gust_with_consistent_loads(own_
 
 
 @pytest.mark.slow
+@pytest.mark.long  # 75 s; import, trim, gust and loads of a deck: test_own_aircraft_from_nastran_trims_flies_a_gust_with_consistent_loads
 def test_example_loads_deck_trims_flies_an_unsteady_gust_and_sweeps(tmp_path):
     """The issue's acceptance on the example deck (coarse boxes): 80+ grids
     with RBE2 clusters and point masses without inertia, 15+ CAERO1, 30+

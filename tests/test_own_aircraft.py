@@ -43,6 +43,7 @@ def test_gust_and_roll_with_consistent_loads(trimmed):
     assert float(roll.controls[20, names.index("flap_r")]) < float(trimmed.controls[0]) - np.radians(5.0)
 
 
+@pytest.mark.long  # the own aircraft flies in test_gust_and_roll_with_consistent_loads, the sweep in test_sweep.py
 def test_sweep_of_the_own_aircraft(trimmed, tmp_path):
     cases = [flexjax.cases.gust_encounter(trimmed, gradient_m=H, negative=neg, duration=1.0, label="gust")
              for H in (15.0, 60.0) for neg in (False, True)]

@@ -167,6 +167,7 @@ def test_a_held_file_is_refused_at_once_with_a_clear_error(holder, gusts, tmp_pa
 
 
 @pytest.mark.slow
+@pytest.mark.long  # the physical coupling equals the full one in test_eom/test_coupling; the sweep path in the other sweep tests
 def test_physical_coupling_sweeps_with_the_coupled_force_summation(coarse, gusts, tmp_path):
     """`coupling="physical"` solves the same equations as "full" by grid sums
     and owns the same (coupled) loads: identical station loads, and nodal
@@ -225,6 +226,7 @@ def test_single_case_sweep(gusts, tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.long  # two processes over the sharding that test_sharded_equals_unsharded checks in one
 def test_two_processes_equal_one(tmp_path):
     """`jax.distributed` on localhost: two processes of one CPU device each,
     interrupted and resumed, write the same file as one process with two

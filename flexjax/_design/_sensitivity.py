@@ -53,6 +53,7 @@ from jaxtyping import Array, Float
 from .._batch._sweep import stack_cases
 from .._dynamics._case import lean
 from .._dynamics._eom import get_coupling
+from .._dynamics._fixed_step import ScanSteps
 from .._dynamics._inputs import check_inputs
 from .._dynamics._simulate import SimulationError, output_times, stepping
 from .._model._model import Model
@@ -181,10 +182,9 @@ def _station_loads(problem: LoadsProblem, parameters: Parameters, forward_mode: 
     model = parametrized_model(problem.model, parameters, problem.items)
     coupling = get_coupling(problem.coupling)
     controller, dt0 = stepping(problem.dt, 1e-6, 1e-8)
-    # A checkpoint at every step: the state is a few hundred numbers, and
-    # with log(n) checkpoints (diffrax's default) the reverse pass would
-    # recompute the forward solve several times.
-    adjoint = diffrax.ForwardMode() if forward_mode else diffrax.RecursiveCheckpointAdjoint(problem.max_steps)
+    # The fixed steps as a scan: JAX differentiates it natively, without
+    # diffrax's checkpointed loop (`flexjax._dynamics._fixed_step`).
+    adjoint = diffrax.ForwardMode() if forward_mode else ScanSteps(problem.max_steps)
     out = []
     for tpl in problem.templates:
         condition = tpl.condition.with_model(model)

@@ -19,6 +19,7 @@ from .._model._model import Model
 from .._state import State
 from ._case import AbstractCase, case_system, unlabelled
 from ._eom import AbstractCoupling, CouplingName, EOMSystem, VectorFieldArgs, get_coupling, vector_field
+from ._fixed_step import ScanSteps, scan_solve
 
 
 class SimulationError(FlexjaxError, RuntimeError):
@@ -144,22 +145,29 @@ def stepping(dt, rtol, atol):
 
 def solve_case(system: EOMSystem, case: AbstractCase, coupling: AbstractCoupling, ts: Float[Array, " T"], *,
                forcing: AbstractLoads | None = None, solver: diffrax.AbstractSolver, controller, dt0,
-               max_steps: int, adjoint: diffrax.AbstractAdjoint | None = None) -> Solution:
+               max_steps: int, adjoint: diffrax.AbstractAdjoint | ScanSteps | None = None) -> Solution:
     """Integrate `case` and evaluate the accelerations at the output times
     `ts` [s]. Traceable (no Python control flow on values); `forcing`: extra
     external loads added to the case's own. `adjoint`: diffrax's (default
-    checkpointed reverse mode; `diffrax.ForwardMode()` for `jax.jvp`)."""
+    checkpointed reverse mode; `diffrax.ForwardMode()` for `jax.jvp`; or
+    `ScanSteps(n)`, a fixed step as a `lax.scan`, for either mode)."""
     forcing = case.loads if forcing is None else SumOfLoads((case.loads, forcing))
     args, y0, t1 = prepare(system, case, coupling, forcing)
-    adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
-    sol = diffrax.diffeqsolve(
-        diffrax.ODETerm(vector_field), solver, 0.0, t1, dt0, y0, args=args,
-        saveat=diffrax.SaveAt(ts=ts), stepsize_controller=controller,
-        max_steps=max_steps, throw=False, adjoint=adjoint, event=diffrax.Event(diverged),
-    )
-    dys = jax.vmap(lambda t, y: vector_field(t, y, args))(ts, sol.ys)
-    return Solution(ts, sol.ys, (dys.V, dys.Omega, dys.eta_dot), args.gravity, forcing, sol.result,
-                    sol.stats["num_steps"])
+    if isinstance(adjoint, ScanSteps):
+        if not isinstance(controller, diffrax.ConstantStepSize):
+            raise ValueError("solve_case: ScanSteps integrates with a fixed step; give dt")
+        ys, result, n_steps = scan_solve(vector_field, solver, t1, jnp.asarray(dt0, dtype=float),
+                                         y0, args, ts, adjoint.n_steps, stop=diverged)
+    else:
+        adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
+        sol = diffrax.diffeqsolve(
+            diffrax.ODETerm(vector_field), solver, 0.0, t1, dt0, y0, args=args,
+            saveat=diffrax.SaveAt(ts=ts), stepsize_controller=controller,
+            max_steps=max_steps, throw=False, adjoint=adjoint, event=diffrax.Event(diverged),
+        )
+        ys, result, n_steps = sol.ys, sol.result, sol.stats["num_steps"]
+    dys = jax.vmap(lambda t, y: vector_field(t, y, args))(ts, ys)
+    return Solution(ts, ys, (dys.V, dys.Omega, dys.eta_dot), args.gravity, forcing, result, n_steps)
 
 
 def coupling_history(system: EOMSystem, coupling: AbstractCoupling, states: State):

@@ -1,0 +1,83 @@
+"""The fixed-step scan (`ScanSteps`): the same solution as diffrax's own
+fixed-step loop, exact derivatives in both modes, and the stop of a
+diverging solve."""
+
+import diffrax
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import flexjax
+from flexjax import aero
+from flexjax._dynamics._eom import get_coupling
+from flexjax._dynamics._fixed_step import ScanSteps, scan_solve
+from flexjax._dynamics._simulate import solve_case
+
+GROWTH = 1.3  # [1/s]: dy/dt = GROWTH y
+
+
+def growth(t, y, args):
+    return GROWTH * y
+
+
+def toy(y0, t1, ts, n_steps=40, stop=None):
+    return scan_solve(growth, diffrax.Tsit5(), jnp.asarray(t1), jnp.asarray(0.05), y0, None,
+                      ts, n_steps, stop=stop)
+
+
+def test_scan_solves_and_differentiates_exponential_growth():
+    """Tsit5 at a step of 0.05 s on y' = 1.3 y: fifth order, so the error is
+    about (1.3 x 0.05)^5 / 5! per step relative, 1e-8 over the run; the
+    outputs between steps come from Tsit5's fourth-order dense output. The
+    end time 1.23 s is no multiple of the step, and the steps beyond it
+    (n = 40 covers 2 s) have zero length."""
+    t1 = 1.23
+    ts = jnp.linspace(0.0, t1, 17)
+    ys, result, n = toy(jnp.asarray(2.0), t1, ts)
+    assert result == diffrax.RESULTS.successful
+    assert int(n) == 25  # ceil(1.23 / 0.05)
+    np.testing.assert_allclose(ys, 2.0 * np.exp(GROWTH * np.asarray(ts)), rtol=1e-7)
+    # d y(t1) / d y0 = exp(1.3 t1) in reverse and forward mode, and d y(t1) / d t1 = 1.3 y(t1).
+    end = lambda y0, t: toy(y0, t, jnp.stack([t]))[0][0]
+    dy0, dt1 = jax.grad(end, argnums=(0, 1))(jnp.asarray(2.0), jnp.asarray(t1))
+    np.testing.assert_allclose(dy0, np.exp(GROWTH * t1), rtol=1e-7)
+    np.testing.assert_allclose(dt1, GROWTH * 2.0 * np.exp(GROWTH * t1), rtol=1e-6)
+    _, tangent = jax.jvp(lambda y0: end(y0, jnp.asarray(t1)), (jnp.asarray(2.0),), (jnp.asarray(1.0),))
+    np.testing.assert_allclose(tangent, dy0, rtol=1e-12)
+
+
+def test_scan_stops_where_the_guard_says():
+    """A stop at y > 4 (t = ln 2 / 1.3 = 0.533 s from y0 = 2): the outputs up
+    to the stopping step are the solution, the later ones NaN, and the
+    result says an event occurred."""
+    ts = jnp.linspace(0.0, 1.5, 31)
+    ys, result, _ = toy(jnp.asarray(2.0), 1.5, ts, stop=lambda t, y, args: y > 4.0)
+    assert result == diffrax.RESULTS.event_occurred
+    ys, t = np.asarray(ys), np.asarray(ts)
+    good = t <= 0.55  # the step (0.5, 0.55] crosses y = 4
+    np.testing.assert_allclose(ys[good], 2.0 * np.exp(GROWTH * t[good]), rtol=1e-7)
+    assert np.all(np.isnan(ys[~good]))
+
+
+@pytest.mark.parametrize("unsteady", [False, True], ids=["quasi-steady", "unsteady"])
+def test_scan_equals_diffrax_fixed_step_loop(coarse_trim, unsteady):
+    """A gust case integrated by `ScanSteps` and by diffrax's loop with the
+    same solver and step: the same arithmetic in another loop, so the
+    states agree to round-off."""
+    condition = coarse_trim.condition
+    rfa = aero.fit_model_rfa(condition.model, condition.aero, nodal=True) if unsteady else None
+    case = flexjax.cases.gust_encounter(coarse_trim, gradient_m=30.0, duration=0.4, rfa=rfa)
+    system = coarse_trim.condition.eom
+    ts = jnp.linspace(0.0, 0.4, 21)
+    common = dict(solver=diffrax.Tsit5(), controller=diffrax.ConstantStepSize(), dt0=5e-3, max_steps=200)
+    a = solve_case(system, case, get_coupling("full"), ts, **common)
+    b = solve_case(system, case, get_coupling("full"), ts, adjoint=ScanSteps(100), **common)
+    assert b.result == diffrax.RESULTS.successful
+    assert int(b.n_steps) == int(a.n_steps) == 80
+    for x, y in zip(jax.tree_util.tree_leaves(a.states), jax.tree_util.tree_leaves(b.states)):
+        if not x.size:
+            continue
+        np.testing.assert_allclose(y, x, rtol=1e-10, atol=1e-12 * float(jnp.max(jnp.abs(x))))
+    for x, y in zip(a.accelerations, b.accelerations):
+        np.testing.assert_allclose(y, x, rtol=1e-10, atol=1e-10 * float(jnp.max(jnp.abs(x))))
