@@ -1,22 +1,32 @@
 """Fixed-step integration as a `jax.lax.scan` of a diffrax solver's own
-steps, for the solves that are differentiated in reverse mode.
+steps: `flexjax.run_case` at a fixed step, and the solves that
+`LoadsProblem` differentiates.
 
 diffrax's `RecursiveCheckpointAdjoint` differentiates a `while_loop` through
 equinox's checkpointed loop, whose backward pass is traced and compiled
-anew around the vector field: on the sensitivity test problem 33 s of
-tracing and 38 s of compilation for one reverse-mode gradient, against 13 s
-for the forward solve. With a fixed step the number of steps is known
-before the solve, so a `scan` of that many steps does the same arithmetic
-(the solver's `step`, its dense output at the output times) and JAX
-differentiates it natively in either mode. Steps past a case's end time
-have zero length (cases of one batch may end at different times).
+anew around the vector field (and XLA's simplifier loops on it). With a
+fixed step the number of steps is known before the solve, so a `scan` of
+that many steps does the same arithmetic (the solver's `step`, its dense
+output at the output times) and JAX differentiates it natively in either
+mode. Measured (`benchmarks/bench_sensitivity.py`, default transport, 8 two-
+second gusts): the gradient runs in 13 s instead of 26 s and compiles in 64 s
+instead of 80 s; one unsteady gust case runs in 0.26 s instead of 0.32 s and
+compiles in 9 s instead of 13 s. Steps past a case's end time (cases of one
+batch may end at different times) are skipped.
 """
+
+import math
 
 import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
+
+MOST_STEPS = 2048
+"""The longest scan `ScanSteps.covering` gives (10 s at a 5 ms step): its
+stored dense output is then at most about 120 MB for the unsteady default
+transport's 1100 states."""
 
 
 class ScanSteps(eqx.Module):
@@ -27,6 +37,17 @@ class ScanSteps(eqx.Module):
     case's end have zero length."""
 
     n_steps: int = eqx.field(static=True)
+
+    @classmethod
+    def covering(cls, t_end: float, dt: float, *, most: int = MOST_STEPS) -> "ScanSteps | None":
+        """Enough steps of `dt` for `[0, t_end]`, rounded up to a power of two
+        (at least 64) so that cases of similar durations share one
+        compilation; `None` beyond `most` steps (the scan keeps every step's
+        dense output: use diffrax's loop there)."""
+        need = max(1, math.ceil(float(t_end) / float(dt) - 1e-9))
+        n = max(64, 1 << (need - 1).bit_length())
+        return cls(n) if n <= most else None
+
 
 
 def scan_solve(vector_field, solver: diffrax.AbstractSolver, t1: Float[Array, ""], dt: Float[Array, ""], y0, args,
@@ -43,18 +64,28 @@ def scan_solve(vector_field, solver: diffrax.AbstractSolver, t1: Float[Array, ""
     term = diffrax.ODETerm(vector_field)
     state0 = solver.init(term, 0.0, dt, y0, args)
 
+    def step(t_a, t_b, y, state):
+        y_b, _, dense, state_b, _ = solver.step(term, t_a, t_b, y, args, state, made_jump=False)
+        return y_b, dense, state_b
+
+    dense_shape = jax.eval_shape(step, 0.0, dt, y0, state0)[1]
+
+    def skip(t_a, t_b, y, state):  # past the end (or the stop): no work, outside vmap
+        return y, jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), dense_shape), state
+
     def body(carry, k):
         y, state, stopped = carry
         t_a = jnp.minimum(k * dt, t1)
         t_b = jnp.minimum((k + 1) * dt, t1)
-        y_b, _, dense, state_b, _ = solver.step(term, t_a, t_b, y, args, state, made_jump=False)
+        live = (t_b > t_a) & ~stopped
+        y_b, dense, state_b = jax.lax.cond(live, step, skip, t_a, t_b, y, state)
         hit = jnp.asarray(False) if stop is None else stop(t_b, y_b, args)
-        keep = lambda new, old: jax.tree_util.tree_map(lambda a, b: jnp.where(stopped, b, a), new, old)
-        carry = (keep(y_b, y), keep(state_b, state), stopped | (hit & (t_b > t_a)))
-        return carry, (t_a, t_b, dense, stopped)
+        return (y_b, state_b, stopped | (hit & live)), (t_a, t_b, dense, stopped)
 
+    # Rematerialised: reverse mode keeps each step's start and recomputes the step (its residuals, the
+    # panel-sized intermediates of every stage, would take gigabytes for a sweep).
     (_, _, stopped), (t_a, t_b, dense, dead) = jax.lax.scan(
-        body, (y0, state0, jnp.asarray(False)), jnp.arange(n_steps, dtype=ts.dtype))
+        jax.checkpoint(body), (y0, state0, jnp.asarray(False)), jnp.arange(n_steps, dtype=ts.dtype))
     # The step that holds each output time (step k covers (k dt, (k+1) dt]).
     index = jnp.clip(jnp.ceil(ts / dt).astype(int) - 1, 0, n_steps - 1)
 

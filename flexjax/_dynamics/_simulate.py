@@ -143,6 +143,14 @@ def stepping(dt, rtol, atol):
     return diffrax.ConstantStepSize(), jnp.asarray(dt, dtype=float)
 
 
+def fixed_steps(case: AbstractCase, dt) -> ScanSteps | None:
+    """How one case at a fixed step `dt` [s] is integrated: a scan of the
+    solver's steps (`ScanSteps`, faster to run and to compile than diffrax's
+    loop), or `None` for diffrax's loop (adaptive steps, or more steps than
+    the scan keeps)."""
+    return None if dt is None else ScanSteps.covering(float(case.t_end), float(dt))
+
+
 def solve_case(system: EOMSystem, case: AbstractCase, coupling: AbstractCoupling, ts: Float[Array, " T"], *,
                forcing: AbstractLoads | None = None, solver: diffrax.AbstractSolver, controller, dt0,
                max_steps: int, adjoint: diffrax.AbstractAdjoint | ScanSteps | None = None) -> Solution:
@@ -181,9 +189,9 @@ def coupling_history(system: EOMSystem, coupling: AbstractCoupling, states: Stat
 
 
 @eqx.filter_jit
-def _simulate(system, case, coupling, forcing, ts, solver, controller, dt0, max_steps):
+def _simulate(system, case, coupling, forcing, ts, solver, controller, dt0, max_steps, adjoint):
     sol = solve_case(system, case, coupling, ts, forcing=forcing, solver=solver, controller=controller,
-                     dt0=dt0, max_steps=max_steps)
+                     dt0=dt0, max_steps=max_steps, adjoint=adjoint)
     # The load model is the case's own: not returned.
     return eqx.tree_at(lambda s: s.forcing, sol, None), *coupling_history(system, coupling, sol.states)
 
@@ -222,7 +230,9 @@ def simulate(
     - `forcing`: extra external loads, added to the case's own.
     - `t_out`: output times [s]; default `n_out` points over `[0, t_end]`.
     - `rtol`, `atol`: tolerances of the adaptive step (PID controller).
-    - `dt`: a fixed step [s] instead of adaptive stepping (for batches).
+    - `dt`: a fixed step [s] instead of adaptive stepping (for batches);
+      up to 2048 steps it is integrated as a `lax.scan` of the solver's
+      steps (`ScanSteps`), beyond that by diffrax's loop, to round-off alike.
     - `solver`: a diffrax solver; default `Tsit5`.
     - `max_steps`: step limit.
 
@@ -241,7 +251,8 @@ def simulate(
     ts = output_times(case, t_out, n_out)
     controller, dt0 = stepping(dt, rtol, atol)
     solver = diffrax.Tsit5() if solver is None else solver
-    sol, J, h = _simulate(system, unlabelled(case), coupling, forcing, ts, solver, controller, dt0, max_steps)
+    sol, J, h = _simulate(system, unlabelled(case), coupling, forcing, ts, solver, controller, dt0, max_steps,
+                          fixed_steps(case, dt))
     check(sol, case, system)
     V_dot, Omega_dot, eta_ddot = sol.accelerations
     return Result(ts, sol.states, V_dot, Omega_dot, eta_ddot, J, h, sol.gravity, coupling.name,

@@ -28,6 +28,7 @@ from .._dynamics._simulate import (
     Solution,
     check,
     coupling_history,
+    fixed_steps,
     output_times,
     resolve,
     solve_case,
@@ -170,9 +171,9 @@ class CaseResult(eqx.Module):
 
 
 @eqx.filter_jit
-def _run(system, case, coupling, forcing, stations, ts, solver, controller, dt0, max_steps):
+def _run(system, case, coupling, forcing, stations, ts, solver, controller, dt0, max_steps, adjoint):
     out = case_loads(system, case, coupling, ts, stations=stations, solver=solver, controller=controller,
-                     dt0=dt0, max_steps=max_steps, forcing=forcing)
+                     dt0=dt0, max_steps=max_steps, forcing=forcing, adjoint=adjoint)
     J, h = coupling_history(system, coupling, out.solution.states)
     controls = commands = None
     if isinstance(case, Maneuver) and case.flight_control is not None:
@@ -216,8 +217,8 @@ def run_case(
     ts = output_times(case, t_out, n_out)
     controller, dt0 = stepping(dt, rtol, atol)
     solver = diffrax.Tsit5() if solver is None else solver
-    out, J, h, controls, commands = _run(system, unlabelled(case), coupling, forcing, stations, ts, solver, controller, dt0,
-                               max_steps)
+    out, J, h, controls, commands = _run(system, unlabelled(case), coupling, forcing, stations, ts, solver, controller,
+                                         dt0, max_steps, fixed_steps(case, dt))
     sol = out.solution
     check(sol, case, system)
     if not bool(out.ok):
