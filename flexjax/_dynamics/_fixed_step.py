@@ -34,33 +34,38 @@ class ScanSteps(eqx.Module):
     (pass as `solve_case(..., adjoint=ScanSteps(n))`): differentiable in
     forward and reverse mode without diffrax's checkpointed loop. `n_steps`
     must cover the longest case (`ceil(t_end / dt)`); the steps beyond a
-    case's end have zero length."""
+    case's end are skipped. `differentiable=False`: the Runge-Kutta stages
+    in a plain while loop, faster, forward mode only."""
 
     n_steps: int = eqx.field(static=True)
+    differentiable: bool = eqx.field(default=True, static=True)
 
     @classmethod
     def covering(cls, t_end: float, dt: float, *, most: int = MOST_STEPS) -> "ScanSteps | None":
         """Enough steps of `dt` for `[0, t_end]`, rounded up to a power of two
         (at least 64) so that cases of similar durations share one
         compilation; `None` beyond `most` steps (the scan keeps every step's
-        dense output: use diffrax's loop there)."""
+        dense output: use diffrax's loop there). Not differentiable in
+        reverse mode (`run_case` and `simulate` check their results in
+        Python anyway)."""
         need = max(1, math.ceil(float(t_end) / float(dt) - 1e-9))
         n = max(64, 1 << (need - 1).bit_length())
-        return cls(n) if n <= most else None
+        return cls(n, differentiable=False) if n <= most else None
 
 
 
 def scan_solve(vector_field, solver: diffrax.AbstractSolver, t1: Float[Array, ""], dt: Float[Array, ""], y0, args,
-               ts: Float[Array, " T"], n_steps: int, stop=None):
+               ts: Float[Array, " T"], n_steps: int, stop=None, differentiable: bool = True):
     """`(ys at ts, result, steps taken)` of `n_steps` steps of `dt` over
     `[0, t1]`: `solver`'s steps and its dense output at `ts`.
     `stop(t, y, args) -> bool`, checked after each step, ends the solve
     there (`diffrax.RESULTS.event_occurred`; the outputs after it are NaN,
     as those of a failed diffrax solve)."""
     if isinstance(solver, diffrax.AbstractRungeKutta):
-        # The stages as nested scans instead of a checkpointed loop: differentiable in both modes. (Unrolled
-        # stages compile for twice as long.)
-        solver = eqx.tree_at(lambda s: s.scan_kind, solver, "bounded", is_leaf=lambda x: x is None)
+        # The stages as nested scans instead of a checkpointed loop: differentiable in both modes (unrolled
+        # stages compile for twice as long); a plain while loop where only forward mode is needed.
+        kind = "bounded" if differentiable else "lax"
+        solver = eqx.tree_at(lambda s: s.scan_kind, solver, kind, is_leaf=lambda x: x is None)
     term = diffrax.ODETerm(vector_field)
     state0 = solver.init(term, 0.0, dt, y0, args)
 
