@@ -53,7 +53,6 @@ class ScanSteps(eqx.Module):
         return cls(n, differentiable=False) if n <= most else None
 
 
-
 def scan_solve(vector_field, solver: diffrax.AbstractSolver, t1: Float[Array, ""], dt: Float[Array, ""], y0, args,
                ts: Float[Array, " T"], n_steps: int, stop=None, differentiable: bool = True):
     """`(ys at ts, result, steps taken)` of `n_steps` steps of `dt` over
@@ -101,4 +100,4 @@ def scan_solve(vector_field, solver: diffrax.AbstractSolver, t1: Float[Array, ""
 
     ys = jax.vmap(at)(ts, index)
     result = diffrax.RESULTS.where(stopped, diffrax.RESULTS.event_occurred, diffrax.RESULTS.successful)
-    return ys, result, jnp.sum(t_b > t_a)
+    return ys, result, jnp.sum((t_b > t_a) & ~dead)
