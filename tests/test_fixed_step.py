@@ -23,7 +23,7 @@ def growth(t, y, args):
 
 def toy(y0, t1, ts, n_steps=40, stop=None):
     return scan_solve(growth, diffrax.Tsit5(), jnp.asarray(t1), jnp.asarray(0.05), y0, None,
-                      ts, n_steps, stop=stop)
+                      ts, ScanSteps(n_steps), stop=stop)
 
 
 def test_scan_solves_and_differentiates_exponential_growth():

@@ -54,8 +54,8 @@ class ScanSteps(eqx.Module):
 
 
 def scan_solve(vector_field, solver: diffrax.AbstractSolver, t1: Float[Array, ""], dt: Float[Array, ""], y0, args,
-               ts: Float[Array, " T"], n_steps: int, stop=None, differentiable: bool = True):
-    """`(ys at ts, result, steps taken)` of `n_steps` steps of `dt` over
+               ts: Float[Array, " T"], steps: ScanSteps, stop=None):
+    """`(ys at ts, result, steps taken)` of `steps.n_steps` steps of `dt` over
     `[0, t1]`: `solver`'s steps and its dense output at `ts`.
     `stop(t, y, args) -> bool`, checked after each step, ends the solve
     there (`diffrax.RESULTS.event_occurred`; the outputs after it are NaN,
@@ -63,7 +63,7 @@ def scan_solve(vector_field, solver: diffrax.AbstractSolver, t1: Float[Array, ""
     if isinstance(solver, diffrax.AbstractRungeKutta):
         # The stages as nested scans instead of a checkpointed loop: differentiable in both modes (unrolled
         # stages compile for twice as long); a plain while loop where only forward mode is needed.
-        kind = "bounded" if differentiable else "lax"
+        kind = "bounded" if steps.differentiable else "lax"
         solver = eqx.tree_at(lambda s: s.scan_kind, solver, kind, is_leaf=lambda x: x is None)
     term = diffrax.ODETerm(vector_field)
     state0 = solver.init(term, 0.0, dt, y0, args)
@@ -89,9 +89,9 @@ def scan_solve(vector_field, solver: diffrax.AbstractSolver, t1: Float[Array, ""
     # Rematerialised: reverse mode keeps each step's start and recomputes the step (its residuals, the
     # panel-sized intermediates of every stage, would take gigabytes for a sweep).
     (_, _, stopped), (t_a, t_b, dense, dead) = jax.lax.scan(
-        jax.checkpoint(body), (y0, state0, jnp.asarray(False)), jnp.arange(n_steps, dtype=ts.dtype))
+        jax.checkpoint(body), (y0, state0, jnp.asarray(False)), jnp.arange(steps.n_steps, dtype=ts.dtype))
     # The step that holds each output time (step k covers (k dt, (k+1) dt]).
-    index = jnp.clip(jnp.ceil(ts / dt).astype(int) - 1, 0, n_steps - 1)
+    index = jnp.clip(jnp.ceil(ts / dt).astype(int) - 1, 0, steps.n_steps - 1)
 
     def at(t, i):
         pick = jax.tree_util.tree_map(lambda x: x[i], dense)

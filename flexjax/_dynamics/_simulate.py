@@ -165,8 +165,7 @@ def solve_case(system: EOMSystem, case: AbstractCase, coupling: AbstractCoupling
         if not isinstance(controller, diffrax.ConstantStepSize):
             raise ValueError("solve_case: ScanSteps integrates with a fixed step; give dt")
         ys, result, n_steps = scan_solve(vector_field, solver, t1, jnp.asarray(dt0, dtype=float),
-                                         y0, args, ts, adjoint.n_steps, stop=diverged,
-                                         differentiable=adjoint.differentiable)
+                                         y0, args, ts, adjoint, stop=diverged)
     else:
         adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
         sol = diffrax.diffeqsolve(
