@@ -12,6 +12,10 @@ import numpy as np
 
 import flexjax
 
+# One JAX device per core (as the command line does): sweeps shard their cases over all of them; single
+# cases run on one device as before.
+flexjax.use_cpu_cores()
+
 
 def per_evaluation(vf_args, y0, loop: int = 2000, repeat: int = 5) -> tuple[float, float]:
     """Seconds per vector-field evaluation in a compiled loop of `loop`

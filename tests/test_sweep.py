@@ -255,3 +255,29 @@ def test_two_processes_equal_one(tmp_path):
         ref = one["sweep/station_loads"][()]
         np.testing.assert_allclose(two["sweep/station_loads"][()], ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
         np.testing.assert_array_equal(two["sweep/time"][()], one["sweep/time"][()])
+
+
+_CORES = """
+import warnings, jax, flexjax
+if {early}:
+    assert flexjax.use_cpu_cores(3) == 3 and len(jax.devices("cpu")) == 3
+else:
+    jax.numpy.ones(1).block_until_ready()  # JAX has started: its devices are fixed
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        assert flexjax.use_cpu_cores(3) == 1 and len(jax.devices("cpu")) == 1
+    assert "right after `import flexjax`" in str(w[0].message)
+"""
+
+
+def test_use_cpu_cores():
+    """`use_cpu_cores` gives JAX one CPU device per core before JAX starts,
+    keeps a count the user set in XLA_FLAGS, and after the start says why
+    it cannot change it."""
+    assert flexjax.use_cpu_cores(5) == len(jax.devices("cpu"))  # this process's XLA flag is kept
+    flags = re.sub(r"--xla_force_host_platform_device_count=\d+", "", os.environ.get("XLA_FLAGS", ""))
+    env = dict(os.environ, XLA_FLAGS=flags)
+    for early in (True, False):
+        run_ = subprocess.run([sys.executable, "-c", _CORES.format(early=early)], env=env, capture_output=True,
+                              text=True, timeout=300)
+        assert run_.returncode == 0, run_.stderr

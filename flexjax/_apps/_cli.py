@@ -2,6 +2,7 @@
 
 import argparse
 import sys
+import warnings
 
 import numpy as np
 
@@ -295,7 +296,12 @@ def _point_arguments(p, *, mach: float, altitude: float) -> None:
 
 
 def main(argv=None) -> int:
+    from .._batch._devices import use_cpu_cores
     from ._gust_sweep import CAMPAIGN_GRADIENTS
+
+    with warnings.catch_warnings():  # (called from Python after JAX has started: it keeps its devices)
+        warnings.simplefilter("ignore")
+        use_cpu_cores()  # before any JAX computation: sweeps shard their cases over every core
 
     parser = argparse.ArgumentParser(
         prog="flexjax",

@@ -1,0 +1,53 @@
+"""One JAX device per CPU core, so that a sweep runs on every core.
+
+JAX shows a CPU as a single device, and XLA runs one compiled call mostly
+on one core: a sweep (whose case axis is sharded over `jax.devices()`)
+then leaves the other cores idle. Measured on the 2-core reference machine
+(`benchmarks/bench_unsteady.py`, 128 unsteady gust cases in chunks of 64):
+182 ms per case on one device, 127 ms on two.
+"""
+
+import os
+import re
+import warnings
+
+import jax
+from jax._src import xla_bridge
+
+_FLAG = re.compile(r"--xla_force_host_platform_device_count=(\d+)")
+
+
+def cpu_cores() -> int:
+    """The cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def use_cpu_cores(n: int | None = None) -> int:
+    """Show the CPU to JAX as `n` devices (default: one per core this
+    process may use), so that `flexjax.sweep` shards its cases over all of
+    them. Call it right after `import flexjax`, before any JAX computation:
+    JAX fixes its devices at the first one. A device count the user set
+    already (`XLA_FLAGS=--xla_force_host_platform_device_count=N` or
+    `jax_num_cpu_devices`) is kept. Single cases run on one device as
+    before. **Returns:** the number of CPU devices JAX will use (with a
+    warning where it is too late to change them)."""
+    n = cpu_cores() if n is None else int(n)
+    if n < 1:
+        raise ValueError(f"use_cpu_cores: n = {n}; give at least one device")
+    given = _FLAG.search(os.environ.get("XLA_FLAGS", ""))
+    if given is not None:
+        return int(given.group(1))
+    if jax.config.jax_num_cpu_devices >= 0:
+        return int(jax.config.jax_num_cpu_devices)
+    if xla_bridge.backends_are_initialized():
+        have = len(jax.devices("cpu"))
+        if have != n:
+            warnings.warn(f"use_cpu_cores: JAX has started with {have} CPU device(s); call use_cpu_cores() "
+                          "right after `import flexjax`, before any JAX computation, to use "
+                          f"{n}", stacklevel=2)
+        return have
+    jax.config.update("jax_num_cpu_devices", n)
+    return n
