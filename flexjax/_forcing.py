@@ -40,18 +40,29 @@ class GeneralizedLoads(eqx.Module):
     the total load is `(force, moment, modal) - added_mass @ a`. The equations
     of motion move it to the left-hand side, so that loads depending on
     accelerations (unsteady aerodynamics) stay explicit.
+
+    `elastic_inverse` (n, n), if not `None`, is `(M_EE + added_mass[6:, 6:])^-1`
+    with the generalised mass's constant elastic block `M_EE`: given where
+    the added mass's elastic block is constant during a case (unsteady
+    aerodynamics at a fixed density), made once per case, so that the
+    equations of motion solve a 6 x 6 system per evaluation instead of
+    (6+n) x (6+n).
     """
 
     force: Float[Array, "3"]
     moment: Float[Array, "3"]
     modal: Float[Array, " n"]
     added_mass: Float[Array, "k k"] | None = None
+    elastic_inverse: Float[Array, "n n"] | None = None
 
     def __add__(self, other: "GeneralizedLoads") -> "GeneralizedLoads":
         masses = [m for m in (self.added_mass, other.added_mass) if m is not None]
+        # The inverse of one load model's elastic block stays valid only where it is the one added mass.
+        inverse = (self.elastic_inverse if other.added_mass is None else
+                   other.elastic_inverse if self.added_mass is None else None)
         return GeneralizedLoads(
             self.force + other.force, self.moment + other.moment, self.modal + other.modal,
-            sum(masses[1:], masses[0]) if masses else None,
+            sum(masses[1:], masses[0]) if masses else None, inverse,
         )
 
     @classmethod
@@ -80,9 +91,10 @@ def generalized_of_linear(nodal_of: Callable, n_inputs: int, system) -> Float[Ar
     return jax.vmap(column, out_axes=1)(jnp.eye(n_inputs))
 
 
-def generalized_from_vector(f: Float[Array, " k"], added_mass: Float[Array, "k k"] | None = None) -> GeneralizedLoads:
+def generalized_from_vector(f: Float[Array, " k"], added_mass: Float[Array, "k k"] | None = None,
+                            elastic_inverse: Float[Array, "n n"] | None = None) -> GeneralizedLoads:
     """`GeneralizedLoads` of a stacked `(force, moment, modal)` vector."""
-    return GeneralizedLoads(f[:3], f[3:6], f[6:], added_mass)
+    return GeneralizedLoads(f[:3], f[3:6], f[6:], added_mass, elastic_inverse)
 
 
 class AbstractLoads(eqx.Module):

@@ -284,16 +284,21 @@ def _solve_accelerations(coupling, system, V, Omega, eta, eta_dot, g_b, loads: G
     structural = t.K_EE @ eta + t.B_EE @ eta_dot
     r_rigid = rhs[:6] + jnp.concatenate([loads.force, loads.moment])
     r_elastic = rhs[6:] + loads.modal - structural
-    if loads.added_mass is not None:
-        acc = jnp.linalg.solve(mass + loads.added_mass, jnp.concatenate([r_rigid, r_elastic]))
-        return acc[:3], acc[3:6], acc[6:]
-    # The elastic block of the generalised mass is M_EE in every form, constant:
-    # eliminate it with its precomputed inverse and solve a 6x6 Schur complement.
-    B = mass[:6, 6:]
-    B_Minv = B @ system.M_EE_inv
-    schur = mass[:6, :6] - B_Minv @ B.T
-    a_rigid = jnp.linalg.solve(schur, r_rigid - B_Minv @ r_elastic)
-    a_elastic = system.M_EE_inv @ (r_elastic - B.T @ a_rigid)
+    if loads.added_mass is None:
+        inverse = system.M_EE_inv
+    else:
+        mass, inverse = mass + loads.added_mass, loads.elastic_inverse
+        if inverse is None:
+            acc = jnp.linalg.solve(mass, jnp.concatenate([r_rigid, r_elastic]))
+            return acc[:3], acc[3:6], acc[6:]
+    # The elastic block of the generalised mass is M_EE in every form, constant (and so is that of
+    # the unsteady added mass): eliminate it with its inverse, made once, and solve the 6x6 Schur
+    # complement.
+    C, D = mass[:6, 6:], mass[6:, :6]
+    C_inv = C @ inverse
+    schur = mass[:6, :6] - C_inv @ D
+    a_rigid = jnp.linalg.solve(schur, r_rigid - C_inv @ r_elastic)
+    a_elastic = inverse @ (r_elastic - D @ a_rigid)
     return a_rigid[:3], a_rigid[3:], a_elastic
 
 

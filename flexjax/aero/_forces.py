@@ -385,6 +385,7 @@ class UnsteadyAerodynamics(AbstractLoads):
     control_rates: Callable | None = None
     gust_sums: GustSums | None = None
     camber_force: Float[Array, " k"] | None = None
+    elastic_inverse: Float[Array, "n n"] | None = None
 
     def __init__(self, system, rfa, altitude_m=0.0, controls=None, gust=None, control_rates=None):
         rows, k = rfa.A0.shape[0], system.G.shape[0]
@@ -407,16 +408,22 @@ class UnsteadyAerodynamics(AbstractLoads):
         return jnp.zeros(self.rfa.state_shape)
 
     def for_integration(self, system) -> "UnsteadyAerodynamics":
-        """Input states: the camber's generalised force `G0 w0`, and with a
-        1-cos gust its input coordinates `B'(n.d u)`, their rate, `G0 (n.d
-        u)` and the mean over the panels in closed form (`GustSums`)."""
-        if self.rfa.basis is None:
-            return self
+        """What stays fixed during a case, made once: the inverse of the
+        elastic block of the generalised mass with the added mass (`M_EE +
+        rho b / 2 F1_rates[6:, 3:]`, the added mass's part that does not
+        depend on the state; see `GeneralizedLoads`). With input states
+        also the camber's generalised force `G0 w0`, and with a 1-cos gust
+        its input coordinates `B'(n.d u)`, their rate, `G0 (n.d u)` and the
+        mean over the panels in closed form (`GustSums`)."""
         s, g = self.system, self.rfa.generalised
+        elastic = system.tensors.M_EE + 0.5 * self.density * self.rfa.semichord_m * g.F1_rates[6:, 3:]
+        fixed = with_fields(self, elastic_inverse=jnp.linalg.inv(elastic))
+        if self.rfa.basis is None:
+            return fixed
         sums = None
         if isinstance(self.gust, OneMinusCosineGust):
             sums = s.gust_sums(self.gust, jnp.concatenate([self.rfa.basis.T, g.G0]))  # B' and G0
-        return with_fields(self, gust_sums=sums, camber_force=g.G0 @ s.camber_twist)
+        return with_fields(fixed, gust_sums=sums, camber_force=g.G0 @ s.camber_twist)
 
     def _controls(self, t, state):
         """Deflections (C,) [rad] and their rates [rad/s] at fixed state."""
@@ -475,7 +482,7 @@ class UnsteadyAerodynamics(AbstractLoads):
                 V_dot, Omega_dot, eta_ddot = acc
                 u_dot = rest + per_V_dot @ V_dot - (g.B_r_cross_n @ Omega_dot + g.B_n_dot_u @ eta_ddot) / U
                 return self._decay(state, U) + u_dot[None, :]
-        return generalized_from_vector(f, -q * b_U * added), rate
+        return generalized_from_vector(f, -q * b_U * added, self.elastic_inverse), rate
 
     def _input_directions(self, t, state):
         """Input states: the motion's coordinates (`AeroSystem.motion_coordinates`),
@@ -525,29 +532,53 @@ class UnsteadyAerodynamics(AbstractLoads):
             )
         if accelerations is None:
             raise ValueError("UnsteadyAerodynamics.nodal needs the accelerations (V_dot, Omega_dot, eta_ddot)")
+        if self.rfa.basis is not None:
+            return self._nodal_inputs(t, state, eom_system, accelerations)
+        # Row states: panel by panel.
         w, W, rest, V_air = self._inputs(t, state)
         w_dot = rest + W @ jnp.concatenate(accelerations)
         U = jnp.linalg.norm(state.V)
         q = 0.5 * self.density * U**2
         r = self.rfa
-        if r.basis is None:
-            lags = jnp.sum(state.aero, axis=0)
-        else:
-            lags = jnp.einsum("lrm,lm->r", r.A, state.aero)
-        lag_input = w_dot if r.basis is None else r.basis.T @ w_dot
-        f = q * (r.A0 @ w + (r.semichord_m / U) * (r.A1 @ lag_input) + lags)
-        s = self.system
-        w_tilt = w
-        if r.basis is not None and self.gust is not None:
-            # As `loads_and_rate`: the gust's lift tilt through its input coordinates.
+        f = q * (r.A0 @ w + (r.semichord_m / U) * (r.A1 @ w_dot) + jnp.sum(state.aero, axis=0))
+        return f.reshape(-1, 6) + self._nodal_tilt(q, self.system.Q @ w, V_air, eom_system)
+
+    def _nodal_inputs(self, t, state, eom_system, accelerations):
+        """`nodal` with input states: the normalwash and its rate in the
+        input coordinates of the vector field (`_input_directions`), the
+        motion through its patterns (`A0_motion`, `Q_motion`); panel by
+        panel only the gust's steady part `A0 w_gust`. The same arithmetic
+        as `loads_and_rate`, so that the generalised forces are the nodal
+        loads' projection."""
+        r, s = self.rfa, self.system
+        g = r.generalised
+        if g.A0_motion is None:
+            raise ValueError("UnsteadyAerodynamics.nodal: the RFA has no nodal matrices; project it with "
+                             "flexjax.aero.project_nodal_rfa(rfa, model, system)")
+        # What stays fixed during the case (the gust's sums): made once per call, outside the times' vmap.
+        fixed = self if self.gust_sums is not None else self.for_integration(eom_system)
+        x, _, gust, rest, per_V_dot, V_air = fixed._input_directions(t, state)
+        V_dot, Omega_dot, eta_ddot = accelerations
+        U = jnp.linalg.norm(state.V)
+        q = 0.5 * self.density * U**2
+        u_dot = rest + per_V_dot @ V_dot - (g.B_r_cross_n @ Omega_dot + g.B_n_dot_u @ eta_ddot) / U
+        steady = g.A0_motion @ x + r.A0 @ s.camber_twist
+        if self.gust is not None:
             u, _, along, _, _ = s.gust_inputs(self.gust, t)
-            w_gust = along * u / U
-            w_tilt = w - w_gust + r.basis @ (r.basis.T @ w_gust)
-        cp = s.Q @ w_tilt
+            steady = steady + r.A0 @ (along * u / U)
+        lags = jnp.einsum("lrm,lm->r", r.A, state.aero)
+        f = q * (steady + (r.semichord_m / U) * (r.A1 @ u_dot) + lags)
+        # The lift tilt of quasi-steady pressures, the gust's through its input coordinates (as `loads_and_rate`).
+        cp = g.Q_motion @ x + s.Q @ s.camber_twist + g.Q_basis @ gust
+        return f.reshape(-1, 6) + self._nodal_tilt(q, cp, V_air, eom_system)
+
+    def _nodal_tilt(self, q, cp, V_air, eom_system):
+        """Grid loads (N, 6) of the tilt of the panel forces `q A cp n`
+        normal to the airflow (`AeroSystem.lift_tilt`)."""
+        s = self.system
         tilt = s.panel_forces(q, cp, V_air) - (q * s.area * cp)[:, None] * s.normal
-        n_grids = eom_system.shapes.shape[0]
         p_k = jnp.concatenate([tilt, jnp.zeros_like(tilt)], axis=1)
-        return f.reshape(n_grids, 6) + s.load_spline.grid_loads(p_k, n_grids)
+        return s.load_spline.grid_loads(p_k, eom_system.shapes.shape[0])
 
     def state_rate(self, t, state, eom_system, accelerations):
         return self.loads_and_rate(t, state, eom_system)[1](accelerations)

@@ -16,9 +16,9 @@ are a contiguous range once sorted by `x`. So with the prefix sums of `c`,
     sum_j c_j du_j = U_ds / 2 kappa V (sin(phi) Sc + cos(phi) Ss),
 
 each `S` the difference of two rows of its prefix sum: an evaluation costs
-two binary searches and a few rows, instead of a product with every
-panel. Both are exact (the edges of the gust need no care: `u` and its
-rate vanish there).
+two counts of the points behind the gust's edges and a few rows, instead
+of a product with every panel. Both are exact (the edges of the gust need
+no care: `u` and its rate vanish there).
 """
 
 import equinox as eqx
@@ -53,8 +53,10 @@ class GustSums(eqx.Module):
     def __call__(self, t) -> tuple[Float[Array, " r"], Float[Array, " r"]]:
         g = self.gust
         front = g.x_front - g.airspeed * t  # the gust's front edge in body x
-        lo = jnp.searchsorted(self.x_sorted, front, side="left")
-        hi = jnp.searchsorted(self.x_sorted, front + 2 * g.gradient_m, side="right")
+        # Comparisons with every point, one fused operation: cheaper than a binary search's loop of
+        # small steps in every evaluation.
+        lo = jnp.searchsorted(self.x_sorted, front, side="left", method="compare_all")
+        hi = jnp.searchsorted(self.x_sorted, front + 2 * g.gradient_m, side="right", method="compare_all")
         S0, Sc, Ss = self.prefix[:, hi] - self.prefix[:, lo]
         kappa = jnp.pi / g.gradient_m
         phi = kappa * (g.airspeed * t - g.x_front)

@@ -98,6 +98,8 @@ class RationalApproximation(eqx.Module):
         g = GeneralisedRFA(P(self.A0), P(self.A1), None if self.basis is None else P(self.A))
         if system is not None:
             g = g.with_system(system, self.basis)
+            if projection is not None and self.basis is not None:
+                g = g.with_nodal(self.A0, system, self.basis)
         return eqx.tree_at(lambda r: (r.projection, r.generalised), self, (projection, g),
                            is_leaf=lambda x: x is None)
 
@@ -115,7 +117,12 @@ class GeneralisedRFA(eqx.Module):
       directions, `B' n (m, 3)`, `B' (r x n) (m, 3)`, `B' (n . u) (m, n)`,
       `B' (theta_a x n) (m, 3, n)` and `B' (h_c x n) (C, m, 3)`; `G0` on
       the motion patterns (`G0_motion (6+n, M)`, `AeroSystem.motion_coordinates`) and the lift tilt on the input
-      directions, `tilt_basis (6, 6+n, m)` (`AeroSystem.tilt B`).
+      directions, `tilt_basis (6, 6+n, m)` (`AeroSystem.tilt B`);
+    - for the nodal loads of a nodal RFA with input states (`with_nodal`):
+      `A0` on the motion patterns, `A0_motion (6N, M)`, and the steady
+      pressures on the motion patterns and the input directions,
+      `Q_motion (P, M)` and `Q_basis (P, m)` (the lift tilt), so that the
+      loads at an output time touch a panel-sized matrix only for the gust.
     """
 
     G0: Float[Array, "k P"]
@@ -129,6 +136,9 @@ class GeneralisedRFA(eqx.Module):
     B_control: Float[Array, "C m 3"] | None = None
     G0_motion: Float[Array, "k M"] | None = None
     tilt_basis: Float[Array, "6 k m"] | None = None
+    A0_motion: Float[Array, "R M"] | None = None
+    Q_motion: Float[Array, "P M"] | None = None
+    Q_basis: Float[Array, "P m"] | None = None
 
     def with_system(self, system, basis) -> "GeneralisedRFA":
         rates = jnp.concatenate([system.r_cross_n, system.n_dot_u], axis=1)
@@ -143,6 +153,14 @@ class GeneralisedRFA(eqx.Module):
                               B_rates[:, 3:], jnp.einsum("mp,pad->mda", Bt, tilt),
                               jnp.einsum("mp,cpd->cmd", Bt, system.control_rotation), self.G0 @ K,
                               system.tilt @ basis)
+
+    def with_nodal(self, A0, system, basis) -> "GeneralisedRFA":
+        """With the matrices of the nodal loads (`A0 (6N, P)` the nodal
+        rows' steady part; input states)."""
+        K = motion_patterns(system.normal, system.r_cross_n, system.n_dot_u, system.theta_j,
+                            system.control_rotation)
+        return eqx.tree_at(lambda g: (g.A0_motion, g.Q_motion, g.Q_basis), self,
+                           (A0 @ K, system.Q @ K, system.Q @ basis), is_leaf=lambda x: x is None)
 
 
 def default_poles(n_poles: int, k_max: float, spread=(0.03, 1.0)) -> np.ndarray:

@@ -66,7 +66,8 @@ class ControlSchedule(eqx.Module):
 def _segment(t, times):
     """Segment index `i` (times[i] <= t < times[i+1], clipped to the ends)
     and the fraction of it `t` has covered (0 before, 1 after the schedule)."""
-    i = jnp.clip(jnp.searchsorted(times, t, side="right") - 1, 0, times.shape[0] - 2)
+    # (All comparisons at once: one fused operation, where the default binary search is a loop.)
+    i = jnp.clip(jnp.searchsorted(times, t, side="right", method="compare_all") - 1, 0, times.shape[0] - 2)
     h = times[i + 1] - times[i]
     h = jnp.where(h > 0, h, 1.0)  # a repeated time (a step) is a segment of no length
     return i, jnp.clip((t - times[i]) / h, 0.0, 1.0), h
