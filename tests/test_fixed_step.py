@@ -60,7 +60,10 @@ def test_scan_stops_where_the_guard_says():
     assert np.all(np.isnan(ys[~good]))
 
 
-@pytest.mark.parametrize("unsteady", [False, True], ids=["quasi-steady", "unsteady"])
+# The quasi-steady variant is long: the scan's arithmetic does not depend on the load model, and the
+# unsteady variant (lag states, added mass) covers it.
+@pytest.mark.parametrize("unsteady", [pytest.param(False, marks=pytest.mark.long), True],
+                         ids=["quasi-steady", "unsteady"])
 def test_scan_equals_diffrax_fixed_step_loop(coarse_trim, unsteady):
     """A gust case integrated by `ScanSteps` and by diffrax's loop with the
     same solver and step: the same arithmetic in another loop, so the

@@ -173,13 +173,10 @@ def test_results_file_is_self_contained(coarse, roll, tmp_path):
     assert np.linalg.norm(lhs - rhs) / np.linalg.norm(rhs) < 1e-8
 
 
-def test_maneuver_cases_run(coarse_trim):
+def test_checked_pitch_maneuver_pitches_nose_up(coarse_trim):
+    # (Yaws both ways and lateral gusts: test_cli.py::test_campaign_command_flies_every_dimension.)
     pitch = flexjax.simulate(flexjax.cases.checked_pitch_maneuver(coarse_trim, duration=3.0), n_out=31)
     assert float(pitch.Omega[:, 1].max()) > 0.02  # nose-up pitch rate
-    yaw = flexjax.simulate(flexjax.cases.yaw_maneuver(coarse_trim, duration=3.0), n_out=31)
-    assert float(yaw.Omega[:, 2].min()) < -0.01  # rudder trailing edge left: nose left
-    lateral = flexjax.simulate(flexjax.cases.gust_encounter(coarse_trim, gradient_m=30.0, lateral=True), n_out=31)
-    assert float(jnp.abs(lateral.V[:, 1]).max()) > 0.01
 
 
 def test_a_trimmed_case_flies_only_on_its_own_model(coarse_trim, transport):
