@@ -14,10 +14,11 @@ axes (identity: body axes).
 from collections.abc import Sequence
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
+
+from .._geometry import skew
 
 COMPONENTS = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
 
@@ -41,18 +42,27 @@ class Stations(eqx.Module):
         except ValueError:
             raise KeyError(f"no station {name!r}") from None
 
+    def matrix(self, positions: Float[Array, "N 3"]) -> Float[Array, "S 6 N 6"]:
+        """The cut loads per unit nodal load, `W (S, 6, N, 6)`: the
+        module's sums as one linear map, `[T_s, 0; T_s [r_i - x_s]x, T_s]`
+        on the outboard grids, at grid positions (N, 3) [m]."""
+        arm = positions[None, :, :] - self.point[:, None, :]  # (S, N, 3)
+        cross = skew(arm)  # (r - x) x F = cross @ F
+        T = self.axes[:, None] * self.outboard[:, :, None, None]  # (S, N, 3, 3)
+        zero = jnp.zeros_like(T)
+        W = jnp.concatenate([jnp.concatenate([T, zero], axis=3),
+                             jnp.concatenate([T @ cross, T], axis=3)], axis=2)  # (S, N, 6, 6)
+        return jnp.moveaxis(W, 2, 1)
+
     def loads(self, positions: Float[Array, "N 3"], nodal: Float[Array, "N 6"]) -> Float[Array, "S 6"]:
         """Cut loads (S, 6) from nodal loads (N, 6) at grid positions (N, 3)."""
-        F, M = nodal[:, :3], nodal[:, 3:]
-        arm = positions[None, :, :] - self.point[:, None, :]  # (S, N, 3)
-        force = jnp.einsum("sn,nk->sk", self.outboard, F)
-        moment = jnp.einsum("sn,snk->sk", self.outboard, M[None] + jnp.cross(arm, F[None]))
-        return jnp.concatenate(
-            [jnp.einsum("sij,sj->si", self.axes, force), jnp.einsum("sij,sj->si", self.axes, moment)], axis=1
-        )
+        return jnp.einsum("scnk,nk->sc", self.matrix(positions), nodal)
 
     def history(self, positions, nodal: Float[Array, "T N 6"]) -> Float[Array, "T S 6"]:
-        return jax.vmap(lambda p: self.loads(positions, p))(nodal)
+        """`loads` at every time: one product with `matrix` (the sums over
+        the grids' arms at each time step would build S x N x 3 arrays per
+        output time)."""
+        return jnp.einsum("scnk,tnk->tsc", self.matrix(positions), nodal)
 
 
 def stations_from_cuts(
