@@ -479,9 +479,7 @@ class UnsteadyAerodynamics(AbstractLoads):
             added = jnp.concatenate([g.F1 @ per_V_dot, -g.F1_rates / U], axis=1)
 
             def rate(acc):
-                V_dot, Omega_dot, eta_ddot = acc
-                u_dot = rest + per_V_dot @ V_dot - (g.B_r_cross_n @ Omega_dot + g.B_n_dot_u @ eta_ddot) / U
-                return self._decay(state, U) + u_dot[None, :]
+                return self._decay(state, U) + self._input_rate(rest, per_V_dot, acc, U)[None, :]
         return generalized_from_vector(f, -q * b_U * added, self.elastic_inverse), rate
 
     def _input_directions(self, t, state):
@@ -543,6 +541,13 @@ class UnsteadyAerodynamics(AbstractLoads):
         f = q * (r.A0 @ w + (r.semichord_m / U) * (r.A1 @ w_dot) + jnp.sum(state.aero, axis=0))
         return f.reshape(-1, 6) + self._nodal_tilt(q, self.system.Q @ w, V_air, eom_system)
 
+    def _input_rate(self, rest, per_V_dot, accelerations, U):
+        """The normalwash rate in the input directions, `B' w_dot (m,)`,
+        from `_input_directions`' parts and the accelerations."""
+        V_dot, Omega_dot, eta_ddot = accelerations
+        g = self.rfa.generalised
+        return rest + per_V_dot @ V_dot - (g.B_r_cross_n @ Omega_dot + g.B_n_dot_u @ eta_ddot) / U
+
     def _nodal_inputs(self, t, state, eom_system, accelerations):
         """`nodal` with input states: the normalwash and its rate in the
         input coordinates of the vector field (`_input_directions`), the
@@ -558,10 +563,9 @@ class UnsteadyAerodynamics(AbstractLoads):
         # What stays fixed during the case (the gust's sums): made once per call, outside the times' vmap.
         fixed = self if self.gust_sums is not None else self.for_integration(eom_system)
         x, _, gust, rest, per_V_dot, V_air = fixed._input_directions(t, state)
-        V_dot, Omega_dot, eta_ddot = accelerations
         U = jnp.linalg.norm(state.V)
         q = 0.5 * self.density * U**2
-        u_dot = rest + per_V_dot @ V_dot - (g.B_r_cross_n @ Omega_dot + g.B_n_dot_u @ eta_ddot) / U
+        u_dot = self._input_rate(rest, per_V_dot, accelerations, U)
         steady = g.A0_motion @ x + r.A0 @ s.camber_twist
         if self.gust is not None:
             u, _, along, _, _ = s.gust_inputs(self.gust, t)

@@ -97,9 +97,7 @@ class RationalApproximation(eqx.Module):
         P = (lambda a: a) if projection is None else (lambda a: jnp.einsum("kr,...ri->...ki", projection, a))
         g = GeneralisedRFA(P(self.A0), P(self.A1), None if self.basis is None else P(self.A))
         if system is not None:
-            g = g.with_system(system, self.basis)
-            if projection is not None and self.basis is not None:
-                g = g.with_nodal(self.A0, system, self.basis)
+            g = g.with_system(system, self.basis, None if projection is None else self.A0)
         return eqx.tree_at(lambda r: (r.projection, r.generalised), self, (projection, g),
                            is_leaf=lambda x: x is None)
 
@@ -118,7 +116,7 @@ class GeneralisedRFA(eqx.Module):
       `B' (theta_a x n) (m, 3, n)` and `B' (h_c x n) (C, m, 3)`; `G0` on
       the motion patterns (`G0_motion (6+n, M)`, `AeroSystem.motion_coordinates`) and the lift tilt on the input
       directions, `tilt_basis (6, 6+n, m)` (`AeroSystem.tilt B`);
-    - for the nodal loads of a nodal RFA with input states (`with_nodal`):
+    - for the nodal loads of a nodal RFA with input states (`with_system` with `nodal_A0`):
       `A0` on the motion patterns, `A0_motion (6N, M)`, and the steady
       pressures on the motion patterns and the input directions,
       `Q_motion (P, M)` and `Q_basis (P, m)` (the lift tilt), so that the
@@ -140,7 +138,10 @@ class GeneralisedRFA(eqx.Module):
     Q_motion: Float[Array, "P M"] | None = None
     Q_basis: Float[Array, "P m"] | None = None
 
-    def with_system(self, system, basis) -> "GeneralisedRFA":
+    def with_system(self, system, basis, nodal_A0=None) -> "GeneralisedRFA":
+        """With the added mass and input kinematics of `system`, and with
+        `nodal_A0 (6N, P)` (a nodal RFA's steady rows, input states) the
+        matrices of its nodal loads."""
         rates = jnp.concatenate([system.r_cross_n, system.n_dot_u], axis=1)
         if basis is None:
             return eqx.tree_at(lambda g: g.F1_rates, self, self.F1 @ rates, is_leaf=lambda x: x is None)
@@ -149,18 +150,11 @@ class GeneralisedRFA(eqx.Module):
         B_rates = Bt @ rates
         K = motion_patterns(system.normal, system.r_cross_n, system.n_dot_u, system.theta_j,
                             system.control_rotation)
+        nodal = (None, None, None) if nodal_A0 is None else (nodal_A0 @ K, system.Q @ K, system.Q @ basis)
         return GeneralisedRFA(self.G0, self.F1, self.G_lag, self.F1 @ B_rates, Bt @ system.normal, B_rates[:, :3],
                               B_rates[:, 3:], jnp.einsum("mp,pad->mda", Bt, tilt),
                               jnp.einsum("mp,cpd->cmd", Bt, system.control_rotation), self.G0 @ K,
-                              system.tilt @ basis)
-
-    def with_nodal(self, A0, system, basis) -> "GeneralisedRFA":
-        """With the matrices of the nodal loads (`A0 (6N, P)` the nodal
-        rows' steady part; input states)."""
-        K = motion_patterns(system.normal, system.r_cross_n, system.n_dot_u, system.theta_j,
-                            system.control_rotation)
-        return eqx.tree_at(lambda g: (g.A0_motion, g.Q_motion, g.Q_basis), self,
-                           (A0 @ K, system.Q @ K, system.Q @ basis), is_leaf=lambda x: x is None)
+                              system.tilt @ basis, *nodal)
 
 
 def default_poles(n_poles: int, k_max: float, spread=(0.03, 1.0)) -> np.ndarray:
