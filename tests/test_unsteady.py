@@ -1,6 +1,7 @@
 """Unsteady aerodynamics: RFA fit, time domain against the frequency-domain DLM."""
 
 import diffrax
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -154,12 +155,14 @@ def test_default_aircraft_flies_through_a_vertical_gust(unsteady):
     assert float(jnp.abs(r.eta[:, 0]).max()) > 1.0
 
 
-def test_input_state_rfa_fit(unsteady, input_states):
+def test_input_state_rfa_fit(unsteady, input_states, dlm):
     """The default nodal RFA: exact at k = 0 on every panel pattern, below
     3 % of the grid-load matrix (on the input directions) over k = 0-1.2,
-    lag states per pole and input direction, independent of grids and panels
+    12 minimum-state lags per pole, independent of grids, panels and inputs
     (6 + 3n + 2C + gust patterns), and the generalised matrices are the
-    grid rows projected."""
+    grid rows projected. With as many lags per pole as inputs the fit is
+    Roger's on the inputs, and the alternating fit is no worse than the
+    truncation of Roger's it starts from."""
     model, system, rfa = unsteady
     nodal = input_states
     assert nodal.error[0] < 1e-12
@@ -169,13 +172,28 @@ def test_input_state_rfa_fit(unsteady, input_states):
     assert_close(nodal.projection @ nodal.A0, rfa.A0, 1e-10)
     m = nodal.basis.shape[1]
     n, C = model.n_modes, len(system.control_names)
-    assert m > 6 + 3 * n + 2 * C and nodal.state_shape == (8, m)
+    assert m > 6 + 3 * n + 2 * C and nodal.state_shape == (8 * 12,) and nodal.lag_inputs.shape == (96, m)
     gram = np.asarray(nodal.basis.T @ nodal.basis)  # orthonormal directions, padded with zeros
     assert_close(gram, np.diag(np.round(np.diag(gram))), 1e-12)
     g = nodal.generalised
-    assert_close(g.G_lag, jnp.einsum("kr,lrm->lkm", nodal.projection, nodal.A), 1e-12)
+    assert_close(g.G_lag, nodal.projection @ nodal.A, 1e-12)
     assert_close(g.F1, nodal.projection @ nodal.A1, 1e-12)
-    assert_close(g.B_n_dot_u, nodal.basis.T @ system.n_dot_u, 1e-12)
+    K = aero.motion_patterns(system.normal, system.r_cross_n, system.n_dot_u, system.theta_j, system.control_rotation)
+    assert_close(g.E_motion, nodal.lag_inputs @ (nodal.basis.T @ K), 1e-12)
+    assert_close(g.F1_motion, g.F1 @ (nodal.basis.T @ K), 1e-12)
+    # Roger's form on the inputs as the full-rank case; the alternation improves on its truncation.
+    k_fit, Q_k = dlm
+    H = np.asarray(aero.nodal_pressure_matrix(model)) @ (np.asarray(Q_k) @ np.asarray(nodal.basis))
+    b = 0.5 * model.aero.chord_m
+    poles = np.unique(np.asarray(nodal.poles))
+    roger = aero.fit_rfa(H, k_fit, b, poles=poles)
+    full = aero.fit_minimum_state(H, k_fit, b, poles, m)
+    assert full.state_shape == (8 * m,)
+    assert_close(full.evaluate(k_fit), roger.evaluate(k_fit), 1e-12)
+    truncated = aero.fit_minimum_state(H, k_fit, b, poles, 12, iterations=0)
+    alternated = aero.fit_minimum_state(H, k_fit, b, poles, 12, iterations=100)
+    assert float(np.max(alternated.error)) < float(np.max(truncated.error))
+    assert_close(nodal.error, alternated.error, 1e-6)
     # The gust patterns: a vertical gust's delayed normalwash at the highest
     # fitted frequency lies in the span of the input directions.
     k = 1.2 / (0.5 * model.aero.chord_m)
@@ -183,6 +201,50 @@ def test_input_state_rfa_fit(unsteady, input_states):
     g = np.asarray(system.normal[:, 2]) * np.exp(-1j * k * x)
     B = np.asarray(nodal.basis)
     assert np.linalg.norm(g - B @ (B.T @ g)) < 1e-5 * np.linalg.norm(g)
+
+
+def test_input_state_equations_equal_the_panel_wise_normalwash(coarse_trim):
+    """The input-state vector field (the motion through its coordinates and
+    precomputed patterns, a 1-cos gust in closed form) against the same
+    equations written on the panels: the normalwash and its rate from
+    `AeroSystem.normalwash_rate`, `u_dot = B' w_dot`, forces `q (G0 w + (b/U)
+    F1 u_dot + Phi' D x)` with the lift tilt, lag rates `-(U/b) beta x + E
+    u_dot`; on a perturbed state, with accelerations, through the gust."""
+    condition = coarse_trim.condition
+    system = condition.aero
+    rfa = aero.fit_model_rfa(condition.model, system, nodal=True)
+    case = flexjax.cases.gust_encounter(coarse_trim, gradient_m=20.0, rfa=rfa)
+    eom = condition.eom
+    model = case.aerodynamics.for_integration(eom)
+    assert model.gust_sums is not None
+    y = case.initial_state(eom)
+    key1, key2, key3 = jax.random.split(jax.random.PRNGKey(1), 3)
+    n = y.eta.shape[0]
+    y = eqx.tree_at(lambda s: (s.V, s.Omega, s.eta, s.eta_dot, s.aero), y, (
+        y.V + jnp.array([0.5, 1.0, -2.0]), jnp.array([0.01, -0.02, 0.005]),
+        y.eta + 1e-3 * jax.random.normal(key1, (n,)), 1e-2 * jax.random.normal(key2, (n,)),
+        1e-3 * jax.random.normal(key3, rfa.state_shape)), is_leaf=lambda x: x is None)
+    acc = (jnp.array([0.3, -0.2, -1.0]), jnp.array([0.02, 0.1, -0.03]), 0.5 * jnp.ones(n))
+    g, B = rfa.generalised, rfa.basis
+    U = float(jnp.linalg.norm(y.V))
+    q, b_U = 0.5 * model.density * U**2, rfa.semichord_m / U
+    for t in (0.1, 0.2, 0.3):
+        deflection = case.aerodynamics.controls(t, y)  # the trim's, held
+        wind, wind_rate = case.gust.wind(t, system.control_point[:, 0])
+        w, W, rest = system.normalwash_rate(y.V, y.Omega, y.eta, y.eta_dot, deflection, wind,
+                                            jnp.zeros_like(deflection), wind_rate)
+        w_dot = rest + W @ jnp.concatenate(acc)
+        w_gust = system.normal @ case.gust.direction * case.gust.profile(t, system.control_point[:, 0])[0] / U
+        assert float(jnp.abs(w_gust).max()) > 1e-3  # in the gust
+        V_air = system.relative_velocity(y.V, wind)
+        per_component = jnp.einsum("ckp,p->ck", system.tilt, w - w_gust) + g.gust_parts(g.gust_rows @ w_gust)[3]
+        expected = (q * (g.G0 @ w + b_U * (g.F1 @ (B.T @ w_dot)) + g.G_lag @ y.aero)
+                    + system.lift_tilt_of(q, per_component, V_air))
+        expected_rate = -(U / rfa.semichord_m) * rfa.poles * y.aero + rfa.lag_inputs @ (B.T @ w_dot)
+        loads, rate = model.loads_and_rate(t, y, eom)
+        total = jnp.concatenate([loads.force, loads.moment, loads.modal]) - loads.added_mass @ jnp.concatenate(acc)
+        assert_close(total, expected, 1e-10)
+        assert_close(rate(acc), expected_rate, 1e-10)
 
 
 def test_nodal_rfa_gives_consistent_unsteady_loads(unsteady):

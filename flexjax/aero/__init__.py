@@ -34,11 +34,13 @@ from ._model_rfa import (
     nodal_pressure_matrix as nodal_pressure_matrix,
     project_nodal_rfa as project_nodal_rfa,
 )
+from ._patterns import motion_patterns as motion_patterns
 from ._rfa import (
     GeneralisedRFA as GeneralisedRFA,
     RationalApproximation as RationalApproximation,
     default_poles as default_poles,
     default_reduced_frequencies as default_reduced_frequencies,
+    fit_minimum_state as fit_minimum_state,
     fit_rfa as fit_rfa,
 )
 from ._rfa_io import load_rfa as load_rfa, save_rfa as save_rfa

@@ -187,6 +187,18 @@ class AeroSystem(eqx.Module):
         return -jnp.concatenate([V, Omega, eta_dot, jnp.outer(eta, V_air).ravel(),
                                  jnp.outer(deflection, V_air).ravel()]) / U
 
+    def motion_rate(self, x, V, V_dot, Omega_dot, eta, eta_dot, eta_ddot, deflection, deflection_rate, V_air,
+                    V_air_dot) -> Float[Array, " M"]:
+        """The time derivative of `motion_coordinates` `x` [1/s], with the
+        accelerations `V_dot` [m/s^2], `Omega_dot` [rad/s^2], `eta_ddot`
+        and the rate of the relative velocity `V_air_dot`: `x = -y / U`, so
+        `x_dot = -y_dot / U - x U_dot / U`."""
+        U = jnp.linalg.norm(V)
+        y_dot = jnp.concatenate([V_dot, Omega_dot, eta_ddot,
+                                 (jnp.outer(eta_dot, V_air) + jnp.outer(eta, V_air_dot)).ravel(),
+                                 (jnp.outer(deflection_rate, V_air) + jnp.outer(deflection, V_air_dot)).ravel()])
+        return -y_dot / U - x * (V @ V_dot) / U**2
+
     def gust_inputs(self, gust: AbstractGust, t):
         """The gust at the panels: speed `u` [m/s] and rate `du` [m/s^2]
         along its direction (`gust.profile`), the normals' alignment
@@ -360,8 +372,12 @@ class UnsteadyAerodynamics(AbstractLoads):
     with `w_dot` analytic: its acceleration part `A1 (b/U) W a` is returned as
     added mass (moved to the left-hand side of the equations of motion), the
     lag states live in `State.aero` with shape `rfa.state_shape`: per row
-    (`x_l_dot = -(U/b) beta_l x_l + A_l w_dot`, lags `sum_l x_l`) or per input
-    direction (`y_l_dot = -(U/b) beta_l y_l + B' w_dot`, lags `sum_l A_l y_l`).
+    (`x_l_dot = -(U/b) beta_l x_l + A_l w_dot`, lags `sum_l x_l`) or in the
+    minimum-state form on the input directions (`x_dot = -(U/b) beta x + E
+    B' w_dot`, lags `D x`). With input states the motion enters through its
+    coordinates (`AeroSystem.motion_coordinates` and `motion_rate`) and the
+    precomputed `GeneralisedRFA` matrices on them, the gust through the
+    panel rows `gust_rows` (in closed form for a 1-cos gust, `GustSums`).
     Control rates are the time derivative of `controls(t, state)` at fixed
     state.
 
@@ -413,16 +429,14 @@ class UnsteadyAerodynamics(AbstractLoads):
         rho b / 2 F1_rates[6:, 3:]`, the added mass's part that does not
         depend on the state; see `GeneralizedLoads`). With input states
         also the camber's generalised force `G0 w0`, and with a 1-cos gust
-        its input coordinates `B'(n.d u)`, their rate, `G0 (n.d u)` and the
-        mean over the panels in closed form (`GustSums`)."""
+        the sums of its panel normalwash on `gust_rows` and its mean over
+        the panels, in closed form (`GustSums`)."""
         s, g = self.system, self.rfa.generalised
         elastic = system.tensors.M_EE + 0.5 * self.density * self.rfa.semichord_m * g.F1_rates[6:, 3:]
         fixed = with_fields(self, elastic_inverse=jnp.linalg.inv(elastic))
         if self.rfa.basis is None:
             return fixed
-        sums = None
-        if isinstance(self.gust, OneMinusCosineGust):
-            sums = s.gust_sums(self.gust, jnp.concatenate([self.rfa.basis.T, g.G0]))  # B' and G0
+        sums = s.gust_sums(self.gust, g.gust_rows) if isinstance(self.gust, OneMinusCosineGust) else None
         return with_fields(fixed, gust_sums=sums, camber_force=g.G0 @ s.camber_twist)
 
     def _controls(self, t, state):
@@ -466,58 +480,67 @@ class UnsteadyAerodynamics(AbstractLoads):
                 "lkp,p->lk", self.rfa.A, rest + W @ jnp.concatenate(acc))
             f = f + self.system.lift_tilt(q, w, V_air)  # the lift tilt (second order), quasi-steady pressures
         else:
-            x, gust_force, gust, rest, per_V_dot, V_air = self._input_directions(t, state)
+            x, x_rest, V_air, wind_rate, gust, gust_rate = self._input_coordinates(t, state)
+            G0_gust, F1_gust, E_gust, tilt_gust = gust
             # (G0 on the camber made per solve, not stored: it follows the system's `camber_twist`.)
             camber = g.G0 @ self.system.camber_twist if self.camber_force is None else self.camber_force
-            quasi_steady = camber + g.G0_motion @ x
-            per_component = self.system.tilt_camber + self.system.tilt_motion @ x
-            if gust_force is not None:
-                # The lift tilt (second order) of the gust through its input coordinates.
-                quasi_steady, per_component = quasi_steady + gust_force, per_component + g.tilt_basis @ gust
-            f = q * (quasi_steady + b_U * (g.F1 @ rest) + jnp.einsum("lkm,lm->k", g.G_lag, state.aero))
+            quasi_steady = camber + g.G0_motion @ x + G0_gust
+            per_component = self.system.tilt_camber + self.system.tilt_motion @ x + tilt_gust
+            # A1 on the normalwash rate in the input directions, `B' w_dot = B' K x_dot + d/dt (B' w_gust)`:
+            # here its part without accelerations; the rest is added mass.
+            unsteady = g.F1_motion @ x_rest + gust_rate[0]
+            f = q * (quasi_steady + b_U * unsteady + g.G_lag @ state.aero)
             f = f + self.system.lift_tilt_of(q, per_component, V_air)
-            added = jnp.concatenate([g.F1 @ per_V_dot, -g.F1_rates / U], axis=1)
+            # The acceleration terms of x_dot and of d/dt (1/U) on the gust: V_dot moves U, the
+            # elastic and control rotations' airspeed, and V itself.
+            k, n = g.F1.shape[0], state.eta.shape[0]
+            M_V = g.F1_motion[:, 6 + n:].reshape(k, -1, 3)  # (k, n + C, 3): eta x V_a and deflection x V_a
+            deflection = self._controls(t, state)[0]
+            rotation = jnp.einsum("kad,a->kd", M_V, jnp.concatenate([state.eta, deflection]))
+            F1_u = g.F1_motion @ x + F1_gust
+            per_V_dot = -(g.F1_motion[:, :3] + rotation) / U - jnp.outer(F1_u, state.V) / U**2
+            added = jnp.concatenate([per_V_dot, -g.F1_rates / U], axis=1)
 
             def rate(acc):
-                return self._decay(state, U) + self._input_rate(rest, per_V_dot, acc, U)[None, :]
+                V_dot, Omega_dot, eta_ddot = acc
+                x_dot = self.system.motion_rate(x, state.V, V_dot, Omega_dot, state.eta, state.eta_dot, eta_ddot,
+                                                deflection, self._controls(t, state)[1], V_air, V_dot - wind_rate)
+                u_dot = g.E_motion @ x_dot + gust_rate[1] - E_gust * (state.V @ V_dot) / U**2
+                return self._decay(state, U) + u_dot
         return generalized_from_vector(f, -q * b_U * added, self.elastic_inverse), rate
 
-    def _input_directions(self, t, state):
-        """Input states: the motion's coordinates (`AeroSystem.motion_coordinates`),
-        the gust's generalised force per unit dynamic pressure `G0 w_gust`
-        and its input coordinates `B' w_gust (m,)` (`None` and zeros without
-        a gust), in the input
-        directions the part of the normalwash rate without accelerations
-        `B' rest` (m,) and its derivative by `V_dot`, `B' dw/dV` (m, 3), and
-        the velocity relative to the air: only the gust is panel-wise, one
-        pass over the panels for it and its rate."""
+    def _input_coordinates(self, t, state):
+        """Input states: the motion's coordinates `x (M,)`
+        (`AeroSystem.motion_coordinates`) and their rate without
+        accelerations `x_rest (M,)`, the velocity relative to the air and the
+        rate of the mean wind (3,); and the gust's panel normalwash `w_gust =
+        n.d u / U` on the `gust_rows` (`GeneralisedRFA.gust_parts`: `G0 w`,
+        `F1 B' w`, `E B' w`, the lift tilt) with the rate parts `(F1 B' du /
+        U, E B' du / U)`; zeros without a gust. Only the gust is panel-wise,
+        one pass over the panels for it and its rate."""
         s, g = self.system, self.rfa.generalised
         deflection, deflection_rate = self._controls(t, state)
         V, U = state.V, jnp.linalg.norm(state.V)
-        m = g.B_normal.shape[0]
+        k, n_lag = g.G0.shape[0], g.E_motion.shape[0]
         if self.gust is None:
-            gust_force, V_air, wind_rate = None, V, jnp.zeros(3)
-            gust = gust_rate = jnp.zeros(m)
+            V_air, wind_rate = V, jnp.zeros(3)
+            value, rate = jnp.zeros(g.gust_rows.shape[0]), jnp.zeros(g.gust_rows.shape[0])
         elif self.gust_sums is not None:  # a 1-cos gust in closed form
             sums, rates = self.gust_sums(t)
             d = self.gust.direction
-            gust, gust_rate, gust_force = sums[:m], rates[:m], sums[m:-1] / U
+            value, rate = sums[:-1], rates[:-1]
             V_air, wind_rate = V - d * sums[-1], d * rates[-1]
         else:
             u, du, along, mean_wind, wind_rate = s.gust_inputs(self.gust, t)
-            gust_force, V_air = g.G0 @ (along * u) / U, V - mean_wind
-            # Two matrix-vector products (XLA's CPU matrix product with two columns is slower).
-            gust = self.rfa.basis.T @ (along * u)
-            gust_rate = self.rfa.basis.T @ (along * du)
+            V_air = V - mean_wind
+            value = g.gust_rows @ (along * u)
+            rate = jnp.zeros_like(value).at[k:2 * k + n_lag].set(g.gust_rows[k:2 * k + n_lag] @ (along * du))
         x = s.motion_coordinates(V, state.Omega, state.eta, state.eta_dot, deflection, V_air)
-        tilt = jnp.einsum("mda,a->md", g.B_tilt, state.eta) + jnp.einsum("cmd,c->md", g.B_control, deflection)
-        tilt_rate = jnp.einsum("mda,a->md", g.B_tilt, state.eta_dot) + jnp.einsum(
-            "cmd,c->md", g.B_control, deflection_rate)
-        motion = (gust - g.B_normal @ V - g.B_r_cross_n @ state.Omega - g.B_n_dot_u @ state.eta_dot
-                  - tilt @ V_air) / U
-        rest = (gust_rate - tilt_rate @ V_air + tilt @ wind_rate) / U
-        per_V_dot = (-g.B_normal - tilt) / U - motion[:, None] * V[None, :] / U**2
-        return x, gust_force, gust / U, rest, per_V_dot, V_air
+        zero = jnp.zeros(3)
+        x_rest = s.motion_rate(x, V, zero, zero, state.eta, state.eta_dot, jnp.zeros_like(state.eta), deflection,
+                               deflection_rate, V_air, -wind_rate)
+        gust = g.gust_parts(value / U)
+        return x, x_rest, V_air, wind_rate, gust, g.gust_parts(rate / U)[1:3]
 
     def nodal(self, t, state, eom_system, accelerations=None):
         """Unsteady grid loads (N, 6) (nodal RFA only), including the part
@@ -541,37 +564,40 @@ class UnsteadyAerodynamics(AbstractLoads):
         f = q * (r.A0 @ w + (r.semichord_m / U) * (r.A1 @ w_dot) + jnp.sum(state.aero, axis=0))
         return f.reshape(-1, 6) + self._nodal_tilt(q, self.system.Q @ w, V_air, eom_system)
 
-    def _input_rate(self, rest, per_V_dot, accelerations, U):
-        """The normalwash rate in the input directions, `B' w_dot (m,)`,
-        from `_input_directions`' parts and the accelerations."""
-        V_dot, Omega_dot, eta_ddot = accelerations
-        g = self.rfa.generalised
-        return rest + per_V_dot @ V_dot - (g.B_r_cross_n @ Omega_dot + g.B_n_dot_u @ eta_ddot) / U
-
     def _nodal_inputs(self, t, state, eom_system, accelerations):
-        """`nodal` with input states: the normalwash and its rate in the
-        input coordinates of the vector field (`_input_directions`), the
-        motion through its patterns (`A0_motion`, `Q_motion`); panel by
-        panel only the gust's steady part `A0 w_gust`. The same arithmetic
+        """`nodal` with input states: the motion through its coordinates and
+        patterns (`A0_motion`, `A1_motion`, `Q_motion`), the same arithmetic
         as `loads_and_rate`, so that the generalised forces are the nodal
-        loads' projection."""
+        loads' projection; panel by panel only the gust's steady part `A0
+        w_gust`, and its input coordinates `B' w_gust` (in closed form for a
+        1-cos gust)."""
         r, s = self.rfa, self.system
         g = r.generalised
         if g.A0_motion is None:
             raise ValueError("UnsteadyAerodynamics.nodal: the RFA has no nodal matrices; project it with "
                              "flexjax.aero.project_nodal_rfa(rfa, model, system)")
-        # What stays fixed during the case (the gust's sums): made once per call, outside the times' vmap.
-        fixed = self if self.gust_sums is not None else self.for_integration(eom_system)
-        x, _, gust, rest, per_V_dot, V_air = fixed._input_directions(t, state)
-        U = jnp.linalg.norm(state.V)
+        V_dot, Omega_dot, eta_ddot = accelerations
+        deflection, deflection_rate = self._controls(t, state)
+        V, U = state.V, jnp.linalg.norm(state.V)
         q = 0.5 * self.density * U**2
-        u_dot = self._input_rate(rest, per_V_dot, accelerations, U)
-        steady = g.A0_motion @ x + r.A0 @ s.camber_twist
+        steady = r.A0 @ s.camber_twist
+        V_air, wind_rate = V, jnp.zeros(3)
+        gust = gust_rate = jnp.zeros(r.basis.shape[1])
         if self.gust is not None:
-            u, _, along, _, _ = s.gust_inputs(self.gust, t)
-            steady = steady + r.A0 @ (along * u / U)
-        lags = jnp.einsum("lrm,lm->r", r.A, state.aero)
-        f = q * (steady + (r.semichord_m / U) * (r.A1 @ u_dot) + lags)
+            u, du, along, mean_wind, wind_rate = s.gust_inputs(self.gust, t)
+            V_air, steady = V - mean_wind, steady + r.A0 @ (along * u / U)
+            if isinstance(self.gust, OneMinusCosineGust):
+                # The input coordinates in closed form; made from the fixed case alone, so that a vmap over
+                # the output times makes the sums once.
+                (gust, gust_rate) = (a[:-1] for a in s.gust_sums(self.gust, r.basis.T)(t))
+            else:
+                gust, gust_rate = r.basis.T @ (along * u), r.basis.T @ (along * du)
+            gust, gust_rate = gust / U, gust_rate / U
+        x = s.motion_coordinates(V, state.Omega, state.eta, state.eta_dot, deflection, V_air)
+        x_dot = s.motion_rate(x, V, V_dot, Omega_dot, state.eta, state.eta_dot, eta_ddot, deflection,
+                              deflection_rate, V_air, V_dot - wind_rate)
+        unsteady = g.A1_motion @ x_dot + r.A1 @ (gust_rate - gust * (V @ V_dot) / U**2)
+        f = q * (steady + g.A0_motion @ x + (r.semichord_m / U) * unsteady + r.A @ state.aero)
         # The lift tilt of quasi-steady pressures, the gust's through its input coordinates (as `loads_and_rate`).
         cp = g.Q_motion @ x + s.Q @ s.camber_twist + g.Q_basis @ gust
         return f.reshape(-1, 6) + self._nodal_tilt(q, cp, V_air, eom_system)
@@ -588,7 +614,8 @@ class UnsteadyAerodynamics(AbstractLoads):
         return self.loads_and_rate(t, state, eom_system)[1](accelerations)
 
     def _decay(self, state, U):
-        return -(U / self.rfa.semichord_m) * self.rfa.poles[:, None] * state.aero
+        poles = self.rfa.poles.reshape(self.rfa.poles.shape + (1,) * (state.aero.ndim - 1))
+        return -(U / self.rfa.semichord_m) * poles * state.aero
 
 
 class Thrust(AbstractStatelessLoads):

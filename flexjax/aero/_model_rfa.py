@@ -10,7 +10,20 @@ from .._model._model import Model
 from .._model._structure import rigid_body_modes
 from ._aic import dlm_aic
 from ._forces import AeroSystem
-from ._rfa import INPUT_STATE_SPREAD, RationalApproximation, default_poles, default_reduced_frequencies, fit_rfa
+from ._rfa import (
+    INPUT_STATE_SPREAD,
+    RationalApproximation,
+    default_poles,
+    default_reduced_frequencies,
+    fit_minimum_state,
+    fit_rfa,
+)
+
+# Minimum-state lags per pole of the input-state RFA. Measured on the default
+# transport (8 poles, 130 input directions; benchmarks/bench_rfa_agreement.py):
+# max fit error 2.2 % with 8 per pole, 1.2 % with 12, 0.8 % with 16 (Roger's
+# form on the inputs, 1040 states: 0.7 %).
+STATES_PER_POLE = 12
 
 # Gust patterns are resolved up to this multiple of the fitted frequency range.
 _GUST_BAND = 1.5
@@ -71,7 +84,8 @@ def input_basis(system: AeroSystem, k_max_per_m: float, *, tol: float = 1e-10) -
 
 
 def fit_model_rfa(model: Model, system: AeroSystem, *, k_reduced=None, n_poles: int | None = None, Q_k=None,
-                  nodal: bool = False, states: str | None = None, poles=None) -> RationalApproximation:
+                  nodal: bool = False, states: str | None = None, poles=None,
+                  states_per_pole: int | None = None) -> RationalApproximation:
     """Fit the RFA of `H(k) = G Q_jj(k)` for a model's `AeroSystem`.
 
     With `nodal=True` the rows are the grid loads `T_g Q_jj(k)` (6N rows)
@@ -79,10 +93,12 @@ def fit_model_rfa(model: Model, system: AeroSystem, *, k_reduced=None, n_poles: 
     aerodynamics; the generalised forces are their exact projections
     (`G = Phi' T_g`, and least squares is linear).
 
-    `states`: `"inputs"` (default for nodal rows; 8 poles) lags per input
-    direction of `input_basis`, L x m states; `"rows"` (default for
-    generalised rows; 14 poles) lags per row, Roger's classic realisation.
-    See `flexjax.aero.fit_rfa`.
+    `states`: `"inputs"` (default for nodal rows; 8 poles) lags on the input
+    directions of `input_basis` in the minimum-state form,
+    `states_per_pole` (default 12) per pole (`fit_minimum_state`; as many
+    as the inputs for Roger's form on the inputs, L x m states); `"rows"`
+    (default for generalised rows; 14 poles) lags per row, Roger's classic
+    realisation. See `flexjax.aero.fit_rfa`.
 
     The DLM influence matrices `Q_jj(k)` (K, P, P) at `k = k_reduced / b`
     (b = half the reference chord) are taken from `Q_k`, else from the
@@ -112,9 +128,10 @@ def fit_model_rfa(model: Model, system: AeroSystem, *, k_reduced=None, n_poles: 
         HB = (HB[:, 0] + 1j * HB[:, 1]).transpose(1, 0, 2)
         if poles is None:
             poles = default_poles(8 if n_poles is None else n_poles, k_reduced.max(), INPUT_STATE_SPREAD)
-        rfa = fit_rfa(HB, k_reduced, b, poles=poles)
+        rfa = fit_minimum_state(HB, k_reduced, b, poles, STATES_PER_POLE if states_per_pole is None
+                                else states_per_pole)
         rfa = RationalApproximation(jnp.asarray(A0), rfa.A1, rfa.A, rfa.poles, b, rfa.k_reduced, rfa.error,
-                                    basis=jnp.asarray(basis))
+                                    basis=jnp.asarray(basis), lag_inputs=rfa.lag_inputs)
     return rfa.with_projection(None, system) if not nodal else project_nodal_rfa(rfa, model, system)
 
 

@@ -1,7 +1,12 @@
 """Fitted RFAs in the model file, beside the DLM matrices they come from:
 
-    /aero/rfa/<i>/{A0 (R,P), A1 (R,I), A (L,R,I), poles (L,), k_reduced (K,),
-                   error (K,), basis (P,m) optional}
+    /aero/rfa/<i>/{A0 (R,P), A1 (R,I), A, poles, k_reduced (K,), error (K,),
+                   basis (P,m) and lag_inputs (n,m) for input states}
+
+(`A (L,R,P)` and `poles (L,)` for row states; `A (R,n)` and `poles (n,)`
+for the minimum-state input states. A file written before the
+minimum-state form, with `A (L,R,m)` per pole and input direction, loads as
+that form's special case.)
                    attributes mach, semichord_m, rows ("nodal" | "generalised")
 
 The grid rows of a nodal RFA do not depend on the mode shapes: `load_rfa`
@@ -35,7 +40,8 @@ def save_rfa(path: str | os.PathLike, rfa: RationalApproximation, mach: float) -
         key = old[0] if old else str(max((int(k) for k in group if k.isdigit()), default=-1) + 1)
         with replaced_group(group, key) as g:  # the previous fit stays until this one is complete
             g.attrs.update(mach=float(mach), semichord_m=float(rfa.semichord_m), rows=rows)
-            for name in ("A0", "A1", "A", "poles", "k_reduced", "error") + (() if rfa.basis is None else ("basis",)):
+            inputs = () if rfa.basis is None else ("basis", "lag_inputs")
+            for name in ("A0", "A1", "A", "poles", "k_reduced", "error") + inputs:
                 g.create_dataset(name, data=np.asarray(getattr(rfa, name), dtype=np.float64))
 
 
@@ -61,7 +67,12 @@ def load_rfa(path: str | os.PathLike, model: Model, system: AeroSystem, *, nodal
     if data["A0"].shape != (n_rows, system.Q.shape[0]):
         raise ModelError(f"{where}/A0 has shape {data['A0'].shape}, the model needs ({n_rows}, "
                          f"{system.Q.shape[0]}) ({rows} rows x panels)")
+    A, poles, E = data["A"], data["poles"], data.get("lag_inputs")
+    if "basis" in data and E is None:  # Roger's form per pole and input direction
+        L, _, m = A.shape
+        A, poles, E = np.concatenate(list(A), axis=1), np.repeat(poles, m), np.tile(np.eye(m), (L, 1))
     rfa = RationalApproximation(
-        jnp.asarray(data["A0"]), jnp.asarray(data["A1"]), jnp.asarray(data["A"]), jnp.asarray(data["poles"]),
-        semichord, data["k_reduced"], data["error"], basis=None if "basis" not in data else jnp.asarray(data["basis"]))
+        jnp.asarray(data["A0"]), jnp.asarray(data["A1"]), jnp.asarray(A), jnp.asarray(poles), semichord,
+        data["k_reduced"], data["error"], basis=None if "basis" not in data else jnp.asarray(data["basis"]),
+        lag_inputs=None if E is None else jnp.asarray(E))
     return rfa.with_projection(None, system) if not nodal else project_nodal_rfa(rfa, model, system)
