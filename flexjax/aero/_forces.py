@@ -402,6 +402,7 @@ class UnsteadyAerodynamics(AbstractLoads):
     gust_sums: GustSums | None = None
     camber_force: Float[Array, " k"] | None = None
     elastic_inverse: Float[Array, "n n"] | None = None
+    reverse_mode: bool = eqx.field(default=False, static=True)  # gust sums on `reverse_gust_rows`
 
     def __init__(self, system, rfa, altitude_m=0.0, controls=None, gust=None, control_rates=None):
         rows, k = rfa.A0.shape[0], system.G.shape[0]
@@ -439,6 +440,17 @@ class UnsteadyAerodynamics(AbstractLoads):
         sums = s.gust_sums(self.gust, g.gust_rows) if isinstance(self.gust, OneMinusCosineGust) else None
         return with_fields(fixed, gust_sums=sums, camber_force=g.G0 @ s.camber_twist)
 
+    def for_reverse_mode(self) -> "UnsteadyAerodynamics":
+        """With input states and a 1-cos gust: its sums on the reverse-mode
+        rows (`GeneralisedRFA.reverse_gust_rows`). The sums' table depends
+        on the modes, and reverse mode adds its cotangent, table-sized, at
+        every evaluation: on the default transport that was 6.4 s of a 9 s
+        gradient. `F1` and the lift tilt then act on `B' v` after the sums."""
+        if self.gust_sums is None or self.rfa.basis is None:
+            return self
+        rows = self.rfa.generalised.reverse_gust_rows(self.rfa.basis)
+        return with_fields(self, gust_sums=self.system.gust_sums(self.gust, rows), reverse_mode=True)
+
     def _controls(self, t, state):
         """Deflections (C,) [rad] and their rates [rad/s] at fixed state."""
         if self.controls is None:
@@ -470,7 +482,9 @@ class UnsteadyAerodynamics(AbstractLoads):
         q = 0.5 * self.density * U**2
         b_U = self.rfa.semichord_m / U
         g = self.rfa.generalised
-        if self.rfa.basis is None:
+        if self.rfa.basis is not None:
+            f, added, rate = self._input_state_loads(t, state, U, q, b_U)
+        else:
             w, W, rest, V_air = self._inputs(t, state)
             lags = jnp.sum(state.aero, axis=0)  # row states: the lag forces are the states' sum
             lags = lags if self.projection is None else self.projection @ lags
@@ -479,35 +493,40 @@ class UnsteadyAerodynamics(AbstractLoads):
             rate = lambda acc: self._decay(state, U) + jnp.einsum(
                 "lkp,p->lk", self.rfa.A, rest + W @ jnp.concatenate(acc))
             f = f + self.system.lift_tilt(q, w, V_air)  # the lift tilt (second order), quasi-steady pressures
-        else:
-            x, x_rest, V_air, wind_rate, gust, gust_rate = self._input_coordinates(t, state)
-            G0_gust, F1_gust, E_gust, tilt_gust = gust
-            # (G0 on the camber made per solve, not stored: it follows the system's `camber_twist`.)
-            camber = g.G0 @ self.system.camber_twist if self.camber_force is None else self.camber_force
-            quasi_steady = camber + g.G0_motion @ x + G0_gust
-            per_component = self.system.tilt_camber + self.system.tilt_motion @ x + tilt_gust
-            # A1 on the normalwash rate in the input directions, `B' w_dot = B' K x_dot + d/dt (B' w_gust)`:
-            # here its part without accelerations; the rest is added mass.
-            unsteady = g.F1_motion @ x_rest + gust_rate[0]
-            f = q * (quasi_steady + b_U * unsteady + g.G_lag @ state.aero)
-            f = f + self.system.lift_tilt_of(q, per_component, V_air)
-            # The acceleration terms of x_dot and of d/dt (1/U) on the gust: V_dot moves U, the
-            # elastic and control rotations' airspeed, and V itself.
-            k, n = g.F1.shape[0], state.eta.shape[0]
-            M_V = g.F1_motion[:, 6 + n:].reshape(k, -1, 3)  # (k, n + C, 3): eta x V_a and deflection x V_a
-            deflection = self._controls(t, state)[0]
-            rotation = jnp.einsum("kad,a->kd", M_V, jnp.concatenate([state.eta, deflection]))
-            F1_u = g.F1_motion @ x + F1_gust
-            per_V_dot = -(g.F1_motion[:, :3] + rotation) / U - jnp.outer(F1_u, state.V) / U**2
-            added = jnp.concatenate([per_V_dot, -g.F1_rates / U], axis=1)
-
-            def rate(acc):
-                V_dot, Omega_dot, eta_ddot = acc
-                x_dot = self.system.motion_rate(x, state.V, V_dot, Omega_dot, state.eta, state.eta_dot, eta_ddot,
-                                                deflection, self._controls(t, state)[1], V_air, V_dot - wind_rate)
-                u_dot = g.E_motion @ x_dot + gust_rate[1] - E_gust * (state.V @ V_dot) / U**2
-                return self._decay(state, U) + u_dot
         return generalized_from_vector(f, -q * b_U * added, self.elastic_inverse), rate
+
+    def _input_state_loads(self, t, state, U, q, b_U):
+        """`loads_and_rate` with input states: the generalised force without
+        the added mass, the added mass's coefficients and the lag rates."""
+        g = self.rfa.generalised
+        x, x_rest, V_air, wind_rate, gust, gust_rate, (deflection, deflection_rate) = self._input_coordinates(
+            t, state)
+        G0_gust, F1_gust, E_gust, tilt_gust = gust
+        # (G0 on the camber made per solve, not stored: it follows the system's `camber_twist`.)
+        camber = g.G0 @ self.system.camber_twist if self.camber_force is None else self.camber_force
+        quasi_steady = camber + g.G0_motion @ x + G0_gust
+        per_component = self.system.tilt_camber + self.system.tilt_motion @ x + tilt_gust
+        # A1 on the normalwash rate in the input directions, `B' w_dot = B' K x_dot + d/dt (B' w_gust)`:
+        # here its part without accelerations; the rest is added mass.
+        unsteady = g.F1_motion @ x_rest + gust_rate[0]
+        f = q * (quasi_steady + b_U * unsteady + g.G_lag @ state.aero)
+        f = f + self.system.lift_tilt_of(q, per_component, V_air)
+        # The acceleration terms of x_dot and of d/dt (1/U) on the gust: V_dot moves U, the
+        # elastic and control rotations' airspeed, and V itself.
+        k, n = g.F1.shape[0], state.eta.shape[0]
+        M_V = g.F1_motion[:, 6 + n:].reshape(k, -1, 3)  # (k, n + C, 3): eta x V_a and deflection x V_a
+        rotation = jnp.einsum("kad,a->kd", M_V, jnp.concatenate([state.eta, deflection]))
+        F1_u = g.F1_motion @ x + F1_gust
+        per_V_dot = -(g.F1_motion[:, :3] + rotation) / U - jnp.outer(F1_u, state.V) / U**2
+        added = jnp.concatenate([per_V_dot, -g.F1_rates / U], axis=1)
+
+        def rate(acc):
+            V_dot, Omega_dot, eta_ddot = acc
+            x_dot = self.system.motion_rate(x, state.V, V_dot, Omega_dot, state.eta, state.eta_dot, eta_ddot,
+                                            deflection, deflection_rate, V_air, V_dot - wind_rate)
+            u_dot = g.E_motion @ x_dot + gust_rate[1] - E_gust * (state.V @ V_dot) / U**2
+            return self._decay(state, U) + u_dot
+        return f, added, rate
 
     def _input_coordinates(self, t, state):
         """Input states: the motion's coordinates `x (M,)`
@@ -516,19 +535,21 @@ class UnsteadyAerodynamics(AbstractLoads):
         rate of the mean wind (3,); and the gust's panel normalwash `w_gust =
         n.d u / U` on the `gust_rows` (`GeneralisedRFA.gust_parts`: `G0 w`,
         `F1 B' w`, `E B' w`, the lift tilt) with the rate parts `(F1 B' du /
-        U, E B' du / U)`; zeros without a gust. Only the gust is panel-wise,
-        one pass over the panels for it and its rate."""
+        U, E B' du / U)`; zeros without a gust; and the deflections and their
+        rates. Only the gust is panel-wise, one pass over the panels for it
+        and its rate."""
         s, g = self.system, self.rfa.generalised
         deflection, deflection_rate = self._controls(t, state)
         V, U = state.V, jnp.linalg.norm(state.V)
         k, n_lag = g.G0.shape[0], g.E_motion.shape[0]
+        reverse = False
         if self.gust is None:
             V_air, wind_rate = V, jnp.zeros(3)
             value, rate = jnp.zeros(g.gust_rows.shape[0]), jnp.zeros(g.gust_rows.shape[0])
         elif self.gust_sums is not None:  # a 1-cos gust in closed form
             sums, rates = self.gust_sums(t)
             d = self.gust.direction
-            value, rate = sums[:-1], rates[:-1]
+            value, rate, reverse = sums[:-1], rates[:-1], self.reverse_mode
             V_air, wind_rate = V - d * sums[-1], d * rates[-1]
         else:
             u, du, along, mean_wind, wind_rate = s.gust_inputs(self.gust, t)
@@ -539,8 +560,8 @@ class UnsteadyAerodynamics(AbstractLoads):
         zero = jnp.zeros(3)
         x_rest = s.motion_rate(x, V, zero, zero, state.eta, state.eta_dot, jnp.zeros_like(state.eta), deflection,
                                deflection_rate, V_air, -wind_rate)
-        gust = g.gust_parts(value / U)
-        return x, x_rest, V_air, wind_rate, gust, g.gust_parts(rate / U)[1:3]
+        gust = g.gust_parts(value / U, reverse)
+        return x, x_rest, V_air, wind_rate, gust, g.gust_parts(rate / U, reverse)[1:3], (deflection, deflection_rate)
 
     def nodal(self, t, state, eom_system, accelerations=None):
         """Unsteady grid loads (N, 6) (nodal RFA only), including the part
