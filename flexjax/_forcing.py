@@ -140,14 +140,6 @@ class AbstractLoads(eqx.Module):
         function (`prepare`). The default returns the model unchanged."""
         return self
 
-    def for_reverse_mode(self) -> "AbstractLoads":
-        """The load model `for_integration` made, as a reverse-mode solve
-        evaluates it: a fixed table that depends on the differentiated
-        parameters and is read a few rows at a time may be laid out so
-        that its cotangent, summed over every evaluation, stays small. The
-        same loads to round-off; the default returns the model unchanged."""
-        return self
-
     def in_gust(self, gust) -> "AbstractLoads":
         """This load model as flown through `gust` (an `AbstractGust`): a
         model whose loads depend on the wind relative to the aircraft (an
@@ -231,9 +223,6 @@ class SumOfLoads(AbstractLoads):
 
     def for_integration(self, system) -> "SumOfLoads":
         return SumOfLoads(tuple(part.for_integration(system) for part in self.parts))
-
-    def for_reverse_mode(self) -> "SumOfLoads":
-        return SumOfLoads(tuple(part.for_reverse_mode() for part in self.parts))
 
     def _stateful(self, system):
         owners = [p for p in self.parts if p.initial_state(system) is not None]

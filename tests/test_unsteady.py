@@ -209,15 +209,14 @@ def test_input_state_equations_equal_the_panel_wise_normalwash(coarse_trim):
     equations written on the panels: the normalwash and its rate from
     `AeroSystem.normalwash_rate`, `u_dot = B' w_dot`, forces `q (G0 w + (b/U)
     F1 u_dot + Phi' D x)` with the lift tilt, lag rates `-(U/b) beta x + E
-    u_dot`; on a perturbed state, with accelerations, through the gust; with
-    the gust's sums laid out for the vector field and for reverse mode."""
+    u_dot`; on a perturbed state, with accelerations, through the gust."""
     condition = coarse_trim.condition
     system = condition.aero
     rfa = aero.fit_model_rfa(condition.model, system, nodal=True)
     case = flexjax.cases.gust_encounter(coarse_trim, gradient_m=20.0, rfa=rfa)
     eom = condition.eom
     model = case.aerodynamics.for_integration(eom)
-    assert model.gust_sums is not None and model.for_reverse_mode().reverse_mode
+    assert model.gust_sums is not None
     y = case.initial_state(eom)
     key1, key2, key3 = jax.random.split(jax.random.PRNGKey(1), 3)
     n = y.eta.shape[0]
@@ -242,13 +241,10 @@ def test_input_state_equations_equal_the_panel_wise_normalwash(coarse_trim):
         expected = (q * (g.G0 @ w + b_U * (g.F1 @ (B.T @ w_dot)) + g.G_lag @ y.aero)
                     + system.lift_tilt_of(q, per_component, V_air))
         expected_rate = -(U / rfa.semichord_m) * rfa.poles * y.aero + rfa.lag_inputs @ (B.T @ w_dot)
-        # Both layouts of the gust's sums: the vector field's and the reverse-mode one.
-        for layout in (model, model.for_reverse_mode()):
-            loads, rate = layout.loads_and_rate(t, y, eom)
-            total = (jnp.concatenate([loads.force, loads.moment, loads.modal])
-                     - loads.added_mass @ jnp.concatenate(acc))
-            assert_close(total, expected, 1e-10)
-            assert_close(rate(acc), expected_rate, 1e-10)
+        loads, rate = model.loads_and_rate(t, y, eom)
+        total = jnp.concatenate([loads.force, loads.moment, loads.modal]) - loads.added_mass @ jnp.concatenate(acc)
+        assert_close(total, expected, 1e-10)
+        assert_close(rate(acc), expected_rate, 1e-10)
 
 
 def test_nodal_rfa_gives_consistent_unsteady_loads(unsteady):

@@ -25,8 +25,8 @@ from jaxtyping import Array, Float
 
 MOST_STEPS = 2048
 """The longest scan `ScanSteps.covering` gives (10 s at a 5 ms step): its
-stored dense output is then at most about 120 MB for the unsteady default
-transport's 1100 states."""
+stored dense output is then at most about 20 MB for the unsteady default
+transport's 160 states."""
 
 
 class ScanSteps(eqx.Module):

@@ -161,8 +161,6 @@ def solve_case(system: EOMSystem, case: AbstractCase, coupling: AbstractCoupling
     `ScanSteps(n)`, a fixed step as a `lax.scan`, for either mode)."""
     forcing = case.loads if forcing is None else SumOfLoads((case.loads, forcing))
     args, y0, t1 = prepare(system, case, coupling, forcing)
-    if isinstance(adjoint, ScanSteps) and adjoint.differentiable:
-        args = eqx.tree_at(lambda a: a.loads, args, args.loads.for_reverse_mode())
     if isinstance(adjoint, ScanSteps):
         if not isinstance(controller, diffrax.ConstantStepSize):
             raise ValueError("solve_case: ScanSteps integrates with a fixed step; give dt")

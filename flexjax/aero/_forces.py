@@ -402,7 +402,6 @@ class UnsteadyAerodynamics(AbstractLoads):
     gust_sums: GustSums | None = None
     camber_force: Float[Array, " k"] | None = None
     elastic_inverse: Float[Array, "n n"] | None = None
-    reverse_mode: bool = eqx.field(default=False, static=True)  # gust sums on `reverse_gust_rows`
 
     def __init__(self, system, rfa, altitude_m=0.0, controls=None, gust=None, control_rates=None):
         rows, k = rfa.A0.shape[0], system.G.shape[0]
@@ -439,17 +438,6 @@ class UnsteadyAerodynamics(AbstractLoads):
             return fixed
         sums = s.gust_sums(self.gust, g.gust_rows) if isinstance(self.gust, OneMinusCosineGust) else None
         return with_fields(fixed, gust_sums=sums, camber_force=g.G0 @ s.camber_twist)
-
-    def for_reverse_mode(self) -> "UnsteadyAerodynamics":
-        """With input states and a 1-cos gust: its sums on the reverse-mode
-        rows (`GeneralisedRFA.reverse_gust_rows`). The sums' table depends
-        on the modes, and reverse mode adds its cotangent, table-sized, at
-        every evaluation: on the default transport that was 6.4 s of a 9 s
-        gradient. `F1` and the lift tilt then act on `B' v` after the sums."""
-        if self.gust_sums is None or self.rfa.basis is None:
-            return self
-        rows = self.rfa.generalised.reverse_gust_rows(self.rfa.basis)
-        return with_fields(self, gust_sums=self.system.gust_sums(self.gust, rows), reverse_mode=True)
 
     def _controls(self, t, state):
         """Deflections (C,) [rad] and their rates [rad/s] at fixed state."""
@@ -542,14 +530,13 @@ class UnsteadyAerodynamics(AbstractLoads):
         deflection, deflection_rate = self._controls(t, state)
         V, U = state.V, jnp.linalg.norm(state.V)
         k, n_lag = g.G0.shape[0], g.E_motion.shape[0]
-        reverse = False
         if self.gust is None:
             V_air, wind_rate = V, jnp.zeros(3)
             value, rate = jnp.zeros(g.gust_rows.shape[0]), jnp.zeros(g.gust_rows.shape[0])
         elif self.gust_sums is not None:  # a 1-cos gust in closed form
             sums, rates = self.gust_sums(t)
             d = self.gust.direction
-            value, rate, reverse = sums[:-1], rates[:-1], self.reverse_mode
+            value, rate = sums[:-1], rates[:-1]
             V_air, wind_rate = V - d * sums[-1], d * rates[-1]
         else:
             u, du, along, mean_wind, wind_rate = s.gust_inputs(self.gust, t)
@@ -560,8 +547,8 @@ class UnsteadyAerodynamics(AbstractLoads):
         zero = jnp.zeros(3)
         x_rest = s.motion_rate(x, V, zero, zero, state.eta, state.eta_dot, jnp.zeros_like(state.eta), deflection,
                                deflection_rate, V_air, -wind_rate)
-        gust = g.gust_parts(value / U, reverse)
-        return x, x_rest, V_air, wind_rate, gust, g.gust_parts(rate / U, reverse)[1:3], (deflection, deflection_rate)
+        gust = g.gust_parts(value / U)
+        return x, x_rest, V_air, wind_rate, gust, g.gust_parts(rate / U)[1:3], (deflection, deflection_rate)
 
     def nodal(self, t, state, eom_system, accelerations=None):
         """Unsteady grid loads (N, 6) (nodal RFA only), including the part

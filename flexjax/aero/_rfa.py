@@ -136,9 +136,7 @@ class GeneralisedRFA(eqx.Module):
       `E_motion (n_lag, M)` = `E B' K`; and the rows a gust's panel-wise
       normalwash meets, `gust_rows (8 (6+n) + n_lag, P)`: `G0`,
       `F1 B'`, `E B'` and the lift tilt of the input-projected normalwash
-      `tilt B B'` (`AeroSystem.tilt`, `gust_parts` splits them), and the
-      lift tilt on the input directions `tilt_basis (6, 6+n, m)` = `tilt B`
-      (`gust_parts` of the reverse-mode rows `G0`, `E B'`, `B'`);
+      `tilt B B'` (`AeroSystem.tilt`, `gust_parts` splits them);
     - for the nodal loads of a nodal RFA with input states (`with_system`
       with `nodal`): the steady and the `A1` rows on the motion patterns,
       `A0_motion (6N, M)`, `A1_motion (6N, M)` = `A1 B' K`, and the steady
@@ -155,7 +153,6 @@ class GeneralisedRFA(eqx.Module):
     F1_motion: Float[Array, "k M"] | None = None
     E_motion: Float[Array, "n_lag M"] | None = None
     gust_rows: Float[Array, "g P"] | None = None
-    tilt_basis: Float[Array, "6 k m"] | None = None
     A0_motion: Float[Array, "R M"] | None = None
     A1_motion: Float[Array, "R M"] | None = None
     Q_motion: Float[Array, "P M"] | None = None
@@ -172,32 +169,18 @@ class GeneralisedRFA(eqx.Module):
         K = motion_patterns(system.normal, system.r_cross_n, system.n_dot_u, system.theta_j,
                             system.control_rotation)
         BK = Bt @ K  # (m, M): the motion patterns in the input directions
-        tilt = system.tilt @ basis  # (6, 6+n, m)
-        gust_rows = jnp.concatenate([self.G0, (jnp.concatenate([self.F1, lag_inputs, tilt.reshape(-1, tilt.shape[-1])])
-                                               @ Bt)])
+        tilt = (system.tilt @ basis).reshape(-1, basis.shape[1])  # (6 (6+n), m)
+        gust_rows = jnp.concatenate([self.G0, (jnp.concatenate([self.F1, lag_inputs, tilt]) @ Bt)])
         F1_motion = self.F1 @ BK
-        matrices = (self.F1 @ (Bt @ rates), self.G0 @ K, F1_motion, lag_inputs @ BK, gust_rows, tilt)
+        matrices = (self.F1 @ (Bt @ rates), self.G0 @ K, F1_motion, lag_inputs @ BK, gust_rows)
         nodal = (None,) * 4 if nodal is None else (nodal[0] @ K, nodal[1] @ BK, system.Q @ K, system.Q @ basis)
         return GeneralisedRFA(self.G0, self.F1, self.G_lag, *matrices, *nodal)
 
-    def gust_parts(self, sums: Float[Array, " g"], reverse: bool = False):
+    def gust_parts(self, sums: Float[Array, " g"]):
         """`gust_rows @ v` split into `G0 v`, `F1 B' v`, `E B' v` (the lag
-        inputs) and the lift tilt `(6, 6+n)`; `reverse`: the same from
-        `reverse_gust_rows @ v`."""
+        inputs) and the lift tilt `(6, 6+n)`."""
         k, n_lag = self.G0.shape[0], self.E_motion.shape[0]
-        if reverse:
-            Bv = sums[k + n_lag:]
-            return sums[:k], self.F1 @ Bv, sums[k:k + n_lag], self.tilt_basis @ Bv
         return sums[:k], sums[k:2 * k], sums[2 * k:2 * k + n_lag], sums[2 * k + n_lag:].reshape(6, k)
-
-    def reverse_gust_rows(self, basis: Float[Array, "P m"]) -> Float[Array, "r P"]:
-        """The gust's rows for a reverse-mode solve, `G0`, `E B'` and `B'`: of
-        them only `G0` depends on the mode shapes, so the cotangent of their
-        closed-form sums (`GustSums`, summed over every evaluation) is that
-        of `6+n` rows; `F1` and the lift tilt act on `B' v` after the sums
-        (`gust_parts(..., reverse=True)`)."""
-        k, n_lag = self.G0.shape[0], self.E_motion.shape[0]
-        return jnp.concatenate([self.G0, self.gust_rows[2 * k:2 * k + n_lag], basis.T])
 
 
 def default_poles(n_poles: int, k_max: float, spread=(0.03, 1.0)) -> np.ndarray:
