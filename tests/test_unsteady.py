@@ -158,7 +158,7 @@ def test_default_aircraft_flies_through_a_vertical_gust(unsteady):
 def test_input_state_rfa_fit(unsteady, input_states, dlm):
     """The default nodal RFA: exact at k = 0 on every panel pattern, below
     3 % of the grid-load matrix (on the input directions) over k = 0-1.2,
-    12 minimum-state lags per pole, independent of grids, panels and inputs
+    16 minimum-state lags per pole, independent of grids, panels and inputs
     (6 + 3n + 2C + gust patterns), and the generalised matrices are the
     grid rows projected. With as many lags per pole as inputs the fit is
     Roger's on the inputs, and the alternating fit is no worse than the
@@ -172,7 +172,7 @@ def test_input_state_rfa_fit(unsteady, input_states, dlm):
     assert_close(nodal.projection @ nodal.A0, rfa.A0, 1e-10)
     m = nodal.basis.shape[1]
     n, C = model.n_modes, len(system.control_names)
-    assert m > 6 + 3 * n + 2 * C and nodal.state_shape == (8 * 12,) and nodal.lag_inputs.shape == (96, m)
+    assert m > 6 + 3 * n + 2 * C and nodal.state_shape == (8 * 16,) and nodal.lag_inputs.shape == (128, m)
     gram = np.asarray(nodal.basis.T @ nodal.basis)  # orthonormal directions, padded with zeros
     assert_close(gram, np.diag(np.round(np.diag(gram))), 1e-12)
     g = nodal.generalised
@@ -190,8 +190,8 @@ def test_input_state_rfa_fit(unsteady, input_states, dlm):
     full = aero.fit_minimum_state(H, k_fit, b, poles, m)
     assert full.state_shape == (8 * m,)
     assert_close(full.evaluate(k_fit), roger.evaluate(k_fit), 1e-12)
-    truncated = aero.fit_minimum_state(H, k_fit, b, poles, 12, iterations=0)
-    alternated = aero.fit_minimum_state(H, k_fit, b, poles, 12, iterations=100)
+    truncated = aero.fit_minimum_state(H, k_fit, b, poles, 16, iterations=0)
+    alternated = aero.fit_minimum_state(H, k_fit, b, poles, 16, iterations=100)
     assert float(np.max(alternated.error)) < float(np.max(truncated.error))
     assert_close(nodal.error, alternated.error, 1e-6)
     # The gust patterns: a vertical gust's delayed normalwash at the highest

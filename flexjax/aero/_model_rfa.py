@@ -22,8 +22,10 @@ from ._rfa import (
 # Minimum-state lags per pole of the input-state RFA. Measured on the default
 # transport (8 poles, 130 input directions; benchmarks/bench_rfa_agreement.py):
 # max fit error 2.2 % with 8 per pole, 1.2 % with 12, 0.8 % with 16 (Roger's
-# form on the inputs, 1040 states: 0.7 %).
-STATES_PER_POLE = 12
+# form on the inputs, 1040 states: 0.7 %). Peak wing-root shear of a 9 m
+# 1-cos gust against the 16-pole row-state RFA: -2.3 % with 12, -0.85 % with
+# 16, -0.2 % with 20 (H = 30-107 m within 0.6 % for all three).
+STATES_PER_POLE = 16
 
 # Gust patterns are resolved up to this multiple of the fitted frequency range.
 _GUST_BAND = 1.5
@@ -95,7 +97,7 @@ def fit_model_rfa(model: Model, system: AeroSystem, *, k_reduced=None, n_poles: 
 
     `states`: `"inputs"` (default for nodal rows; 8 poles) lags on the input
     directions of `input_basis` in the minimum-state form,
-    `states_per_pole` (default 12) per pole (`fit_minimum_state`; as many
+    `states_per_pole` (default 16) per pole (`fit_minimum_state`; as many
     as the inputs for Roger's form on the inputs, L x m states); `"rows"`
     (default for generalised rows; 14 poles) lags per row, Roger's classic
     realisation. See `flexjax.aero.fit_rfa`.

@@ -25,7 +25,7 @@ panel normalwash, the lag terms can be realised in two ways (theory §8):
 
   `D` rows x n, `E` n x m (`fit_minimum_state`): n lag states `x_dot =
   -(U/b) beta x + E B' w_dot`, forces `A0 w + A1 (b/U) B' w_dot + D x`. The
-  count n is chosen (default 12 per pole, 96), independent of grids, panels
+  count n is chosen (default 16 per pole, 128), independent of grids, panels
   and inputs; Roger's form on the input directions (each pole filtering
   every input, n = L m) is the special case `E` = stacked identities. The
   rows stay the grid DOFs, so nodal loads are exact in this form, and the
