@@ -218,10 +218,9 @@ def fit_rfa(
     coef = coef.reshape((1 + len(poles),) + H.shape[1:])
     p = 1j * k[:, None, None]
     fitted = H[0] + coef[0] * p + sum(coef[1 + l] * p / (p + b) for l, b in enumerate(poles))
-    error = np.linalg.norm((fitted - H).reshape(len(k), -1), axis=1) / np.linalg.norm(H.reshape(len(k), -1), axis=1)
     rfa = RationalApproximation(
         jnp.asarray(H[0].real), jnp.asarray(coef[0]), jnp.asarray(coef[1:]), jnp.asarray(poles), float(semichord_m),
-        k, error,
+        k, _fit_error(fitted, H),
     )
     return rfa.with_projection(None)
 
@@ -270,7 +269,7 @@ def fit_minimum_state(H: np.ndarray, k_reduced, semichord_m: float, poles, state
         raise ValueError(f"fit_minimum_state: states_per_pole={states_per_pole}, expected at least 1")
     beta = np.repeat(poles, r)
     if r == m:  # every input filtered by every pole: Roger's form
-        D, E = np.concatenate(list(A), axis=1), np.tile(np.eye(m), (L, 1))
+        A1, D, E = np.asarray(roger.A1), np.concatenate(list(A), axis=1), np.tile(np.eye(m), (L, 1))
     else:
         U, sv, Vt = np.linalg.svd(A, full_matrices=False)
         D = (U[..., :r] * sv[:, None, :r]).transpose(1, 0, 2).reshape(R, -1)
@@ -293,13 +292,15 @@ def fit_minimum_state(H: np.ndarray, k_reduced, semichord_m: float, poles, state
         D, E = _alternate(jnp.asarray(G), jnp.asarray(F.T @ F), jnp.asarray(D), jnp.asarray(E), iterations)
         D, E = np.asarray(D), np.asarray(E)
         A1 = (np.einsum("a,ari->ri", a1, data) - (D * (a1 @ lags)) @ E) / (a1 @ a1)
-        p3 = p[:, None, None]
-        fitted = H[0] + A1 * p3 + (D * (p[:, None] / (p[:, None] + beta))[:, None, :]) @ E
-        error = np.linalg.norm((fitted - H).reshape(len(k), -1), axis=1) / np.linalg.norm(H.reshape(len(k), -1), axis=1)
-        return RationalApproximation(jnp.asarray(H[0].real), jnp.asarray(A1), jnp.asarray(D), jnp.asarray(beta),
-                                     float(semichord_m), k, error, lag_inputs=jnp.asarray(E))
-    return RationalApproximation(roger.A0, roger.A1, jnp.asarray(D), jnp.asarray(beta), float(semichord_m),
-                                 roger.k_reduced, roger.error, lag_inputs=jnp.asarray(E))
+    rfa = RationalApproximation(roger.A0, jnp.asarray(A1), jnp.asarray(D), jnp.asarray(beta), float(semichord_m),
+                                roger.k_reduced, roger.error, lag_inputs=jnp.asarray(E))
+    return eqx.tree_at(lambda f: f.error, rfa, _fit_error(rfa.evaluate(roger.k_reduced), H))
+
+
+def _fit_error(fitted: np.ndarray, H: np.ndarray) -> np.ndarray:
+    """Frobenius norm of the misfit over that of `H`, per frequency `(K,)`."""
+    K = H.shape[0]
+    return np.linalg.norm((fitted - H).reshape(K, -1), axis=1) / np.linalg.norm(H.reshape(K, -1), axis=1)
 
 
 def default_reduced_frequencies(k_max: float = 1.2, n: int = 14) -> np.ndarray:
