@@ -31,6 +31,50 @@ def with_fields(module: eqx.Module, **fields) -> eqx.Module:
     return new
 
 
+class AbstractTimeFunction(eqx.Module):
+    """An input of a load model that depends on time alone, made once per
+    solve (`AbstractLoads.for_integration`): `f(t)` [s] -> a pytree of
+    arrays. Its one implementation is the closed-form gust sums
+    (`flexjax.aero.GustSums`).
+
+    A reverse-mode solve on fixed steps (`flexjax._dynamics._fixed_step`)
+    evaluates it at every stage time before its loop (`StageValues`): read
+    inside the loop from a table that depends on the differentiated
+    parameters, it would make reverse mode add a table-sized cotangent at
+    every evaluation; tabulated, the cotangents are stacked per step and
+    reach the table once.
+    """
+
+    @abc.abstractmethod
+    def __call__(self, t):
+        """The value at time `t` [s]."""
+
+
+class StageValues(eqx.Module):
+    """An `AbstractTimeFunction` evaluated at the stage times `times (s,)`
+    [s] of one step: `values`, its outputs with a leading `(s,)` axis (built
+    for all steps at once, `(K, s)` and `(K, s, ...)`, and sliced per step).
+    Called at one of those times it returns that stage's value; at any
+    other time, NaN (a time it was not tabulated at is a defect that must
+    show, not a silently wrong input)."""
+
+    times: Float[Array, "*steps s"]
+    values: object
+
+    @classmethod
+    def of(cls, function: AbstractTimeFunction, times: Float[Array, "*steps s"]) -> "StageValues":
+        flat = times.reshape(-1)
+        values = jax.vmap(function)(flat)
+        return cls(times, jax.tree_util.tree_map(lambda v: v.reshape(times.shape + v.shape[1:]), values))
+
+    def __call__(self, t):
+        gap = jnp.abs(self.times - t)
+        i = jnp.argmin(gap)
+        # The stage times are computed as the solver computes them: equal to round-off.
+        hit = gap[i] <= 1e-12 * (1.0 + jnp.abs(t))
+        return jax.tree_util.tree_map(lambda v: jnp.where(hit, v[i], jnp.nan), self.values)
+
+
 class GeneralizedLoads(eqx.Module):
     """Loads on the generalised coordinates: `force` [N] and `moment` about the
     body-frame origin [N m] in body axes, `modal` forces `Q_E` (n,).

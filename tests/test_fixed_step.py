@@ -13,6 +13,7 @@ from flexjax import aero
 from flexjax._dynamics._eom import get_coupling
 from flexjax._dynamics._fixed_step import ScanSteps, scan_solve
 from flexjax._dynamics._simulate import solve_case
+from flexjax._forcing import AbstractTimeFunction, StageValues
 
 GROWTH = 1.3  # [1/s]: dy/dt = GROWTH y
 
@@ -45,6 +46,42 @@ def test_scan_solves_and_differentiates_exponential_growth():
     np.testing.assert_allclose(dt1, GROWTH * 2.0 * np.exp(GROWTH * t1), rtol=1e-6)
     _, tangent = jax.jvp(lambda y0: end(y0, jnp.asarray(t1)), (jnp.asarray(2.0),), (jnp.asarray(1.0),))
     np.testing.assert_allclose(tangent, dy0, rtol=1e-12)
+
+
+class Forcing(AbstractTimeFunction):
+    """`a cos(w t)`: a time function of the arguments, as a gust's sums are."""
+
+    amplitude: jax.Array
+    omega: float = 2.0
+
+    def __call__(self, t):
+        return self.amplitude * jnp.cos(self.omega * t)
+
+
+def test_time_functions_reach_a_reverse_mode_scan_tabulated_at_the_stage_times():
+    """y' = a cos(w t) with the forcing a time function in the arguments: a
+    differentiable scan gives the vector field its values at the step's
+    stage times (`StageValues`), the plain scan the function itself; both
+    give the same solution (to round-off: the same arithmetic), near the
+    exact a sin(w t) / w, and reverse mode the exact d y / d a = y / a.
+    At a time it was not tabulated at, a `StageValues` returns NaN."""
+    seen = []
+
+    def field(t, y, forcing):
+        seen.append(type(forcing))
+        return forcing(t)
+
+    t1, ts, a = 1.23, jnp.linspace(0.0, 1.23, 9), jnp.asarray(1.7)
+    solve = lambda a, differentiable: scan_solve(field, diffrax.Tsit5(), jnp.asarray(t1), jnp.asarray(0.05),
+                                                 jnp.asarray(0.0), Forcing(a), ts, ScanSteps(40, differentiable))[0]
+    tabulated, plain = solve(a, True), solve(a, False)
+    assert StageValues in seen and Forcing in seen
+    np.testing.assert_allclose(tabulated, plain, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(plain, 1.7 * np.sin(2.0 * np.asarray(ts)) / 2.0, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(jax.grad(lambda a: solve(a, True)[-1])(a), plain[-1] / a, rtol=1e-12)
+    stages = jax.tree_util.tree_map(lambda x: x[0], StageValues.of(Forcing(a), jnp.array([[0.0, 0.5]])))
+    np.testing.assert_allclose(stages(jnp.asarray(0.5)), 1.7 * np.cos(1.0), rtol=1e-15)
+    assert np.isnan(stages(jnp.asarray(0.3)))
 
 
 def test_scan_stops_where_the_guard_says():

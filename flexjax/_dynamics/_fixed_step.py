@@ -13,6 +13,16 @@ second gusts): the gradient runs in 13 s instead of 26 s and compiles in 64 s
 instead of 80 s; one unsteady gust case runs in 0.26 s instead of 0.32 s and
 compiles in 9 s instead of 13 s. Steps past a case's end time (cases of one
 batch may end at different times) are skipped.
+
+A differentiable scan evaluates the load models' time functions (a 1-cos
+gust's closed-form sums, `flexjax._forcing.AbstractTimeFunction`) at every
+stage time before the loop and hands each step its own values
+(`StageValues`). Their tables depend on the mode shapes; read inside the
+loop, reverse mode would add a table-sized cotangent (3 x panels x rows) at
+every evaluation. Tabulated, the cotangents come out stacked and reach the
+table in one scatter: the default transport's 8-gust gradient runs in 4.1 s
+instead of 9.8 s. The cost is memory, steps x stages x rows per case (5 MB
+for a quasi-steady 2 s gust on the default transport, 19 MB unsteady).
 """
 
 import math
@@ -21,7 +31,10 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
+
+from .._forcing import AbstractTimeFunction, StageValues
 
 MOST_STEPS = 2048
 """The longest scan `ScanSteps.covering` gives (10 s at a 5 ms step): its
@@ -67,29 +80,32 @@ def scan_solve(vector_field, solver: diffrax.AbstractSolver, t1: Float[Array, ""
         solver = eqx.tree_at(lambda s: s.scan_kind, solver, kind, is_leaf=lambda x: x is None)
     term = diffrax.ODETerm(vector_field)
     state0 = solver.init(term, 0.0, dt, y0, args)
+    k = jnp.arange(steps.n_steps, dtype=ts.dtype)
+    t_a, t_b = jnp.minimum(k * dt, t1), jnp.minimum((k + 1) * dt, t1)
+    per_step, fixed = _stage_tables(args, solver, t_a, t_b) if steps.differentiable else (None, args)
 
-    def step(t_a, t_b, y, state):
+    def step(t_a, t_b, y, state, args):
         y_b, _, dense, state_b, _ = solver.step(term, t_a, t_b, y, args, state, made_jump=False)
         return y_b, dense, state_b
 
-    dense_shape = jax.eval_shape(step, 0.0, dt, y0, state0)[1]
+    dense_shape = jax.eval_shape(step, 0.0, dt, y0, state0, args)[1]
 
-    def skip(t_a, t_b, y, state):  # past the end (or the stop): no work, outside vmap
+    def skip(t_a, t_b, y, state, args):  # past the end (or the stop): no work, outside vmap
         return y, jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), dense_shape), state
 
-    def body(carry, k):
+    def body(carry, xs):
         y, state, stopped = carry
-        t_a = jnp.minimum(k * dt, t1)
-        t_b = jnp.minimum((k + 1) * dt, t1)
+        t_a, t_b, tables = xs
+        args = fixed if tables is None else eqx.combine(tables, fixed)
         live = (t_b > t_a) & ~stopped
-        y_b, dense, state_b = jax.lax.cond(live, step, skip, t_a, t_b, y, state)
+        y_b, dense, state_b = jax.lax.cond(live, step, skip, t_a, t_b, y, state, args)
         hit = jnp.asarray(False) if stop is None else stop(t_b, y_b, args)
-        return (y_b, state_b, stopped | (hit & live)), (t_a, t_b, dense, stopped)
+        return (y_b, state_b, stopped | (hit & live)), (dense, stopped)
 
     # Rematerialised: reverse mode keeps each step's start and recomputes the step (its residuals, the
     # panel-sized intermediates of every stage, would take gigabytes for a sweep).
-    (_, _, stopped), (t_a, t_b, dense, dead) = jax.lax.scan(
-        jax.checkpoint(body), (y0, state0, jnp.asarray(False)), jnp.arange(steps.n_steps, dtype=ts.dtype))
+    (_, _, stopped), (dense, dead) = jax.lax.scan(
+        jax.checkpoint(body), (y0, state0, jnp.asarray(False)), (t_a, t_b, per_step))
     # The step that holds each output time (step k covers (k dt, (k+1) dt]).
     index = jnp.clip(jnp.ceil(ts / dt).astype(int) - 1, 0, steps.n_steps - 1)
 
@@ -101,3 +117,24 @@ def scan_solve(vector_field, solver: diffrax.AbstractSolver, t1: Float[Array, ""
     ys = jax.vmap(at)(ts, index)
     result = diffrax.RESULTS.where(stopped, diffrax.RESULTS.event_occurred, diffrax.RESULTS.successful)
     return ys, result, jnp.sum((t_b > t_a) & ~dead)
+
+
+def _stage_tables(args, solver, t_a: Float[Array, " K"], t_b: Float[Array, " K"]):
+    """`(per_step, fixed)`: `args` split into the values of its time
+    functions (`AbstractTimeFunction`) at each step's stage times,
+    `StageValues` with a leading `(K,)` axis, and the rest. Only for
+    explicit Runge-Kutta solvers (whose stage times are known before the
+    solve); otherwise nothing is tabulated."""
+    is_function = lambda x: isinstance(x, AbstractTimeFunction)
+    tableau = getattr(solver, "tableau", None)
+    if not isinstance(solver, diffrax.AbstractERK) or not isinstance(tableau, diffrax.ButcherTableau) or not any(
+            is_function(x) for x in jax.tree_util.tree_leaves(args, is_leaf=is_function)):
+        return None, args
+    c = jnp.asarray(np.concatenate([[0.0], tableau.c]))[None, :]
+    # As diffrax's Runge-Kutta step computes them (`t0 + c dt`, exactly `t1` where c = 1).
+    times = jnp.where(c == 1, t_b[:, None], t_a[:, None] + c * (t_b - t_a)[:, None])
+    tabulated = jax.tree_util.tree_map(lambda x: StageValues.of(x, times) if is_function(x) else x, args,
+                                       is_leaf=is_function)
+    is_stage = lambda x: isinstance(x, StageValues)
+    spec = jax.tree_util.tree_map(is_stage, tabulated, is_leaf=is_stage)
+    return eqx.partition(tabulated, spec)

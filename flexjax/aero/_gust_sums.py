@@ -21,14 +21,14 @@ of a product with every panel. Both are exact (the edges of the gust need
 no care: `u` and its rate vanish there).
 """
 
-import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from .._forcing import AbstractTimeFunction
 from ._gust import OneMinusCosineGust
 
 
-class GustSums(eqx.Module):
+class GustSums(AbstractTimeFunction):
     """`sum_j c_jr u_j(t)` and `sum_j c_jr du_j/dt(t)` of a 1-cos gust over
     points of body x, for fixed columns `c (P, r)` (see the module's docs).
 
