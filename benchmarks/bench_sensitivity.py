@@ -23,6 +23,12 @@ from _common import write_result
 
 import flexjax
 
+COMPILE_TARGET_S = 20.0  # issue 13: the reverse-mode gradient compiles in at most 20 s
+
+
+def _verdict(value, target, unit):
+    return "met" if value <= target else f"missed by {value - target:.1f}{unit}"
+
 
 def problem_for(model, items, n_cases, duration):
     mach = 0.6
@@ -83,7 +89,9 @@ def main():
           f"{n_parameters} parameters")
     print(f"forward  {fwd_s:7.3f} s (compile {fwd_compile:5.1f} s), memory {fwd_mem / 2**20:8.1f} MiB")
     print(f"gradient {grad_s:7.3f} s (compile {grad_compile:5.1f} s), memory {grad_mem / 2**20:8.1f} MiB")
-    print(f"gradient / forward: {ratio:.2f} (target <= 5), peak RSS {rss / 2**20:.0f} MiB")
+    print(f"gradient / forward: {ratio:.2f} (target <= 5: {_verdict(ratio, 5.0, '')}), peak RSS {rss / 2**20:.0f} MiB")
+    print(f"gradient compile: {grad_compile:.1f} s (target <= {COMPILE_TARGET_S:g} s: "
+          f"{_verdict(grad_compile, COMPILE_TARGET_S, ' s')})")
     write_result(args.out, "bench_sensitivity", {
         "model": {"n_panels": model.aero.panels.n_panels, "n_modes": args.modes, "n_parameters": n_parameters,
                   "stations": problem.stations.n_stations},
@@ -91,7 +99,8 @@ def main():
         "forward_s": fwd_s, "forward_compile_s": fwd_compile, "gradient_s": grad_s,
         "gradient_compile_s": grad_compile, "gradient_over_forward": ratio,
         "forward_memory_bytes": fwd_mem, "gradient_memory_bytes": grad_mem, "peak_rss_bytes": rss,
-        "target": "gradient <= 5 x forward"})
+        "target": "gradient <= 5 x forward", "gradient_compile_target_s": COMPILE_TARGET_S,
+        "gradient_compile_met": bool(grad_compile <= COMPILE_TARGET_S)})
 
 
 if __name__ == "__main__":

@@ -212,12 +212,11 @@ def default_actuators(trim: Trim) -> Actuators:
     deflection limits of the model's `ControlSetup` (else +-25 deg)."""
     condition = trim.condition
     setup, names = condition.model.control_setup, condition.aero.control_names
-    limits = {} if setup is None else {n: (lo, hi) for n, lo, hi in setup.limits_deg}
     trimmed = set() if setup is None else {n for n, _ in setup.trim}
     pitch = set() if setup is None else {n for n, _ in setup.pitch}
     rate = [0.5 if n in trimmed else 30.0 if n in pitch else 40.0 for n in names]
-    lower = [limits.get(n, (-25.0, 25.0))[0] for n in names]
-    upper = [limits.get(n, (-25.0, 25.0))[1] for n in names]
+    lower, upper = (np.full(len(names), -25.0), np.full(len(names), 25.0)) if setup is None else \
+        setup.limits(names, 25.0)
     return Actuators(np.full(len(names), 25.0), np.radians(rate), np.radians(lower), np.radians(upper))
 
 

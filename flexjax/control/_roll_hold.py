@@ -99,9 +99,12 @@ def hold_wings_level(case: Maneuver, *, K_phi: float = 1.0, K_p: float = 1.0, ta
         raise ValueError(f"hold_wings_level: model {condition.model.name!r} has no roll surfaces "
                          "(ControlSetup.roll) to hold the wings level with")
     if limit_deg is None:
-        limits = {} if setup is None else {n: min(-lo, hi) for n, lo, hi in setup.limits_deg}
-        travel = [limits[n] for n, g in zip(names, roll) if g != 0 and n in limits]
-        limit_deg = min(travel) if travel else 20.0
+        # The least travel either way of the roll surfaces that have a limit (infinite where none is given).
+        travel = np.full(1, np.inf)
+        if setup is not None:
+            lo, hi = setup.limits(names, np.inf)
+            travel = np.minimum(-lo, hi)[np.asarray(roll) != 0]
+        limit_deg = float(travel.min()) if np.isfinite(travel).any() else 20.0
     hold = RollHold(case.schedule, case.trim.controls, roll, K_phi, K_p, case.trim.state.Omega[0],
                     np.radians(limit_deg), tau_s)
     quiet = ControlSchedule(case.schedule.times, jnp.zeros_like(case.schedule.values))
