@@ -6,7 +6,7 @@ The chain (all JAX, one compiled function per problem):
     Parameters -> M_gg, K_gg -> free-free modes (rigid-body modes deflated,
     custom JVP) -> coupling tensors, EOMSystem -> aerodynamic projection G
     (the AIC is fixed) and the projection of a nodal RFA -> flexible trim
-    (Newton, differentiated implicitly) -> every case, vmapped: diffrax with
+    (Newton; its derivative one Newton step at the solution) -> every case, vmapped: diffrax with
     a fixed step and a checkpointed reverse-mode adjoint (a checkpoint per
     step) -> the force summation of the coupling form -> station loads
     (C, T, S, 6) -> metric (KS over cases and times).

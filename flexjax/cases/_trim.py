@@ -23,6 +23,7 @@ flown from it starts with the static deformation missing and rings;
 import dataclasses
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
@@ -135,7 +136,8 @@ def trim_solution(condition: FlightCondition, *, coupling: str = "full", flexibl
     """The trim solve of `trim` as a traceable function: no Python control
     flow on values, no checks; everything that depends on mass and stiffness
     comes from the condition, so derivatives with respect to the model flow
-    (Newton's method is differentiated implicitly by optimistix).
+    (the implicit function theorem, through one Newton step on the live
+    inputs at the solution; `_solve`).
 
     Where the model's `ControlSetup` has trim surfaces (a stabiliser), the
     aircraft is trimmed as it is flown: the stabiliser at its 1 g setting
@@ -182,7 +184,47 @@ def _thrust_ref(condition):
 
 def _solve(condition, gains, fixed, x0, coupling, flexible):
     """Newton's method for alpha, the command of `gains`, thrust and eta,
-    with the other controls at `fixed (C,)` (or zero)."""
+    with the other controls at `fixed (C,)` (or zero).
+
+    Newton's method runs on the inputs held constant (`stop_gradient`); the
+    derivatives come from one Newton step on the live inputs at its
+    solution, `x = x* - J^-1 r(x*)` with the Jacobian `J` held: the value is
+    `x*` (r vanishes there), the derivative `-J^-1 dr/dp`, the implicit
+    function theorem's. Only one evaluation of the residual is then
+    differentiated, not Newton's loop and its Jacobian: in reverse mode the
+    trim's share of the program (and of its compile time) shrinks.
+    """
+    flight, derivative, balanced = _equations(condition, gains, fixed, coupling, flexible)
+    _, held_derivative, _ = _equations(*_held((condition, gains, fixed)), coupling, flexible)
+
+    def residual(x, args):
+        return balanced(held_derivative(x))
+
+    sol = optx.root_find(residual, optx.Newton(rtol=1e-11, atol=1e-9), jax.lax.stop_gradient(x0), max_steps=50,
+                         throw=False)
+    x_held = sol.value
+    d = derivative(x_held)
+    r = balanced(d)
+    x = x_held - jnp.linalg.solve(jax.jacfwd(residual)(x_held, None), r)
+    res, elastic = jnp.max(jnp.abs(r)), d.eta_dot
+    state, pitch, controls, thrust, _ = flight(x)
+    alpha = x[0]
+    U, g = condition.airspeed, STANDARD_GRAVITY
+    n_achieved = (state.Omega[1] * U * jnp.cos(alpha) + g * jnp.cos(alpha)) / g
+    return (Trim(condition, state, alpha, pitch, controls, thrust, n_achieved, res, jnp.max(jnp.abs(elastic), initial=0.0),
+                 jnp.zeros_like(alpha), coupling), sol.result)
+
+
+def _held(tree):
+    """`tree` with its floating-point arrays held constant for autodiff."""
+    arrays, rest = eqx.partition(tree, eqx.is_inexact_array)
+    return eqx.combine(jax.lax.stop_gradient(arrays), rest)
+
+
+def _equations(condition, gains, fixed, coupling, flexible):
+    """`(flight, derivative, balanced)` of the trim unknowns `x = (alpha,
+    command, thrust / thrust_ref, eta)`: the flight state and its load
+    models, the state's time derivative, and the equations to zero."""
     eom = condition.eom
     n = eom.n_modes
     g = STANDARD_GRAVITY
@@ -211,15 +253,4 @@ def _solve(condition, gains, fixed, x0, coupling, flexible):
         r = jnp.stack([d.V[0], d.V[2], d.Omega[1] * U])
         return jnp.concatenate([r, d.eta_dot]) if flexible else r
 
-    def residual(x, args):
-        return balanced(derivative(x))
-
-    sol = optx.root_find(residual, optx.Newton(rtol=1e-11, atol=1e-9), x0, max_steps=50, throw=False)
-    x = sol.value
-    d = derivative(x)
-    res, elastic = jnp.max(jnp.abs(balanced(d))), d.eta_dot
-    state, pitch, controls, thrust, _ = flight(x)
-    alpha = x[0]
-    n_achieved = (state.Omega[1] * U * jnp.cos(alpha) + g * jnp.cos(alpha)) / g
-    return (Trim(condition, state, alpha, pitch, controls, thrust, n_achieved, res, jnp.max(jnp.abs(elastic), initial=0.0),
-                 jnp.zeros_like(alpha), coupling), sol.result)
+    return flight, derivative, balanced
