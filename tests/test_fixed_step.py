@@ -104,7 +104,9 @@ def test_scan_stops_where_the_guard_says():
 def test_scan_equals_diffrax_fixed_step_loop(coarse_trim, unsteady):
     """A gust case integrated by `ScanSteps` and by diffrax's loop with the
     same solver and step: the same arithmetic in another loop, so the
-    states agree to round-off."""
+    states agree to round-off. Both scans: the differentiable one (its own
+    scan of Tsit5's stages, the gust's sums tabulated at the stage times)
+    and the forward-only one (diffrax's step in a plain loop)."""
     condition = coarse_trim.condition
     rfa = aero.fit_model_rfa(condition.model, condition.aero, nodal=True) if unsteady else None
     case = flexjax.cases.gust_encounter(coarse_trim, gradient_m=30.0, duration=0.4, rfa=rfa)
@@ -112,12 +114,13 @@ def test_scan_equals_diffrax_fixed_step_loop(coarse_trim, unsteady):
     ts = jnp.linspace(0.0, 0.4, 21)
     common = dict(solver=diffrax.Tsit5(), controller=diffrax.ConstantStepSize(), dt0=5e-3, max_steps=200)
     a = solve_case(system, case, get_coupling("full"), ts, **common)
-    b = solve_case(system, case, get_coupling("full"), ts, adjoint=ScanSteps(100), **common)
-    assert b.result == diffrax.RESULTS.successful
-    assert int(b.n_steps) == int(a.n_steps) == 80
-    for x, y in zip(jax.tree_util.tree_leaves(a.states), jax.tree_util.tree_leaves(b.states)):
-        if not x.size:
-            continue
-        np.testing.assert_allclose(y, x, rtol=1e-10, atol=1e-12 * float(jnp.max(jnp.abs(x))))
-    for x, y in zip(a.accelerations, b.accelerations):
-        np.testing.assert_allclose(y, x, rtol=1e-10, atol=1e-10 * float(jnp.max(jnp.abs(x))))
+    for differentiable in (True, False):
+        b = solve_case(system, case, get_coupling("full"), ts, adjoint=ScanSteps(100, differentiable), **common)
+        assert b.result == diffrax.RESULTS.successful
+        assert int(b.n_steps) == int(a.n_steps) == 80
+        for x, y in zip(jax.tree_util.tree_leaves(a.states), jax.tree_util.tree_leaves(b.states)):
+            if not x.size:
+                continue
+            np.testing.assert_allclose(y, x, rtol=1e-10, atol=1e-12 * float(jnp.max(jnp.abs(x))))
+        for x, y in zip(a.accelerations, b.accelerations):
+            np.testing.assert_allclose(y, x, rtol=1e-10, atol=1e-10 * float(jnp.max(jnp.abs(x))))

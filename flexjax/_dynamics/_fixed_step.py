@@ -23,6 +23,13 @@ every evaluation. Tabulated, the cotangents come out stacked and reach the
 table in one scatter: the default transport's 8-gust gradient runs in 4.1 s
 instead of 9.8 s. The cost is memory, steps x stages x rows per case (5 MB
 for a quasi-steady 2 s gust on the default transport, 19 MB unsteady).
+
+For Tsit5 and Dopri5 (first same as last) a differentiable scan steps
+with the solver's own tableau and dense output, its stages as a plain
+`scan` (`_fsal_step`), not through diffrax's stage loop, a bounded while
+loop of conditionals whose reverse pass costs twice as much: the same
+gradient then runs in 1.7 s instead of 3.1 s. A forward-only scan keeps
+diffrax's step.
 """
 
 import math
@@ -73,20 +80,25 @@ def scan_solve(vector_field, solver: diffrax.AbstractSolver, t1: Float[Array, ""
     `stop(t, y, args) -> bool`, checked after each step, ends the solve
     there (`diffrax.RESULTS.event_occurred`; the outputs after it are NaN,
     as those of a failed diffrax solve)."""
-    if isinstance(solver, diffrax.AbstractRungeKutta):
-        # The stages as nested scans instead of a checkpointed loop: differentiable in both modes (unrolled
-        # stages compile for twice as long); a plain while loop where only forward mode is needed.
-        kind = "bounded" if steps.differentiable else "lax"
-        solver = eqx.tree_at(lambda s: s.scan_kind, solver, kind, is_leaf=lambda x: x is None)
-    term = diffrax.ODETerm(vector_field)
-    state0 = solver.init(term, 0.0, dt, y0, args)
     k = jnp.arange(steps.n_steps, dtype=ts.dtype)
     t_a, t_b = jnp.minimum(k * dt, t1), jnp.minimum((k + 1) * dt, t1)
     per_step, fixed = _stage_tables(args, solver, t_a, t_b) if steps.differentiable else (None, args)
+    if steps.differentiable and _first_same_as_last(solver):
+        # Reverse mode runs twice as fast through a plain scan of the stages as through diffrax's stage
+        # loop (a bounded while loop of conditionals): the same tableau, stages and dense output.
+        state0, step = vector_field(0.0, y0, args), _fsal_step(vector_field, solver.tableau)
+    else:
+        if isinstance(solver, diffrax.AbstractRungeKutta):
+            # The stages as nested scans instead of a checkpointed loop: differentiable in both modes; a
+            # plain while loop where only forward mode is needed.
+            kind = "bounded" if steps.differentiable else "lax"
+            solver = eqx.tree_at(lambda s: s.scan_kind, solver, kind, is_leaf=lambda x: x is None)
+        term = diffrax.ODETerm(vector_field)
+        state0 = solver.init(term, 0.0, dt, y0, args)
 
-    def step(t_a, t_b, y, state, args):
-        y_b, _, dense, state_b, _ = solver.step(term, t_a, t_b, y, args, state, made_jump=False)
-        return y_b, dense, state_b
+        def step(t_a, t_b, y, state, args):
+            y_b, _, dense, state_b, _ = solver.step(term, t_a, t_b, y, args, state, made_jump=False)
+            return y_b, dense, state_b
 
     dense_shape = jax.eval_shape(step, 0.0, dt, y0, state0, args)[1]
 
@@ -117,6 +129,48 @@ def scan_solve(vector_field, solver: diffrax.AbstractSolver, t1: Float[Array, ""
     ys = jax.vmap(at)(ts, index)
     result = diffrax.RESULTS.where(stopped, diffrax.RESULTS.event_occurred, diffrax.RESULTS.successful)
     return ys, result, jnp.sum((t_b > t_a) & ~dead)
+
+
+def _first_same_as_last(solver) -> bool:
+    """An explicit Runge-Kutta method whose last stage is its solution and
+    the next step's first (Tsit5, Dopri5), with a dense output of `(y0,
+    y1, k)`, its stages' increments."""
+    tableau = getattr(solver, "tableau", None)
+    return (isinstance(solver, diffrax.AbstractERK) and isinstance(tableau, diffrax.ButcherTableau)
+            and tableau.fsal and tableau.ssal and isinstance(solver, diffrax.Tsit5 | diffrax.Dopri5))
+
+
+def _fsal_step(vector_field, tableau: diffrax.ButcherTableau):
+    """`step(t_a, t_b, y, f_a, args) -> (y_b, dense, f_b)` of an explicit
+    first-same-as-last Runge-Kutta method (`_first_same_as_last`): its
+    stages as a `lax.scan` over the tableau's rows, each `y_i = y + h sum_j
+    a_ij f_j`, `f_i = f(t_a + c_i h, y_i)`; the last stage is the solution,
+    its rate the next step's first; `dense` the solver's dense-output
+    arguments (`k = h f` per stage)."""
+    s = len(tableau.c) + 1
+    a = np.zeros((s, s))
+    for i, row in enumerate(tableau.a_lower):
+        a[i + 1, : len(row)] = row
+    c = np.concatenate([[0.0], tableau.c])
+    tree_map = jax.tree_util.tree_map
+
+    def step(t_a, t_b, y, f_a, args):
+        h = t_b - t_a
+        F0 = tree_map(lambda y, f: jnp.zeros((s,) + y.shape, y.dtype).at[0].set(f), y, f_a)
+
+        def stage(F, row):
+            i, a_i, c_i = row
+            y_i = tree_map(lambda y, F: y + h * jnp.tensordot(a_i, F, axes=1), y, F)
+            # As diffrax's step computes the stage times (exactly `t_b` where c = 1).
+            f_i = vector_field(jnp.where(c_i == 1, t_b, t_a + c_i * h), y_i, args)
+            return tree_map(lambda F, f: F.at[i].set(f), F, f_i), None
+
+        F, _ = jax.lax.scan(stage, F0, (jnp.arange(1, s), jnp.asarray(a[1:]), jnp.asarray(c[1:])))
+        # The last row of `a` is the solution's weights (the last stage is the solution): `f_b = f(t_b, y_b)`.
+        y_b = tree_map(lambda y, F: y + h * jnp.tensordot(jnp.asarray(a[-1]), F, axes=1), y, F)
+        return y_b, dict(y0=y, y1=y_b, k=tree_map(lambda F: h * F, F)), tree_map(lambda F: F[-1], F)
+
+    return step
 
 
 def _stage_tables(args, solver, t_a: Float[Array, " K"], t_b: Float[Array, " K"]):
