@@ -21,10 +21,10 @@ stage time before the loop and hands each step its own values
 loop, reverse mode would add a table-sized cotangent (3 x panels x rows) at
 every evaluation. Tabulated, the cotangents come out stacked and reach the
 table in one scatter: the default transport's 8-gust gradient runs in 4.1 s
-instead of 9.8 s. The cost is memory, steps x stages x rows (sums and
-rates) per case: 8 MB for a quasi-steady 2 s gust at 5 ms on the default
-transport, 15 MB unsteady; the 8-gust gradient's compiled memory is 520 MiB
-instead of 222 MiB.
+instead of 9.8 s. The cost is memory: the values, steps x stages x rows
+per case (4 MB for a quasi-steady 2 s gust at 5 ms on the default
+transport, 15 MB unsteady with the rates), and their cotangents; the
+8-gust gradient's compiled memory is 520 MiB instead of 222 MiB.
 
 For Tsit5 and Dopri5 (first same as last) a differentiable scan steps
 with the solver's own tableau and dense output, its stages as a plain
