@@ -12,18 +12,20 @@ for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
 def skew(v: Float[Array, "... 3"]) -> Float[Array, "... 3 3"]:
     """Skew-symmetric cross-product matrix, `skew(a) @ b == cross(a, b)`.
 
-    This is `sk(.)` of [R] (nomenclature).
+    This is `sk(.)` of [R] (nomenclature): `sk(a)_ik = e_ijk a_j`.
     """
-    x, y, z = v[..., 0], v[..., 1], v[..., 2]
-    zero = jnp.zeros_like(x)
-    return jnp.stack(
-        [
-            jnp.stack([zero, -z, y], axis=-1),
-            jnp.stack([z, zero, -x], axis=-1),
-            jnp.stack([-y, x, zero], axis=-1),
-        ],
-        axis=-2,
-    )
+    return jnp.einsum("ijk,...j->...ik", LEVI_CIVITA, v)
+
+
+def cross(a: Float[Array, "*A 3"], b: Float[Array, "*B 3"]) -> Float[Array, "*C 3"]:
+    """`a x b` over the last axis, the others broadcast: `e_ijk a_j b_k`.
+
+    A contraction with the Levi-Civita symbol rather than `jnp.cross`'s
+    component slices: every evaluation takes a dozen cross products, and in
+    reverse mode each slice becomes a kernel of its own (XLA compiled about
+    200 of them for the default transport's load gradient)."""
+    a, b = jnp.broadcast_arrays(a, b)
+    return jnp.einsum("ijk,...j,...k->...i", LEVI_CIVITA, a, b)
 
 
 def parallel_axis(

@@ -23,7 +23,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from .._geometry import LEVI_CIVITA, parallel_axis, skew
+from .._geometry import LEVI_CIVITA, cross, parallel_axis, skew
 from .._model._model import Model
 from .._model._structure import mass_matrix
 from ._grid_mass import grid_mass_tensors
@@ -252,7 +252,7 @@ def h_term_rate(
 def _elastic_moment(e: MassElements, p, rate) -> Float[Array, "3"]:
     """`sum_i m_i p_i x Psi_i rate + J_i Phi_r,i rate`."""
     v = e.psi @ rate
-    return jnp.einsum("i,ij->j", e.mass, jnp.cross(p, v)) + jnp.einsum(
+    return jnp.einsum("i,ij->j", e.mass, cross(p, v)) + jnp.einsum(
         "ijk,ika,a->j", e.inertia, e.phi_r, rate
     )
 

@@ -33,7 +33,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .._forcing import AbstractLoads, GeneralizedLoads
-from .._geometry import skew
+from .._geometry import cross, skew
 from .._kinematics import body_to_earth, quaternion_rate
 from .._model._model import Model
 from .._model._stations import Stations
@@ -171,18 +171,18 @@ class FullCoupling(AbstractCoupling):
         J_dot = (2 * J1_eff - t.J1) @ eta_dot
         H = t.h_matrix(eta)
         s_etad = t.S @ eta_dot
-        p_V = t.mass * V + jnp.cross(Omega, c) + s_etad
-        p_Om = J @ Omega + H @ eta_dot + jnp.cross(c, V)
-        rhs_V = -jnp.cross(Omega, p_V) - jnp.cross(Omega, s_etad)
+        p_V = t.mass * V + cross(Omega, c) + s_etad
+        p_Om = J @ Omega + H @ eta_dot + cross(c, V)
+        rhs_V = -cross(Omega, p_V) - cross(Omega, s_etad)
         rhs_Om = (
-            -jnp.cross(V, p_V) - jnp.cross(Omega, p_Om) - J_dot @ Omega - jnp.cross(s_etad, V)
+            -cross(V, p_V) - cross(Omega, p_Om) - J_dot @ Omega - cross(s_etad, V)
         )
         # dT/deta - H_dot' Omega: centrifugal (J1, J2), Coriolis (H1, twice, by
         # the antisymmetry of H1) and the c.g.-shift term S'(V x Omega).
         centrifugal = jnp.einsum("jka,j,k->a", J1_eff - t.J1 / 2, Omega, Omega)
         coriolis = 2 * jnp.einsum("j,jab,b->a", Omega, t.H1, eta_dot)
-        rhs_eta = t.S.T @ jnp.cross(V, Omega) + centrifugal + coriolis
-        gravity = jnp.concatenate([t.mass * g_b, jnp.cross(c, g_b), t.S.T @ g_b])
+        rhs_eta = t.S.T @ cross(V, Omega) + centrifugal + coriolis
+        gravity = jnp.concatenate([t.mass * g_b, cross(c, g_b), t.S.T @ g_b])
         rhs = jnp.concatenate([rhs_V, rhs_Om, rhs_eta]) + gravity
         return _assemble(t.mass, c, J, t.S, H, t.M_EE), rhs
 
@@ -207,11 +207,11 @@ class NoCoupling(AbstractCoupling):
     def __call__(self, system, V, Omega, eta, eta_dot, g_b):
         t = system.tensors
         n = t.n_modes
-        p_V = t.mass * V + jnp.cross(Omega, t.c0)
-        p_Om = t.J0 @ Omega + jnp.cross(t.c0, V)
+        p_V = t.mass * V + cross(Omega, t.c0)
+        p_Om = t.J0 @ Omega + cross(t.c0, V)
         rhs = jnp.concatenate([
-            -jnp.cross(Omega, p_V) + t.mass * g_b,
-            -jnp.cross(V, p_V) - jnp.cross(Omega, p_Om) + jnp.cross(t.c0, g_b),
+            -cross(Omega, p_V) + t.mass * g_b,
+            -cross(V, p_V) - cross(Omega, p_Om) + cross(t.c0, g_b),
             jnp.zeros(n, dtype=V.dtype),
         ])
         zeros = jnp.zeros((3, n), dtype=V.dtype)
@@ -242,10 +242,10 @@ class PhysicalCoupling(AbstractCoupling):
         p = e.positions(eta)
         u = e.psi @ eta_dot
         Om = jnp.broadcast_to(Omega, p.shape)  # at every element
-        v = V[None, :] + jnp.cross(Om, p) + u
+        v = V[None, :] + cross(Om, p) + u
         w = Om + e.phi_r @ eta_dot
         # Element acceleration with all generalised accelerations zero.
-        a0 = jnp.cross(Om, u) + jnp.cross(Om, v)
+        a0 = cross(Om, u) + cross(Om, v)
         N = p.shape[0]
         eye = jnp.broadcast_to(jnp.eye(3, dtype=p.dtype), (N, 3, 3))
         G_t = jnp.concatenate([eye, -skew(p), e.psi], axis=2)  # (N, 3, 6+n)
@@ -255,7 +255,7 @@ class PhysicalCoupling(AbstractCoupling):
         )
         # Local inertias are not rotated (theory §2): their gyroscopic moment
         # Omega x J_i w_i acts in the moment equation only.
-        gyro = jnp.sum(jnp.cross(Om, jnp.einsum("ikl,il->ik", e.inertia, w)), axis=0)
+        gyro = jnp.sum(cross(Om, jnp.einsum("ikl,il->ik", e.inertia, w)), axis=0)
         rhs = jnp.einsum("i,ika,ik->a", e.mass, G_t, g_b[None, :] - a0)
         rhs = rhs - jnp.concatenate([jnp.zeros(3), gyro, jnp.zeros(n)])
         return mass, rhs
@@ -379,10 +379,10 @@ def invariants(system: EOMSystem, y: State, gravity: float | Float[Array, ""] = 
     c = t.c0 + t.S @ eta
     J = t.inertia_tensor(eta)
     h = t.h_term(eta, etad)
-    p_V = t.mass * V + jnp.cross(Om, c) + t.S @ etad
-    p_Om = J @ Om + h + jnp.cross(c, V)
+    p_V = t.mass * V + cross(Om, c) + t.S @ etad
+    p_Om = J @ Om + h + cross(c, V)
     kinetic = (
-        0.5 * t.mass * V @ V + V @ jnp.cross(Om, c) + V @ (t.S @ etad)
+        0.5 * t.mass * V @ V + V @ cross(Om, c) + V @ (t.S @ etad)
         + 0.5 * Om @ J @ Om + Om @ h + 0.5 * etad @ t.M_EE @ etad
     )
     R = body_to_earth(y.quaternion)
@@ -391,7 +391,7 @@ def invariants(system: EOMSystem, y: State, gravity: float | Float[Array, ""] = 
         "energy": kinetic + potential,
         "kinetic_energy": kinetic,
         "linear_momentum": R @ p_V,
-        "angular_momentum": R @ (p_Om - jnp.cross(c / t.mass, p_V)),
+        "angular_momentum": R @ (p_Om - cross(c / t.mass, p_V)),
     }
 
 

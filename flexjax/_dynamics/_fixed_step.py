@@ -41,6 +41,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.flatten_util import ravel_pytree
 from jaxtyping import Array, Float
 
 from .._forcing import AbstractTimeFunction, StageValues
@@ -154,23 +155,25 @@ def _fsal_step(vector_field, tableau: diffrax.ButcherTableau):
     for i, row in enumerate(tableau.a_lower):
         a[i + 1, : len(row)] = row
     c = np.concatenate([[0.0], tableau.c])
-    tree_map = jax.tree_util.tree_map
 
     def step(t_a, t_b, y, f_a, args):
+        # On the state as one flat vector: one stage buffer `F (s, n)`, not one per field of the state
+        # (in reverse mode each field's buffer update is a kernel of its own).
         h = t_b - t_a
-        F0 = tree_map(lambda y, f: jnp.zeros((s,) + y.shape, y.dtype).at[0].set(f), y, f_a)
+        y0, unravel = ravel_pytree(y)
+        F0 = jnp.zeros((s,) + y0.shape, y0.dtype).at[0].set(ravel_pytree(f_a)[0])
 
         def stage(F, row):
             i, a_i, c_i = row
-            y_i = tree_map(lambda y, F: y + h * jnp.tensordot(a_i, F, axes=1), y, F)
             # As diffrax's step computes the stage times (exactly `t_b` where c = 1).
-            f_i = vector_field(jnp.where(c_i == 1, t_b, t_a + c_i * h), y_i, args)
-            return tree_map(lambda F, f: F.at[i].set(f), F, f_i), None
+            f_i = vector_field(jnp.where(c_i == 1, t_b, t_a + c_i * h), unravel(y0 + h * (a_i @ F)), args)
+            return F.at[i].set(ravel_pytree(f_i)[0]), None
 
         F, _ = jax.lax.scan(stage, F0, (jnp.arange(1, s), jnp.asarray(a[1:]), jnp.asarray(c[1:])))
         # The last row of `a` is the solution's weights (the last stage is the solution): `f_b = f(t_b, y_b)`.
-        y_b = tree_map(lambda y, F: y + h * jnp.tensordot(jnp.asarray(a[-1]), F, axes=1), y, F)
-        return y_b, dict(y0=y, y1=y_b, k=tree_map(lambda F: h * F, F)), tree_map(lambda F: F[-1], F)
+        y_b = unravel(y0 + h * (jnp.asarray(a[-1]) @ F))
+        k = jax.vmap(unravel)(h * F)
+        return y_b, dict(y0=y, y1=y_b, k=k), unravel(F[-1])
 
     return step
 

@@ -39,7 +39,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from .._geometry import LEVI_CIVITA, skew
+from .._geometry import LEVI_CIVITA, cross, skew
 from .._model._structure import rigid_modes_at
 
 
@@ -85,8 +85,8 @@ class GridMass(eqx.Module):
         every = lambda v: jnp.broadcast_to(v, p.shape)
         phi_t, phi_r = self.shapes[:, :3], self.shapes[:, 3:]
         Om = every(Omega)
-        a = (every(V_dot + jnp.cross(Omega, V) - g_b) + jnp.cross(every(Omega_dot), p) + jnp.cross(Om, jnp.cross(Om, p))
-             + jnp.cross(Om, (self.psi + phi_t) @ eta_dot) + phi_t @ eta_ddot)
+        a = (every(V_dot + cross(Omega, V) - g_b) + cross(every(Omega_dot), p) + cross(Om, cross(Om, p))
+             + cross(Om, (self.psi + phi_t) @ eta_dot) + phi_t @ eta_ddot)
         return jnp.concatenate([a, every(Omega_dot) + phi_r @ eta_ddot], axis=1)
 
     def consistent_loads(self, grid_accelerations, generalized) -> Float[Array, "N 6"]:

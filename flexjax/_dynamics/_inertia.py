@@ -28,6 +28,7 @@ undeformed shape plus `Psi eta_ddot` and the rigid gyroscopic moment
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from .._geometry import cross
 from ._coupling import MassElements
 
 
@@ -36,7 +37,6 @@ def inertial_nodal_loads(system, V, Omega, eta, eta_dot, V_dot, Omega_dot, eta_d
     """Nodal inertial minus gravity loads `I_g (N, 6)` [N, N m] of an
     `EOMSystem` (see module docs); `g_b` gravity in body axes [m/s^2]."""
     e: MassElements = system.elements
-    cross = jnp.cross
     p = e.positions(eta) if coupled else e.rbar
     every = lambda v: jnp.broadcast_to(v, p.shape)  # the same vector at every element
     a = every(V_dot + cross(Omega, V)) + cross(every(Omega_dot), p) + cross(every(Omega), cross(every(Omega), p))

@@ -9,6 +9,8 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from .._geometry import cross
+
 
 def beam_axes(
     a: Float[Array, "E 3"], b: Float[Array, "E 3"], reference: Float[Array, "E 3"]
@@ -18,7 +20,7 @@ def beam_axes(
     e1 = e1 / jnp.linalg.norm(e1, axis=-1, keepdims=True)
     e3 = reference - jnp.sum(reference * e1, axis=-1, keepdims=True) * e1
     e3 = e3 / jnp.linalg.norm(e3, axis=-1, keepdims=True)
-    e2 = jnp.cross(e3, e1)
+    e2 = cross(e3, e1)
     return jnp.stack([e1, e2, e3], axis=-2)
 
 

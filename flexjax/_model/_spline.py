@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
-from .._geometry import skew
+from .._geometry import cross, skew
 
 
 class RigidSpline(eqx.Module):
@@ -36,11 +36,11 @@ class RigidSpline(eqx.Module):
     def displacements(self, u_g: Float[Array, "N 6"]) -> Float[Array, "K 6"]:
         """Point translations and rotations from grid displacements (N, 6)."""
         u = u_g[self.grid]
-        return jnp.concatenate([u[:, :3] + jnp.cross(u[:, 3:], self.arm), u[:, 3:]], axis=1)
+        return jnp.concatenate([u[:, :3] + cross(u[:, 3:], self.arm), u[:, 3:]], axis=1)
 
     def grid_loads(self, p_k: Float[Array, "K 6"], n_grids: int) -> Float[Array, "N 6"]:
         """Grid forces and moments (N, 6) from point forces and moments (K, 6)."""
-        moments = p_k[:, 3:] + jnp.cross(self.arm, p_k[:, :3])
+        moments = p_k[:, 3:] + cross(self.arm, p_k[:, :3])
         loads = jnp.concatenate([p_k[:, :3], moments], axis=1)
         return jnp.zeros((n_grids, 6), dtype=p_k.dtype).at[self.grid].add(loads)
 

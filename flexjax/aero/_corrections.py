@@ -42,6 +42,7 @@ from .._forcing import (
     generalized_of_linear,
     with_fields,
 )
+from .._geometry import LEVI_CIVITA
 from .._model._model import Model
 from ._atmosphere import isa
 from ._gust import AbstractGust, OneMinusCosineGust
@@ -72,13 +73,10 @@ class CoefficientCorrection(AbstractStatelessLoads):
     exponents: tuple[tuple[int, ...], ...] = eqx.field(static=True)
     coefficients: Float[Array, "T 6"]
     grid: int = eqx.field(static=True)
-    arm: Float[Array, "3"]
+    nodal_map: Float[Array, "N 6 6"]  # nodal loads per unit force and moment about the reference point
     scale: Float[Array, "6"]
     density: Float[Array, ""]
     controls: Callable | None = None
-    rows: tuple[int, ...] = eqx.field(static=True, default=())
-    shares: Float[Array, " K"] | None = None
-    lever: Float[Array, "K 3"] | None = None
     gust: AbstractGust | None = None
     gust_x: Float[Array, " P"] | None = None
     gust_weights: Float[Array, " P"] | None = None
@@ -102,15 +100,19 @@ class CoefficientCorrection(AbstractStatelessLoads):
         pos = np.asarray(model.structure.position)
         ref = np.asarray(reference_point, dtype=float)
         self.grid = int(np.argmin(np.sum((pos - ref) ** 2, axis=1)))
-        self.arm = jnp.asarray(ref - pos[self.grid])
         a = model.aero
         self.scale = jnp.asarray(a.area_m2 * np.array([1, 1, 1, a.span_m, a.chord_m, a.span_m]))
         self.exponents = tuple(tuple(int(e) for e in row) for row in exponents)
         self.coefficients = jnp.asarray(interp)
         self.density = isa(altitude_m).density
         self.controls = controls
-        if distribution is None:
-            self.rows, self.shares, self.lever = (), None, None
+        # The spread to the grids is linear in the force and moment: a fixed map, made here once (one
+        # contraction to evaluate and to differentiate, not a dozen small slices and scatters).
+        nodal_map = np.zeros((pos.shape[0], 6, 6))
+        eye = np.eye(3)
+        if distribution is None:  # force and its transfer moment at the reference grid
+            nodal_map[self.grid, :3, :3] = eye
+            nodal_map[self.grid, 3:, :3] = _skew(ref - pos[self.grid])
         else:
             ids, shares = (np.asarray(a) for a in distribution)
             shares = np.asarray(shares, dtype=float)
@@ -119,9 +121,12 @@ class CoefficientCorrection(AbstractStatelessLoads):
                 raise ValueError("CoefficientCorrection.distribution: give (grid_ids (K,), shares (K,)) with shares "
                                  ">= 0 and a positive sum")
             rows = np.asarray(model.structure.index_of(ids.tolist()))
-            self.rows = tuple(int(r) for r in rows)
-            self.shares = jnp.asarray(shares / shares.sum())
-            self.lever = jnp.asarray(ref[None] - pos[rows])  # moment of each share about the reference
+            shares = shares / shares.sum()
+            # The moment that keeps the resultant about the reference point: M + sum_k (ref - r_k) x F_k.
+            np.add.at(nodal_map, (rows, slice(0, 3), slice(0, 3)), shares[:, None, None] * eye)
+            nodal_map[self.grid, 3:, :3] += np.einsum("k,kab->ab", shares, _skew(ref[None] - pos[rows]))
+        nodal_map[self.grid, 3:, 3:] += eye
+        self.nodal_map = jnp.asarray(nodal_map)
         if model.aero is None:  # no panels: the wind at the reference point
             self.gust_x, self.gust_weights = jnp.asarray(ref[:1]), jnp.ones(1)
         else:
@@ -179,16 +184,17 @@ class CoefficientCorrection(AbstractStatelessLoads):
 
     def _nodal_of(self, fm, n_grids):
         """The nodal loads (N, 6) of force and moment `fm (6,)` (linear)."""
-        force, moment = fm[:3], fm[3:] + jnp.cross(self.arm, fm[:3])
-        if not self.rows:
-            return jnp.zeros((n_grids, 6)).at[self.grid].set(jnp.concatenate([force, moment]))
-        shared = self.shares[:, None] * force[None]  # (K, 3)
-        # Keep the resultant about the reference point: M + sum_k (ref - r_k) x F_k.
-        moment = fm[3:] + jnp.sum(jnp.cross(self.lever, shared), axis=0)
-        out = jnp.zeros((n_grids, 6)).at[jnp.asarray(self.rows), :3].add(shared)
-        return out.at[self.grid, 3:].add(moment)
+        if n_grids != self.nodal_map.shape[0]:
+            raise ValueError(f"CoefficientCorrection: built for a model of {self.nodal_map.shape[0]} grids, "
+                             f"applied to one of {n_grids}; build it with the model it flies with")
+        return jnp.einsum("gkd,d->gk", self.nodal_map, fm)
 
     def __call__(self, t, state, eom_system):
         if self.per_load is not None:
             return generalized_from_vector(self.per_load @ self._loads(t, state))
         return generalized_from_nodal(self.nodal(t, state, eom_system), eom_system.rigid_modes, eom_system.shapes)
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    """`skew(a) @ b = a x b` for `v (..., 3)` (numpy, at construction)."""
+    return np.einsum("ijk,...j->...ik", LEVI_CIVITA, v)

@@ -49,7 +49,7 @@ from .._forcing import (
     generalized_of_linear,
     with_fields,
 )
-from .._geometry import LEVI_CIVITA
+from .._geometry import LEVI_CIVITA, cross
 from .._model._model import Model
 from .._model._spline import RigidSpline
 from ._aic import vlm_aic
@@ -146,11 +146,11 @@ class AeroSystem(eqx.Module):
         trans_l, _ = _point_modes(aero.load, shapes)
         G = jnp.concatenate([
             force.T,
-            jnp.cross(r_load, force).T,
+            cross(r_load, force).T,
             jnp.einsum("pka,pk->ap", trans_l, force),
         ])
         u_j, theta_j = _point_modes(aero.control, shapes)
-        rotation = panels.control_panels[:, :, None] * jnp.cross(
+        rotation = panels.control_panels[:, :, None] * cross(
             panels.hinge_axis[:, None, :], panels.normal[None, :, :]
         )
         Q = jnp.asarray(Q)
@@ -161,7 +161,7 @@ class AeroSystem(eqx.Module):
                                      jnp.moveaxis(trans_l, 2, 1)], axis=1)  # (P, 6+n, 3)
         tilt = symmetric_pairs(jnp.einsum("p,pc,pkd,pq->cdkq", panels.area, panels.normal, direction, Q))
         n_dot_u = jnp.einsum("pk,pka->pa", panels.normal, u_j)
-        r_cross_n = jnp.cross(panels.control_point, panels.normal)
+        r_cross_n = cross(panels.control_point, panels.normal)
         K = motion_patterns(panels.normal, r_cross_n, n_dot_u, theta_j, rotation)
         GQ = G @ Q
         camber = jnp.asarray(panels.camber_twist, dtype=float)
@@ -252,7 +252,7 @@ class AeroSystem(eqx.Module):
     def _tilt(self, eta, deflection):
         """Rotation of each panel normal by elastic rotation and controls."""
         theta = jnp.einsum("pka,a->pk", self.theta_j, eta)
-        return jnp.cross(theta, self.normal) + jnp.einsum("c,cpk->pk", deflection, self.control_rotation)
+        return cross(theta, self.normal) + jnp.einsum("c,cpk->pk", deflection, self.control_rotation)
 
     def normalwash(self, V, Omega, eta, eta_dot, deflection, wind, tilt=None) -> Float[Array, " P"]:
         """`w_j` [-] (see module docs); `deflection (C,)` [rad], `wind (P, 3)`

@@ -23,6 +23,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .._dynamics._eom import STANDARD_GRAVITY, EOMSystem
+from .._geometry import cross
 from .._kinematics import euler_from_quaternion
 from .._state import State
 
@@ -58,8 +59,8 @@ class Sensors(eqx.Module):
         V_dot, Omega_dot, eta_ddot = self.accelerations
         y, phi = self.state, self._shape[:3]
         r = self.system.grid_position[self.row] + phi @ y.eta
-        a = (V_dot + jnp.cross(y.Omega, y.V) + jnp.cross(Omega_dot, r) + jnp.cross(y.Omega, jnp.cross(y.Omega, r))
-             + 2 * jnp.cross(y.Omega, phi @ y.eta_dot) + phi @ eta_ddot)
+        a = (V_dot + cross(y.Omega, y.V) + cross(Omega_dot, r) + cross(y.Omega, cross(y.Omega, r))
+             + 2 * cross(y.Omega, phi @ y.eta_dot) + phi @ eta_ddot)
         return jnp.array([1.0, 1.0, -1.0]) * (a - self.gravity_b) / STANDARD_GRAVITY
 
     def airspeed(self) -> Float[Array, ""]:

@@ -19,6 +19,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .._dynamics._eom import STANDARD_GRAVITY, EOMSystem
+from .._geometry import cross
 from .._kinematics import body_to_earth
 
 COMPONENTS = ("nx", "ny", "nz")
@@ -34,10 +35,10 @@ def load_factor(system: EOMSystem, states, accelerations, gravity) -> Float[Arra
     def one(y, V_dot, Omega_dot, eta_ddot):
         c = t.c0 + t.S @ y.eta
         s_etad = t.S @ y.eta_dot
-        p_V = t.mass * y.V + jnp.cross(y.Omega, c) + s_etad
+        p_V = t.mass * y.V + cross(y.Omega, c) + s_etad
         g_b = body_to_earth(y.quaternion).T @ g_e
-        F = (t.mass * V_dot + jnp.cross(Omega_dot, c) + t.S @ eta_ddot + jnp.cross(y.Omega, p_V)
-             + jnp.cross(y.Omega, s_etad) - t.mass * g_b)
+        F = (t.mass * V_dot + cross(Omega_dot, c) + t.S @ eta_ddot + cross(y.Omega, p_V)
+             + cross(y.Omega, s_etad) - t.mass * g_b)
         return jnp.array([1.0, 1.0, -1.0]) * F / (t.mass * STANDARD_GRAVITY)
 
     return jax.vmap(one)(states, *accelerations)
