@@ -162,16 +162,17 @@ class CoefficientCorrection(AbstractStatelessLoads):
     def increments(self, t, state) -> Float[Array, "6"]:
         """`Delta C` (6,) at this state, angles relative to the air."""
         V = self.relative_velocity(t, state)
-        u, v, w = V
-        U = jnp.linalg.norm(V)
-        variables = [jnp.arctan2(w, u), jnp.arcsin(v / U)]
+        variables = jnp.stack([jnp.arctan2(V[2], V[0]), jnp.arcsin(V[1] / jnp.linalg.norm(V))])
         n_controls = len(self.exponents[0]) - 2
         if n_controls:
-            variables += list(jnp.asarray(self.controls(t, state), dtype=float)[:n_controls])
-        monomials = jnp.stack([
-            jnp.prod(jnp.stack([jnp.ones(())] + [x**e for x, e in zip(variables, row) if e]))
-            for row in self.exponents
-        ])
+            variables = jnp.concatenate([variables, jnp.asarray(self.controls(t, state), dtype=float)[:n_controls]])
+        # The monomials from a table of each variable's powers, one product per variable over all terms
+        # (a few operations whatever the number of terms).
+        exponents = np.asarray(self.exponents)  # (T, 2 + C)
+        powers = jnp.stack([jnp.ones_like(variables)] + [variables**e for e in range(1, int(exponents.max()) + 1)])
+        monomials = jnp.ones(exponents.shape[0])
+        for i in range(exponents.shape[1]):
+            monomials = monomials * powers[exponents[:, i], i]
         return monomials @ self.coefficients
 
     def _loads(self, t, state) -> Float[Array, "6"]:
