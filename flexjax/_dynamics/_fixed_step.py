@@ -138,9 +138,27 @@ def _first_same_as_last(solver) -> bool:
     """An explicit Runge-Kutta method whose last stage is its solution and
     the next step's first (Tsit5, Dopri5), with a dense output of `(y0,
     y1, k)`, its stages' increments."""
-    tableau = getattr(solver, "tableau", None)
-    return (isinstance(solver, diffrax.AbstractERK) and isinstance(tableau, diffrax.ButcherTableau)
-            and tableau.fsal and tableau.ssal and isinstance(solver, diffrax.Tsit5 | diffrax.Dopri5))
+    return (_explicit_tableau(solver) and solver.tableau.fsal and solver.tableau.ssal
+            and isinstance(solver, diffrax.Tsit5 | diffrax.Dopri5))
+
+
+def _explicit_tableau(solver) -> bool:
+    """An explicit Runge-Kutta solver with one Butcher tableau (its stage
+    times known before the solve)."""
+    return isinstance(solver, diffrax.AbstractERK) and isinstance(getattr(solver, "tableau", None),
+                                                                   diffrax.ButcherTableau)
+
+
+def _stage_fractions(tableau: diffrax.ButcherTableau) -> np.ndarray:
+    """`c (s,)`: each stage's time as a fraction of the step, the first's 0."""
+    return np.concatenate([[0.0], tableau.c])
+
+
+def _stage_time(c, t_a, t_b):
+    """A stage's time as diffrax's Runge-Kutta step computes it: `t_a + c
+    (t_b - t_a)`, exactly `t_b` where c = 1 (the tabulated time functions
+    are matched on it)."""
+    return jnp.where(c == 1, t_b, t_a + c * (t_b - t_a))
 
 
 def _fsal_step(vector_field, tableau: diffrax.ButcherTableau):
@@ -150,11 +168,11 @@ def _fsal_step(vector_field, tableau: diffrax.ButcherTableau):
     a_ij f_j`, `f_i = f(t_a + c_i h, y_i)`; the last stage is the solution,
     its rate the next step's first; `dense` the solver's dense-output
     arguments (`k = h f` per stage)."""
-    s = len(tableau.c) + 1
+    c = _stage_fractions(tableau)
+    s = c.shape[0]
     a = np.zeros((s, s))
     for i, row in enumerate(tableau.a_lower):
         a[i + 1, : len(row)] = row
-    c = np.concatenate([[0.0], tableau.c])
 
     def step(t_a, t_b, y, f_a, args):
         # On the state as one flat vector: one stage buffer `F (s, n)`, not one per field of the state
@@ -165,8 +183,7 @@ def _fsal_step(vector_field, tableau: diffrax.ButcherTableau):
 
         def stage(F, row):
             i, a_i, c_i = row
-            # As diffrax's step computes the stage times (exactly `t_b` where c = 1).
-            f_i = vector_field(jnp.where(c_i == 1, t_b, t_a + c_i * h), unravel(y0 + h * (a_i @ F)), args)
+            f_i = vector_field(_stage_time(c_i, t_a, t_b), unravel(y0 + h * (a_i @ F)), args)
             return F.at[i].set(ravel_pytree(f_i)[0]), None
 
         F, _ = jax.lax.scan(stage, F0, (jnp.arange(1, s), jnp.asarray(a[1:]), jnp.asarray(c[1:])))
@@ -185,13 +202,11 @@ def _stage_tables(args, solver, t_a: Float[Array, " K"], t_b: Float[Array, " K"]
     explicit Runge-Kutta solvers (whose stage times are known before the
     solve); otherwise nothing is tabulated."""
     is_function = lambda x: isinstance(x, AbstractTimeFunction)
-    tableau = getattr(solver, "tableau", None)
-    if not isinstance(solver, diffrax.AbstractERK) or not isinstance(tableau, diffrax.ButcherTableau) or not any(
+    if not _explicit_tableau(solver) or not any(
             is_function(x) for x in jax.tree_util.tree_leaves(args, is_leaf=is_function)):
         return None, args
-    c = jnp.asarray(np.concatenate([[0.0], tableau.c]))[None, :]
-    # As diffrax's Runge-Kutta step computes them (`t0 + c dt`, exactly `t1` where c = 1).
-    times = jnp.where(c == 1, t_b[:, None], t_a[:, None] + c * (t_b - t_a)[:, None])
+    c = jnp.asarray(_stage_fractions(solver.tableau))[None, :]
+    times = _stage_time(c, t_a[:, None], t_b[:, None])
     tabulated = jax.tree_util.tree_map(lambda x: StageValues.of(x, times) if is_function(x) else x, args,
                                        is_leaf=is_function)
     is_stage = lambda x: isinstance(x, StageValues)

@@ -42,7 +42,7 @@ from .._forcing import (
     generalized_of_linear,
     with_fields,
 )
-from .._geometry import LEVI_CIVITA
+from .._geometry import skew
 from .._model._model import Model
 from ._atmosphere import isa
 from ._gust import AbstractGust, OneMinusCosineGust
@@ -112,7 +112,7 @@ class CoefficientCorrection(AbstractStatelessLoads):
         eye = np.eye(3)
         if distribution is None:  # force and its transfer moment at the reference grid
             nodal_map[self.grid, :3, :3] = eye
-            nodal_map[self.grid, 3:, :3] = _skew(ref - pos[self.grid])
+            nodal_map[self.grid, 3:, :3] = np.asarray(skew(jnp.asarray(ref - pos[self.grid])))
         else:
             ids, shares = (np.asarray(a) for a in distribution)
             shares = np.asarray(shares, dtype=float)
@@ -124,7 +124,7 @@ class CoefficientCorrection(AbstractStatelessLoads):
             shares = shares / shares.sum()
             # The moment that keeps the resultant about the reference point: M + sum_k (ref - r_k) x F_k.
             np.add.at(nodal_map, (rows, slice(0, 3), slice(0, 3)), shares[:, None, None] * eye)
-            nodal_map[self.grid, 3:, :3] += np.einsum("k,kab->ab", shares, _skew(ref[None] - pos[rows]))
+            nodal_map[self.grid, 3:, :3] += np.einsum("k,kab->ab", shares, np.asarray(skew(jnp.asarray(ref[None] - pos[rows]))))
         nodal_map[self.grid, 3:, 3:] += eye
         self.nodal_map = jnp.asarray(nodal_map)
         if model.aero is None:  # no panels: the wind at the reference point
@@ -194,8 +194,3 @@ class CoefficientCorrection(AbstractStatelessLoads):
         if self.per_load is not None:
             return generalized_from_vector(self.per_load @ self._loads(t, state))
         return generalized_from_nodal(self.nodal(t, state, eom_system), eom_system.rigid_modes, eom_system.shapes)
-
-
-def _skew(v: np.ndarray) -> np.ndarray:
-    """`skew(a) @ b = a x b` for `v (..., 3)` (numpy, at construction)."""
-    return np.einsum("ijk,...j->...ik", LEVI_CIVITA, v)
