@@ -21,7 +21,10 @@ of a product with every panel. Both are exact (the edges of the gust need
 no care: `u` and its rate vanish there).
 """
 
+import math
+
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
 
 from .._forcing import AbstractTimeFunction
@@ -48,7 +51,7 @@ class GustSums(AbstractTimeFunction):
         kappa_x = (jnp.pi / gust.gradient_m) * xs
         parts = jnp.stack([c, c * jnp.cos(kappa_x)[:, None], c * jnp.sin(kappa_x)[:, None]])
         zero = jnp.zeros((3, 1, c.shape[1]))
-        return cls(gust, xs, jnp.concatenate([zero, jnp.cumsum(parts, axis=1)], axis=1))
+        return cls(gust, xs, jnp.concatenate([zero, _prefix_sums(parts)], axis=1))
 
     def __call__(self, t) -> tuple[Float[Array, " r"], Float[Array, " r"]]:
         g = self.gust
@@ -63,3 +66,19 @@ class GustSums(AbstractTimeFunction):
         cos, sin = jnp.cos(phi), jnp.sin(phi)
         half = 0.5 * g.velocity
         return half * (S0 - cos * Sc + sin * Ss), half * kappa * g.airspeed * (sin * Sc + cos * Ss)
+
+
+def _prefix_sums(a: Float[Array, "k P r"]) -> Float[Array, "k P r"]:
+    """`cumsum(a, axis=1)` in blocks of about `sqrt(P)`: the sums within
+    each block and the totals of the blocks before it, each a product with
+    a triangular matrix of ones. The same sums as `jnp.cumsum` (to rounding);
+    XLA's CPU backend lowers a cumulative sum over hundreds of panels to a
+    tree of a few dozen reduce-window kernels, and its reverse-mode
+    derivative to as many again."""
+    k, n, r = a.shape
+    b = math.isqrt(max(n - 1, 0)) + 1
+    m = -(-n // b)
+    blocks = jnp.pad(a, ((0, 0), (0, m * b - n), (0, 0))).reshape(k, m, b, r)
+    within = jnp.einsum("ij,kmjr->kmir", np.tril(np.ones((b, b))), blocks)
+    before = jnp.einsum("ij,kjr->kir", np.tril(np.ones((m, m)), -1), within[:, :, -1])
+    return (within + before[:, :, None]).reshape(k, m * b, r)[:, :n]
