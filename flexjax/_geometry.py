@@ -14,18 +14,25 @@ def skew(v: Float[Array, "... 3"]) -> Float[Array, "... 3 3"]:
 
     This is `sk(.)` of [R] (nomenclature): `sk(a)_ik = e_ijk a_j`.
     """
-    return jnp.einsum("ijk,...j->...ik", LEVI_CIVITA, v)
+    return jnp.sum(_levi_civita(v.ndim) * v[..., None, :, None], axis=-2)
 
 
 def cross(a: Float[Array, "*A 3"], b: Float[Array, "*B 3"]) -> Float[Array, "*C 3"]:
     """`a x b` over the last axis, the others broadcast: `e_ijk a_j b_k`.
 
-    A contraction with the Levi-Civita symbol rather than `jnp.cross`'s
-    component slices: every evaluation takes a dozen cross products, and in
-    reverse mode each slice becomes a kernel of its own (XLA compiled about
-    200 of them for the default transport's load gradient)."""
+    Written as products and a sum with the Levi-Civita symbol rather than
+    `jnp.cross`'s component slices or an `einsum`: every evaluation takes a
+    dozen cross products, and in reverse mode each slice, or each small
+    contraction, becomes a kernel of its own (XLA compiled 200-300 of them
+    for the default transport's load gradient). Products and sums fuse with
+    their neighbours."""
     a, b = jnp.broadcast_arrays(a, b)
-    return jnp.einsum("ijk,...j,...k->...i", LEVI_CIVITA, a, b)
+    return jnp.sum(_levi_civita(a.ndim) * a[..., None, :, None] * b[..., None, None, :], axis=(-2, -1))
+
+
+def _levi_civita(ndim: int):
+    """`e_ijk` shaped to broadcast against `(..., 1, 3, 1)` operands of rank `ndim + 2`."""
+    return LEVI_CIVITA.reshape((1,) * (ndim - 1) + (3, 3, 3))
 
 
 def parallel_axis(
