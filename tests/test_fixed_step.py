@@ -11,7 +11,7 @@ import pytest
 import flexjax
 from flexjax import aero
 from flexjax._dynamics._eom import get_coupling
-from flexjax._dynamics._fixed_step import ScanSteps, scan_solve
+from flexjax._dynamics._fixed_step import ScanSteps, on_steps, scan_solve
 from flexjax._dynamics._simulate import solve_case
 from flexjax._forcing import AbstractTimeFunction, StageValues
 
@@ -35,7 +35,7 @@ def test_scan_solves_and_differentiates_exponential_growth():
     (n = 40 covers 2 s) have zero length."""
     t1 = 1.23
     ts = jnp.linspace(0.0, t1, 17)
-    ys, result, n = toy(jnp.asarray(2.0), t1, ts)
+    ys, _, result, n = toy(jnp.asarray(2.0), t1, ts)
     assert result == diffrax.RESULTS.successful
     assert int(n) == 25  # ceil(1.23 / 0.05)
     np.testing.assert_allclose(ys, 2.0 * np.exp(GROWTH * np.asarray(ts)), rtol=1e-7)
@@ -46,6 +46,24 @@ def test_scan_solves_and_differentiates_exponential_growth():
     np.testing.assert_allclose(dt1, GROWTH * 2.0 * np.exp(GROWTH * t1), rtol=1e-6)
     _, tangent = jax.jvp(lambda y0: end(y0, jnp.asarray(t1)), (jnp.asarray(2.0),), (jnp.asarray(1.0),))
     np.testing.assert_allclose(tangent, dy0, rtol=1e-12)
+
+
+@pytest.mark.parametrize("differentiable", [True, False], ids=["own-stages", "diffrax-step"])
+def test_scan_rates_at_step_ends_are_the_stages_rates(differentiable):
+    """`ScanSteps(rates=True)`: the rate at outputs on the step grid is the
+    first stage's (at a step's start) or the last's (at its end, first same
+    as last): `f(t, y(t))` of the scan's own solution, here 1.3 y to
+    round-off, in both scans. An output between step ends gets NaN, and a
+    solver whose last stage is not its solution is refused."""
+    ts = jnp.asarray([0.0, 0.05, 0.4, 1.0, 0.43])  # the last between steps
+    ys, rates, _, _ = scan_solve(growth, diffrax.Tsit5(), jnp.asarray(1.0), jnp.asarray(0.05), jnp.asarray(2.0),
+                                 None, ts, ScanSteps(40, differentiable, rates=True))
+    np.testing.assert_allclose(rates[:4], GROWTH * ys[:4], rtol=1e-14)
+    assert np.isnan(rates[4]) and np.isfinite(ys[4])
+    assert on_steps(ts[:4], 0.05) and not on_steps(ts, 0.05)
+    with pytest.raises(ValueError, match="first-same-as-last"):
+        scan_solve(growth, diffrax.Heun(), jnp.asarray(1.0), jnp.asarray(0.05), jnp.asarray(2.0), None, ts,
+                   ScanSteps(40, differentiable, rates=True))
 
 
 class Forcing(AbstractTimeFunction):
@@ -89,7 +107,7 @@ def test_scan_stops_where_the_guard_says():
     to the stopping step are the solution, the later ones NaN, and the
     result says an event occurred."""
     ts = jnp.linspace(0.0, 1.5, 31)
-    ys, result, _ = toy(jnp.asarray(2.0), 1.5, ts, stop=lambda t, y, args: y > 4.0)
+    ys, _, result, _ = toy(jnp.asarray(2.0), 1.5, ts, stop=lambda t, y, args: y > 4.0)
     assert result == diffrax.RESULTS.event_occurred
     ys, t = np.asarray(ys), np.asarray(ts)
     good = t <= 0.55  # the step (0.5, 0.55] crosses y = 4
@@ -105,8 +123,9 @@ def test_scan_equals_diffrax_fixed_step_loop(coarse_trim, unsteady):
     """A gust case integrated by `ScanSteps` and by diffrax's loop with the
     same solver and step: the same arithmetic in another loop, so the
     states agree to round-off. Both scans: the differentiable one (its own
-    scan of Tsit5's stages, the gust's sums tabulated at the stage times)
-    and the forward-only one (diffrax's step in a plain loop)."""
+    scan of Tsit5's stages, the gust's sums tabulated at the stage times,
+    the accelerations at the outputs its stages' rates) and the
+    forward-only one (diffrax's step in a plain loop)."""
     condition = coarse_trim.condition
     rfa = aero.fit_model_rfa(condition.model, condition.aero, nodal=True) if unsteady else None
     case = flexjax.cases.gust_encounter(coarse_trim, gradient_m=30.0, duration=0.4, rfa=rfa)
@@ -114,8 +133,10 @@ def test_scan_equals_diffrax_fixed_step_loop(coarse_trim, unsteady):
     ts = jnp.linspace(0.0, 0.4, 21)
     common = dict(solver=diffrax.Tsit5(), controller=diffrax.ConstantStepSize(), dt0=5e-3, max_steps=200)
     a = solve_case(system, case, get_coupling("full"), ts, **common)
-    for differentiable in (True, False):
-        b = solve_case(system, case, get_coupling("full"), ts, adjoint=ScanSteps(100, differentiable), **common)
+    # Rates at the outputs from the stages in one scan, from the vector field (as diffrax's loop) in the other.
+    for differentiable, rates in ((True, True), (False, False)):
+        steps = ScanSteps(100, differentiable, rates=rates)
+        b = solve_case(system, case, get_coupling("full"), ts, adjoint=steps, **common)
         assert b.result == diffrax.RESULTS.successful
         assert int(b.n_steps) == int(a.n_steps) == 80
         for x, y in zip(jax.tree_util.tree_leaves(a.states), jax.tree_util.tree_leaves(b.states)):

@@ -53,7 +53,7 @@ from jaxtyping import Array, Float
 from .._batch._sweep import stack_cases
 from .._dynamics._case import lean
 from .._dynamics._eom import get_coupling
-from .._dynamics._fixed_step import ScanSteps
+from .._dynamics._fixed_step import ScanSteps, on_steps
 from .._dynamics._inputs import check_inputs
 from .._dynamics._simulate import SimulationError, output_times, stepping
 from .._model._model import Model
@@ -108,6 +108,7 @@ class LoadsProblem(eqx.Module):
     n_out: int = eqx.field(static=True)
     max_steps: int = eqx.field(static=True)
     case_names: tuple[str, ...] = eqx.field(static=True)
+    outputs_on_steps: bool = eqx.field(static=True)
 
     def __init__(self, conditions: Sequence[FlightCondition], cases: Callable | Sequence[Callable], *,
                  items: MassItems | None = None, stations: Stations | None = None, coupling: str = "full",
@@ -126,7 +127,7 @@ class LoadsProblem(eqx.Module):
         if stations is None:
             raise ValueError(f"model {model.name!r} has no monitoring stations; pass stations=")
         Parameters.nominal(model, items)  # checks the stiffness kind
-        templates, names, durations, seen = [], [], [], set()
+        templates, names, durations, seen, aligned = [], [], [], set(), True
         for k, (cond, build) in enumerate(zip(conditions, builders)):
             tr = trim(cond, coupling=coupling)
             flown = list(build(tr))
@@ -147,11 +148,15 @@ class LoadsProblem(eqx.Module):
             templates.append(_Template(cond, leaves, treedef, axes, len(flown), float(cond.load_factor) == 1.0))
             names += [f"{k}/{c.name}" for c in flown]
             durations += [float(c.t_end) for c in flown]
+            aligned &= all(on_steps(output_times(c, None, n_out), dt) for c in flown)
         self.model, self.templates = model, tuple(templates)
         self.items, self.stations, self.coupling = items, stations, coupling
         self.dt, self.n_out = float(dt), int(n_out)
         self.max_steps = math.ceil(max(durations) / dt) + 2
         self.case_names = tuple(names)
+        # Output times on the step grid: the accelerations there are the steps' own stage rates, not one more
+        # evaluation of the vector field per output (in reverse mode, one more copy of it and its transpose).
+        self.outputs_on_steps = aligned
 
     @property
     def n_cases(self) -> int:
@@ -184,7 +189,7 @@ def _station_loads(problem: LoadsProblem, parameters: Parameters, forward_mode: 
     controller, dt0 = stepping(problem.dt, 1e-6, 1e-8)
     # The fixed steps as a scan: JAX differentiates it natively, without
     # diffrax's checkpointed loop (`flexjax._dynamics._fixed_step`).
-    adjoint = diffrax.ForwardMode() if forward_mode else ScanSteps(problem.max_steps)
+    adjoint = diffrax.ForwardMode() if forward_mode else ScanSteps(problem.max_steps, rates=problem.outputs_on_steps)
     out = []
     for tpl in problem.templates:
         condition = tpl.condition.with_model(model)

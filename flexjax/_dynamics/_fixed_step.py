@@ -58,35 +58,57 @@ class ScanSteps(eqx.Module):
     forward and reverse mode without diffrax's checkpointed loop. `n_steps`
     must cover the longest case (`ceil(t_end / dt)`); the steps beyond a
     case's end are skipped. `differentiable=False`: the Runge-Kutta stages
-    in a plain while loop, faster, forward mode only."""
+    in a plain while loop, faster, forward mode only. `rates=True`: see
+    `ScanSteps.rates` (`on_steps` checks the output times)."""
 
     n_steps: int = eqx.field(static=True)
     differentiable: bool = eqx.field(default=True, static=True)
+    rates: bool = eqx.field(default=False, static=True)
+    """The output times are step ends (or 0): `scan_solve` also returns the
+    state's rate there, the first or last stage's rate of an FSAL solver
+    (Tsit5, Dopri5), so that the caller need not evaluate the vector field
+    again at each output."""
 
     @classmethod
-    def covering(cls, t_end: float, dt: float, *, most: int = MOST_STEPS) -> "ScanSteps | None":
+    def covering(cls, t_end: float, dt: float, *, most: int = MOST_STEPS, rates: bool = False) -> "ScanSteps | None":
         """Enough steps of `dt` for `[0, t_end]`, rounded up to a power of two
         (at least 64) so that cases of similar durations share one
         compilation; `None` beyond `most` steps (the scan keeps every step's
         dense output: use diffrax's loop there). Not differentiable in
         reverse mode (`run_case` and `simulate` check their results in
-        Python anyway)."""
+        Python anyway); `rates` as `ScanSteps.rates`."""
         need = max(1, math.ceil(float(t_end) / float(dt) - 1e-9))
         n = max(64, 1 << (need - 1).bit_length())
-        return cls(n, differentiable=False) if n <= most else None
+        return cls(n, differentiable=False, rates=rates) if n <= most else None
+
+
+def on_steps(ts, dt: float) -> bool:
+    """Whether every output time of `ts` [s] (a concrete array) is a whole
+    number of steps of `dt` [s], to `STEP_END_TOL` (`ScanSteps.rates`)."""
+    steps = np.asarray(ts, dtype=float) / float(dt)
+    return bool(np.all(np.abs(steps - np.round(steps)) <= STEP_END_TOL * (1.0 + steps)))
+
+
+STEP_END_TOL = 1e-9
+"""Relative tolerance, in steps, of an output time taken as a step's end."""
 
 
 def scan_solve(vector_field, solver: diffrax.AbstractSolver, t1: Float[Array, ""], dt: Float[Array, ""], y0, args,
                ts: Float[Array, " T"], steps: ScanSteps, stop=None):
-    """`(ys at ts, result, steps taken)` of `steps.n_steps` steps of `dt` over
-    `[0, t1]`: `solver`'s steps and its dense output at `ts`.
-    `stop(t, y, args) -> bool`, checked after each step, ends the solve
-    there (`diffrax.RESULTS.event_occurred`; the outputs after it are NaN,
-    as those of a failed diffrax solve)."""
+    """`(ys at ts, rates at ts or None, result, steps taken)` of
+    `steps.n_steps` steps of `dt` over `[0, t1]`: `solver`'s steps and its
+    dense output at `ts`. With `steps.rates`, the state's rate `dy/dt` at
+    `ts` from the steps' stages (NaN at an output that is no step's start
+    or end). `stop(t, y, args) -> bool`, checked after each step, ends the
+    solve there (`diffrax.RESULTS.event_occurred`; the outputs after it are
+    NaN, as those of a failed diffrax solve)."""
+    if steps.rates and not first_same_as_last(solver):
+        raise ValueError(f"ScanSteps(rates=True) takes the rates from the stages of a first-same-as-last solver "
+                         f"(Tsit5, Dopri5), not {type(solver).__name__}")
     k = jnp.arange(steps.n_steps, dtype=ts.dtype)
     t_a, t_b = jnp.minimum(k * dt, t1), jnp.minimum((k + 1) * dt, t1)
     per_step, fixed = _stage_tables(args, solver, t_a, t_b) if steps.differentiable else (None, args)
-    if steps.differentiable and _first_same_as_last(solver):
+    if steps.differentiable and first_same_as_last(solver):
         # Reverse mode runs twice as fast through a plain scan of the stages as through diffrax's stage
         # loop (a bounded while loop of conditionals): the same tableau, stages and dense output.
         state0, step = vector_field(0.0, y0, args), _fsal_step(vector_field, solver.tableau)
@@ -127,14 +149,27 @@ def scan_solve(vector_field, solver: diffrax.AbstractSolver, t1: Float[Array, ""
     def at(t, i):
         pick = jax.tree_util.tree_map(lambda x: x[i], dense)
         y = solver.interpolation_cls(t0=t_a[i], t1=t_b[i], **pick).evaluate(t)
-        return jax.tree_util.tree_map(lambda a: jnp.where(dead[i], jnp.nan, a), y)
+        out = (y, _end_rate(t, t_a[i], t_b[i], pick["k"], dt)) if steps.rates else (y, None)
+        return jax.tree_util.tree_map(lambda a: jnp.where(dead[i], jnp.nan, a), out)
 
-    ys = jax.vmap(at)(ts, index)
+    ys, rates = jax.vmap(at)(ts, index)
     result = diffrax.RESULTS.where(stopped, diffrax.RESULTS.event_occurred, diffrax.RESULTS.successful)
-    return ys, result, jnp.sum((t_b > t_a) & ~dead)
+    return ys, rates, result, jnp.sum((t_b > t_a) & ~dead)
 
 
-def _first_same_as_last(solver) -> bool:
+def _end_rate(t, t_a, t_b, k, dt):
+    """`dy/dt` at `t`, the start or the end of the step `[t_a, t_b]` whose
+    stage increments `k = h f_i` are given: the first stage's rate at the
+    start, the last's (first same as last: `f(t_b, y_b)`) at the end, NaN
+    elsewhere."""
+    h = jnp.where(t_b > t_a, t_b - t_a, 1.0)
+    near = lambda s: jnp.abs(t - s) <= STEP_END_TOL * (dt + jnp.abs(t))
+    first, last = near(t_a), near(t_b)
+    return jax.tree_util.tree_map(
+        lambda x: jnp.where(last, x[-1], jnp.where(first, x[0], jnp.nan)) / h, k)
+
+
+def first_same_as_last(solver) -> bool:
     """An explicit Runge-Kutta method whose last stage is its solution and
     the next step's first (Tsit5, Dopri5), with a dense output of `(y0,
     y1, k)`, its stages' increments."""
@@ -163,7 +198,7 @@ def _stage_time(c, t_a, t_b):
 
 def _fsal_step(vector_field, tableau: diffrax.ButcherTableau):
     """`step(t_a, t_b, y, f_a, args) -> (y_b, dense, f_b)` of an explicit
-    first-same-as-last Runge-Kutta method (`_first_same_as_last`): its
+    first-same-as-last Runge-Kutta method (`first_same_as_last`): its
     stages as a `lax.scan` over the tableau's rows, each `y_i = y + h sum_j
     a_ij f_j`, `f_i = f(t_a + c_i h, y_i)`; the last stage is the solution,
     its rate the next step's first; `dense` the solver's dense-output

@@ -19,7 +19,7 @@ from .._model._model import Model
 from .._state import State
 from ._case import AbstractCase, case_system, unlabelled
 from ._eom import AbstractCoupling, CouplingName, EOMSystem, VectorFieldArgs, get_coupling, vector_field
-from ._fixed_step import ScanSteps, scan_solve
+from ._fixed_step import ScanSteps, first_same_as_last, on_steps, scan_solve
 
 
 class SimulationError(FlexjaxError, RuntimeError):
@@ -143,12 +143,16 @@ def stepping(dt, rtol, atol):
     return diffrax.ConstantStepSize(), jnp.asarray(dt, dtype=float)
 
 
-def fixed_steps(case: AbstractCase, dt) -> ScanSteps | None:
+def fixed_steps(case: AbstractCase, dt, ts, solver) -> ScanSteps | None:
     """How one case at a fixed step `dt` [s] is integrated: a scan of the
     solver's steps (`ScanSteps`, faster to run and to compile than diffrax's
     loop), or `None` for diffrax's loop (adaptive steps, or more steps than
-    the scan keeps)."""
-    return None if dt is None else ScanSteps.covering(float(case.t_end), float(dt))
+    the scan keeps). Output times `ts` on the step grid take the rates from
+    the steps of a first-same-as-last `solver` (`ScanSteps.rates`)."""
+    if dt is None:
+        return None
+    rates = first_same_as_last(solver) and on_steps(ts, dt)
+    return ScanSteps.covering(float(case.t_end), float(dt), rates=rates)
 
 
 def solve_case(system: EOMSystem, case: AbstractCase, coupling: AbstractCoupling, ts: Float[Array, " T"], *,
@@ -164,8 +168,8 @@ def solve_case(system: EOMSystem, case: AbstractCase, coupling: AbstractCoupling
     if isinstance(adjoint, ScanSteps):
         if not isinstance(controller, diffrax.ConstantStepSize):
             raise ValueError("solve_case: ScanSteps integrates with a fixed step; give dt")
-        ys, result, n_steps = scan_solve(vector_field, solver, t1, jnp.asarray(dt0, dtype=float),
-                                         y0, args, ts, adjoint, stop=diverged)
+        ys, dys, result, n_steps = scan_solve(vector_field, solver, t1, jnp.asarray(dt0, dtype=float),
+                                              y0, args, ts, adjoint, stop=diverged)
     else:
         adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
         sol = diffrax.diffeqsolve(
@@ -173,8 +177,9 @@ def solve_case(system: EOMSystem, case: AbstractCase, coupling: AbstractCoupling
             saveat=diffrax.SaveAt(ts=ts), stepsize_controller=controller,
             max_steps=max_steps, throw=False, adjoint=adjoint, event=diffrax.Event(diverged),
         )
-        ys, result, n_steps = sol.ys, sol.result, sol.stats["num_steps"]
-    dys = jax.vmap(lambda t, y: vector_field(t, y, args))(ts, ys)
+        ys, dys, result, n_steps = sol.ys, None, sol.result, sol.stats["num_steps"]
+    if dys is None:
+        dys = jax.vmap(lambda t, y: vector_field(t, y, args))(ts, ys)
     return Solution(ts, ys, (dys.V, dys.Omega, dys.eta_dot), args.gravity, forcing, result, n_steps)
 
 
@@ -252,7 +257,7 @@ def simulate(
     controller, dt0 = stepping(dt, rtol, atol)
     solver = diffrax.Tsit5() if solver is None else solver
     sol, J, h = _simulate(system, unlabelled(case), coupling, forcing, ts, solver, controller, dt0, max_steps,
-                          fixed_steps(case, dt))
+                          fixed_steps(case, dt, ts, solver))
     check(sol, case, system)
     V_dot, Omega_dot, eta_ddot = sol.accelerations
     return Result(ts, sol.states, V_dot, Omega_dot, eta_ddot, J, h, sol.gravity, coupling.name,

@@ -218,7 +218,7 @@ def run_case(
     controller, dt0 = stepping(dt, rtol, atol)
     solver = diffrax.Tsit5() if solver is None else solver
     out, J, h, controls, commands = _run(system, unlabelled(case), coupling, forcing, stations, ts, solver, controller,
-                                         dt0, max_steps, fixed_steps(case, dt))
+                                         dt0, max_steps, fixed_steps(case, dt, ts, solver))
     sol = out.solution
     check(sol, case, system)
     if not bool(out.ok):
