@@ -144,7 +144,7 @@ def main():
     report(f"(b) default transport, {args.cases} cases", default)
     total = default["unsteady"]["sweep_s"]
     print(f"  {args.cases} unsteady cases in {total:.1f} s against 30 s: "
-          f"{'met' if total <= 30 else f'missed by {total / 30:.1f}x'}")
+          f"{'met' if total <= 30 else f'missed by {total - 30:.1f} s'}")
     write_result(args.out, "bench_unsteady", {"a_fine_one_case": fine, "b_default_sweep": default, "targets": {
         "a_per_case_s": 0.25, "b_512_cases_s": 30.0, "unsteady_over_quasi_steady": 2.0, "compile_s": 20.0,
         "rfa_setup_s": 5.0, "trim_repeat_s": 0.3}})
