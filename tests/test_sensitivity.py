@@ -130,6 +130,32 @@ def test_forward_mode_equals_reverse_mode(problem, root_bending):
     np.testing.assert_allclose(jac, masks @ g.stiffness_scale, rtol=1e-9)
 
 
+def test_a_known_trim_gives_the_same_trim_and_derivative(problem):
+    """`trim_solution(..., known=trim_unknowns(...))` skips Newton's method
+    and takes only its differentiable step: the same trim and, by the
+    implicit function theorem at the same solution, the same derivative of
+    alpha, pitch command and thrust along a random change of every element
+    stiffness. A 2.5 g pull-up: two solves (stabiliser at 1 g, then the
+    elevator). Newton stops at rtol 1e-11, so both agree to about that."""
+    from flexjax.cases._trim import trim_solution, trim_unknowns
+
+    model, items = problem.model, problem.items
+    pull_up = flexjax.FlightCondition(model, 0.5, load_factor=2.5)
+    p0 = problem.nominal_parameters()
+    v = eqx.tree_at(lambda p: p.stiffness_scale, jax.tree_util.tree_map(jnp.zeros_like, p0),
+                    jnp.asarray(np.random.default_rng(3).normal(size=p0.stiffness_scale.shape)))
+
+    def trimmed(p, known):
+        condition = pull_up.with_model(flexjax.parametrized_model(model, p, items))
+        tr = trim_solution(condition, known=trim_unknowns(condition) if known else None)[0]
+        return jnp.stack([tr.alpha, tr.pitch, tr.thrust_N])
+
+    (a, da), (b, db) = (jax.jvp(lambda p: trimmed(p, known), (p0,), (v,)) for known in (False, True))
+    np.testing.assert_allclose(b, a, rtol=1e-10)
+    np.testing.assert_allclose(db, da, rtol=1e-8, atol=1e-8 * float(jnp.max(jnp.abs(da))))
+    assert float(jnp.max(jnp.abs(da))) > 0.0
+
+
 def test_ks_max_bounds():
     x = jnp.asarray(np.random.default_rng(0).normal(size=(50, 3)))
     for rho in (1.0, 10.0, 1000.0):

@@ -6,9 +6,12 @@ The chain (all JAX, one compiled function per problem):
     Parameters -> M_gg, K_gg -> free-free modes (rigid-body modes deflated,
     custom JVP) -> coupling tensors, EOMSystem -> aerodynamic projection G
     (the AIC is fixed) and the projection of a nodal RFA -> flexible trim
-    (Newton; its derivative one Newton step at the solution) -> every case, vmapped: diffrax with
-    a fixed step and a checkpointed reverse-mode adjoint (a checkpoint per
-    step) -> the force summation of the coupling form -> station loads
+    (Newton, in a compiled call of its own that the loads and their
+    derivatives share; in theirs only one Newton step at the solution, which
+    gives the derivative) -> every case, vmapped: Tsit5 at a fixed step
+    as a `lax.scan` (`ScanSteps`, each step recomputed in reverse mode;
+    diffrax's loop in forward mode), the accelerations at the outputs from
+    the steps' stages -> the force summation of the coupling form -> station loads
     (C, T, S, 6) -> metric (KS over cases and times).
 
 Decisions, written down:
@@ -60,7 +63,7 @@ from .._model._model import Model
 from .._model._stations import COMPONENTS, Stations
 from ..aero._model_rfa import project_nodal_rfa
 from ..cases._condition import FlightCondition
-from ..cases._trim import Trim, trim, trim_solution
+from ..cases._trim import Trim, trim, trim_solution, trim_unknowns
 from ..loads._case_loads import case_loads
 from ._parameters import MassItems, Parameters, parametrized_model
 
@@ -168,7 +171,14 @@ class LoadsProblem(eqx.Module):
     def station_loads(self, parameters: Parameters, *, forward_mode: bool = False):
         """`(time (C, T) [s], station_loads (C, T, S, 6), ok (C,))` for the
         design `parameters`. Traceable; `forward_mode=True` for `jax.jvp`."""
-        return _station_loads(self, parameters, forward_mode)
+        return _station_loads(self, parameters, forward_mode, _trims(self, parameters))
+
+    def trims(self, parameters: Parameters) -> tuple:
+        """The design's trim solutions (`trim_unknowns`, one entry per
+        condition), compiled apart: the station loads and their derivatives
+        then take only the differentiable Newton step, and the Newton
+        iterations compile once for both."""
+        return _trims(self, parameters)
 
 
 def _design_case(template: _Template, trim: Trim):
@@ -183,17 +193,25 @@ def _design_case(template: _Template, trim: Trim):
 
 
 @eqx.filter_jit
-def _station_loads(problem: LoadsProblem, parameters: Parameters, forward_mode: bool):
+def _trims(problem: LoadsProblem, parameters: Parameters) -> tuple:
     model = parametrized_model(problem.model, parameters, problem.items)
+    return tuple(trim_unknowns(tpl.condition.with_model(model), coupling=problem.coupling, level=tpl.level)
+                 for tpl in problem.templates)
+
+
+@eqx.filter_jit
+def _station_loads(problem: LoadsProblem, parameters: Parameters, forward_mode: bool, trims: tuple):
+    model = parametrized_model(problem.model, parameters, problem.items)
+    trims = jax.lax.stop_gradient(trims)
     coupling = get_coupling(problem.coupling)
     controller, dt0 = stepping(problem.dt, 1e-6, 1e-8)
     # The fixed steps as a scan: JAX differentiates it natively, without
     # diffrax's checkpointed loop (`flexjax._dynamics._fixed_step`).
     adjoint = diffrax.ForwardMode() if forward_mode else ScanSteps(problem.max_steps, rates=problem.outputs_on_steps)
     out = []
-    for tpl in problem.templates:
+    for tpl, known in zip(problem.templates, trims):
         condition = tpl.condition.with_model(model)
-        tr, _ = trim_solution(condition, coupling=problem.coupling, level=tpl.level)
+        tr, _ = trim_solution(condition, coupling=problem.coupling, level=tpl.level, known=known)
         case = _design_case(tpl, tr)
         new, treedef = jax.tree_util.tree_flatten((condition.eom, problem.stations, case))
         if treedef != tpl.treedef:
@@ -287,16 +305,30 @@ def sensitivities(problem: LoadsProblem, response: Callable, design=None, *,
     if mode not in ("reverse", "forward"):
         raise ValueError(f"mode = {mode!r}: 'reverse' or 'forward'")
     design = problem.nominal_parameters() if design is None else design
-    value, jac, ok = _derivatives(problem, response, design, to_parameters, mode)
+    value, jac, ok = _derivatives(problem, response, design, to_parameters, mode,
+                                  _design_trims(problem, design, to_parameters))
     _check(ok, problem)
     return value, jac
 
 
+def _design_trims(problem, design, to_parameters):
+    if to_parameters is None:  # the program `station_loads` compiles
+        return _trims(problem, design)
+    return _mapped_trims(problem, design, to_parameters)
+
+
 @eqx.filter_jit
-def _derivatives(problem, response, design, to_parameters, mode):
+def _mapped_trims(problem, design, to_parameters):
+    return _trims(problem, to_parameters(design))
+
+
+@eqx.filter_jit
+def _derivatives(problem, response, design, to_parameters, mode, trims):
+    # The trims come solved (`_design_trims`, compiled apart; the forward run compiles the same program):
+    # only their Newton step is differentiated here.
     def f(d):
         p = d if to_parameters is None else to_parameters(d)
-        _, S, ok = problem.station_loads(p, forward_mode=mode == "forward")
+        _, S, ok = _station_loads(problem, p, mode == "forward", trims)
         r = response(S)
         return r, (r, ok)
 

@@ -132,7 +132,7 @@ def trim(
 
 
 def trim_solution(condition: FlightCondition, *, coupling: str = "full", flexible: bool = True,
-                  level: bool = False) -> tuple[Trim, optx.RESULTS]:
+                  level: bool = False, known: tuple | None = None) -> tuple[Trim, optx.RESULTS]:
     """The trim solve of `trim` as a traceable function: no Python control
     flow on values, no checks; everything that depends on mass and stiffness
     comes from the condition, so derivatives with respect to the model flow
@@ -147,23 +147,45 @@ def trim_solution(condition: FlightCondition, *, coupling: str = "full", flexibl
     load factor is 1 (known before tracing): the stabiliser solve is then the
     whole trim, and the elevator solve, which would return zero, is skipped.
 
+    `known`: the solution of these same equations, `trim_unknowns(...)` of
+    the same arguments, computed apart (by a compiled call of its own that
+    several programs share): Newton's method is then skipped and only its
+    differentiable step is taken (it is the derivative; the value stays).
+
     **Returns:** `(Trim, result)`, `result` optimistix's success flag.
     """
+    tr, result, _ = _trim(condition, coupling, flexible, level, known)
+    return tr, result
+
+
+def trim_unknowns(condition: FlightCondition, *, coupling: str = "full", flexible: bool = True,
+                  level: bool = False) -> tuple:
+    """The unknowns `x* = (alpha, command, thrust / thrust_ref, eta)` of each
+    Newton solve of `trim_solution` (one, or two with a stabiliser off 1 g),
+    for its `known`. Traceable; carries no derivative."""
+    return jax.lax.stop_gradient(_trim(*_held((condition,)), coupling, flexible, level, None)[2])
+
+
+def _trim(condition, coupling, flexible, level, known):
+    """`(Trim, result, unknowns)` of `trim_solution`."""
     n = condition.eom.n_modes
     x0 = jnp.concatenate([jnp.array([0.05, 0.0, 0.5]), jnp.zeros(n if flexible else 0)])
+    known = (None, None) if known is None else tuple(known) + (None,) * (2 - len(known))
     if condition.elevator_gains is None:
-        return _solve(condition, condition.pitch_gains, None, x0, coupling, flexible)
+        tr, result, x = _solve(condition, condition.pitch_gains, None, x0, coupling, flexible, known[0])
+        return tr, result, (x,)
     one_g = eqx.tree_at(lambda c: c.load_factor, condition, jnp.ones_like(condition.load_factor))
-    on_stabiliser, first = _solve(one_g, condition.pitch_gains, None, x0, coupling, flexible)
+    on_stabiliser, first, x_first = _solve(one_g, condition.pitch_gains, None, x0, coupling, flexible, known[0])
     if level:
         return eqx.tree_at(lambda t: (t.pitch, t.stabiliser), on_stabiliser,
-                           (jnp.zeros_like(on_stabiliser.pitch), on_stabiliser.pitch)), first
+                           (jnp.zeros_like(on_stabiliser.pitch), on_stabiliser.pitch)), first, (x_first,)
     x1 = jnp.concatenate([jnp.stack([on_stabiliser.alpha, jnp.zeros_like(on_stabiliser.alpha),
                                      on_stabiliser.thrust_N / _thrust_ref(condition)]),
                           on_stabiliser.state.eta if flexible else jnp.zeros(0)])
-    tr, result = _solve(condition, condition.elevator_gains, on_stabiliser.controls, x1, coupling, flexible)
+    tr, result, x_second = _solve(condition, condition.elevator_gains, on_stabiliser.controls, x1, coupling,
+                                  flexible, known[1])
     result = optx.RESULTS.where(first == optx.RESULTS.successful, result, first)
-    return eqx.tree_at(lambda t: t.stabiliser, tr, on_stabiliser.pitch), result
+    return eqx.tree_at(lambda t: t.stabiliser, tr, on_stabiliser.pitch), result, (x_first, x_second)
 
 
 _traces: list = []  # one entry per compilation of `_compiled_trim` (tests count them)
@@ -182,7 +204,7 @@ def _thrust_ref(condition):
     return 0.1 * condition.eom.tensors.mass * STANDARD_GRAVITY
 
 
-def _solve(condition, gains, fixed, x0, coupling, flexible):
+def _solve(condition, gains, fixed, x0, coupling, flexible, known=None):
     """Newton's method for alpha, the command of `gains`, thrust and eta,
     with the other controls at `fixed (C,)` (or zero).
 
@@ -200,9 +222,12 @@ def _solve(condition, gains, fixed, x0, coupling, flexible):
     def residual(x, args):
         return balanced(held_derivative(x))
 
-    sol = optx.root_find(residual, optx.Newton(rtol=1e-11, atol=1e-9), jax.lax.stop_gradient(x0), max_steps=50,
-                         throw=False)
-    x_held = sol.value
+    if known is None:
+        sol = optx.root_find(residual, optx.Newton(rtol=1e-11, atol=1e-9), jax.lax.stop_gradient(x0),
+                             max_steps=50, throw=False)
+        x_held, outcome = sol.value, sol.result
+    else:
+        x_held, outcome = jax.lax.stop_gradient(known), optx.RESULTS.successful
     d = derivative(x_held)
     r = balanced(d)
     x = x_held - jnp.linalg.solve(jax.jacfwd(residual)(x_held, None), r)
@@ -212,7 +237,7 @@ def _solve(condition, gains, fixed, x0, coupling, flexible):
     U, g = condition.airspeed, STANDARD_GRAVITY
     n_achieved = (state.Omega[1] * U * jnp.cos(alpha) + g * jnp.cos(alpha)) / g
     return (Trim(condition, state, alpha, pitch, controls, thrust, n_achieved, res, jnp.max(jnp.abs(elastic), initial=0.0),
-                 jnp.zeros_like(alpha), coupling), sol.result)
+                 jnp.zeros_like(alpha), coupling), outcome, x_held)
 
 
 def _held(tree):
