@@ -147,10 +147,11 @@ def trim_solution(condition: FlightCondition, *, coupling: str = "full", flexibl
     load factor is 1 (known before tracing): the stabiliser solve is then the
     whole trim, and the elevator solve, which would return zero, is skipped.
 
-    `known`: the solution of these same equations, `trim_unknowns(...)` of
-    the same arguments, computed apart (by a compiled call of its own that
-    several programs share): Newton's method is then skipped and only its
-    differentiable step is taken (it is the derivative; the value stays).
+    `known`: the solution of these same equations and their Jacobian there,
+    `trim_unknowns(...)` of the same arguments, computed apart (by a
+    compiled call of its own that several programs share): Newton's method
+    is then skipped and only its differentiable step is taken (it is the
+    derivative; the value stays).
 
     **Returns:** `(Trim, result)`, `result` optimistix's success flag.
     """
@@ -160,9 +161,10 @@ def trim_solution(condition: FlightCondition, *, coupling: str = "full", flexibl
 
 def trim_unknowns(condition: FlightCondition, *, coupling: str = "full", flexible: bool = True,
                   level: bool = False) -> tuple:
-    """The unknowns `x* = (alpha, command, thrust / thrust_ref, eta)` of each
-    Newton solve of `trim_solution` (one, or two with a stabiliser off 1 g),
-    for its `known`. Traceable; carries no derivative."""
+    """`(x*, J)` of each Newton solve of `trim_solution` (one, or two with a
+    stabiliser off 1 g), for its `known`: the unknowns `x* = (alpha,
+    command, thrust / thrust_ref, eta)` and the equations' Jacobian there.
+    Traceable; carries no derivative."""
     return jax.lax.stop_gradient(_trim(*_held((condition,)), coupling, flexible, level, None)[2])
 
 
@@ -226,18 +228,19 @@ def _solve(condition, gains, fixed, x0, coupling, flexible, known=None):
         sol = optx.root_find(residual, optx.Newton(rtol=1e-11, atol=1e-9), jax.lax.stop_gradient(x0),
                              max_steps=50, throw=False)
         x_held, outcome = sol.value, sol.result
+        J = jax.jacfwd(residual)(x_held, None)
     else:
-        x_held, outcome = jax.lax.stop_gradient(known), optx.RESULTS.successful
+        (x_held, J), outcome = jax.lax.stop_gradient(known), optx.RESULTS.successful
     d = derivative(x_held)
     r = balanced(d)
-    x = x_held - jnp.linalg.solve(jax.jacfwd(residual)(x_held, None), r)
+    x = x_held - jnp.linalg.solve(J, r)
     res, elastic = jnp.max(jnp.abs(r)), d.eta_dot
     state, pitch, controls, thrust, _ = flight(x)
     alpha = x[0]
     U, g = condition.airspeed, STANDARD_GRAVITY
     n_achieved = (state.Omega[1] * U * jnp.cos(alpha) + g * jnp.cos(alpha)) / g
     return (Trim(condition, state, alpha, pitch, controls, thrust, n_achieved, res, jnp.max(jnp.abs(elastic), initial=0.0),
-                 jnp.zeros_like(alpha), coupling), outcome, x_held)
+                 jnp.zeros_like(alpha), coupling), outcome, (x_held, J))
 
 
 def _held(tree):
