@@ -27,11 +27,15 @@ transport, 15 MB unsteady with the rates), and their cotangents; the
 8-gust gradient's compiled memory is 520 MiB instead of 222 MiB.
 
 For Tsit5 and Dopri5 (first same as last) a differentiable scan steps
-with the solver's own tableau and dense output, its stages as a plain
-`scan` (`_fsal_step`), not through diffrax's stage loop, a bounded while
-loop of conditionals whose reverse pass costs twice as much: the same
-gradient then runs in 1.7 s instead of 3.1 s. A forward-only scan keeps
-diffrax's step.
+with the solver's own tableau and dense output, not through diffrax's
+stage loop, a bounded while loop of conditionals whose reverse pass costs
+twice as much: the same gradient then runs in 1.7 s instead of 3.1 s. Its
+stages are one flat scan over every step's stages (`_fsal_scan`), each
+iteration one stage, rather than a scan of steps around a scan of stages:
+reverse mode then recomputes one stage at a time instead of stacking each
+of the vector field's intermediates per stage, and the gradient compiles
+in 23 s instead of 28 s ahead of time. A forward-only scan keeps diffrax's
+step.
 """
 
 import math
@@ -111,19 +115,39 @@ def scan_solve(vector_field, solver: diffrax.AbstractSolver, t1: Float[Array, ""
     if steps.differentiable and first_same_as_last(solver):
         # Reverse mode runs twice as fast through a plain scan of the stages as through diffrax's stage
         # loop (a bounded while loop of conditionals): the same tableau, stages and dense output.
-        state0, step = vector_field(0.0, y0, args), _fsal_step(vector_field, solver.tableau)
+        dense, dead, stopped = _fsal_scan(vector_field, solver.tableau, y0, vector_field(0.0, y0, args), fixed,
+                                          per_step, t_a, t_b, stop)
     else:
-        if isinstance(solver, diffrax.AbstractRungeKutta):
-            # The stages as nested scans instead of a checkpointed loop: differentiable in both modes; a
-            # plain while loop where only forward mode is needed.
-            kind = "bounded" if steps.differentiable else "lax"
-            solver = eqx.tree_at(lambda s: s.scan_kind, solver, kind, is_leaf=lambda x: x is None)
-        term = diffrax.ODETerm(vector_field)
-        state0 = solver.init(term, 0.0, dt, y0, args)
+        dense, dead, stopped = _step_scan(vector_field, solver, dt, y0, args, fixed, per_step, t_a, t_b, stop,
+                                          steps.differentiable)
+    # The step that holds each output time (step k covers (k dt, (k+1) dt]).
+    index = jnp.clip(jnp.ceil(ts / dt).astype(int) - 1, 0, steps.n_steps - 1)
 
-        def step(t_a, t_b, y, state, args):
-            y_b, _, dense, state_b, _ = solver.step(term, t_a, t_b, y, args, state, made_jump=False)
-            return y_b, dense, state_b
+    def at(t, i):
+        pick = jax.tree_util.tree_map(lambda x: x[i], dense)
+        y = solver.interpolation_cls(t0=t_a[i], t1=t_b[i], **pick).evaluate(t)
+        out = (y, _end_rate(t, t_a[i], t_b[i], pick["k"], dt)) if steps.rates else (y, None)
+        return jax.tree_util.tree_map(lambda a: jnp.where(dead[i], jnp.nan, a), out)
+
+    ys, rates = jax.vmap(at)(ts, index)
+    result = diffrax.RESULTS.where(stopped, diffrax.RESULTS.event_occurred, diffrax.RESULTS.successful)
+    return ys, rates, result, jnp.sum((t_b > t_a) & ~dead)
+
+
+def _step_scan(vector_field, solver, dt, y0, args, fixed, per_step, t_a, t_b, stop, differentiable):
+    """`(dense (K, ...), dead (K,), stopped)`: a scan of `solver`'s own
+    steps, each rematerialised in reverse mode."""
+    if isinstance(solver, diffrax.AbstractRungeKutta):
+        # The stages as nested scans instead of a checkpointed loop: differentiable in both modes; a
+        # plain while loop where only forward mode is needed.
+        kind = "bounded" if differentiable else "lax"
+        solver = eqx.tree_at(lambda s: s.scan_kind, solver, kind, is_leaf=lambda x: x is None)
+    term = diffrax.ODETerm(vector_field)
+    state0 = solver.init(term, 0.0, dt, y0, args)
+
+    def step(t_a, t_b, y, state, args):
+        y_b, _, dense, state_b, _ = solver.step(term, t_a, t_b, y, args, state, made_jump=False)
+        return y_b, dense, state_b
 
     dense_shape = jax.eval_shape(step, 0.0, dt, y0, state0, args)[1]
 
@@ -143,18 +167,60 @@ def scan_solve(vector_field, solver: diffrax.AbstractSolver, t1: Float[Array, ""
     # panel-sized intermediates of every stage, would take gigabytes for a sweep).
     (_, _, stopped), (dense, dead) = jax.lax.scan(
         jax.checkpoint(body), (y0, state0, jnp.asarray(False)), (t_a, t_b, per_step))
-    # The step that holds each output time (step k covers (k dt, (k+1) dt]).
-    index = jnp.clip(jnp.ceil(ts / dt).astype(int) - 1, 0, steps.n_steps - 1)
+    return dense, dead, stopped
 
-    def at(t, i):
-        pick = jax.tree_util.tree_map(lambda x: x[i], dense)
-        y = solver.interpolation_cls(t0=t_a[i], t1=t_b[i], **pick).evaluate(t)
-        out = (y, _end_rate(t, t_a[i], t_b[i], pick["k"], dt)) if steps.rates else (y, None)
-        return jax.tree_util.tree_map(lambda a: jnp.where(dead[i], jnp.nan, a), out)
 
-    ys, rates = jax.vmap(at)(ts, index)
-    result = diffrax.RESULTS.where(stopped, diffrax.RESULTS.event_occurred, diffrax.RESULTS.successful)
-    return ys, rates, result, jnp.sum((t_b > t_a) & ~dead)
+def _fsal_scan(vector_field, tableau: diffrax.ButcherTableau, y0, f0, fixed, per_step, t_a, t_b, stop):
+    """`(dense (K, ...), dead (K,), stopped)` of K steps of an explicit
+    first-same-as-last Runge-Kutta method (`first_same_as_last`) as one
+    scan over every step's stages, each iteration one stage: `y_i = y +
+    h sum_j a_ij f_j`, `f_i = f(t_a + c_i h, y_i)`; the last stage is the
+    solution, its rate the next step's first; `dense` the solver's
+    dense-output arguments (`k = h f` per stage).
+
+    One flat scan, each iteration rematerialised in reverse mode, rather
+    than a scan of steps around a scan of stages: reverse mode then
+    recomputes one stage at a time, and does not stack each of the vector
+    field's intermediates per stage (in XLA's CPU backend, a kernel for
+    each, about 140)."""
+    c = _stage_fractions(tableau)
+    s = c.shape[0]
+    a = np.zeros((s, s))
+    for i, row in enumerate(tableau.a_lower):
+        a[i + 1, : len(row)] = row
+    K = t_a.shape[0]
+    # On the state as one flat vector: one stage buffer `F (s, n)`, not one per field of the state.
+    y_flat, unravel = ravel_pytree(y0)
+    n = y_flat.shape[0]
+    # Per iteration: its step's times, the stage's row of the tableau and the time functions' values at
+    # the stage's time (stage 0 is the last of the step before).
+    per_stage = None if per_step is None else jax.tree_util.tree_map(
+        lambda x: x[:, 1:].reshape((K * (s - 1), 1) + x.shape[2:]), per_step)
+    xs = (jnp.repeat(t_a, s - 1), jnp.repeat(t_b, s - 1), jnp.tile(jnp.arange(1, s), K),
+          jnp.tile(jnp.asarray(a[1:]), (K, 1)), jnp.tile(jnp.asarray(c[1:]), K), per_stage)
+
+    def body(carry, x):
+        y, F, stopped = carry
+        t_a, t_b, i, a_i, c_i, tables = x
+        args = fixed if tables is None else eqx.combine(tables, fixed)
+        h, live, last = t_b - t_a, (t_b > t_a) & ~stopped, i == s - 1
+        y_i = y + h * (a_i @ F)
+        # Past the end (or the stop): no work, outside vmap.
+        f_i = jax.lax.cond(live, lambda: ravel_pytree(vector_field(_stage_time(c_i, t_a, t_b), unravel(y_i),
+                                                                     args))[0], lambda: jnp.zeros(n, y.dtype))
+        hit = jnp.asarray(False) if stop is None else stop(t_b, unravel(y_i), args)
+        done = last & live  # the step's solution is the last stage's point
+        F = jnp.where(done, jnp.zeros_like(F).at[0].set(f_i), F.at[i].set(f_i))
+        return (jnp.where(done, y_i, y), F, stopped | (hit & done)), (f_i, y_i, stopped)
+
+    F0 = jnp.zeros((s, n), y_flat.dtype).at[0].set(ravel_pytree(f0)[0])
+    (_, _, stopped), (f, y, dead) = jax.lax.scan(jax.checkpoint(body), (y_flat, F0, jnp.asarray(False)), xs)
+    f, y_end = f.reshape(K, s - 1, n), y.reshape(K, s - 1, n)[:, -1]
+    first = jnp.concatenate([F0[:1], f[:-1, -1]])  # each step's first stage: the last of the step before
+    k = (t_b - t_a)[:, None, None] * jnp.concatenate([first[:, None], f], axis=1)
+    y_start = jnp.concatenate([y_flat[None], y_end[:-1]])
+    dense = dict(y0=jax.vmap(unravel)(y_start), y1=jax.vmap(unravel)(y_end), k=jax.vmap(jax.vmap(unravel))(k))
+    return dense, dead.reshape(K, s - 1)[:, 0], stopped
 
 
 def _end_rate(t, t_a, t_b, k, dt):
@@ -194,40 +260,6 @@ def _stage_time(c, t_a, t_b):
     (t_b - t_a)`, exactly `t_b` where c = 1 (the tabulated time functions
     are matched on it)."""
     return jnp.where(c == 1, t_b, t_a + c * (t_b - t_a))
-
-
-def _fsal_step(vector_field, tableau: diffrax.ButcherTableau):
-    """`step(t_a, t_b, y, f_a, args) -> (y_b, dense, f_b)` of an explicit
-    first-same-as-last Runge-Kutta method (`first_same_as_last`): its
-    stages as a `lax.scan` over the tableau's rows, each `y_i = y + h sum_j
-    a_ij f_j`, `f_i = f(t_a + c_i h, y_i)`; the last stage is the solution,
-    its rate the next step's first; `dense` the solver's dense-output
-    arguments (`k = h f` per stage)."""
-    c = _stage_fractions(tableau)
-    s = c.shape[0]
-    a = np.zeros((s, s))
-    for i, row in enumerate(tableau.a_lower):
-        a[i + 1, : len(row)] = row
-
-    def step(t_a, t_b, y, f_a, args):
-        # On the state as one flat vector: one stage buffer `F (s, n)`, not one per field of the state
-        # (in reverse mode each field's buffer update is a kernel of its own).
-        h = t_b - t_a
-        y0, unravel = ravel_pytree(y)
-        F0 = jnp.zeros((s,) + y0.shape, y0.dtype).at[0].set(ravel_pytree(f_a)[0])
-
-        def stage(F, row):
-            i, a_i, c_i = row
-            f_i = vector_field(_stage_time(c_i, t_a, t_b), unravel(y0 + h * (a_i @ F)), args)
-            return F.at[i].set(ravel_pytree(f_i)[0]), None
-
-        F, _ = jax.lax.scan(stage, F0, (jnp.arange(1, s), jnp.asarray(a[1:]), jnp.asarray(c[1:])))
-        # The last row of `a` is the solution's weights (the last stage is the solution): `f_b = f(t_b, y_b)`.
-        y_b = unravel(y0 + h * (jnp.asarray(a[-1]) @ F))
-        k = jax.vmap(unravel)(h * F)
-        return y_b, dict(y0=y, y1=y_b, k=k), unravel(F[-1])
-
-    return step
 
 
 def _stage_tables(args, solver, t_a: Float[Array, " K"], t_b: Float[Array, " K"]):
