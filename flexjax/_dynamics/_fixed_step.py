@@ -115,8 +115,7 @@ def scan_solve(vector_field, solver: diffrax.AbstractSolver, t1: Float[Array, ""
     if steps.differentiable and first_same_as_last(solver):
         # Reverse mode runs twice as fast through a plain scan of the stages as through diffrax's stage
         # loop (a bounded while loop of conditionals): the same tableau, stages and dense output.
-        dense, dead, stopped = _fsal_scan(vector_field, solver.tableau, y0, vector_field(0.0, y0, args), fixed,
-                                          per_step, t_a, t_b, stop)
+        dense, dead, stopped = _fsal_scan(vector_field, solver.tableau, y0, fixed, per_step, t_a, t_b, stop)
     else:
         dense, dead, stopped = _step_scan(vector_field, solver, dt, y0, args, fixed, per_step, t_a, t_b, stop,
                                           steps.differentiable)
@@ -170,7 +169,7 @@ def _step_scan(vector_field, solver, dt, y0, args, fixed, per_step, t_a, t_b, st
     return dense, dead, stopped
 
 
-def _fsal_scan(vector_field, tableau: diffrax.ButcherTableau, y0, f0, fixed, per_step, t_a, t_b, stop):
+def _fsal_scan(vector_field, tableau: diffrax.ButcherTableau, y0, fixed, per_step, t_a, t_b, stop):
     """`(dense (K, ...), dead (K,), stopped)` of K steps of an explicit
     first-same-as-last Runge-Kutta method (`first_same_as_last`) as one
     scan over every step's stages, each iteration one stage: `y_i = y +
@@ -182,7 +181,8 @@ def _fsal_scan(vector_field, tableau: diffrax.ButcherTableau, y0, f0, fixed, per
     than a scan of steps around a scan of stages: reverse mode then
     recomputes one stage at a time, and does not stack each of the vector
     field's intermediates per stage (in XLA's CPU backend, a kernel for
-    each, about 140)."""
+    each, about 140). The first iteration is the first step's first stage,
+    `f(0, y0)`: the same body, not one more copy of the vector field."""
     c = _stage_fractions(tableau)
     s = c.shape[0]
     a = np.zeros((s, s))
@@ -193,11 +193,12 @@ def _fsal_scan(vector_field, tableau: diffrax.ButcherTableau, y0, f0, fixed, per
     y_flat, unravel = ravel_pytree(y0)
     n = y_flat.shape[0]
     # Per iteration: its step's times, the stage's row of the tableau and the time functions' values at
-    # the stage's time (stage 0 is the last of the step before).
+    # the stage's time. Stage 0 is the last of the step before, except in the first iteration.
     per_stage = None if per_step is None else jax.tree_util.tree_map(
-        lambda x: x[:, 1:].reshape((K * (s - 1), 1) + x.shape[2:]), per_step)
-    xs = (jnp.repeat(t_a, s - 1), jnp.repeat(t_b, s - 1), jnp.tile(jnp.arange(1, s), K),
-          jnp.tile(jnp.asarray(a[1:]), (K, 1)), jnp.tile(jnp.asarray(c[1:]), K), per_stage)
+        lambda x: jnp.concatenate([x[:1, :1], x[:, 1:].reshape((K * (s - 1), 1) + x.shape[2:])]), per_step)
+    stage = np.concatenate([[0], np.tile(np.arange(1, s), K)])
+    xs = (jnp.concatenate([t_a[:1], jnp.repeat(t_a, s - 1)]), jnp.concatenate([t_b[:1], jnp.repeat(t_b, s - 1)]),
+          jnp.asarray(stage), jnp.asarray(a[stage]), jnp.asarray(c[stage]), per_stage)
 
     def body(carry, x):
         y, F, stopped = carry
@@ -213,10 +214,10 @@ def _fsal_scan(vector_field, tableau: diffrax.ButcherTableau, y0, f0, fixed, per
         F = jnp.where(done, jnp.zeros_like(F).at[0].set(f_i), F.at[i].set(f_i))
         return (jnp.where(done, y_i, y), F, stopped | (hit & done)), (f_i, y_i, stopped)
 
-    F0 = jnp.zeros((s, n), y_flat.dtype).at[0].set(ravel_pytree(f0)[0])
+    F0 = jnp.zeros((s, n), y_flat.dtype)
     (_, _, stopped), (f, y, dead) = jax.lax.scan(jax.checkpoint(body), (y_flat, F0, jnp.asarray(False)), xs)
-    f, y_end = f.reshape(K, s - 1, n), y.reshape(K, s - 1, n)[:, -1]
-    first = jnp.concatenate([F0[:1], f[:-1, -1]])  # each step's first stage: the last of the step before
+    f0, f, y_end, dead = f[0], f[1:].reshape(K, s - 1, n), y[1:].reshape(K, s - 1, n)[:, -1], dead[1:]
+    first = jnp.concatenate([f0[None], f[:-1, -1]])  # each step's first stage: the last of the step before
     k = (t_b - t_a)[:, None, None] * jnp.concatenate([first[:, None], f], axis=1)
     y_start = jnp.concatenate([y_flat[None], y_end[:-1]])
     dense = dict(y0=jax.vmap(unravel)(y_start), y1=jax.vmap(unravel)(y_end), k=jax.vmap(jax.vmap(unravel))(k))
