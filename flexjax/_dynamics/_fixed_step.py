@@ -34,7 +34,7 @@ stages are one flat scan over every step's stages (`_fsal_scan`), each
 iteration one stage, rather than a scan of steps around a scan of stages:
 reverse mode then recomputes one stage at a time instead of stacking each
 of the vector field's intermediates per stage, and the gradient compiles
-in 23 s instead of 28 s ahead of time. A forward-only scan keeps diffrax's
+in 21 s instead of 28 s ahead of time. A forward-only scan keeps diffrax's
 step.
 """
 
