@@ -202,7 +202,6 @@ def _trims(problem: LoadsProblem, parameters: Parameters) -> tuple:
 @eqx.filter_jit
 def _station_loads(problem: LoadsProblem, parameters: Parameters, forward_mode: bool, trims: tuple):
     model = parametrized_model(problem.model, parameters, problem.items)
-    trims = jax.lax.stop_gradient(trims)
     coupling = get_coupling(problem.coupling)
     controller, dt0 = stepping(problem.dt, 1e-6, 1e-8)
     # The fixed steps as a scan: JAX differentiates it natively, without

@@ -111,14 +111,12 @@ def scan_solve(vector_field, solver: diffrax.AbstractSolver, t1: Float[Array, ""
                          f"(Tsit5, Dopri5), not {type(solver).__name__}")
     k = jnp.arange(steps.n_steps, dtype=ts.dtype)
     t_a, t_b = jnp.minimum(k * dt, t1), jnp.minimum((k + 1) * dt, t1)
-    per_step, fixed = _stage_tables(args, solver, t_a, t_b) if steps.differentiable else (None, args)
     if steps.differentiable and first_same_as_last(solver):
         # Reverse mode runs twice as fast through a plain scan of the stages as through diffrax's stage
         # loop (a bounded while loop of conditionals): the same tableau, stages and dense output.
-        dense, dead, stopped = _fsal_scan(vector_field, solver.tableau, y0, fixed, per_step, t_a, t_b, stop)
+        dense, dead, stopped = _fsal_scan(vector_field, solver, y0, args, t_a, t_b, stop)
     else:
-        dense, dead, stopped = _step_scan(vector_field, solver, dt, y0, args, fixed, per_step, t_a, t_b, stop,
-                                          steps.differentiable)
+        dense, dead, stopped = _step_scan(vector_field, solver, dt, y0, args, t_a, t_b, stop, steps.differentiable)
     # The step that holds each output time (step k covers (k dt, (k+1) dt]).
     index = jnp.clip(jnp.ceil(ts / dt).astype(int) - 1, 0, steps.n_steps - 1)
 
@@ -133,9 +131,14 @@ def scan_solve(vector_field, solver: diffrax.AbstractSolver, t1: Float[Array, ""
     return ys, rates, result, jnp.sum((t_b > t_a) & ~dead)
 
 
-def _step_scan(vector_field, solver, dt, y0, args, fixed, per_step, t_a, t_b, stop, differentiable):
+def _step_scan(vector_field, solver, dt, y0, args, t_a, t_b, stop, differentiable):
     """`(dense (K, ...), dead (K,), stopped)`: a scan of `solver`'s own
-    steps, each rematerialised in reverse mode."""
+    steps, each rematerialised in reverse mode; differentiable, with the
+    time functions tabulated at each step's stage times."""
+    per_step, fixed = None, args
+    if differentiable and _explicit_tableau(solver):
+        c = jnp.asarray(_stage_fractions(solver.tableau))[None, :]
+        per_step, fixed = _stage_tables(args, _stage_time(c, t_a[:, None], t_b[:, None]))
     if isinstance(solver, diffrax.AbstractRungeKutta):
         # The stages as nested scans instead of a checkpointed loop: differentiable in both modes; a
         # plain while loop where only forward mode is needed.
@@ -169,7 +172,7 @@ def _step_scan(vector_field, solver, dt, y0, args, fixed, per_step, t_a, t_b, st
     return dense, dead, stopped
 
 
-def _fsal_scan(vector_field, tableau: diffrax.ButcherTableau, y0, fixed, per_step, t_a, t_b, stop):
+def _fsal_scan(vector_field, solver, y0, args, t_a, t_b, stop):
     """`(dense (K, ...), dead (K,), stopped)` of K steps of an explicit
     first-same-as-last Runge-Kutta method (`first_same_as_last`) as one
     scan over every step's stages, each iteration one stage: `y_i = y +
@@ -182,7 +185,9 @@ def _fsal_scan(vector_field, tableau: diffrax.ButcherTableau, y0, fixed, per_ste
     recomputes one stage at a time, and does not stack each of the vector
     field's intermediates per stage (in XLA's CPU backend, a kernel for
     each, about 140). The first iteration is the first step's first stage,
-    `f(0, y0)`: the same body, not one more copy of the vector field."""
+    `f(0, y0)`: the same body, not one more copy of the vector field. The
+    time functions are tabulated at each iteration's stage time."""
+    tableau = solver.tableau
     c = _stage_fractions(tableau)
     s = c.shape[0]
     a = np.zeros((s, s))
@@ -194,11 +199,10 @@ def _fsal_scan(vector_field, tableau: diffrax.ButcherTableau, y0, fixed, per_ste
     n = y_flat.shape[0]
     # Per iteration: its step's times, the stage's row of the tableau and the time functions' values at
     # the stage's time. Stage 0 is the last of the step before, except in the first iteration.
-    per_stage = None if per_step is None else jax.tree_util.tree_map(
-        lambda x: jnp.concatenate([x[:1, :1], x[:, 1:].reshape((K * (s - 1), 1) + x.shape[2:])]), per_step)
     stage = np.concatenate([[0], np.tile(np.arange(1, s), K)])
-    xs = (jnp.concatenate([t_a[:1], jnp.repeat(t_a, s - 1)]), jnp.concatenate([t_b[:1], jnp.repeat(t_b, s - 1)]),
-          jnp.asarray(stage), jnp.asarray(a[stage]), jnp.asarray(c[stage]), per_stage)
+    t_a_i, t_b_i = jnp.concatenate([t_a[:1], jnp.repeat(t_a, s - 1)]), jnp.concatenate([t_b[:1], jnp.repeat(t_b, s - 1)])
+    per_stage, fixed = _stage_tables(args, _stage_time(jnp.asarray(c[stage]), t_a_i, t_b_i)[:, None])
+    xs = (t_a_i, t_b_i, jnp.asarray(stage), jnp.asarray(a[stage]), jnp.asarray(c[stage]), per_stage)
 
     def body(carry, x):
         y, F, stopped = carry
@@ -263,18 +267,14 @@ def _stage_time(c, t_a, t_b):
     return jnp.where(c == 1, t_b, t_a + c * (t_b - t_a))
 
 
-def _stage_tables(args, solver, t_a: Float[Array, " K"], t_b: Float[Array, " K"]):
-    """`(per_step, fixed)`: `args` split into the values of its time
-    functions (`AbstractTimeFunction`) at each step's stage times,
-    `StageValues` with a leading `(K,)` axis, and the rest. Only for
-    explicit Runge-Kutta solvers (whose stage times are known before the
-    solve); otherwise nothing is tabulated."""
+def _stage_tables(args, times: Float[Array, "M s"]):
+    """`(per_row, fixed)`: `args` split into the values of its time
+    functions (`AbstractTimeFunction`) at `times`, the stage times of a
+    step (or of one stage) per row, as `StageValues` with a leading `(M,)`
+    axis, and the rest (`None, args` without time functions)."""
     is_function = lambda x: isinstance(x, AbstractTimeFunction)
-    if not _explicit_tableau(solver) or not any(
-            is_function(x) for x in jax.tree_util.tree_leaves(args, is_leaf=is_function)):
+    if not any(is_function(x) for x in jax.tree_util.tree_leaves(args, is_leaf=is_function)):
         return None, args
-    c = jnp.asarray(_stage_fractions(solver.tableau))[None, :]
-    times = _stage_time(c, t_a[:, None], t_b[:, None])
     tabulated = jax.tree_util.tree_map(lambda x: StageValues.of(x, times) if is_function(x) else x, args,
                                        is_leaf=is_function)
     is_stage = lambda x: isinstance(x, StageValues)

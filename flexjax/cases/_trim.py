@@ -165,7 +165,7 @@ def trim_unknowns(condition: FlightCondition, *, coupling: str = "full", flexibl
     stabiliser off 1 g), for its `known`: the unknowns `x* = (alpha,
     command, thrust / thrust_ref, eta)` and the equations' Jacobian there.
     Traceable; carries no derivative."""
-    return jax.lax.stop_gradient(_trim(*_held((condition,)), coupling, flexible, level, None)[2])
+    return _trim(*_held((condition,)), coupling, flexible, level, None)[2]
 
 
 def _trim(condition, coupling, flexible, level, known):
