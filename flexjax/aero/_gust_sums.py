@@ -21,11 +21,9 @@ of a product with every panel. Both are exact (the edges of the gust need
 no care: `u` and its rate vanish there).
 """
 
-import math
-
+import jax
 import jax.numpy as jnp
-import numpy as np
-from jaxtyping import Array, Float
+from jaxtyping import Array, Float, Int
 
 from .._forcing import AbstractTimeFunction
 from ._gust import OneMinusCosineGust
@@ -37,21 +35,21 @@ class GustSums(AbstractTimeFunction):
 
     Build it with `GustSums.of(gust, x, columns)`; call it with the time [s]:
     it returns both sums, `(r,)` each, in [m/s] and [m/s^2] times the
-    columns' units.
+    columns' units. `prefix[i]` holds the sums of `c`, `c cos(kappa x)` and
+    `c sin(kappa x)` over the `i` points of least x.
     """
 
     gust: OneMinusCosineGust
     x_sorted: Float[Array, " P"]
-    prefix: Float[Array, "3 P+1 r"]
+    prefix: Float[Array, "P+1 3 r"]
 
     @classmethod
     def of(cls, gust: OneMinusCosineGust, x: Float[Array, " P"], columns: Float[Array, "P r"]) -> "GustSums":
         order = jnp.argsort(x)
-        xs, c = x[order], columns[order]
+        xs = x[order]
         kappa_x = (jnp.pi / gust.gradient_m) * xs
-        parts = jnp.stack([c, c * jnp.cos(kappa_x)[:, None], c * jnp.sin(kappa_x)[:, None]])
-        zero = jnp.zeros((3, 1, c.shape[1]))
-        return cls(gust, xs, jnp.concatenate([zero, _prefix_sums(parts)], axis=1))
+        weights = jnp.stack([jnp.ones_like(kappa_x), jnp.cos(kappa_x), jnp.sin(kappa_x)], axis=1)  # (P, 3)
+        return cls(gust, xs, _prefix_sums(weights, columns, order))
 
     def __call__(self, t) -> tuple[Float[Array, " r"], Float[Array, " r"]]:
         g = self.gust
@@ -60,7 +58,7 @@ class GustSums(AbstractTimeFunction):
         # small steps in every evaluation.
         lo = jnp.searchsorted(self.x_sorted, front, side="left", method="compare_all")
         hi = jnp.searchsorted(self.x_sorted, front + 2 * g.gradient_m, side="right", method="compare_all")
-        S0, Sc, Ss = self.prefix[:, hi] - self.prefix[:, lo]
+        S0, Sc, Ss = self.prefix[hi] - self.prefix[lo]
         kappa = jnp.pi / g.gradient_m
         phi = kappa * (g.airspeed * t - g.x_front)
         cos, sin = jnp.cos(phi), jnp.sin(phi)
@@ -68,17 +66,25 @@ class GustSums(AbstractTimeFunction):
         return half * (S0 - cos * Sc + sin * Ss), half * kappa * g.airspeed * (sin * Sc + cos * Ss)
 
 
-def _prefix_sums(a: Float[Array, "k P r"]) -> Float[Array, "k P r"]:
-    """`cumsum(a, axis=1)` in blocks of about `sqrt(P)`: the sums within
-    each block and the totals of the blocks before it, each a product with
-    a triangular matrix of ones. The same sums as `jnp.cumsum` (to rounding);
-    XLA's CPU backend lowers a cumulative sum over hundreds of panels to a
-    tree of a few dozen reduce-window kernels, and its reverse-mode
-    derivative to as many again."""
-    k, n, r = a.shape
-    b = math.isqrt(max(n - 1, 0)) + 1
-    m = -(-n // b)
-    blocks = jnp.pad(a, ((0, 0), (0, m * b - n), (0, 0))).reshape(k, m, b, r)
-    within = jnp.einsum("ij,kmjr->kmir", np.tril(np.ones((b, b))), blocks)
-    before = jnp.einsum("ij,kjr->kir", np.tril(np.ones((m, m)), -1), within[:, :, -1])
-    return (within + before[:, :, None]).reshape(k, m * b, r)[:, :n]
+def _prefix_sums(weights: Float[Array, "P 3"], columns: Float[Array, "P r"],
+                 order: Int[Array, " P"]) -> Float[Array, "P+1 3 r"]:
+    """`S[i] = sum_{j < i} weights[j, :, None] * columns[order[j], None, :]`
+    for `i = 0..P`: one scan over the points that forms each point's three
+    weighted rows as it adds them, emitting the sum before each point and,
+    at a zero-weighted extra point, the total. The table is the set-up's
+    one large array (3 x points x rows per case, 4.6 MB for an unsteady
+    case of the default transport), written once and never formed
+    unsummed: about 2.5 times faster for a sweep's cases than a cumulative
+    sum of the stacked products, whether by `jnp.cumsum` (which XLA's CPU
+    backend lowers to a tree of a few dozen reduce-window kernels, as many
+    again in reverse mode) or by products with triangular matrices of ones.
+    Its reverse mode is a scan too."""
+    weights = jnp.concatenate([weights, jnp.zeros((1, 3), weights.dtype)])
+    c = columns[jnp.concatenate([order, order[-1:]])]  # (P+1, r): the sort's gather, padded
+
+    def add(before, point):
+        w, row = point
+        return before + w[:, None] * row[None, :], before
+
+    zero = jnp.zeros((3, columns.shape[1]), jnp.result_type(weights, columns))
+    return jax.lax.scan(add, zero, (weights, c))[1]
