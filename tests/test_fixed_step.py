@@ -1,6 +1,6 @@
-"""The fixed-step scan (`ScanSteps`): the same solution as diffrax's own
-fixed-step loop, exact derivatives in both modes, and the stop of a
-diverging solve."""
+"""The fixed-step scans (`ScanSteps`, and `GridSteps` with the outputs on
+the step grid): the same solution as diffrax's own fixed-step loop, exact
+derivatives in both modes, and the stop of a diverging solve."""
 
 import diffrax
 import jax
@@ -11,7 +11,7 @@ import pytest
 import flexjax
 from flexjax import aero
 from flexjax._dynamics._eom import get_coupling
-from flexjax._dynamics._fixed_step import ScanSteps, on_steps, scan_solve
+from flexjax._dynamics._fixed_step import GridSteps, ScanSteps, grid_solve, on_steps, scan_solve
 from flexjax._dynamics._simulate import solve_case
 from flexjax._forcing import AbstractTimeFunction, StageValues
 
@@ -115,6 +115,31 @@ def test_scan_stops_where_the_guard_says():
     assert np.all(np.isnan(ys[~good]))
 
 
+def test_grid_solve_on_exponential_growth_and_its_stop():
+    """`GridSteps`: outputs every 4 steps of 0.05 s on y' = 1.3 y are the
+    solution to Tsit5's 1e-8 and their rates 1.3 y to round-off (the last
+    stage's); with a stop at y > 4 the outputs up to the step that crosses
+    it (t = 0.533 s, in the step (0.5, 0.55]) are kept, later ones NaN, and
+    the steps taken end there. Output times off one common grid get none."""
+    ts = jnp.linspace(0.0, 1.6, 9)  # every 0.2 s
+    steps = GridSteps.of(ts, 0.05)
+    assert steps == GridSteps(4)
+    ys, rates, result, n = grid_solve(growth, diffrax.Tsit5(), jnp.asarray(0.05), jnp.asarray(2.0), None, ts, steps)
+    assert result == diffrax.RESULTS.successful and int(n) == 32
+    np.testing.assert_allclose(ys, 2.0 * np.exp(GROWTH * np.asarray(ts)), rtol=1e-7)
+    np.testing.assert_allclose(rates, GROWTH * np.asarray(ys), rtol=1e-14)
+    fine = jnp.linspace(0.0, 1.0, 21)  # every step
+    ys, _, result, n = grid_solve(growth, diffrax.Tsit5(), jnp.asarray(0.05), jnp.asarray(2.0), None, fine,
+                                  GridSteps.of(fine, 0.05), stop=lambda t, y, args: y > 4.0)
+    assert result == diffrax.RESULTS.event_occurred and int(n) == 11
+    ys, t = np.asarray(ys), np.asarray(fine)
+    good = t <= 0.55 + 1e-12
+    np.testing.assert_allclose(ys[good], 2.0 * np.exp(GROWTH * t[good]), rtol=1e-7)
+    assert np.all(np.isnan(ys[~good]))
+    for off in (jnp.linspace(0.0, 1.0, 7), jnp.linspace(0.1, 1.0, 10), jnp.asarray([0.0, 0.1, 0.3])):
+        assert GridSteps.of(off, 0.05) is None
+
+
 # The quasi-steady variant is long: the scan's arithmetic does not depend on the load model, and the
 # unsteady variant (lag states, added mass) covers it.
 @pytest.mark.parametrize("unsteady", [pytest.param(False, marks=pytest.mark.long), True],
@@ -125,7 +150,7 @@ def test_scan_equals_diffrax_fixed_step_loop(coarse_trim, unsteady):
     states agree to round-off. Both scans: the differentiable one (its own
     scan of Tsit5's stages, the gust's sums tabulated at the stage times,
     the accelerations at the outputs its stages' rates) and the
-    forward-only one (diffrax's step in a plain loop)."""
+    forward-only one (diffrax's step in a plain loop); and `GridSteps`."""
     condition = coarse_trim.condition
     rfa = aero.fit_model_rfa(condition.model, condition.aero, nodal=True) if unsteady else None
     case = flexjax.cases.gust_encounter(coarse_trim, gradient_m=30.0, duration=0.4, rfa=rfa)
@@ -145,3 +170,11 @@ def test_scan_equals_diffrax_fixed_step_loop(coarse_trim, unsteady):
             np.testing.assert_allclose(y, x, rtol=1e-10, atol=1e-12 * float(jnp.max(jnp.abs(x))))
         for x, y in zip(a.accelerations, b.accelerations):
             np.testing.assert_allclose(y, x, rtol=1e-10, atol=1e-10 * float(jnp.max(jnp.abs(x))))
+    # The outputs every 4 steps, states and rates at them from the grid's own steps (what `sweep` flies).
+    c = solve_case(system, case, get_coupling("full"), ts, adjoint=GridSteps.of(ts, 5e-3), **common)
+    assert c.result == diffrax.RESULTS.successful and int(c.n_steps) == 80
+    for x, y in zip(jax.tree_util.tree_leaves(a.states), jax.tree_util.tree_leaves(c.states)):
+        if x.size:
+            np.testing.assert_allclose(y, x, rtol=1e-10, atol=1e-12 * float(jnp.max(jnp.abs(x))))
+    for x, y in zip(a.accelerations, c.accelerations):
+        np.testing.assert_allclose(y, x, rtol=1e-10, atol=1e-10 * float(jnp.max(jnp.abs(x))))

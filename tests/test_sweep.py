@@ -7,6 +7,7 @@ import socket
 import subprocess
 import sys
 
+import diffrax
 import h5py
 import jax
 import numpy as np
@@ -40,6 +41,27 @@ def test_swept_case_equals_its_single_run(gusts, tmp_path):
     read = flexjax.SweepFile.read(tmp_path / "s.h5")
     assert read.station_names == gusts[0].trim.condition.model.stations.names
     assert read.coupling == "full" and read.loads_method == "fsm" and read.valid.all()
+
+
+def test_cases_of_two_durations_sweep_by_diffrax_loop_and_equal_their_single_runs(gusts, coarse_trim, tmp_path):
+    """Cases that all last as long, with outputs on the step grid, are
+    swept as a scan over the outputs (`GridSteps`); cases of another
+    duration in the same sweep, or output times off the grid, take
+    diffrax's loop, whose loads equal the single runs' too."""
+    from flexjax._batch._sweep import _grid
+
+    solver = diffrax.Tsit5()
+    assert _grid(gusts, DT, 31, solver, 20_000).per_output == 10
+    short = flexjax.cases.gust_encounter(coarse_trim, gradient_m=40.0, duration=0.6, label="gust")
+    mixed = [gusts[1], short]
+    assert _grid(mixed, DT, 31, solver, 20_000) is None
+    assert _grid(gusts, DT, 29, solver, 20_000) is None  # 1.2 s / 28 is no whole number of steps
+    assert _grid(gusts, None, 31, solver, 20_000) is None and _grid(gusts, DT, 31, solver, 100) is None
+    out, data = run(mixed, tmp_path / "mixed.h5")
+    assert out["failed"] == []
+    for i, case in enumerate(mixed):
+        S = np.asarray(flexjax.run_case(case, n_out=31, dt=DT).station_loads)
+        np.testing.assert_allclose(data["station_loads"][i], S, rtol=1e-9, atol=1e-9 * np.abs(S).max())
 
 
 class Interrupt(Exception):

@@ -46,6 +46,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .._dynamics._case import case_system, lean, unlabelled
 from .._dynamics._eom import AbstractCoupling, CouplingName, EOMSystem, get_coupling
+from .._dynamics._fixed_step import GridSteps, first_same_as_last
 from .._dynamics._inputs import check_inputs
 from .._dynamics._simulate import output_times, stepping
 from .._errors import SweepMismatchError
@@ -98,11 +99,12 @@ def stack_by_reference(cases: Sequence):
 
 
 @eqx.filter_jit
-def _run_chunk(leaves, treedef, axes, size, coupling, n_out, solver, controller, dt0, max_steps):
+def _run_chunk(leaves, treedef, axes, size, coupling, n_out, solver, controller, dt0, max_steps, grid):
     def one(*case_leaves):
         system, stations, case = jax.tree_util.tree_unflatten(treedef, case_leaves)
         out = case_loads(system, case, coupling, output_times(case, None, n_out), stations=stations,
-                         solver=solver, controller=controller, dt0=dt0, max_steps=max_steps, keep_nodal=False)
+                         solver=solver, controller=controller, dt0=dt0, max_steps=max_steps, adjoint=grid,
+                         keep_nodal=False)
         return out.solution.ts, out.stations, out.load_factor, out.ok
 
     return jax.vmap(one, in_axes=axes, axis_size=size)(*leaves)
@@ -131,7 +133,8 @@ def _identity(columns, first, models, *, n_out, chunk, coupling, solver, dt, rto
     mismatch can be named): the systems, stations and cases (their stacked
     leaves and structure), the models, the output count, the chunking (the
     batch size of the compiled call), the coupling and loads method, the
-    solver and its step settings, and the package version."""
+    solver and its step settings, and the package version (the integration
+    path, `GridSteps` or diffrax's loop, follows from them)."""
     from .. import __version__
 
     parts, start = {}, 0
@@ -202,7 +205,10 @@ def sweep(
     - `chunk_size`: cases per compiled call (bounds memory); rounded up to a
       multiple of the number of JAX devices, over which the case axis is
       sharded.
-    - `dt`: fixed step [s] instead of adaptive (rtol, atol).
+    - `dt`: fixed step [s] instead of adaptive (rtol, atol). Cases that all
+      last as long, with output times on the step grid, are integrated as
+      a scan over the outputs (`GridSteps`, about half diffrax's compile
+      time); others by diffrax's loop.
     - `progress`: a progress bar (tqdm), or a function `fn(done, total)`
       called after every chunk (to log, or to stop: an exception it raises
       ends the sweep with every finished chunk kept in the file).
@@ -240,6 +246,7 @@ def sweep(
     leaves, treedef, axes = stack_by_reference(triples)
     solver = diffrax.Tsit5()
     models, model_index = _models(cases, given_models)
+    grid = _grid(cases, dt, n_out, solver, max_steps)
     identity = _identity(leaves, _unlabelled(triples[0]), models, n_out=n_out, chunk=chunk, coupling=coupling,
                          solver=solver, dt=dt, rtol=rtol, atol=atol, max_steps=max_steps)
     sig = hashlib.blake2b(json.dumps(identity, sort_keys=True).encode(), digest_size=16).hexdigest()
@@ -275,7 +282,22 @@ def sweep(
                 "with these. Use another file, or start afresh with restart=True (flexjax gust-sweep / "
                 "campaign: --restart)")
         return _run(f, path, leaves, treedef, axes, status, chunk, n, coupling, n_out, solver, controller, dt0,
-                    max_steps, by_case, progress, writer)
+                    max_steps, grid, by_case, progress, writer)
+
+
+def _grid(cases, dt, n_out: int, solver, max_steps: int) -> GridSteps | None:
+    """The fixed step's grid when every case lasts as long and its output
+    times are step ends (a gust campaign at a fixed step): the sweep then
+    keeps the states and rates at the outputs only (`GridSteps`), which
+    compiles in about half the time of diffrax's loop with its dense
+    output; else `None` (diffrax's loop, which also applies `max_steps`)."""
+    if dt is None or not first_same_as_last(solver):
+        return None
+    durations = {float(c.t_end) for c in cases}
+    if len(durations) != 1:
+        return None
+    grid = GridSteps.of(np.linspace(0.0, durations.pop(), n_out), dt)
+    return grid if grid is not None and (n_out - 1) * grid.per_output <= max_steps else None
 
 
 def _unlabelled(triple):
@@ -339,7 +361,7 @@ def _create(f: h5py.File, identity, sig, coupling, n, chunk, n_out, stations, ca
 
 
 def _run(f, path, leaves, treedef, axes, status, chunk, n, coupling, n_out, solver, controller, dt0, max_steps,
-         by_case, progress, writer) -> dict:
+         grid, by_case, progress, writer) -> dict:
     """Fly the pending chunks, writing each into the open file `f` (process 0)."""
     starts = [s for s in range(0, n, chunk) if (status[s:s + chunk] == 0).any()]
     done = n - sum(min(chunk, n - s) for s in starts)
@@ -357,7 +379,7 @@ def _run(f, path, leaves, treedef, axes, status, chunk, n, coupling, n_out, solv
             idx = np.minimum(np.arange(start, start + chunk), n - 1)  # pad the last chunk
             part = [x if a is None else _global(x[0][x[1][idx]], by_case) for x, a in zip(leaves, axes)]
             ts, S, nz, ok = _run_chunk(part, treedef, axes, chunk, coupling, n_out, solver, controller, dt0,
-                                       max_steps)
+                                       max_steps, grid)
             ts, S, nz, ok = _to_host((ts, S, nz, ok))
             m = min(chunk, n - start)
             ts, S, nz, ok = ts[:m], S[:m], nz[:m], ok[:m]

@@ -97,6 +97,79 @@ STEP_END_TOL = 1e-9
 """Relative tolerance, in steps, of an output time taken as a step's end."""
 
 
+class GridSteps(eqx.Module):
+    """Integrate with constant steps whose ends include every output time:
+    `ts[i] = i * per_output * dt` (pass as `solve_case(..., adjoint=
+    GridSteps.of(ts, dt))`). The solve then keeps the state and its rate at
+    the outputs only: no dense output and no interpolation, and the rate is
+    the last stage's (first same as last), not one more evaluation of the
+    vector field per output. For forward runs (`flexjax.sweep`): reverse
+    mode through it would store every stage's intermediates (use
+    `ScanSteps`). Cases batched together share `per_output` and the number
+    of outputs, i.e. their duration; a case of another duration compiles
+    anew, which `ScanSteps.covering` avoids for single runs (`run_case`)."""
+
+    per_output: int = eqx.field(static=True)
+
+    @classmethod
+    def of(cls, ts, dt: float) -> "GridSteps | None":
+        """The grid of the output times `ts` [s] (a concrete array from 0,
+        equally spaced by a whole number of steps `dt` [s], to
+        `STEP_END_TOL`), or `None` where they are not on one."""
+        ts = np.asarray(ts, dtype=float)
+        if ts.ndim != 1 or ts.size < 2 or abs(ts[0]) > STEP_END_TOL * dt:
+            return None
+        per = round(float(ts[1] - ts[0]) / float(dt))
+        if per < 1 or not on_steps(ts, dt):
+            return None
+        steps = ts / (per * float(dt))
+        if np.any(np.abs(steps - np.arange(ts.size)) > STEP_END_TOL * (1.0 + steps)):
+            return None
+        return cls(per)
+
+
+def grid_solve(vector_field, solver: diffrax.AbstractSolver, dt: Float[Array, ""], y0, args, ts: Float[Array, " T"],
+               steps: GridSteps, stop=None):
+    """`(ys at ts, rates at ts, result, steps taken)` of `(T - 1) *
+    steps.per_output` steps of `dt` of a first-same-as-last `solver`
+    (`first_same_as_last`): a scan over the outputs of a scan over their
+    steps of a loop over the stages. `stop(t, y, args) -> bool`, checked
+    after each step, freezes the state there (`diffrax.RESULTS.
+    event_occurred`; the outputs after it are NaN)."""
+    if not first_same_as_last(solver):
+        raise ValueError(f"GridSteps steps a first-same-as-last solver (Tsit5, Dopri5), not {type(solver).__name__}")
+    c, a = (jnp.asarray(x) for x in _stage_matrix(solver.tableau))
+    s = c.shape[0]
+    y_flat, unravel = ravel_pytree(y0)
+    n = y_flat.shape[0]
+    rate = lambda t, y: ravel_pytree(vector_field(t, unravel(y), args))[0]
+
+    def step(carry, k):
+        y, f0, stopped, taken = carry
+        t_a, t_b = k * dt, (k + 1) * dt
+        h = jnp.where(stopped, 0.0, dt)  # a stopped solve stays where it stopped
+
+        def stage(i, F):
+            return F.at[i].set(rate(_stage_time(c[i], t_a, t_b), y + h * (a[i] @ F)))
+
+        F = jax.lax.fori_loop(1, s, stage, jnp.zeros((s, n), y.dtype).at[0].set(f0))
+        y_b = y + h * (a[s - 1] @ F)  # the last stage's point is the solution, its rate the next step's first
+        hit = jnp.asarray(False) if stop is None else stop(t_b, unravel(y_b), args)
+        return (y_b, F[s - 1], stopped | hit, taken + jnp.where(stopped, 0, 1)), stopped
+
+    def interval(carry, j):
+        k = j * steps.per_output + jnp.arange(steps.per_output, dtype=dt.dtype)  # the steps' indices, exact
+        carry, stopped_before = jax.lax.scan(step, carry, k)
+        return carry, (carry[0], carry[1], stopped_before[-1])
+
+    first = (y_flat, rate(jnp.zeros((), y_flat.dtype), y_flat), jnp.asarray(False), jnp.asarray(0))
+    (_, _, stopped, taken), (y, f, dead) = jax.lax.scan(interval, first, jnp.arange(ts.shape[0] - 1, dtype=dt.dtype))
+    nan = lambda x: jnp.where(dead[:, None], jnp.nan, x)
+    ys, rates = jnp.concatenate([y_flat[None], nan(y)]), jnp.concatenate([first[1][None], nan(f)])
+    result = diffrax.RESULTS.where(stopped, diffrax.RESULTS.event_occurred, diffrax.RESULTS.successful)
+    return jax.vmap(unravel)(ys), jax.vmap(unravel)(rates), result, taken
+
+
 def scan_solve(vector_field, solver: diffrax.AbstractSolver, t1: Float[Array, ""], dt: Float[Array, ""], y0, args,
                ts: Float[Array, " T"], steps: ScanSteps, stop=None):
     """`(ys at ts, rates at ts or None, result, steps taken)` of
@@ -187,12 +260,8 @@ def _fsal_scan(vector_field, solver, y0, args, t_a, t_b, stop):
     each, about 140). The first iteration is the first step's first stage,
     `f(0, y0)`: the same body, not one more copy of the vector field. The
     time functions are tabulated at each iteration's stage time."""
-    tableau = solver.tableau
-    c = _stage_fractions(tableau)
+    c, a = _stage_matrix(solver.tableau)
     s = c.shape[0]
-    a = np.zeros((s, s))
-    for i, row in enumerate(tableau.a_lower):
-        a[i + 1, : len(row)] = row
     K = t_a.shape[0]
     # On the state as one flat vector: one stage buffer `F (s, n)`, not one per field of the state.
     y_flat, unravel = ravel_pytree(y0)
@@ -258,6 +327,17 @@ def _explicit_tableau(solver) -> bool:
 def _stage_fractions(tableau: diffrax.ButcherTableau) -> np.ndarray:
     """`c (s,)`: each stage's time as a fraction of the step, the first's 0."""
     return np.concatenate([[0.0], tableau.c])
+
+
+def _stage_matrix(tableau: diffrax.ButcherTableau) -> tuple[np.ndarray, np.ndarray]:
+    """`(c (s,), a (s, s))`: the stage fractions and the full lower
+    triangle of the Butcher matrix, row `i` giving stage `i`'s point `y +
+    h a[i] @ F` from the stage rates `F (s, n)` (row 0 zero)."""
+    c = _stage_fractions(tableau)
+    a = np.zeros((c.shape[0], c.shape[0]))
+    for i, row in enumerate(tableau.a_lower):
+        a[i + 1, : len(row)] = row
+    return c, a
 
 
 def _stage_time(c, t_a, t_b):

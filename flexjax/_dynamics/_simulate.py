@@ -19,7 +19,7 @@ from .._model._model import Model
 from .._state import State
 from ._case import AbstractCase, case_system, unlabelled
 from ._eom import AbstractCoupling, CouplingName, EOMSystem, VectorFieldArgs, get_coupling, vector_field
-from ._fixed_step import ScanSteps, first_same_as_last, on_steps, scan_solve
+from ._fixed_step import GridSteps, ScanSteps, first_same_as_last, grid_solve, on_steps, scan_solve
 
 
 class SimulationError(FlexjaxError, RuntimeError):
@@ -157,19 +157,23 @@ def fixed_steps(case: AbstractCase, dt, ts, solver) -> ScanSteps | None:
 
 def solve_case(system: EOMSystem, case: AbstractCase, coupling: AbstractCoupling, ts: Float[Array, " T"], *,
                forcing: AbstractLoads | None = None, solver: diffrax.AbstractSolver, controller, dt0,
-               max_steps: int, adjoint: diffrax.AbstractAdjoint | ScanSteps | None = None) -> Solution:
+               max_steps: int, adjoint: diffrax.AbstractAdjoint | ScanSteps | GridSteps | None = None) -> Solution:
     """Integrate `case` and evaluate the accelerations at the output times
     `ts` [s]. Traceable (no Python control flow on values); `forcing`: extra
     external loads added to the case's own. `adjoint`: diffrax's (default
-    checkpointed reverse mode; `diffrax.ForwardMode()` for `jax.jvp`; or
-    `ScanSteps(n)`, a fixed step as a `lax.scan`, for either mode)."""
+    checkpointed reverse mode; `diffrax.ForwardMode()` for `jax.jvp`;
+    `ScanSteps(n)`, a fixed step as a `lax.scan`, for either mode; or
+    `GridSteps`, a fixed step with the outputs on its grid, forward only)."""
     forcing = case.loads if forcing is None else SumOfLoads((case.loads, forcing))
     args, y0, t1 = prepare(system, case, coupling, forcing)
+    if isinstance(adjoint, ScanSteps | GridSteps) and not isinstance(controller, diffrax.ConstantStepSize):
+        raise ValueError(f"solve_case: {type(adjoint).__name__} integrates with a fixed step; give dt")
     if isinstance(adjoint, ScanSteps):
-        if not isinstance(controller, diffrax.ConstantStepSize):
-            raise ValueError("solve_case: ScanSteps integrates with a fixed step; give dt")
         ys, dys, result, n_steps = scan_solve(vector_field, solver, t1, jnp.asarray(dt0, dtype=float),
                                               y0, args, ts, adjoint, stop=diverged)
+    elif isinstance(adjoint, GridSteps):
+        ys, dys, result, n_steps = grid_solve(vector_field, solver, jnp.asarray(dt0, dtype=float), y0, args, ts,
+                                              adjoint, stop=diverged)
     else:
         adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
         sol = diffrax.diffeqsolve(

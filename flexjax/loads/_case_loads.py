@@ -20,7 +20,7 @@ from jaxtyping import Array, Bool, Float
 
 from .._dynamics._case import AbstractCase, unlabelled
 from .._dynamics._eom import AbstractCoupling, CouplingName, EOMSystem
-from .._dynamics._fixed_step import ScanSteps
+from .._dynamics._fixed_step import GridSteps, ScanSteps
 from .._dynamics._inputs import check_inputs
 from .._dynamics._simulate import (
     Result,
@@ -59,7 +59,7 @@ class CaseLoads(eqx.Module):
 
 def case_loads(system: EOMSystem, case: AbstractCase, coupling: AbstractCoupling, ts: Float[Array, " T"], *,
                stations: Stations | None, solver: diffrax.AbstractSolver, controller, dt0, max_steps: int,
-               forcing: AbstractLoads | None = None, adjoint: diffrax.AbstractAdjoint | ScanSteps | None = None,
+               forcing: AbstractLoads | None = None, adjoint: diffrax.AbstractAdjoint | ScanSteps | GridSteps | None = None,
                keep_nodal: bool = True) -> CaseLoads:
     """Loads of one case at the output times `ts` [s], traceable (no Python
     control flow on values). The force summation is the one `coupling` owns
