@@ -36,6 +36,12 @@ reverse mode then recomputes one stage at a time instead of stacking each
 of the vector field's intermediates per stage, and the gradient compiles
 in 21 s instead of 28 s ahead of time. A forward-only scan keeps diffrax's
 step.
+
+Where the output times are themselves step ends, every `p`-th (a sweep of
+cases of one duration), `GridSteps` integrates a scan over the outputs of
+`p` steps each and keeps only the states and their last-stage rates there:
+no dense output to store or interpolate. A 512-gust sweep of the default
+transport compiles in 3.2 s instead of 7.0 s through diffrax's loop.
 """
 
 import math
