@@ -242,7 +242,8 @@ def sweep(
     # system's copy is dropped so that it is not stacked twice.
     without = {id(s): eqx.tree_at(lambda s: s.stations, s, None) if s.stations is not None else s for s in systems}
     systems = [without[id(s)] for s in systems]  # once per distinct system, not per case
-    triples = [(sy, st, lean(c)) for sy, st, c in zip(systems, station_list, cases)]
+    trims: dict = {}  # each trim made lean once
+    triples = [(sy, st, lean(c, trims)) for sy, st, c in zip(systems, station_list, cases)]
     leaves, treedef, axes = stack_by_reference(triples)
     solver = diffrax.Tsit5()
     models, model_index = _models(cases, given_models)

@@ -147,7 +147,8 @@ class LoadsProblem(eqx.Module):
                                      "the same for every design) or use quasi-steady cases")
                 if c.rfa is not flown[0].rfa:
                     raise ValueError(f"FlightCondition {k}, case {i}: all cases of a condition must share one RFA")
-            leaves, treedef, axes = stack_cases([(cond.eom, stations, lean(c)) for c in flown])
+            trims: dict = {}
+            leaves, treedef, axes = stack_cases([(cond.eom, stations, lean(c, trims)) for c in flown])
             templates.append(_Template(cond, leaves, treedef, axes, len(flown), float(cond.load_factor) == 1.0))
             names += [f"{k}/{c.name}" for c in flown]
             durations += [float(c.t_end) for c in flown]

@@ -65,15 +65,21 @@ def unlabelled(case):
     return dataclasses.replace(case, label="")
 
 
-def lean(case):
+def lean(case, trims: dict | None = None):
     """The case without its condition's `Model`. The compiled computation
     uses only the condition's systems; the model itself (mode shapes, panels,
     cached DLM matrices) would otherwise be carried, and stacked once per
-    case where cases come from several mass cases."""
+    case where cases come from several mass cases. `trims`: a dict that
+    keeps each trim made lean, for the many cases of a sweep that share
+    one."""
     trim = getattr(case, "trim", None)
     if trim is None or trim.condition.model is None:
         return case
-    return eqx.tree_at(lambda c: c.trim.condition.model, case, None)
+    trims = {} if trims is None else trims
+    light = trims.get(id(trim))
+    if light is None:
+        light = trims[id(trim)] = (trim, eqx.tree_at(lambda t: t.condition.model, trim, None))
+    return dataclasses.replace(case, trim=light[1])  # as `unlabelled`: no flattening of the case
 
 
 def case_system(model: Model | EOMSystem | None, case: AbstractCase) -> EOMSystem:
