@@ -43,6 +43,22 @@ def test_panelaero_error_state_is_contained():
     assert np.geterr() == before
 
 
+def test_dlm_in_threads_equals_one_thread_and_keeps_the_error_state(recwarn):
+    """The frequencies shared among threads give the same matrices bit for
+    bit; panelaero's expected divisions by zero stay silent in every thread
+    (numpy 1.x's error state is per thread behind one global count, which
+    a worker finishing first must not reset), and the caller's state is
+    left as it was."""
+    g = rectangular_wing(12, 4)
+    k = np.linspace(0.0, 1.2, 7)
+    before = np.geterr()
+    serial = aero.dlm_aic(g, 0.6, k, workers=1)
+    for _ in range(8):  # a race, if any, shows in most repeats
+        np.testing.assert_array_equal(aero.dlm_aic(g, 0.6, k, workers=3), serial)
+    assert np.geterr() == before
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+
+
 def test_dlm_at_zero_frequency_is_vlm():
     g = rectangular_wing(6, 3)
     np.testing.assert_allclose(aero.dlm_aic(g, 0.3, [0.0])[0].real, aero.vlm_aic(g, 0.3), rtol=1e-12)

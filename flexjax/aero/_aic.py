@@ -13,9 +13,12 @@ copy is passed); importing `panelaero.DLM` sets numpy's global error state
 to "ignore" (restored here, and the DLM runs inside a local `np.errstate`).
 """
 
+from concurrent.futures import ThreadPoolExecutor
+
 import equinox as eqx
 import numpy as np
 
+from .._batch._devices import cpu_cores
 from .._model._aero import AICTable
 from .._model._model import Model
 from .._model._panels import PanelGrid
@@ -60,16 +63,38 @@ def vlm_aic(panels: PanelGrid, mach: float) -> np.ndarray:
     return q
 
 
-def dlm_aic(panels: PanelGrid, mach: float, k_per_m) -> np.ndarray:
+def dlm_aic(panels: PanelGrid, mach: float, k_per_m, *, workers: int | None = None) -> np.ndarray:
     """Unsteady DLM influence matrices `Q_jj(k)` (K, P, P), complex, at Mach
-    `mach` and reduced frequencies `k = omega / V` [1/m]; `k = 0` gives the VLM."""
+    `mach` and reduced frequencies `k = omega / V` [1/m]; `k = 0` gives the VLM.
+
+    The frequencies are shared among `workers` threads (default: one per
+    core this process may use): panelaero's kernels are numpy array
+    operations, which release the GIL, and each frequency's matrix is
+    independent, so the result is the same (measured: 564 panels, 15
+    frequencies, 5.2 s on one thread, 3.2 s on two cores)."""
     if not 0.0 <= mach < 1.0:
         raise ValueError(f"mach = {mach}: the VLM/DLM are subsonic, 0 <= mach < 1")
-    _, DLM = _import_panelaero()
+    _, DLM = _import_panelaero()  # here, not in the threads (see below)
     k = np.atleast_1d(np.asarray(k_per_m, float))
+    n = max(1, min(k.size, cpu_cores() if workers is None else int(workers)))
+    if n == 1:
+        return _dlm(DLM, panels, mach, k)
+    share = [np.arange(i, k.size, n) for i in range(n)]  # interleaved: k = 0 (the VLM) is cheap
+    # numpy 1.x keeps one global count of threads with a non-default error state, and reads a thread's own
+    # only while it is positive: held here as well, a worker that finishes first cannot switch off the
+    # others' "ignore" (a reset to the default in a thread lowers the count).
+    with np.errstate(all="ignore"), ThreadPoolExecutor(n) as pool:
+        parts = list(pool.map(lambda idx: _dlm(DLM, panels, mach, k[idx]), share))
+    q = np.empty((k.size,) + parts[0].shape[1:], parts[0].dtype)
+    for idx, part in zip(share, parts):
+        q[idx] = part
+    return q
+
+
+def _dlm(DLM, panels: PanelGrid, mach: float, k: np.ndarray) -> np.ndarray:
+    # A fresh grid per call (panelaero scales its input in place), and the error state set in this thread.
     with np.errstate(all="ignore"):
-        q = DLM.calc_Qjjs(aerogrid(panels), [mach], k)
-    return q[0]
+        return DLM.calc_Qjjs(aerogrid(panels), [mach], k)[0]
 
 
 def with_aic(model: Model, mach: float, k_per_m) -> Model:
