@@ -78,6 +78,7 @@ def lean(case, trims: dict | None = None):
     trims = {} if trims is None else trims
     light = trims.get(id(trim))
     if light is None:
+        # Kept beside its lean copy, so that its id is not reused while the dict lives.
         light = trims[id(trim)] = (trim, eqx.tree_at(lambda t: t.condition.model, trim, None))
     return dataclasses.replace(case, trim=light[1])  # as `unlabelled`: no flattening of the case
 

@@ -126,9 +126,9 @@ class GridSteps(eqx.Module):
         if ts.ndim != 1 or ts.size < 2 or abs(ts[0]) > STEP_END_TOL * dt:
             return None
         per = round(float(ts[1] - ts[0]) / float(dt))
-        if per < 1 or not on_steps(ts, dt):
+        if per < 1:
             return None
-        steps = ts / (per * float(dt))
+        steps = ts / (per * float(dt))  # every output a whole number of grid intervals: so on the steps too
         if np.any(np.abs(steps - np.arange(ts.size)) > STEP_END_TOL * (1.0 + steps)):
             return None
         return cls(per)
