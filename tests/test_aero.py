@@ -419,3 +419,107 @@ def test_a_gust_acts_as_the_equal_body_velocity(coarse_trim, states):
         increment = np.asarray(y_body - y0)
         assert np.abs(increment).max() > 0, name
         np.testing.assert_allclose(y_gust - y0, increment, rtol=0, atol=u / U * np.abs(increment).max(), err_msg=name)
+
+
+def _lattice_forces(system, V, wind, density=1.225):
+    """Panel forces of the quasi-steady lattice at body velocity `V`, no
+    rotation or deformation, wind `(P, 3)`: `(f (P, 3), q A cp (P,))`."""
+    C, U = system.control_rotation.shape[0], float(np.linalg.norm(V))
+    n = system.theta_j.shape[2]
+    w = system.normalwash(V, jnp.zeros(3), jnp.zeros(n), jnp.zeros(n), jnp.zeros(C), wind)
+    q = 0.5 * density * U**2
+    cp = system.Q @ w
+    return system.panel_forces(q, cp, system.relative_velocity(V, wind), U), q * system.area * cp
+
+
+@pytest.mark.parametrize("incidence_deg", [0.0, 2.0, 5.0, 10.0, 15.0])
+def test_flat_plate_force_is_the_lattice_lift_turned_normal_to_the_airflow(incidence_deg):
+    """A flat plate (the Goland wing and its image: unswept, no dihedral) at
+    incidence: each panel's force is the lattice's lift `q A cp` in
+    magnitude, normal to the airflow (Kutta-Joukowski, theory §8), so the
+    total force is the lattice's total lift `sum q A cp` normal to the wind,
+    for any incidence; and the generalised force of the precomputed tensors
+    (`G Q w` plus `lift_tilt`) is the panels' sum. A projection of the
+    normal onto the plane across the wind would shrink it by cos(incidence):
+    0.966 at 15 deg."""
+    model = flexjax.models.goland_wing(n_span=6, n_chord=3, n_modes=2)
+    system = aero.AeroSystem.from_model(model, 0.0)
+    assert np.abs(np.asarray(system.normal)[:, :2]).max() == 0.0  # a flat plate
+    a = np.radians(incidence_deg)
+    U = 100.0
+    V = U * jnp.array([np.cos(a), 0.0, np.sin(a)])
+    f, lift = _lattice_forces(system, V, jnp.zeros_like(system.control_point))
+    np.testing.assert_allclose(np.linalg.norm(f, axis=1), np.abs(lift), rtol=1e-13, atol=1e-13 * np.abs(lift).max())
+    np.testing.assert_allclose(f @ V / U, 0.0, atol=1e-13 * np.abs(lift).max())
+    total = np.asarray(f).sum(axis=0)
+    np.testing.assert_allclose(np.linalg.norm(total), abs(float(lift.sum())), rtol=1e-13)
+    if incidence_deg > 0:  # leans forward with the wind, its lift up (body z down)
+        assert total[0] > 0 and total[2] < 0
+        np.testing.assert_allclose(total[0] / -total[2], np.tan(a), rtol=1e-12)
+    # The precomputed generalised force: G Q w along the normals plus the turn.
+    n = model.n_modes
+    w = system.normalwash(V, jnp.zeros(3), jnp.zeros(n), jnp.zeros(n), jnp.zeros(system.control_rotation.shape[0]),
+                          jnp.zeros_like(system.control_point))
+    q = 0.5 * 1.225 * U**2
+    generalised = q * system.GQ @ w + system.lift_tilt(q, w, V, U)
+    np.testing.assert_allclose(generalised[:3], total, rtol=1e-12, atol=1e-12 * np.abs(total).max())
+
+
+def test_uniform_gust_turns_the_lift_and_keeps_it_linear(coarse_trim):
+    """A uniform vertical gust on the trimmed transport (dihedral, fin,
+    deformed): across the chord (y, z) the panel forces are linear in the
+    gust, exactly, since the Kutta-Joukowski force `q A cp (n v_x - x (n.v))`
+    with `v = V_a / U` has no second-order part there; along x the lift leans
+    with the airflow, the quadratic term `u^2 sum q A cp' (n.d) / U` with
+    `cp'` the pressure per unit gust (theory §8). On the precomputed
+    generalised loads of the integrator and on the panels."""
+    condition = coarse_trim.condition
+    system, state, eom = condition.aero, coarse_trim.state, condition.eom
+    P = system.control_point.shape[0]
+    U = float(jnp.linalg.norm(state.V))
+    d = jnp.array([0.0, 0.0, -1.0])
+    u0 = 8.0  # [m/s], 0.047 rad at 170 m/s
+    schedule = flexjax.cases.ControlSchedule(np.array([0.0, 1.0]), np.zeros((2, len(system.control_names))))
+
+    def forces(u):
+        gust = aero.PanelGust(jnp.full(P, u), jnp.zeros(P), d)
+        case = flexjax.cases.Maneuver(coarse_trim, schedule, 1.0, gust=gust)
+        panels = case.aerodynamics  # the lattice alone, not the aerodynamic database's correction
+        g = panels.for_integration(eom)(0.0, state, eom)
+        return np.asarray(g.force), np.asarray(panels.nodal(0.0, state, eom)[:, :3].sum(axis=0))
+
+    (g_up, n_up), (g_0, n_0), (g_down, n_down) = forces(u0), forces(0.0), forces(-u0)
+    for up, still, down in ((g_up, g_0, g_down), (n_up, n_0, n_down)):
+        first, second = (up - down) / 2, up + down - 2 * still
+        assert abs(first[2]) > 1e4  # the gust's lift [N]
+        np.testing.assert_allclose(second[1:], 0.0, atol=1e-11 * np.abs(first).max())
+        # Along x: 2 u^2 sum q A cp' (n.d) / U, cp' = Q (n.d + d.(theta x n) + ...) / U per unit gust.
+        w = lambda u: system.normalwash(state.V, state.Omega, state.eta, state.eta_dot, coarse_trim.controls,
+                                        jnp.broadcast_to(u * d, (P, 3)))
+        cp1 = np.asarray(system.Q @ (w(1.0) - w(-1.0)) / 2)
+        q = 0.5 * float(aero.isa(condition.altitude_m).density) * U**2
+        expected = 2 * u0**2 * np.sum(q * np.asarray(system.area) * cp1 * np.asarray(system.normal @ d)) / U
+        np.testing.assert_allclose(second[0], expected, rtol=1e-9)
+
+
+@pytest.mark.slow
+def test_gust_loads_are_linear_in_the_gust_to_second_order(coarse):
+    """The 1-cos gust at Mach 0.35, sea level (H = 107 m: the gust angle
+    `a_g = U_ds / U` = 0.14 rad) against the same gust scaled by 1/100 and
+    its loads by 100: the peak increments of n_z and wing-root bending agree
+    within `a_g^2` (the second-order terms are the gust angle times the
+    response's angles, each at most `a_g`; measured 0.9 % and 0.8 %, where
+    a lift projected onto the plane across the wind lost 3.8 % and 2.5 %)."""
+    condition = flexjax.FlightCondition(coarse, mach=0.35, altitude_m=0.0,
+                                        extra_loads=flexjax.models.transport_aero_correction(coarse, 0.35, 0.0))
+    trim = flexjax.trim(condition)
+    full = flexjax.cases.gust_encounter(trim, gradient_m=107.0, duration=1.0)
+    small = eqx.tree_at(lambda c: c.gust.velocity, full, full.gust.velocity * 0.01)
+    a_g = float(full.gust.velocity) / float(condition.airspeed)
+    assert 0.13 < a_g < 0.15
+    runs = [flexjax.run_case(c) for c in (full, small)]
+    for signal in (lambda r: r.load_factor[:, 2], lambda r: r.station("wing_right_00")[:, 3]):
+        big, lin = (np.asarray(signal(r) - signal(r)[0]) for r in runs)
+        lin = 100 * lin
+        peak = np.argmax(np.abs(lin))
+        assert abs(big[peak] / lin[peak] - 1) < a_g**2, (big[peak], lin[peak])

@@ -142,3 +142,90 @@ def test_a_matched_sweep_flutters_where_a_fixed_altitude_sweep_does():
     fixed = flexjax.flutter_sweep(at_h, np.linspace(0.9, 1.1, 5) * V, rfa=rfa, trimmed=False)
     assert fixed.crossings[0]["mode"] == first["mode"]
     assert fixed.crossings[0]["speed_m_s"] == pytest.approx(V, rel=0.01)  # both interpolate linearly
+
+
+@pytest.mark.parametrize("speeds, message", [
+    ([170.0], "at least two"), ([180.0, 170.0], "ascending"), ([-10.0, 150.0], "positive"),
+    ([150.0, np.nan], "positive"), ([150.0, 150.0], "ascending")])
+def test_flutter_sweep_refuses_speeds_it_cannot_bracket(goland, speeds, message):
+    _, condition, rfa = goland
+    with pytest.raises(flexjax.InputError, match=message):
+        flexjax.flutter_sweep(condition, speeds, rfa=rfa, trimmed=False)
+
+
+def test_an_instability_at_the_first_speed_is_reported_not_missed(goland, sweep):
+    """A sweep that starts above the flutter speed has no crossing to find:
+    the modes unstable at its first speed are reported as such (with a
+    warning), the flutter speed is 0 (below the sweep) and the margin 0,
+    never 'no flutter'. Refining such a crossing is refused."""
+    _, condition, rfa = goland
+    above = sweep.speed("flutter") + 10.0
+    with pytest.warns(UserWarning, match="unstable .* at the first speed"):
+        result = flexjax.flutter_sweep(condition, [above, above + 5.0], rfa=rfa, trimmed=False)
+    assert result.unstable_at_start
+    first = next(c for c in result.crossings if c["at_start"])
+    assert first["speed_m_s"] == above and first["kind"] == "flutter"
+    assert result.speed("flutter") == 0.0 and result.margin(100.0) == 0.0
+    with pytest.raises(flexjax.InputError, match="first speed"):
+        flexjax.flutter_point(condition, first, rfa=rfa, trimmed=False)
+
+
+def test_tracking_over_a_wide_speed_range_has_no_zero_over_zero(goland):
+    """From almost wind-off to far beyond flutter (roots through zero
+    frequency, lag roots without a modal part): every step of the tracking
+    is finite and each crossing has its bracket in the sweep."""
+    _, condition, rfa = goland
+    speeds = np.linspace(2.0, 400.0, 25)
+    with pytest.warns(UserWarning):  # the fastest roots leave the RFA's fit range
+        result = flexjax.flutter_sweep(condition, speeds, rfa=rfa, trimmed=False)
+    assert np.all(np.isfinite(result.eigenvalue)) and np.all(np.isfinite(result.mac))
+    assert np.all((result.mac >= 0) & (result.mac <= 1))
+    assert result.crossings and 150.0 < result.speed("flutter") < 185.0
+    for c in result.crossings:
+        low, high = c["bracket_m_s"]
+        assert c["at_start"] or (low in speeds and high in speeds and low <= c["speed_m_s"] <= high)
+
+
+def test_mac_of_a_root_without_modal_part_is_zero_not_nan():
+    from flexjax._linear._flutter import _mac  # the tracking's criterion itself
+
+    # A tracked root whose modal part is 1e-200 of its eigenvector (its squared norm underflows: 0/0 in
+    # the plain formula), and roots without any modal part.
+    shapes = np.array([[1.0, 0.0], [0.0, 1e-200]], dtype=complex)
+    part = np.array([[1.0, 0.0, 0.0], [0.0, 1e-320, 0.0]], dtype=complex)
+    mac = _mac(shapes, part)
+    assert np.all(np.isfinite(mac))
+    np.testing.assert_allclose(mac, [[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    np.testing.assert_allclose(_mac(np.eye(2, dtype=complex), np.array([[1.0, 1.0], [1.0, -1.0]]) / np.sqrt(2)), 0.5)
+
+
+def test_roots_beyond_the_fit_range_are_flagged(goland):
+    """An RFA fitted to k <= 0.2 only: the bending-torsion flutter at 70
+    rad/s and 160 m/s is at k = 0.4, which the fit never saw. The crossing is
+    flagged and warned of."""
+    model, condition, _ = goland
+    narrow = flexjax.aero.fit_model_rfa(model, condition.aero, nodal=True,
+                                        k_reduced=flexjax.aero.default_reduced_frequencies(0.2, 10))
+    with pytest.warns(UserWarning, match="beyond the RFA's fit range"):
+        result = flexjax.flutter_sweep(condition, [150.0, 160.0, 170.0, 180.0], rfa=narrow, trimmed=False)
+    assert result.k_fit_max == pytest.approx(0.2)
+    assert result.outside_fit.shape == result.eigenvalue.shape and result.outside_fit.any()
+    assert all(c["outside_fit"] for c in result.crossings if 60 < 2 * np.pi * c["frequency_hz"] < 80)
+
+
+def test_mode_symmetry_with_a_deck_s_round_off_and_refusing_an_asymmetric_model(goland):
+    """Mirror grids that agree to 1 mm (a deck's round-off, 1e-4 of the 12 m wing)
+    still classify every mode; a grid 0.3 m off its image is an error naming
+    the grid, not a row of zeros."""
+    model, _, _ = goland
+    expected = flexjax.mode_symmetry(model)
+    assert np.all(expected != 0)
+    position = np.asarray(model.structure.position)
+    right = position[:, 1] > 0.1
+    shifted = eqx.tree_at(lambda m: m.structure.position, model,
+                          jnp.asarray(position + np.where(right[:, None], [0.001, 0.0, 0.0], 0.0)))
+    np.testing.assert_array_equal(flexjax.mode_symmetry(shifted), expected)
+    tip = int(np.argmax(position[:, 1]))
+    moved = eqx.tree_at(lambda m: m.structure.position, model, jnp.asarray(position).at[tip, 0].add(0.3))
+    with pytest.raises(flexjax.ModelError, match=f"grid {int(model.structure.grid_id[tip])}"):
+        flexjax.mode_symmetry(moved)

@@ -284,3 +284,68 @@ def test_turbulence_sweep_over_mass_cases_and_altitudes_equals_one_point_at_a_ti
         alone = flexjax.continuous_turbulence(flexjax.linearize(flexjax.trim(condition)), omega=omega)
         np.testing.assert_allclose(result.a_bar, alone.a_bar, rtol=1e-8, atol=1e-10 * alone.a_bar.max())
     assert len({round(float(r.a_bar[root]), 3) for r in swept}) == 2  # two distinct points
+
+
+def test_n0_states_its_cut_off_and_whether_it_converged():
+    """The plunge's load `k (u - x)` follows the gust at high frequency
+    (`|H| -> k`), so `int omega^2 |H|^2 Phi` grows without bound (as
+    omega^(4/3)) and N0 is the grid's: its change over the grid's upper half
+    is the closed-form ratio of the integrals, and it is flagged. The
+    plunge velocity's `|H| = a / |a + i omega|` falls, `omega^2 |H|^2 Phi`
+    as omega^(-5/3): its N0 changes by 1.1 % over the default grid's upper
+    half (not converged) and by a fifth of that, 10^(-2/3), over a grid ten
+    times as wide (converged)."""
+    from scipy.integrate import quad
+
+    a, k, V = 2.5, 3.0e5, 170.0
+    load = flexjax.continuous_turbulence(plunge(a, k), airspeed=V)
+    w0, w_max = load.omega[0], load.omega[-1]
+    w_half = load.omega[load.omega <= w_max / 2][-1]
+    moment = lambda w1: quad(lambda w: w**2 * k**2 * w**2 / (a**2 + w**2) * flexjax.von_karman_psd(w, V),
+                             w0, w1, limit=2000)[0]
+    assert load.n0_cutoff_rad_s == w_max
+    np.testing.assert_allclose(load.n0_change[0], np.sqrt(moment(w_max) / moment(w_half)) - 1, rtol=1e-3)
+    assert load.n0_change[0] > 0.2 and not load.n0_converged[0]
+    one = jnp.ones((1, 1))
+    velocity = flexjax.StateSpace(-a * one, jnp.array([[a, 0.0]]), one, jnp.zeros((1, 2)), jnp.zeros(1),
+                                  jnp.zeros(1), jnp.zeros(1), jnp.array([0.0, 0.0, -1.0]), jnp.zeros(1), 0, ("x",),
+                                  ("x",))
+    motion = flexjax.continuous_turbulence(velocity, airspeed=V)
+    wide = flexjax.continuous_turbulence(velocity, airspeed=V, omega=np.geomspace(1e-3, 3e3, 8000))
+    assert not motion.n0_converged[0] and wide.n0_converged[0]
+    np.testing.assert_allclose(wide.n0_change[0] / motion.n0_change[0], 10 ** (-2 / 3), rtol=0.05)
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda lin: flexjax.continuous_turbulence(lin, airspeed=-170.0), "airspeed"),
+    (lambda lin: flexjax.continuous_turbulence(lin, airspeed=0.0), "airspeed"),
+    (lambda lin: flexjax.continuous_turbulence(lin, airspeed=170.0, scale_m=-762.0), "scale_m"),
+    (lambda lin: flexjax.continuous_turbulence(lin, airspeed=170.0, omega=np.geomspace(300.0, 1e-3, 100)), "ascending"),
+    (lambda lin: flexjax.continuous_turbulence(lin, airspeed=170.0, omega=np.linspace(-300.0, 300.0, 101)), "one-sided"),
+    (lambda lin: flexjax.continuous_turbulence(lin, airspeed=170.0, omega=[1.0]), "at least two"),
+    (lambda lin: flexjax.continuous_turbulence(lin, airspeed=170.0, omega=[1.0, np.inf]), "finite"),
+    (lambda lin: flexjax.continuous_turbulence(lin, airspeed=170.0).limit_loads(-27.0), "non-negative"),
+    (lambda lin: flexjax.continuous_turbulence(lin, airspeed=170.0).correlated("load", 27.0, 0.5), "sign"),
+    (lambda lin: flexjax.turbulence_a_bar(lin, scale_m=0.0), "scale_m"),
+    (lambda lin: flexjax.turbulence_a_bar(lin, omega=np.geomspace(300.0, 1e-3, 100)), "ascending"),
+    (lambda lin: flexjax.design_turbulence_intensity(0.0, alleviation=-0.5), "alleviation"),
+    (lambda lin: flexjax.design_turbulence_intensity(0.0, alleviation=1.5), "alleviation"),
+    (lambda lin: flexjax.design_turbulence_intensity(-100.0), "altitude"),
+])
+def test_turbulence_inputs_out_of_range_are_refused_by_name(call, message):
+    """Each of these gave a swapped min and max, a NaN or a wrong A-bar."""
+    with pytest.raises(flexjax.InputError, match=message):
+        call(plunge(2.5, 3.0e5))
+
+
+def test_a_minimum_state_fit_with_more_lags_than_inputs_is_refused():
+    """A small wing whose input basis has 9 non-zero directions (of 17): 12
+    lag states per pole made the alternation's normal equations singular
+    and the RFA NaN, silently. Refused, naming the number to use, which
+    fits."""
+    model = flexjax.models.goland_wing(n_span=6, n_chord=3, n_modes=2)
+    system = flexjax.aero.AeroSystem.from_model(model, 0.1)
+    with pytest.raises(flexjax.InputError, match=r"states_per_pole <= 9"):
+        flexjax.aero.fit_model_rfa(model, system, nodal=True, states_per_pole=12)
+    fitted = flexjax.aero.fit_model_rfa(model, system, nodal=True, states_per_pole=9)
+    assert np.all(np.isfinite(np.asarray(fitted.A))) and float(np.max(fitted.error)) < 0.03

@@ -193,7 +193,11 @@ def test_input_state_rfa_fit(unsteady, input_states, dlm):
     truncated = aero.fit_minimum_state(H, k_fit, b, poles, 16, iterations=0)
     alternated = aero.fit_minimum_state(H, k_fit, b, poles, 16, iterations=100)
     assert float(np.max(alternated.error)) < float(np.max(truncated.error))
-    assert_close(nodal.error, alternated.error, 1e-6)
+    # The same fit: the alternation is still moving (about 1e-4 of the error per step here), so two fits
+    # of round-off-different H agree to a fraction of one step, not to round-off.
+    step = np.linalg.norm(np.asarray(alternated.error) - np.asarray(
+        aero.fit_minimum_state(H, k_fit, b, poles, 16, iterations=99).error))
+    assert np.linalg.norm(np.asarray(nodal.error) - np.asarray(alternated.error)) < 0.1 * step
     # The gust patterns: a vertical gust's delayed normalwash at the highest
     # fitted frequency lies in the span of the input directions.
     k = 1.2 / (0.5 * model.aero.chord_m)
@@ -239,7 +243,7 @@ def test_input_state_equations_equal_the_panel_wise_normalwash(coarse_trim):
         V_air = system.relative_velocity(y.V, wind)
         per_component = jnp.einsum("ckp,p->ck", system.tilt, w - w_gust) + g.gust_parts(g.gust_rows @ w_gust)[3]
         expected = (q * (g.G0 @ w + b_U * (g.F1 @ (B.T @ w_dot)) + g.G_lag @ y.aero)
-                    + system.lift_tilt_of(q, per_component, V_air))
+                    + system.lift_tilt_of(q, per_component, V_air, U))
         expected_rate = -(U / rfa.semichord_m) * rfa.poles * y.aero + rfa.lag_inputs @ (B.T @ w_dot)
         loads, rate = model.loads_and_rate(t, y, eom)
         total = jnp.concatenate([loads.force, loads.moment, loads.modal]) - loads.added_mass @ jnp.concatenate(acc)

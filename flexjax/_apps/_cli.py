@@ -397,7 +397,8 @@ def main(argv=None) -> int:
         _point_arguments(p, mach=0.8, altitude=altitude)
         p.set_defaults(run=run)
         if name == "flutter":
-            p.add_argument("--goland", action="store_true", help="the Goland wing (Mach 0.1, sea level) instead")
+            p.add_argument("--goland", action="store_true", help="the Goland wing (Mach 0.1, 1867 m: 1.02 kg/m^3, the density of "
+                           "its three-dimensional flutter point) instead")
             p.add_argument("--speeds", help="airspeeds [m/s TAS], comma separated (default 0.6-1.4 V_D; Goland "
                            "100-170)")
         else:

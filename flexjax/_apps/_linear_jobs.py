@@ -7,6 +7,7 @@ import pathlib
 import h5py
 import numpy as np
 
+from .._errors import ModelError
 from .._files import atomic_path
 from .._linear._flutter import flutter_sweep, mode_symmetry
 from .._linear._linearize import linearize
@@ -46,15 +47,23 @@ def run_flutter(out_dir, *, goland: bool = False, aero_mesh: str = "default", n_
     rfa = fit_model_rfa(model, condition.aero, nodal=True)
     result = flutter_sweep(condition, speeds, rfa=rfa, trimmed=not goland)
     symmetry = {1: "symmetric ", -1: "antisymmetric ", 0: ""}
-    sign = mode_symmetry(model)
+    try:
+        sign = mode_symmetry(model)
+    except ModelError:  # not mirror-symmetric: modes without the label
+        sign = np.zeros(model.n_modes, dtype=int)
     for c in result.crossings:
-        say(f"  {c['kind']} of {symmetry[sign[c['mode']]]}mode {c['mode']} at {c['speed_m_s']:.1f} m/s, "
-            f"{c['frequency_hz']:.2f} Hz")
+        where = (f"already unstable at the first speed {c['speed_m_s']:.1f} m/s (below the sweep)" if c["at_start"]
+                 else f"at {c['speed_m_s']:.1f} m/s")
+        say(f"  {c['kind']} of {symmetry[sign[c['mode']]]}mode {c['mode']} {where}, {c['frequency_hz']:.2f} Hz"
+            + (f" (beyond the RFA's fit range k <= {result.k_fit_max:g}: refit wider to trust it)"
+               if c["outside_fit"] else ""))
     if not result.crossings:
         say("  no flutter or divergence in the sweep")
     if v_d is not None:
         margin = result.margin(v_d)
-        if np.isfinite(margin):
+        if result.unstable_at_start:
+            say("  CS 25.629: NOT shown: unstable at the sweep's first speed already (margin 0); sweep from lower")
+        elif np.isfinite(margin):
             say(f"  CS 25.629: lowest instability / (1.15 V_D) = {margin:.2f} ({'met' if margin > 1 else 'NOT met'})")
         else:  # nothing in the sweep: the margin is at least its last speed's
             bound = speeds[-1] / (1.15 * v_d)
@@ -71,6 +80,10 @@ def run_flutter(out_dir, *, goland: bool = False, aero_mesh: str = "default", n_
         g["crossing_mode"] = np.array([c["mode"] for c in result.crossings], dtype=int)
         g["crossing_frequency_hz"] = np.array([c["frequency_hz"] for c in result.crossings])
         g.create_dataset("crossing_kind", data=[c["kind"] for c in result.crossings], dtype=h5py.string_dtype())
+        g["crossing_at_start"] = np.array([c["at_start"] for c in result.crossings], dtype=bool)
+        g["crossing_outside_fit"] = np.array([c["outside_fit"] for c in result.crossings], dtype=bool)
+        g["outside_fit"] = result.outside_fit
+        g.attrs["k_fit_max"] = result.k_fit_max
     figure = flutter_diagram(result, out / "flutter.png", v_d=v_d)
     return {"result": result, "path": str(path), "figures": [str(figure)]}
 
@@ -111,13 +124,22 @@ def run_turbulence(out_dir, *, aero_mesh: str = "default", n_modes: int = 20, ma
             high, low = result.limit_loads(intensity)
             g = f.create_group(direction)
             g.create_dataset("names", data=list(result.names), dtype=h5py.string_dtype())
-            for key, value in (("a_bar", result.a_bar), ("n0_hz", result.n0_hz), ("y_1g", result.y0),
-                               ("limit_max", high), ("limit_min", low), ("correlation", result.correlation)):
+            for key, value in (("a_bar", result.a_bar), ("n0_hz", result.n0_hz), ("n0_change", result.n0_change),
+                               ("y_1g", result.y0), ("limit_max", high), ("limit_min", low),
+                               ("correlation", result.correlation)):
                 g[key] = value
+            g.attrs["n0_cutoff_rad_s"] = result.n0_cutoff_rad_s
             root = "wing_right_00.Mx" if direction == "vertical" else "vtp_root.Mx"
             i = result.names.index(root)
-            say(f"  {direction}: {root} A-bar {result.a_bar[i] / 1e3:.1f} kN m per m/s, N0 {result.n0_hz[i]:.2f} Hz, "
+            n0 = (f"N0 {result.n0_hz[i]:.2f} Hz (to {result.n0_cutoff_rad_s:.0f} rad/s"
+                  + ("" if result.n0_converged[i] else
+                     f"; not converged: {result.n0_change[i]:+.1%} from half that, it grows with the cut-off") + ")")
+            say(f"  {direction}: {root} A-bar {result.a_bar[i] / 1e3:.1f} kN m per m/s, {n0}, "
                 f"limit {low[i] / 1e3:.0f} .. {high[i] / 1e3:.0f} kN m")
+            unconverged = int(np.count_nonzero(~result.n0_converged))
+            if unconverged:
+                say(f"  {direction}: N0 of {unconverged} of {len(result.names)} outputs changes by more than 1 % "
+                    f"over the grid's upper half (n0_change in {path.name}): their N0 is the grid's, not converged")
             names = [root, root.replace("Mx", "Fz" if direction == "vertical" else "Fy")]
             figures.append(turbulence_spectra(result, names, out / f"psd_{direction}.png"))
         y = np.asarray(model.stations.point)[[model.stations.index(s) for s in RIGHT_WING_STATIONS], 1]

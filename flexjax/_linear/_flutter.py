@@ -12,20 +12,34 @@ flying `M a(h)` at each, and finds the flutter EAS at that Mach number.
 Tracking. Each elastic mode starts from its wind-off root (`-zeta omega +
 i omega sqrt(1 - zeta^2)`, shape the unit modal vector) and is followed
 from speed to speed by the assignment (Hungarian) that minimises
-`|lambda - lambda_prev| / |lambda_prev| + (1 - MAC)`, MAC the modal
-assurance criterion of the eigenvectors' modal parts `eta`: continuity in
-the root and in the shape, so that two modes that approach each other in
-frequency (a coalescence) keep their identities.
+`|lambda - lambda_prev| / max(|lambda_prev|, floor) + (1 - MAC)`, MAC the
+modal assurance criterion of the eigenvectors' modal parts `eta`:
+continuity in the root and in the shape, so that two modes that approach
+each other in frequency (a coalescence) keep their identities. Both terms
+have floors (`floor` a tenth of the lowest wind-off frequency; a modal
+part below 1e-12 of its eigenvector has MAC 0), so a root through zero or
+a lag root without modal part gives no 0/0.
+
+What a sweep can and cannot tell. A crossing is bracketed by two speeds of
+the sweep; a mode already unstable at the first speed is reported as such
+(`at_start`), with a margin of 0, since the sweep does not know where it
+became unstable. Speeds must be ascending and at least two. With an RFA,
+each root's reduced frequency `k = |Im lambda| b / V` is compared with the
+fit's range: a root beyond it is aerodynamics the fit never saw, and is
+flagged in the result (`outside_fit`) and warned of.
 """
 
 import dataclasses
+import warnings
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 from jaxtyping import Array, Bool, Complex, Float
 
+from .._errors import InputError, ModelError
 from .._state import State
 from ..aero._atmosphere import isa
 from ..aero._model_rfa import project_nodal_rfa
@@ -40,9 +54,16 @@ class Flutter:
     `Im lambda / 2 pi`), `damping_ratio (V, n)` (`-Re lambda / |lambda|`;
     `g = -2 zeta` is the V-g plot's damping, positive when unstable),
     `mac (V, n)` of each step of the tracking (the first against the
-    wind-off modes); `crossings`: every speed where
-    a mode's damping crosses zero, `{"mode", "speed_m_s", "frequency_hz",
-    "kind"}` ("flutter", or "divergence" where the root is real)."""
+    wind-off modes); `crossings`: every speed where a mode's damping
+    crosses zero, `{"mode", "speed_m_s", "frequency_hz", "kind",
+    "bracket_m_s", "at_start", "outside_fit"}`: "kind" "flutter", or
+    "divergence" where the root is real; "bracket_m_s" the two speeds of
+    the sweep between which it crosses; "at_start" True for a mode already
+    unstable at the first speed (its "speed_m_s" is then the first speed,
+    an upper bound); "outside_fit" whether its root's reduced frequency is
+    beyond the RFA's fit range. `outside_fit (V, n)` flags each root so
+    (all False without an RFA); `k_fit_max` the fit's highest reduced
+    frequency (`inf` without)."""
 
     airspeed: np.ndarray
     eigenvalue: np.ndarray
@@ -50,21 +71,31 @@ class Flutter:
     damping_ratio: np.ndarray
     mac: np.ndarray
     crossings: tuple[dict, ...]
+    outside_fit: np.ndarray | None = None
+    k_fit_max: float = float("inf")
 
     @property
     def g(self) -> np.ndarray:
         return -2.0 * self.damping_ratio
 
+    @property
+    def unstable_at_start(self) -> tuple[int, ...]:
+        """The modes already unstable at the sweep's first speed."""
+        return tuple(c["mode"] for c in self.crossings if c["at_start"])
+
     def speed(self, kind: str = "flutter") -> float:
         """The lowest speed [m/s] of a crossing of `kind` ("flutter" or
-        "divergence"), `inf` where none is in the sweep."""
-        speeds = [c["speed_m_s"] for c in self.crossings if c["kind"] == kind]
+        "divergence"), `inf` where none is in the sweep, and 0 where a
+        root of that kind is unstable at the first speed already (the sweep
+        does not bracket it: start it lower)."""
+        speeds = [0.0 if c["at_start"] else c["speed_m_s"] for c in self.crossings if c["kind"] == kind]
         return min(speeds, default=float("inf"))
 
     def margin(self, v_d: float) -> float:
         """The CS 25.629(b) margin: the lowest flutter or divergence speed
         over 1.15 V_D (> 1 where the aircraft is free of both up to 1.15 V_D;
-        speeds in the same kind, e.g. TAS at the sweep's altitude)."""
+        speeds in the same kind, e.g. TAS at the sweep's altitude); 0 where
+        a mode is unstable at the first speed (`unstable_at_start`)."""
         return min(self.speed("flutter"), self.speed("divergence")) / (1.15 * v_d)
 
 
@@ -76,8 +107,9 @@ def flutter_sweep(condition, airspeeds, *, rfa=None, coupling: str = "full", tri
     of the physics of flutter). `trimmed=False` linearises about straight
     flight at zero incidence, controls and thrust instead (a wing on a
     clamp, or where the 1 g preload does not matter: the elastic roots do
-    not see a uniform gravity field). Module docs for the tracking."""
-    airspeeds = np.asarray(airspeeds, float)
+    not see a uniform gravity field). Module docs for the tracking; the
+    speeds must be ascending, positive and at least two."""
+    airspeeds = _sweep_speeds(airspeeds, "flutter_sweep: airspeeds")
     points = [eqx.tree_at(lambda c: c.airspeed, condition, jnp.asarray(V)) for V in airspeeds]
     return _tracked(condition.model, points, airspeeds, rfa, coupling, trimmed)
 
@@ -92,7 +124,11 @@ def matched_flutter_sweep(condition, altitudes_m, *, rfa=None, coupling: str = "
     (compare with V_D in EAS); each crossing also has its `altitude_m`,
     interpolated. The condition's extra loads (e.g. a drag correction) stay
     those of its own altitude."""
-    altitudes = np.sort(np.asarray(altitudes_m, float))[::-1]
+    altitudes = np.asarray(altitudes_m, float).ravel()
+    if altitudes.size < 2 or not np.all(np.isfinite(altitudes)) or np.unique(altitudes).size != altitudes.size:
+        raise InputError(f"matched_flutter_sweep: altitudes_m = {altitudes_m!r}: give at least two distinct, finite "
+                         "altitudes [m]")
+    altitudes = np.sort(altitudes)[::-1]
     rho0 = float(isa(0.0).density)
     points, eas = [], []
     for h in altitudes:
@@ -106,6 +142,25 @@ def matched_flutter_sweep(condition, altitudes_m, *, rfa=None, coupling: str = "
     return dataclasses.replace(result, crossings=crossings)
 
 
+def _sweep_speeds(values, what: str) -> np.ndarray:
+    """`values` as ascending, positive, finite speeds, at least two."""
+    speeds = np.asarray(values, float).ravel()
+    if speeds.size < 2:
+        raise InputError(f"{what} = {values!r}: a sweep needs at least two speeds to bracket a crossing")
+    if not np.all(np.isfinite(speeds)) or np.any(speeds <= 0):
+        raise InputError(f"{what} = {values!r}: speeds are positive and finite [m/s]")
+    if np.any(np.diff(speeds) <= 0):
+        raise InputError(f"{what}: the speeds must be strictly ascending (give np.sort(...) of distinct speeds); "
+                         "a crossing is found from one speed to the next")
+    return speeds
+
+
+# A modal part below this fraction of its (unit) eigenvector has no shape to correlate: MAC 0.
+_MAC_FLOOR = 1e-12
+# Below this damping ratio a root counts as unstable at the first speed (round-off of `eig` is far below).
+_UNSTABLE = -1e-9
+
+
 def _tracked(model, points, x, rfa, coupling, trimmed) -> Flutter:
     """The roots at each flight condition of `points`, tracked mode by mode
     (module docs), and the damping crossings along the sweep variable `x`."""
@@ -116,8 +171,11 @@ def _tracked(model, points, x, rfa, coupling, trimmed) -> Flutter:
     omega = 2 * np.pi * np.asarray(modes.frequency_hz)
     zeta = np.asarray(modes.damping_ratio)
     previous = -zeta * omega + 1j * omega * np.sqrt(1 - zeta**2)
+    floor = 0.1 * float(np.min(omega))  # [1/s] of the relative distance's denominator
     shapes = np.eye(n, dtype=complex)
-    roots, macs = [], []
+    semichord = None if rfa is None else float(rfa.semichord_m)
+    k_max = float("inf") if rfa is None else float(np.max(np.asarray(rfa.k_reduced)))
+    roots, macs, reduced = [], [], []
     for flown in points:
         about = trim(flown, coupling=coupling) if trimmed else straight_flight(flown, coupling)
         linear = linearize(about, coupling=coupling, rfa=rfa)
@@ -125,26 +183,64 @@ def _tracked(model, points, x, rfa, coupling, trimmed) -> Flutter:
         lam, vec = np.linalg.eig(np.asarray(linear.A))
         keep = lam.imag >= -1e-9 * np.abs(lam).max()  # one root of each conjugate pair
         lam, part = lam[keep], vec[rows][:, keep]
-        mac = np.abs(shapes.conj().T @ part) ** 2 / np.outer(np.sum(np.abs(shapes) ** 2, axis=0),
-                                                            np.maximum(np.sum(np.abs(part) ** 2, axis=0), 1e-300))
-        distance = np.abs(lam[None, :] - previous[:, None]) / np.abs(previous)[:, None]
-        mode, column = linear_sum_assignment(distance + (1 - mac))
+        mac = _mac(shapes, part)
+        distance = np.abs(lam[None, :] - previous[:, None]) / np.maximum(np.abs(previous), floor)[:, None]
+        cost = distance + (1 - mac)
+        if not np.all(np.isfinite(cost)):
+            raise FloatingPointError(f"flutter tracking at {float(flown.airspeed):.2f} m/s: the linearised system "
+                                     "has non-finite roots (check the RFA and the condition)")
+        mode, column = linear_sum_assignment(cost)
         order = column[np.argsort(mode)]
         previous, shapes = lam[order], part[:, order]
         roots.append(previous)
         macs.append(mac[np.arange(n), order])
+        if semichord is not None:
+            reduced.append(np.abs(previous.imag) * semichord / float(flown.airspeed))
     roots = np.array(roots)
-    damping = -roots.real / np.abs(roots)
+    damping = -roots.real / np.maximum(np.abs(roots), 1e-300)
+    outside = np.array(reduced) > k_max if reduced else np.zeros(roots.shape, bool)
     crossings = []
     for a in range(n):
+        if damping[0, a] < _UNSTABLE:
+            kind = "divergence" if abs(roots[0, a].imag) < 1e-6 * np.abs(roots[0, a]) else "flutter"
+            crossings.append({"mode": a, "speed_m_s": float(x[0]), "frequency_hz": float(roots[0, a].imag / (2 * np.pi)),
+                              "kind": kind, "bracket_m_s": (float("nan"), float(x[0])), "at_start": True,
+                              "outside_fit": bool(outside[0, a])})
         for i in np.flatnonzero((damping[:-1, a] > 0) & (damping[1:, a] <= 0)):
             f = damping[i, a] / (damping[i, a] - damping[i + 1, a])  # linear in x between the two
             speed = x[i] + f * (x[i + 1] - x[i])
             frequency = (roots[i, a].imag + f * (roots[i + 1, a].imag - roots[i, a].imag)) / (2 * np.pi)
             kind = "divergence" if abs(roots[i + 1, a].imag) < 1e-6 * np.abs(roots[i + 1, a]) else "flutter"
-            crossings.append({"mode": a, "speed_m_s": float(speed), "frequency_hz": float(frequency), "kind": kind})
-    return Flutter(x, roots, roots.imag / (2 * np.pi), damping, np.array(macs),
-                   tuple(sorted(crossings, key=lambda c: c["speed_m_s"])))
+            crossings.append({"mode": a, "speed_m_s": float(speed), "frequency_hz": float(frequency), "kind": kind,
+                              "bracket_m_s": (float(x[i]), float(x[i + 1])), "at_start": False,
+                              "outside_fit": bool(outside[i, a] or outside[i + 1, a])})
+    crossings = tuple(sorted(crossings, key=lambda c: c["speed_m_s"]))
+    for c in crossings:
+        if c["at_start"]:
+            warnings.warn(f"flutter sweep: mode {c['mode']} is unstable ({c['kind']}) at the first speed "
+                          f"{x[0]:.2f} m/s already; its instability speed is below the sweep (start it lower)",
+                          stacklevel=3)
+        if c["outside_fit"]:
+            warnings.warn(f"flutter sweep: the {c['kind']} crossing of mode {c['mode']} at {c['speed_m_s']:.2f} m/s "
+                          f"has a reduced frequency beyond the RFA's fit range (k <= {k_max:g}): refit with a "
+                          "wider k_reduced before trusting it", stacklevel=3)
+    if outside.any():
+        beyond = np.flatnonzero(outside.any(axis=0))
+        k_top = float(np.max(np.array(reduced)[outside]))
+        warnings.warn(f"flutter sweep: the roots of modes {beyond.tolist()} have reduced frequencies beyond the RFA's "
+                      f"fit range (k <= {k_max:g}, up to k = {k_top:.3g}) at {int(outside.any(axis=1).sum())} of "
+                      f"{len(x)} speeds: there they are extrapolated (Flutter.outside_fit)", stacklevel=3)
+    return Flutter(x, roots, roots.imag / (2 * np.pi), damping, np.array(macs), crossings, outside, k_max)
+
+
+def _mac(shapes, part) -> np.ndarray:
+    """The modal assurance criterion `(n_prev, n_roots)` of complex shapes,
+    0 for a part with (almost) no modal component."""
+    norm_s = np.sqrt(np.sum(np.abs(shapes) ** 2, axis=0))  # parts of unit eigenvectors: at most 1
+    norm_p = np.sqrt(np.sum(np.abs(part) ** 2, axis=0))
+    s = shapes / np.where(norm_s > _MAC_FLOOR, norm_s, np.inf)
+    p = part / np.where(norm_p > _MAC_FLOOR, norm_p, np.inf)
+    return np.clip(np.abs(s.conj().T @ p) ** 2, 0.0, 1.0)
 
 
 class FlutterPoint(eqx.Module):
@@ -163,7 +259,8 @@ def flutter_point(condition, crossing: dict, *, rfa=None, coupling: str = "full"
     """The airspeed at which the root of a flutter `crossing` (an entry of
     `Flutter.crossings`, from a `flutter_sweep` of the same `condition`,
     `rfa`, `coupling` and `trimmed`) has zero damping, by Newton's method on
-    `Re lambda(V) = 0` from the crossing's interpolated speed; the root is
+    `Re lambda(V) = 0`, started inside the crossing's bracket (bisected to a
+    thousandth of it) and `converged` only where it ends there; the root is
     the eigenvalue of `A` nearest to `i 2 pi f` of the crossing.
 
     A differentiable function of the condition: with a design's model
@@ -177,6 +274,12 @@ def flutter_point(condition, crossing: dict, *, rfa=None, coupling: str = "full"
     and close to one it is large; a root that crosses at zero frequency
     (divergence) meets the rigid-body roots at `s = 0` and is refused.
     """
+    if crossing.get("at_start"):
+        raise InputError(f"flutter_point: mode {crossing['mode']} is unstable at the sweep's first speed already, so "
+                         "the sweep brackets no crossing; sweep from a lower speed and refine that crossing")
+    if "altitude_m" in crossing:
+        raise InputError("flutter_point: a crossing of a matched sweep (its speeds are EAS over altitude); refine "
+                         "a crossing of flutter_sweep at fixed altitude")
     if crossing["kind"] != "flutter":
         raise ValueError(f"flutter_point: a {crossing['kind']} crossing; only flutter crossings (complex roots) "
                          "can be refined (a divergence root crosses through s = 0, where the rigid-body roots are)")
@@ -194,24 +297,50 @@ def flutter_point(condition, crossing: dict, *, rfa=None, coupling: str = "full"
         return root.real / jnp.abs(target), root
 
     V0 = jnp.asarray(crossing["speed_m_s"], dtype=float)
+    lower, upper = (float(v) for v in crossing.get("bracket_m_s", (np.nan, np.nan)))
+    bracketed = np.isfinite(lower) and np.isfinite(upper)
+    if bracketed:
+        # Newton from a point bisected inside the bracket (to a thousandth of it): Newton alone, from the
+        # interpolated speed, may leave for another root. The bisection holds the design fixed; the
+        # derivative is Newton's (implicit), at the root it finds.
+        fixed = jax.tree_util.tree_map(lambda a: jax.lax.stop_gradient(a) if eqx.is_inexact_array(a) else a,
+                                       condition)
+        start = optx.root_find(damping, optx.Bisection(rtol=0.0, atol=1e-3 * (upper - lower)), V0, args=fixed,
+                               has_aux=True, options=dict(lower=lower, upper=upper), throw=False)
+        V0 = jax.lax.stop_gradient(start.value)
     solution = optx.root_find(damping, optx.Newton(rtol=rtol, atol=rtol), V0, args=condition, has_aux=True,
                               throw=False)
-    return FlutterPoint(solution.value, solution.aux, solution.result == optx.RESULTS.successful)
+    converged = solution.result == optx.RESULTS.successful
+    if bracketed:  # a root outside the sweep's bracket is another crossing's
+        slack = 1e-6 * (upper - lower)
+        converged = converged & (solution.value >= lower - slack) & (solution.value <= upper + slack)
+    return FlutterPoint(solution.value, solution.aux, converged)
 
 
-def mode_symmetry(model, *, tolerance_m: float = 1e-6) -> np.ndarray:
+def mode_symmetry(model, *, tolerance_m: float | None = None) -> np.ndarray:
     """`+1` for each elastic mode of `model` that is symmetric about the
-    x-z plane, `-1` for an antisymmetric one, `0` where it is neither (or a
-    grid has no mirror image within `tolerance_m`): the sign of the mode's
-    correlation with its own mirror image, `(x, -y, z)` for translations and
-    `(-x, y, -z)` for rotations (a pseudo-vector). A symmetric aircraft's
-    symmetric modes are those of a half model at a wall."""
+    x-z plane, `-1` for an antisymmetric one, `0` where it is neither: the
+    sign of the mode's correlation with its own mirror image, `(x, -y, z)`
+    for translations and `(-x, y, -z)` for rotations (a pseudo-vector). A
+    symmetric aircraft's symmetric modes are those of a half model at a
+    wall. Every grid must have a mirror image within `tolerance_m` [m]
+    (default 1e-4 of the model's largest extent: 3 mm on a 30 m aircraft,
+    the round-off of a deck's coordinates); a model that is not
+    mirror-symmetric raises `ModelError`, naming the grid."""
     from scipy.spatial import cKDTree
 
     position = np.asarray(model.structure.position)
+    extent = float(np.max(np.ptp(position, axis=0))) if len(position) else 0.0
+    tolerance = 1e-4 * extent if tolerance_m is None else float(tolerance_m)
+    if not tolerance > 0:
+        raise InputError(f"mode_symmetry: tolerance_m = {tolerance_m!r}: a positive distance [m]")
     distance, image = cKDTree(position).query(position * np.array([1.0, -1.0, 1.0]))
-    if np.max(distance) > tolerance_m:
-        return np.zeros(model.n_modes, dtype=int)
+    worst = int(np.argmax(distance))
+    if distance[worst] > tolerance:
+        grid = int(np.asarray(model.structure.grid_id)[worst])
+        raise ModelError(f"mode_symmetry: model {model.name!r} is not mirror-symmetric about the x-z plane: grid "
+                         f"{grid} at {position[worst].round(4).tolist()} m has no image within {tolerance:.3g} m "
+                         f"(nearest {distance[worst]:.3g} m); pass tolerance_m= if its deck is that coarse")
     shapes = np.asarray(model.modes.shapes)
     reflected = shapes[image] * np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])[None, :, None]
     correlation = np.sum(shapes * reflected, axis=(0, 1)) / np.sum(shapes**2, axis=(0, 1))

@@ -20,24 +20,59 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from .._errors import InputError
 from ..aero._gust import VON_KARMAN_SCALE_M, von_karman_psd
 from ._linearize import StateSpace, linearize_many
+
+# N0 counts as converged where it changes by less than this from half the grid's cut-off to the cut-off.
+N0_CONVERGENCE = 0.01
 
 
 def reference_turbulence_intensity(altitude_m) -> np.ndarray | float:
     """`U_sigma,ref` [m/s TAS] of CS 25.341(b)(3): 27.43 m/s at sea level,
     linearly to 24.08 m/s at 7315 m, then constant to 18288 m."""
     h = np.asarray(altitude_m, float)
+    if not np.all((h >= 0.0) & (h <= 18288.0)):
+        raise InputError(f"reference_turbulence_intensity: altitude_m = {altitude_m!r}: CS 25.341(b)(3) gives "
+                         "U_sigma,ref from 0 to 18288 m")
     return np.where(h <= 7315.0, 27.43 + (24.08 - 27.43) * h / 7315.0, 24.08)
 
 
 def design_turbulence_intensity(altitude_m, alleviation: float = 1.0, speed: str = "VC") -> np.ndarray | float:
     """`U_sigma = U_sigma,ref F_g` [m/s TAS] at V_C, half of it at V_D
     (CS 25.341(b)(3)); `alleviation` is the flight profile alleviation
-    factor `F_g` of 25.341(a)(6)."""
+    factor `F_g` of 25.341(a)(6), in (0, 1]."""
     if speed not in ("VC", "VD"):
-        raise ValueError(f"design_turbulence_intensity: speed = {speed!r}, expected 'VC' or 'VD'")
+        raise InputError(f"design_turbulence_intensity: speed = {speed!r}, expected 'VC' or 'VD'")
+    if not 0.0 < float(alleviation) <= 1.0:
+        raise InputError(f"design_turbulence_intensity: alleviation = {alleviation!r}: the flight profile "
+                         "alleviation factor F_g of CS 25.341(a)(6) is in (0, 1]")
     return reference_turbulence_intensity(altitude_m) * alleviation * (0.5 if speed == "VD" else 1.0)
+
+
+def _positive(value, what: str) -> float:
+    """`value` as a positive, finite float, or an `InputError` naming it."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{what} = {value!r}: a positive number") from None
+    if not (np.isfinite(v) and v > 0):
+        raise InputError(f"{what} = {value!r}: a positive, finite number")
+    return v
+
+
+def _one_sided_grid(omega, what: str) -> np.ndarray:
+    """`omega` as a one-sided frequency grid [rad/s]: finite, non-negative,
+    strictly ascending, at least two points."""
+    w = np.asarray(omega, float)
+    if w.ndim != 1 or w.size < 2:
+        raise InputError(f"{what}: omega has shape {w.shape}; give a 1-D grid of at least two frequencies [rad/s]")
+    if not np.all(np.isfinite(w)) or w[0] < 0:
+        raise InputError(f"{what}: omega must be finite and non-negative (the von Karman spectrum here is "
+                         f"one-sided, omega >= 0 rad/s); it spans {w.min():g} to {w.max():g}")
+    if np.any(np.diff(w) <= 0):
+        raise InputError(f"{what}: omega must be strictly ascending (np.sort(np.unique(omega)))")
+    return w
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,6 +83,15 @@ class Turbulence:
     `correlation (Y, Y)`, the steady outputs `y0 (Y,)` (1 g), the frequency
     grid `omega (W,)` [rad/s] and output PSDs `psd (W, Y)` [output unit^2
     per rad/s, per unit intensity], and the `airspeed` [m/s].
+
+    A-bar converges on the default grid (its integrand falls as the
+    spectrum does, and its tail is integrated); N0 weighs the spectrum by
+    `omega^2` and counts crossings up to the grid's cut-off
+    `n0_cutoff_rad_s` only. `n0_change (Y,)` is N0's relative change from
+    half the cut-off to the cut-off: where it exceeds 1 % (`n0_converged`
+    False) N0 is the grid's, not the output's (an acceleration's typically:
+    its response does not fall with frequency), and it grows with the
+    cut-off.
     """
 
     names: tuple[str, ...]
@@ -58,19 +102,39 @@ class Turbulence:
     omega: np.ndarray
     psd: np.ndarray
     airspeed: float
+    n0_cutoff_rad_s: float = float("nan")
+    n0_change: np.ndarray | None = None
+
+    @property
+    def n0_converged(self) -> np.ndarray:
+        """Per output, whether N0 changed by at most 1 % over the upper half
+        of the grid (`n0_change`)."""
+        return np.abs(self.n0_change) <= N0_CONVERGENCE
 
     def limit_loads(self, intensity: float) -> tuple[np.ndarray, np.ndarray]:
         """`(y0 + U_sigma A, y0 - U_sigma A)` at the design intensity
-        `U_sigma` [m/s TAS] (CS 25.341(b)(1))."""
+        `U_sigma` [m/s TAS] (CS 25.341(b)(1)), `U_sigma >= 0`."""
+        intensity = _non_negative(intensity, "Turbulence.limit_loads: intensity")
         return self.y0 + intensity * self.a_bar, self.y0 - intensity * self.a_bar
 
     def correlated(self, name: str, intensity: float, sign: float = 1.0) -> np.ndarray:
         """Every output at the design value of output `name` (`sign` +1 for
         its maximum, -1 for its minimum): `y0 + sign U_sigma A_y rho_xy`."""
+        intensity = _non_negative(intensity, "Turbulence.correlated: intensity")
+        if sign not in (1, -1, 1.0, -1.0):
+            raise InputError(f"Turbulence.correlated: sign = {sign!r}, expected +1 (maximum) or -1 (minimum)")
         if name not in self.names:
             raise KeyError(f"no output {name!r}")
         i = self.names.index(name)
         return self.y0 + sign * intensity * self.a_bar * self.correlation[i]
+
+
+def _non_negative(value, what: str) -> float:
+    v = float(value)
+    if not (np.isfinite(v) and v >= 0):
+        raise InputError(f"{what} = {value!r}: the design intensity U_sigma is a non-negative speed [m/s TAS] "
+                         "(the sign of a load is chosen by limit_loads' pair or correlated's sign)")
+    return v
 
 
 def frequency_grid(low: float = 1e-3, high: float = 300.0, n: int = 4000) -> np.ndarray:
@@ -100,8 +164,10 @@ def continuous_turbulence(linear: StateSpace, *, airspeed: float | None = None, 
     transport at Mach 0.8, 6000 m it adds 9 % to the wing-root A-bar of
     bending).
     """
-    airspeed = linear.airspeed if airspeed is None else airspeed
-    omega = frequency_grid() if omega is None else np.asarray(omega, float)
+    what = "continuous_turbulence"
+    airspeed = _positive(linear.airspeed if airspeed is None else airspeed, f"{what}: airspeed")
+    scale_m = _positive(scale_m, f"{what}: scale_m")
+    omega = frequency_grid() if omega is None else _one_sided_grid(omega, what)
     frozen = ("V[0]",) if constant_speed and "V[0]" in linear.state_names else ()
     H = modal_gust_response(linear, omega, frozen=frozen)  # (W, Y)
     phi = von_karman_psd(omega, airspeed, scale_m)
@@ -111,13 +177,25 @@ def continuous_turbulence(linear: StateSpace, *, airspeed: float | None = None, 
              + beyond * (H[-1][:, None] * H[-1].conj()[None, :]).real)
     variance = np.diag(cross).copy()
     a_bar = np.sqrt(variance)
-    second = np.einsum("w,wy->y", weight * omega**2, np.abs(H) ** 2)
-    safe = np.where(variance > 0, variance, 1.0)
-    n0 = np.where(variance > 0, np.sqrt(second / safe) / (2 * np.pi), 0.0)
+    n0 = _n0(weight, omega, H, variance)
+    # N0 counting the crossings up to half the cut-off only (the trapezoid weights of that part of the grid).
+    half = omega <= 0.5 * omega[-1]
+    n0_half = n0
+    if np.count_nonzero(half) >= 2:
+        n0_half = _n0(_trapezoid(omega[half]) * phi[half], omega[half], H[half], variance)
+    change = np.where(n0_half > 0, n0 / np.where(n0_half > 0, n0_half, 1.0) - 1.0, 0.0)
     scale = np.where(a_bar > 0, a_bar, 1.0)
     correlation = cross / np.outer(scale, scale)
     return Turbulence(linear.output_names, a_bar, n0, correlation, np.asarray(linear.y0), omega,
-                      np.abs(H) ** 2 * phi[:, None], airspeed)
+                      np.abs(H) ** 2 * phi[:, None], airspeed, float(omega[-1]), change)
+
+
+def _n0(weight, omega, H, variance) -> np.ndarray:
+    """N0 [Hz] of each output on the grid: `sqrt(int omega^2 |H|^2 Phi /
+    variance) / 2 pi` (0 for an output without response)."""
+    second = np.einsum("w,wy->y", weight * omega**2, np.abs(H) ** 2)
+    safe = np.where(variance > 0, variance, 1.0)
+    return np.where(variance > 0, np.sqrt(second / safe) / (2 * np.pi), 0.0)
 
 
 def turbulence_sweep(conditions, *, rfa=None, lateral: bool = False, coupling: str = "full",
@@ -149,6 +227,8 @@ def turbulence_a_bar(linear: StateSpace, outputs=None, *, omega=None, scale_m: f
     the accelerations' linear solve). Each frequency costs one `X x X`
     complex factorisation, so on a large model pass a coarser `omega` (the
     derivative of the quadrature on that grid is exact)."""
+    scale_m = _positive(scale_m, "turbulence_a_bar: scale_m")
+    omega = frequency_grid() if omega is None else _one_sided_grid(omega, "turbulence_a_bar")
     names = linear.state_names
     held = [names.index("V[0]")] if constant_speed and "V[0]" in names else []
     keep = np.setdiff1d(np.arange(len(names)), held)
@@ -162,7 +242,6 @@ def turbulence_a_bar(linear: StateSpace, outputs=None, *, omega=None, scale_m: f
     tau = linear.gust_delay_s.astype(complex)
     velocity = [names.index(f"V[{i}]") for i in range(3)]
     airspeed = jnp.linalg.norm(linear.x0[np.array(velocity)])
-    omega = frequency_grid() if omega is None else np.asarray(omega, float)
 
     def response(s):
         delay = jnp.exp(-s * tau)

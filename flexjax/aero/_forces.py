@@ -20,16 +20,17 @@ of fixed panel patterns (`motion_patterns`): the gust is then panel-wise
 in the one term `n_j.v_gust(t, x_j)`, which a 1-cos gust evaluates in
 closed form (`GustSums`).
 
-`Delta cp = Q_jj w`, panel forces `q A_j Delta cp_j n_j` at the 1/4-chord
-load points with `q = rho U^2 / 2`, tilted to be normal to the airflow
-(`n_j - (n_j.V_a) V_a / |V_a|^2`, Kutta-Joukowski; without it, lift at
-incidence has no forward component and trim thrust balances the weight's
-component along x; `V_a = V - mean(v_gust)` is the velocity relative to the
-air, the wind averaged over the panels by area, so that a gust tilts the
-lift as the equal body motion does), carried to the grids by the spline and projected on the
-rigid-body and elastic modes by one dense matrix `G` ([R] eq. 27, 57;
-theory §8). Everything is precomputed in `AeroSystem`; the vector field
-only does matrix products.
+`Delta cp = Q_jj w`, and each panel carries the Kutta-Joukowski force of
+its bound vortex (along `n_j x x`, across the chord) in the relative wind:
+`f_j = q A_j Delta cp_j (n_j v_x - x (n_j.v))` at the 1/4-chord load point,
+`q = rho U^2 / 2`, `v = V_a / U`, `V_a = V - mean(v_gust)`. It is the
+normal force `q A cp n` at zero incidence, perpendicular to the relative
+wind always, and of the lattice's lift in magnitude at any incidence in
+pitch: the lift is turned with the wind, not projected (theory §8). The
+forces are carried to the grids by the spline and projected on the
+rigid-body and elastic modes by one dense matrix `G` ([R] eq. 27, 57),
+the turn by the precomputed `tilt`, linear in `v - x`. Everything is
+precomputed in `AeroSystem`; the vector field only does matrix products.
 """
 
 from collections.abc import Callable
@@ -67,22 +68,18 @@ def _point_modes(spline: RigidSpline, shapes) -> tuple[Float[Array, "K 3 n"], Fl
     return trans, s[:, 3:]
 
 
-# The lift tilt is a quadratic form in the airspeed, `V' T V`: stored on the
-# six distinct products `V_c V_d` (c <= d), with `T_cd + T_dc` off the
-# diagonal, it costs two thirds of the nine.
-_PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+# The lattice's chords lie along body x: the airflow direction of zero incidence.
+_CHORD = np.array([1.0, 0.0, 0.0])
 
 
-def symmetric_pairs(T: Float[Array, "3 3 ..."]) -> Float[Array, "6 ..."]:
-    """`T_cd` per pair of airspeed components to the six distinct products:
-    `T_cc`, and `T_cd + T_dc` for c < d (see `airspeed_products`)."""
-    return jnp.stack([T[c, d] if c == d else T[c, d] + T[d, c] for c, d in _PAIRS])
-
-
-def airspeed_products(V: Float[Array, "3"]) -> Float[Array, "6"]:
-    """`(Vx^2, Vy^2, Vz^2, Vx Vy, Vx Vz, Vy Vz)`: with `symmetric_pairs`,
-    `sum_cd V_c V_d T_cd = airspeed_products(V) @ symmetric_pairs(T)`."""
-    return jnp.stack([V[c] * V[d] for c, d in _PAIRS])
+def turn_patterns(normal: Float[Array, "P 3"]) -> Float[Array, "P 3 3"]:
+    """`e_j,d (P, d, 3)`: the change of panel j's force direction per unit
+    change of the airflow direction `v_d` from the chord `x`, `e_d = n
+    delta_d0 - x n_d` (theory §8): the Kutta-Joukowski force of the bound
+    vortex along `n x x` in the airflow `v` is along `n v_x - x (n.v)`,
+    linear in `v`, and is `n` at `v = x`."""
+    n, x = jnp.asarray(normal), jnp.asarray(_CHORD)
+    return x[None, :, None] * n[:, None, :] - n[:, :, None] * x[None, None, :]
 
 
 class AeroSystem(eqx.Module):
@@ -96,15 +93,15 @@ class AeroSystem(eqx.Module):
     translation of the control points per unit modal coordinate;
     `control_rotation (C, P, 3)`: `h_c x n_j` on the surface's panels, in
     the order of `control_names`; `camber_twist (P,)` [rad] the static
-    normalwash of the panels' camber and twist; `tilt (6, 6+n, P)` the
-    generalised lift tilt per unit normalwash, per distinct product of two
-    airspeed components (`airspeed_products`, `lift_tilt`).
+    normalwash of the panels' camber and twist; `tilt (3, 6+n, P)` the
+    generalised turn of the lift per unit normalwash and unit component of
+    the airflow direction's change from the chord (`lift_tilt`).
 
     The normalwash of the motion and the controls is a fixed combination
     of `M = 6 + 4n + 3C` panel patterns (`motion_patterns`) with
     coefficients from the state (`motion_coordinates`), so its generalised
     force and lift tilt are precomputed per pattern: `GQ_motion (6+n, M)`,
-    `tilt_motion (6, 6+n, M)`, and those of the camber and twist,
+    `tilt_motion (3, 6+n, M)`, and those of the camber and twist,
     `GQ_camber`, `tilt_camber`. An evaluation then touches a panel-sized
     matrix only for the gust, the one panel-wise input (theory §8).
     """
@@ -125,11 +122,11 @@ class AeroSystem(eqx.Module):
     u_load: Float[Array, "P 3 n"]
     mach: Float[Array, ""]
     camber_twist: Float[Array, " P"]
-    tilt: Float[Array, "6 k P"]
+    tilt: Float[Array, "3 k P"]
     GQ_motion: Float[Array, "k M"]
     GQ_camber: Float[Array, " k"]
-    tilt_motion: Float[Array, "6 k M"]
-    tilt_camber: Float[Array, "6 k"]
+    tilt_motion: Float[Array, "3 k M"]
+    tilt_camber: Float[Array, "3 k"]
     control_names: tuple[str, ...] = eqx.field(static=True)
 
     @classmethod
@@ -154,12 +151,13 @@ class AeroSystem(eqx.Module):
             panels.hinge_axis[:, None, :], panels.normal[None, :, :]
         )
         Q = jnp.asarray(Q)
-        # Generalised direction of the tilt per airspeed component d: V (force),
-        # r x V (moment), u . V (modes), at each load point.
+        # Generalised load per unit force component c at each load point: the
+        # force, r x (moment), u . (modes); the turn of the lift per component d
+        # of the airflow direction on it (`turn_patterns`).
         eye = jnp.broadcast_to(jnp.eye(3), (panels.n_panels, 3, 3))
-        direction = jnp.concatenate([eye, jnp.einsum("kid,pi->pkd", LEVI_CIVITA, r_load),
+        direction = jnp.concatenate([eye, jnp.einsum("kic,pi->pkc", LEVI_CIVITA, r_load),
                                      jnp.moveaxis(trans_l, 2, 1)], axis=1)  # (P, 6+n, 3)
-        tilt = symmetric_pairs(jnp.einsum("p,pc,pkd,pq->cdkq", panels.area, panels.normal, direction, Q))
+        tilt = jnp.einsum("p,pdc,pkc,pq->dkq", panels.area, turn_patterns(panels.normal), direction, Q)
         n_dot_u = jnp.einsum("pk,pka->pa", panels.normal, u_j)
         r_cross_n = cross(panels.control_point, panels.normal)
         K = motion_patterns(panels.normal, r_cross_n, n_dot_u, theta_j, rotation)
@@ -221,21 +219,24 @@ class AeroSystem(eqx.Module):
         columns = jnp.concatenate([rows * along[None, :], self.area_weights[None]]).T
         return GustSums.of(gust, self.control_point[:, 0], columns)
 
-    def lift_tilt_of(self, dynamic_pressure, per_component, V) -> Float[Array, " k"]:
-        """The lift tilt (`lift_tilt`) from its generalised force per unit
-        dynamic pressure and distinct product of airspeed components, `(6,
-        6+n)` (`airspeed_products`)."""
-        return -dynamic_pressure * (airspeed_products(V) @ per_component) / jnp.sum(V**2)
+    def lift_tilt_of(self, dynamic_pressure, per_component, V_air, U) -> Float[Array, " k"]:
+        """The turn of the lift (`lift_tilt`) from its generalised force per
+        unit dynamic pressure and component of the airflow direction's
+        change, `(3, 6+n)`: `q (V_a / U - x) . per_component`."""
+        return dynamic_pressure * ((V_air / U - jnp.asarray(_CHORD)) @ per_component)
 
-    def lift_tilt(self, dynamic_pressure, w, V) -> Float[Array, " k"]:
-        """Generalised force of the tilt of each panel force from its normal to
-        the direction normal to the airflow (Kutta-Joukowski), `f_j = q A_j cp_j
-        (n_j - (n_j.V) V / U^2)`: the part beyond `q A cp n`, i.e.
-        `-q A cp (n.V) V / U^2` at the load points, with the quasi-steady
-        `cp = Q w` of the normalwash `w`. It gives the forward component of
-        lift at incidence that balances drag-free flight. Quadratic in `V`,
-        so one product of the precomputed `tilt` with `w` gives it."""
-        return self.lift_tilt_of(dynamic_pressure, self.tilt @ w, V)
+    def lift_tilt(self, dynamic_pressure, w, V_air, U) -> Float[Array, " k"]:
+        """Generalised force of the turn of each panel force from its normal
+        to the Kutta-Joukowski direction in the relative airflow (theory §8):
+        `f_j = q A_j cp_j (n_j v_x - x (n_j.v))` with `v = V_a / U`, the
+        velocity relative to the air `V_a` (`relative_velocity`) over the
+        airspeed `U = |V|`, and the quasi-steady `cp = Q w` of the normalwash
+        `w`; the part beyond `q A cp n`, which `G` holds. At incidence it is
+        the forward component of the lift that balances drag-free flight, and
+        the magnitude of the lift is kept: `|f_j| = q A_j |cp_j| |V_a| / U`.
+        Linear in `V_a`, so one product of the precomputed `tilt` with `w`
+        gives it."""
+        return self.lift_tilt_of(dynamic_pressure, self.tilt @ w, V_air, U)
 
     def relative_velocity(self, V, wind: Float[Array, "P 3"]) -> Float[Array, "3"]:
         """`V - mean(wind)` [m/s]: the velocity relative to the air that the
@@ -244,10 +245,16 @@ class AeroSystem(eqx.Module):
         the precomputed `tilt`)."""
         return V - self.area_weights @ wind
 
-    def panel_forces(self, dynamic_pressure, cp, V) -> Float[Array, "P 3"]:
-        """Panel forces at the load points, tilt included [N]."""
-        a = dynamic_pressure * self.area * cp
-        return a[:, None] * (self.normal - (self.normal @ V)[:, None] * V[None, :] / jnp.sum(V**2))
+    def panel_forces(self, dynamic_pressure, cp, V_air, U) -> Float[Array, "P 3"]:
+        """Panel forces at the load points [N], turned as `lift_tilt` turns
+        them: `q A cp (n + (v - x) . e)`, `e = turn_patterns(n)`, `v = V_a /
+        U` (`n v_x - x (n.v)` for a normal across the chord)."""
+        return (dynamic_pressure * self.area * cp)[:, None] * (self.normal + self.turn(V_air, U))
+
+    def turn(self, V_air, U) -> Float[Array, "P 3"]:
+        """The change of each panel's force direction from its normal, `(v -
+        x) . e` (`panel_forces`)."""
+        return jnp.einsum("d,pdc->pc", V_air / U - jnp.asarray(_CHORD), turn_patterns(self.normal))
 
     def _tilt(self, eta, deflection):
         """Rotation of each panel normal by elastic rotation and controls."""
@@ -333,32 +340,34 @@ class QuasiSteadyAerodynamics(AbstractStatelessLoads):
         # The motion's normalwash through its precomputed patterns; only the
         # gust is panel-wise.
         s, V = self.system, state.V
+        U = jnp.linalg.norm(V)
         C = s.control_rotation.shape[0]
         deflection = jnp.zeros(C) if self.controls is None else jnp.asarray(self.controls(t, state))
         V_air, force, per_component = V, s.GQ_camber, s.tilt_camber
         if self.gust_sums is not None:
-            k, U = s.GQ.shape[0], jnp.linalg.norm(V)
+            k = s.GQ.shape[0]
             sums = self.gust_sums(t)[0]  # GQ and the lift tilt on n.d u, the mean of u
             V_air = V - self.gust.direction * sums[-1]
             force, per_component = force + sums[:k] / U, per_component + sums[k:-1].reshape(s.tilt.shape[:2]) / U
         elif self.gust is not None:
             u, _, along, mean_wind, _ = s.gust_inputs(self.gust, t)
             V_air = V - mean_wind
-            w_gust = along * u / jnp.linalg.norm(V)
+            w_gust = along * u / U
             force, per_component = force + s.GQ @ w_gust, per_component + s.tilt @ w_gust
         x = s.motion_coordinates(V, state.Omega, state.eta, state.eta_dot, deflection, V_air)
         force, per_component = force + s.GQ_motion @ x, per_component + s.tilt_motion @ x
-        q = 0.5 * self.density * jnp.sum(V**2)
-        f = q * force + s.lift_tilt_of(q, per_component, V_air)
+        q = 0.5 * self.density * U**2
+        f = q * force + s.lift_tilt_of(q, per_component, V_air, U)
         return generalized_from_vector(f)
 
     def nodal(self, t, state, eom_system, accelerations=None):
-        """Panel forces (tilt included) carried to the grids by the spline."""
+        """Panel forces (turned, `AeroSystem.panel_forces`) carried to the
+        grids by the spline."""
         deflection, wind, _ = self.inputs(t, state)
-        s = self.system
+        s, U = self.system, jnp.linalg.norm(state.V)
         w = s.normalwash(state.V, state.Omega, state.eta, state.eta_dot, deflection, wind)
-        q = 0.5 * self.density * jnp.sum(state.V**2)
-        force = s.panel_forces(q, s.Q @ w, s.relative_velocity(state.V, wind))
+        q = 0.5 * self.density * U**2
+        force = s.panel_forces(q, s.Q @ w, s.relative_velocity(state.V, wind), U)
         p_k = jnp.concatenate([force, jnp.zeros_like(force)], axis=1)
         return s.load_spline.grid_loads(p_k, eom_system.shapes.shape[0])
 
@@ -480,7 +489,7 @@ class UnsteadyAerodynamics(AbstractLoads):
             added = jnp.concatenate([g.F1 @ W[:, :3], -g.F1_rates / U], axis=1)
             rate = lambda acc: self._decay(state, U) + jnp.einsum(
                 "lkp,p->lk", self.rfa.A, rest + W @ jnp.concatenate(acc))
-            f = f + self.system.lift_tilt(q, w, V_air)  # the lift tilt (second order), quasi-steady pressures
+            f = f + self.system.lift_tilt(q, w, V_air, U)  # the lift's turn, of quasi-steady pressures
         return generalized_from_vector(f, -q * b_U * added, self.elastic_inverse), rate
 
     def _input_state_loads(self, t, state, U, q, b_U):
@@ -498,7 +507,7 @@ class UnsteadyAerodynamics(AbstractLoads):
         # here its part without accelerations; the rest is added mass.
         unsteady = g.F1_motion @ x_rest + gust_rate[0]
         f = q * (quasi_steady + b_U * unsteady + g.G_lag @ state.aero)
-        f = f + self.system.lift_tilt_of(q, per_component, V_air)
+        f = f + self.system.lift_tilt_of(q, per_component, V_air, U)
         # The acceleration terms of x_dot and of d/dt (1/U) on the gust: V_dot moves U, the
         # elastic and control rotations' airspeed, and V itself.
         k, n = g.F1.shape[0], state.eta.shape[0]
@@ -570,7 +579,7 @@ class UnsteadyAerodynamics(AbstractLoads):
         q = 0.5 * self.density * U**2
         r = self.rfa
         f = q * (r.A0 @ w + (r.semichord_m / U) * (r.A1 @ w_dot) + jnp.sum(state.aero, axis=0))
-        return f.reshape(-1, 6) + self._nodal_tilt(q, self.system.Q @ w, V_air, eom_system)
+        return f.reshape(-1, 6) + self._nodal_tilt(q, self.system.Q @ w, V_air, U, eom_system)
 
     def _nodal_inputs(self, t, state, eom_system, accelerations):
         """`nodal` with input states: the motion through its coordinates and
@@ -608,13 +617,13 @@ class UnsteadyAerodynamics(AbstractLoads):
         f = q * (steady + g.A0_motion @ x + (r.semichord_m / U) * unsteady + r.A @ state.aero)
         # The lift tilt of quasi-steady pressures, the gust's through its input coordinates (as `loads_and_rate`).
         cp = g.Q_motion @ x + s.Q @ s.camber_twist + g.Q_basis @ gust
-        return f.reshape(-1, 6) + self._nodal_tilt(q, cp, V_air, eom_system)
+        return f.reshape(-1, 6) + self._nodal_tilt(q, cp, V_air, U, eom_system)
 
-    def _nodal_tilt(self, q, cp, V_air, eom_system):
-        """Grid loads (N, 6) of the tilt of the panel forces `q A cp n`
-        normal to the airflow (`AeroSystem.lift_tilt`)."""
+    def _nodal_tilt(self, q, cp, V_air, U, eom_system):
+        """Grid loads (N, 6) of the turn of the panel forces `q A cp n` of
+        the quasi-steady pressures `cp` (`AeroSystem.lift_tilt`)."""
         s = self.system
-        tilt = s.panel_forces(q, cp, V_air) - (q * s.area * cp)[:, None] * s.normal
+        tilt = (q * s.area * cp)[:, None] * s.turn(V_air, U)
         p_k = jnp.concatenate([tilt, jnp.zeros_like(tilt)], axis=1)
         return s.load_spline.grid_loads(p_k, eom_system.shapes.shape[0])
 

@@ -46,6 +46,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from .._errors import InputError
 from ._patterns import motion_patterns
 
 
@@ -134,7 +135,7 @@ class GeneralisedRFA(eqx.Module):
       coordinates (`AeroSystem.motion_coordinates`, the patterns `K`):
       `G0_motion (6+n, M)` = `G0 K`, `F1_motion (6+n, M)` = `F1 B' K`,
       `E_motion (n_lag, M)` = `E B' K`; and the rows a gust's panel-wise
-      normalwash meets, `gust_rows (8 (6+n) + n_lag, P)`: `G0`,
+      normalwash meets, `gust_rows (5 (6+n) + n_lag, P)`: `G0`,
       `F1 B'`, `E B'` and the lift tilt of the input-projected normalwash
       `tilt B B'` (`AeroSystem.tilt`, `gust_parts` splits them);
     - for the nodal loads of a nodal RFA with input states (`with_system`
@@ -169,7 +170,7 @@ class GeneralisedRFA(eqx.Module):
         K = motion_patterns(system.normal, system.r_cross_n, system.n_dot_u, system.theta_j,
                             system.control_rotation)
         BK = Bt @ K  # (m, M): the motion patterns in the input directions
-        tilt = (system.tilt @ basis).reshape(-1, basis.shape[1])  # (6 (6+n), m)
+        tilt = (system.tilt @ basis).reshape(-1, basis.shape[1])  # (3 (6+n), m)
         gust_rows = jnp.concatenate([self.G0, (jnp.concatenate([self.F1, lag_inputs, tilt]) @ Bt)])
         F1_motion = self.F1 @ BK
         matrices = (self.F1 @ (Bt @ rates), self.G0 @ K, F1_motion, lag_inputs @ BK, gust_rows)
@@ -178,9 +179,9 @@ class GeneralisedRFA(eqx.Module):
 
     def gust_parts(self, sums: Float[Array, " g"]):
         """`gust_rows @ v` split into `G0 v`, `F1 B' v`, `E B' v` (the lag
-        inputs) and the lift tilt `(6, 6+n)`."""
+        inputs) and the lift's turn `(3, 6+n)` (`AeroSystem.lift_tilt`)."""
         k, n_lag = self.G0.shape[0], self.E_motion.shape[0]
-        return sums[:k], sums[k:2 * k], sums[2 * k:2 * k + n_lag], sums[2 * k + n_lag:].reshape(6, k)
+        return sums[:k], sums[k:2 * k], sums[2 * k:2 * k + n_lag], sums[2 * k + n_lag:].reshape(3, k)
 
 
 def default_poles(n_poles: int, k_max: float, spread=(0.03, 1.0)) -> np.ndarray:
@@ -222,7 +223,8 @@ def fit_rfa(
         jnp.asarray(H[0].real), jnp.asarray(coef[0]), jnp.asarray(coef[1:]), jnp.asarray(poles), float(semichord_m),
         k, _fit_error(fitted, H),
     )
-    return rfa.with_projection(None)
+    return _finite(rfa, f"fit_rfa ({len(poles)} poles)", "fewer poles, or reduced frequencies that are distinct "
+                   "and finite").with_projection(None)
 
 
 @eqx.filter_jit
@@ -267,6 +269,14 @@ def fit_minimum_state(H: np.ndarray, k_reduced, semichord_m: float, poles, state
     r = min(int(states_per_pole), m)
     if r < 1:
         raise ValueError(f"fit_minimum_state: states_per_pole={states_per_pole}, expected at least 1")
+    # Input directions that carry anything (the input basis pads with zero columns): more lag states per
+    # pole than these make the alternation's normal equations singular.
+    H_in = np.asarray(H).reshape(-1, m)
+    active = int(np.sum(np.linalg.norm(H_in, axis=0) > 1e-12 * max(float(np.linalg.norm(H_in)), 1e-300)))
+    if r < m and r > active:
+        raise InputError(f"fit_minimum_state: states_per_pole={states_per_pole}, but the rows have only {active} "
+                         f"non-zero input directions (of {m}): the minimum-state fit is singular; pass "
+                         f"states_per_pole <= {active} (fit_model_rfa(..., states_per_pole={active}))")
     beta = np.repeat(poles, r)
     if r == m:  # every input filtered by every pole: Roger's form
         A1, D, E = np.asarray(roger.A1), np.concatenate(list(A), axis=1), np.tile(np.eye(m), (L, 1))
@@ -294,7 +304,19 @@ def fit_minimum_state(H: np.ndarray, k_reduced, semichord_m: float, poles, state
         A1 = (np.einsum("a,ari->ri", a1, data) - (D * (a1 @ lags)) @ E) / (a1 @ a1)
     rfa = RationalApproximation(roger.A0, jnp.asarray(A1), jnp.asarray(D), jnp.asarray(beta), float(semichord_m),
                                 roger.k_reduced, roger.error, lag_inputs=jnp.asarray(E))
-    return eqx.tree_at(lambda f: f.error, rfa, _fit_error(rfa.evaluate(roger.k_reduced), H))
+    rfa = eqx.tree_at(lambda f: f.error, rfa, _fit_error(rfa.evaluate(roger.k_reduced), H))
+    return _finite(rfa, f"fit_minimum_state ({r} states per pole, {len(poles)} poles)",
+                   f"fewer states per pole (states_per_pole < {r}) or fewer poles")
+
+
+def _finite(rfa: RationalApproximation, what: str, fix: str) -> RationalApproximation:
+    """`rfa`, or an `InputError` naming the fit and the fix where any of its
+    matrices or its error is not finite (a singular fit)."""
+    parts = {"A1": rfa.A1, "A": rfa.A, "error": rfa.error, "lag_inputs": rfa.lag_inputs}
+    bad = [name for name, a in parts.items() if a is not None and not np.all(np.isfinite(np.asarray(a)))]
+    if bad:
+        raise InputError(f"{what}: the fit is singular ({', '.join(bad)} not finite); use {fix}")
+    return rfa
 
 
 def _fit_error(fitted: np.ndarray, H: np.ndarray) -> np.ndarray:

@@ -10,11 +10,12 @@ used by many later studies):
     mass 35.71 kg/m, pitch inertia about the elastic axis 8.64 kg m^2/m
     EI = 9.77e6 N m^2 (bending), GJ = 0.987e6 N m^2 (torsion)
 
-Its published flutter points are at rho = 1.02 kg/m^3 (ISA 1867 m), in
-incompressible flow: Goland's strip theory 137.2 m/s at 70.7 rad/s; with
+Its published flutter points are in incompressible flow: Goland's strip
+theory 137.2 m/s at 70.7 rad/s at sea level (rho = 1.225 kg/m^3); with
 three-dimensional potential flow (the finite wing's tip relief) about
-166 m/s (the unsteady vortex-lattice reference of SHARPy's Goland flutter
-test, ImperialCollegeLondon/sharpy, tests/linear/goland_wing). Wind-off:
+166 m/s at rho = 1.02 kg/m^3 (ISA 1867 m; the unsteady vortex-lattice
+reference of SHARPy's Goland flutter test, ImperialCollegeLondon/sharpy,
+tests/linear/goland_wing). Wind-off:
 first bending 49.6 rad/s, first torsion 87.1 rad/s, second bending 280 rad/s.
 
 flexjax flies free aircraft, so the root is a heavy body (1e7 kg, inertias
@@ -41,8 +42,8 @@ from .._model._structure import ElementStiffness, Structure
 
 GOLAND = dict(semispan_m=6.096, chord_m=1.8288, elastic_axis=0.33, cg=0.43, mass_kg_m=35.71,
               pitch_inertia_ea_kg_m=8.64, EI_Nm2=9.77e6, GJ_Nm2=0.987e6)
-GOLAND_ALTITUDE_M = 1867.0  # ISA density 1.020 kg/m^3, that of the published flutter points
-GOLAND_FLUTTER_SPEED_M_S = 137.2  # Goland (1945), strip theory
+GOLAND_ALTITUDE_M = 1867.0  # ISA density 1.020 kg/m^3, that of the three-dimensional flutter point
+GOLAND_FLUTTER_SPEED_M_S = 137.2  # Goland (1945), strip theory, at sea level (1.225 kg/m^3)
 GOLAND_FLUTTER_FREQUENCY_RAD_S = 70.7
 GOLAND_FLUTTER_SPEED_3D_M_S = 166.0  # unsteady vortex lattice (SHARPy), the same wing and density
 
