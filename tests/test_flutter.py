@@ -110,6 +110,11 @@ def test_flutter_point_and_its_gradient_match_central_differences(goland, sweep)
     assert abs(float(point.eigenvalue.real)) < 1e-8 * abs(complex(point.eigenvalue))
     assert float(point.speed_m_s) == pytest.approx(crossing["speed_m_s"], rel=2e-3)  # the sweep interpolates
     assert float(point.eigenvalue.imag) / (2 * np.pi) == pytest.approx(crossing["frequency_hz"], rel=2e-3)
+    low, high = crossing["bracket_m_s"]
+    assert low <= float(point.speed_m_s) <= high
+    # A bracket that holds no crossing: whatever Newton finds from inside it lies outside, and is not converged.
+    elsewhere = dict(crossing, bracket_m_s=(low - 40.0, low - 30.0), speed_m_s=low - 35.0)
+    assert not bool(flexjax.flutter_point(condition, elsewhere, rfa=rfa, trimmed=False).converged)
     value, gradient = jax.jit(jax.value_and_grad(speed))(p0)
     assert float(value) == pytest.approx(float(point.speed_m_s), rel=1e-10)
     speed = jax.jit(speed)
