@@ -97,7 +97,8 @@ def markdown_table(rows: list[dict]) -> str:
 
 
 def campaign(mesh: str, quasi_steady: bool, kinds=None) -> dict:
-    from flexjax._apps._gust_sweep import CAMPAIGN_GRADIENTS, SPEEDS, campaign_cases
+    from flexjax._apps._gust_sweep import campaign_cases
+    from flexjax.campaign import CAMPAIGN_GRADIENTS, SPEEDS
 
     left_out = []
 

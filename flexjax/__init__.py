@@ -21,7 +21,15 @@ import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 
-from . import aero as aero, cases as cases, control as control, loads as loads, models as models, nastran as nastran
+from . import (
+    aero as aero,
+    campaign as campaign,
+    cases as cases,
+    control as control,
+    loads as loads,
+    models as models,
+    nastran as nastran,
+)
 from ._batch._devices import use_cpu_cores as use_cpu_cores
 from ._batch._envelope import envelope as envelope
 from ._batch._file import SweepFile as SweepFile

@@ -112,13 +112,15 @@ def coarse_trim(coarse_condition):
     return flexjax.trim(coarse_condition)
 
 
-def small_aircraft(n_modes: int = 6) -> "flexjax.Model":
+def small_aircraft(n_modes: int = 6, payload_kg: float = 0.0) -> "flexjax.Model":
     """A user's own aircraft, built from beams and masses as a user would,
     with nothing named as in the embedded transport: a fuselage beam (grids
     10-14), a straight wing (grids 100-102 right, 200-202 left), a tailplane
     (grids 300, 301) and a fin (grid 400); flaperons `flap_r`/`flap_l`, a
     `stabilator` and a `fin_flap`; one engine grid 13 on the fuselage;
-    stations at the wing roots, the outboard wing and the tail roots."""
+    stations at the wing roots, the outboard wing and the tail roots.
+    `payload_kg` [kg] more at the forward fuselage grids 11 and 12 (a
+    second mass case)."""
     ids = [10, 11, 12, 13, 14, 100, 101, 102, 200, 201, 202, 300, 301, 400]
     xyz = {10: (6.0, 0, 0), 11: (3.0, 0, 0), 12: (0.0, 0, 0), 13: (-3.0, 0, 0), 14: (-7.0, 0, 0),
            100: (-0.3, 2.0, 0), 101: (-0.6, 5.0, 0), 102: (-0.9, 8.0, 0),
@@ -127,6 +129,7 @@ def small_aircraft(n_modes: int = 6) -> "flexjax.Model":
     position = np.array([xyz[i] for i in ids])
     row = {g: k for k, g in enumerate(ids)}
     mass = np.array([900, 1400, 1800, 1300, 500, 420, 300, 160, 420, 300, 160, 90, 90, 70.0])
+    mass[[1, 2]] += 0.5 * payload_kg
     offset = np.zeros((len(ids), 3))
     offset[[row[g] for g in (100, 101, 102, 200, 201, 202)], 0] = -0.15  # wing masses aft of the beam
     inertia = np.einsum("n,ij->nij", mass * 0.3, np.eye(3))
@@ -226,3 +229,13 @@ def assert_close(actual, desired, rtol):
     actual, desired = np.asarray(actual), np.asarray(desired)
     err = np.linalg.norm(actual - desired) / np.linalg.norm(desired)
     assert err <= rtol, f"relative error {err:.3e} > {rtol:.1e}"
+
+
+def transport_campaign(*, n_modes: int, aero_mesh: str, quasi_steady: bool = False, flight_control=None, **matrix):
+    """The generic transport's campaign cases of `flexjax.campaign.case_matrix(**matrix)`, quietly:
+    `(cases, parameters, models)`."""
+    aircraft = flexjax.models.transport_aircraft(n_modes=n_modes, aero_mesh=aero_mesh)
+    quiet = lambda *a: None
+    matrix = flexjax.campaign.case_matrix(aircraft, say=quiet, **matrix)
+    return flexjax.campaign.campaign_cases(aircraft, matrix, quasi_steady=quasi_steady, flight_control=flight_control,
+                                           say=quiet)

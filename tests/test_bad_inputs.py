@@ -161,6 +161,9 @@ BAD_ARGUMENTS = {
     "supersonic": (["gust-sweep", "--mach", "1.3"], r"--mach 1.3"),
     "no chunk": (["gust-sweep", "--chunk", "0"], r"--chunk 0: must be at least 1"),
     "sizing gradient": (["size-wing", "--gradients", "200"], r"--gradients: 200 m is outside"),
+    "no aircraft file": (["campaign", "--aircraft", "nowhere.toml"], r"nowhere.toml: no such aircraft file"),
+    "flutter mass case": (["flutter", "--mass-case", "heavy"], r"--mass-case 'heavy': choose from"),
+    "turbulence c.g.": (["turbulence", "--mass-case", "oew", "--cg", "aft"], r"--cg 'aft': choose from"),
 }
 
 
@@ -171,6 +174,7 @@ def test_bad_arguments_fail_in_one_line_before_any_model_is_built(case, tmp_path
 
     monkeypatch.setattr(flexjax.models, "generic_transport", no_model)
     monkeypatch.setattr(flexjax.models, "transport_mass_case", no_model)
+    monkeypatch.setattr(flexjax.campaign.Aircraft, "model", no_model)
     argv, message = BAD_ARGUMENTS[case]
     assert main(argv + ["--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()

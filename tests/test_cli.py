@@ -3,6 +3,7 @@
 import h5py
 import numpy as np
 import pytest
+from conftest import transport_campaign
 
 import flexjax
 from flexjax.cli import main
@@ -90,11 +91,9 @@ def test_campaign_cases_at_the_design_speeds():
     """gust-sweep --speeds VC,VD: each altitude flies at V_C/M_C and V_D/M_D
     of the transport's design speeds, the gusts with U_ref F_g at V_C and
     half of it at V_D (CS 25.341(a)(5)); parameters record speed and Mach."""
-    from flexjax._apps._gust_sweep import campaign_cases
-
     altitudes = (0.0, 9000.0)
-    cases, params, _ = campaign_cases(gradients=(30.0,), altitudes=altitudes, mass_cases=("mtow",),
-                                      speeds=("VC", "VD"), aero_mesh="coarse", n_modes=4, say=lambda *a: None)
+    cases, params, _ = transport_campaign(gradients=(30.0,), altitudes=altitudes, mass_cases=("mtow",),
+                                          speeds=("VC", "VD"), maneuvers=False, aero_mesh="coarse", n_modes=4)
     assert len(cases) == 2 * 2 * 4
     speeds = flexjax.models.DESIGN_SPEEDS
     p = {k: np.asarray(v) for k, v in params.items()}
@@ -117,12 +116,12 @@ def test_campaign_cases_at_the_low_design_speeds():
     (25.341(a)(5)(i)); at V_A maneuvers only (balanced 2.5 and -1 g, rolls
     with the full aileron travel, yaws); a mass case without payload is
     flown once, whatever the c.g. variants asked."""
-    from flexjax._apps._gust_sweep import LATERAL_COMMANDS_DEG, campaign_cases
+    from flexjax.campaign import LATERAL_COMMANDS_DEG
     from flexjax.models import DESIGN_SPEEDS, TRANSPORT_CL_MAX, TRANSPORT_LIFT_SLOPE
 
-    cases, params, models = campaign_cases(gradients=(30.0,), altitudes=(4000.0,), mass_cases=("mzfw", "oew"),
-                                           speeds=("VA", "VB", "VC"), cgs=("mid", "aft"), maneuvers=True,
-                                           aero_mesh="coarse", n_modes=4, quasi_steady=True, say=lambda *a: None)
+    cases, params, models = transport_campaign(gradients=(30.0,), altitudes=(4000.0,), mass_cases=("mzfw", "oew"),
+                                               speeds=("VA", "VB", "VC"), cgs=("mid", "aft"), maneuvers=True,
+                                               aero_mesh="coarse", n_modes=4, quasi_steady=True)
     assert len(models) == 3  # mzfw mid and aft, oew once
     p = {k: np.asarray(v) for k, v in params.items()}
     assert set(p["cg"][p["mass_case"] == 1]) == {0}  # as "mid"

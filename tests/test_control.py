@@ -225,11 +225,11 @@ def test_a_campaign_flies_through_the_laws(tmp_path):
     rolls and yaws of two mass cases all flown through the laws stack into
     one sweep; the rolls are flown by the stick (the deflections come from
     the laws, the schedule stays at zero)."""
-    from flexjax._apps._gust_sweep import campaign_cases
+    from conftest import transport_campaign
 
-    cases, params, _ = campaign_cases(gradients=(40.0,), altitudes=(3000.0,), mass_cases=("mtow", "mzfw"),
-                                      mach=0.55, maneuvers=True, aero_mesh="coarse", n_modes=6, quasi_steady=True,
-                                      flight_control="gla", say=lambda *a: None)
+    cases, params, _ = transport_campaign(gradients=(40.0,), altitudes=(3000.0,), mass_cases=("mtow", "mzfw"),
+                                          mach=0.55, maneuvers=True, aero_mesh="coarse", n_modes=6, quasi_steady=True,
+                                          flight_control="gla")
     kinds = np.asarray(params["kind"])
     assert set(kinds.tolist()) == {0, 1, 2, 3}
     assert all(c.flight_control is not None and not np.any(np.asarray(c.schedule.values)) for c in cases)
@@ -264,12 +264,11 @@ def test_the_yaw_holds_the_wings_level():
     sideslip rolls the aircraft beyond 90 deg of bank; `hold_wings_level`
     keeps the bank below 20 deg on the ailerons, within their travel, and
     with zero gains flies the open-loop case to round-off."""
-    from flexjax._apps._gust_sweep import _design_mach
     from flexjax.control import hold_wings_level
     from flexjax.models import transport_aero_correction, transport_mass_case
 
     model = transport_mass_case("mtow", aero_mesh="coarse", n_modes=8, cg="aft")
-    mach = _design_mach("VA", model, 12_000.0)
+    mach = flexjax.campaign.design_mach(flexjax.models.transport_aircraft(), model, "VA", 12_000.0)
     trim = flexjax.trim(flexjax.FlightCondition(model, mach, 12_000.0,
                                                 extra_loads=transport_aero_correction(model, mach, 12_000.0)))
     yaw = flexjax.cases.yaw_maneuver(trim, rudder_deg=10.0, gust=flexjax.cases.still_air(trim))

@@ -76,3 +76,49 @@ def test_bad_control_setup_names_the_field(own_aircraft):
     free = flexjax.cases.FreeFlight([130.0, 0, 0], [0.0, 0, 0], jnp.zeros(n), jnp.zeros(n), 0.1)
     with pytest.raises(ValueError, match="carries no model"):
         flexjax.simulate(free)
+
+
+def test_a_campaign_of_the_own_aircraft_with_two_mass_cases(tmp_path):
+    """The public campaign layer on a user's aircraft: two mass cases (with
+    and without 1500 kg of payload), V_C and V_D at sea level, gusts of
+    two gradients in four directions, the balanced maneuvers, rolls and
+    yaws, narrowed by the user to the gusts and the balanced maneuvers and
+    flown by one sweep. Each case is labelled by what it is; the Mach
+    numbers are the aircraft's design speeds; the gusts' velocities follow
+    CS 25.341(a)(5) (half at V_D); the balanced maneuvers hold their load
+    factor."""
+    from conftest import small_aircraft
+
+    speeds = flexjax.cases.DesignSpeeds(vc_eas_m_s=130.0, mc=0.45)
+    aircraft = flexjax.campaign.Aircraft(
+        "small_aircraft", {"loaded": {"mid": lambda: small_aircraft(4, payload_kg=1500.0)},
+                           "empty": {"mid": lambda: small_aircraft(4)}},
+        speeds, {"mtow": 10_000.0, "mlw": 9_500.0, "mzfw": 9_000.0}, 8000.0, cl_max=1.4, lift_slope=5.0)
+    quiet = lambda *a: None
+    matrix = flexjax.campaign.case_matrix(aircraft, speeds=("VC", "VD"), gradients=(20.0, 60.0), maneuvers=True,
+                                          say=quiet)
+    assert {c.kind for c in matrix.cases} == set(flexjax.campaign.KINDS)
+    chosen = matrix.select(kind=("gust", "balanced"))
+    per_point = 8 + 2  # gusts, balanced maneuvers at V_C (2.5, -1) and V_D (2.5, 0)
+    assert len(chosen) == 2 * 2 * per_point and chosen.mass_cases == ("loaded", "empty")
+    cases, params, models = flexjax.campaign.campaign_cases(aircraft, chosen, quasi_steady=True, say=quiet)
+    assert len(cases) == len(chosen) and len(models) == 2
+    labels = [c.label for c in cases]
+    assert len(set(labels)) == len(labels) and all("/" not in name for name in labels)
+    assert "loaded-mid-h0-VD-gust-lateral-neg-H60" in labels and "empty-mid-h0-VC-balanced-n-1" in labels
+    p = {k: np.asarray(v) for k, v in params.items()}
+    for i, speed in enumerate(("VC", "VD")):
+        np.testing.assert_allclose(p["mach"][p["speed"] == i], float(speeds.mach(speed, 0.0)), rtol=1e-12)
+    u = {(lab.split("-")[3], lab.split("-", 4)[4]): float(c.gust.velocity) for lab, c in zip(labels, cases)
+         if lab.startswith("loaded") and "gust" in lab}
+    np.testing.assert_allclose(u[("VD", "gust-vertical-H20")], 0.5 * u[("VC", "gust-vertical-H20")], rtol=1e-12)
+    out = flexjax.sweep(cases, tmp_path / "campaign.h5", parameters=params, chunk_size=8, n_out=21, dt=5e-3,
+                        progress=False)
+    assert out["failed"] == []
+    data = flexjax.SweepFile.read(tmp_path / "campaign.h5")
+    assert data.case_names == tuple(labels) and data.valid.all()
+    nz = np.asarray(data.load_factor)[..., 2]
+    for n_trim, count in ((2.5, 4), (-1.0, 2), (0.0, 2)):  # both mass cases: 2.5 at V_C and V_D, -1 at V_C, 0 at V_D
+        rows = (p["kind"] == 1) & (p["trim_load_factor"] == n_trim)
+        assert rows.sum() == count
+        np.testing.assert_allclose(nz[rows], n_trim, atol=5e-3)

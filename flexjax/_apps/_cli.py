@@ -108,6 +108,7 @@ def _example_deck(args) -> int:
     print("bulk data: " + " ".join(str(p) for p in deck.bulk))
     print(f"matrices:  {deck.matrices}")
     print(f"controls:  {deck.control_setup!r}")
+    print(f"aircraft:  {deck.aircraft} (for flexjax campaign --aircraft)")
     return 0
 
 
@@ -164,24 +165,44 @@ def _mach(mach: float) -> None:
         raise InputError(f"--mach {mach:g}: the doublet-lattice aerodynamics need 0 < Mach < 1")
 
 
+def _aircraft(args):
+    """The aircraft of `--aircraft FILE`, else the generic transport, with
+    `--n-modes` and `--coarse` (an aircraft file's own unless given)."""
+    from ..campaign import load_aircraft
+    from ..models import transport_aircraft
+
+    n_modes = getattr(args, "n_modes", None)
+    if n_modes is not None and n_modes < 1:
+        raise InputError(f"--n-modes {n_modes}: must be at least 1")
+    mesh = "coarse" if args.coarse else None
+    if args.aircraft:
+        return load_aircraft(args.aircraft, n_modes=n_modes, aero_mesh=mesh)
+    return transport_aircraft(n_modes=20 if n_modes is None else n_modes, aero_mesh=mesh or "default")
+
+
 def _sweep_options(args) -> dict:
     """The campaign's arguments, checked before any model is built."""
     from ..aero._atmosphere import ALTITUDE_RANGE_M
     from ..aero._gust import GRADIENT_RANGE_M
-    from ..models import MASS_CASES
 
     _mach(args.mach)
-    for option, value in (("--chunk", args.chunk), ("--n-modes", args.n_modes)):
-        if value < 1:
-            raise InputError(f"{option} {value}: must be at least 1")
+    if args.chunk < 1:
+        raise InputError(f"--chunk {args.chunk}: must be at least 1")
+    aircraft = _aircraft(args)
+    # Without --aircraft the command's own defaults for the transport, with one the aircraft's.
+    own = args.aircraft is not None
+    mass_cases = args.mass_cases or (",".join(aircraft.mass_cases) if own else args.transport_mass_cases)
+    variants = tuple(dict.fromkeys(cg for m in aircraft.mass_cases for cg in aircraft.loadings(m)))
+    cgs = args.cgs or (",".join(variants) if own else args.transport_cgs)
+    altitudes = args.altitudes or (",".join(f"{h:g}" for h in aircraft.altitudes_m) if own
+                                   else args.transport_altitudes)
     return dict(gradients=_numbers(args.gradients, "--gradients", *GRADIENT_RANGE_M, "m"),
-                altitudes=_numbers(args.altitudes, "--altitudes", *ALTITUDE_RANGE_M, "m"),
-                mass_cases=_list(args.mass_cases, "--mass-cases", tuple(MASS_CASES)),
-                cgs=_list(args.cgs, "--cgs", ("mid", "forward", "aft")),
+                altitudes=_numbers(altitudes, "--altitudes", *ALTITUDE_RANGE_M, "m"),
+                mass_cases=_list(mass_cases, "--mass-cases", aircraft.mass_cases),
+                cgs=_list(cgs, "--cgs", variants),
                 speeds=_list(args.speeds, "--speeds", ("VA", "VB", "VC", "VD")) if args.speeds else None,
-                mach=args.mach, maneuvers=args.maneuvers, aero_mesh="coarse" if args.coarse else "default",
-                n_modes=args.n_modes, chunk_size=args.chunk, quasi_steady=args.quasi_steady,
-                restart=args.restart, flight_control=args.flight_control)
+                mach=args.mach, maneuvers=args.maneuvers, chunk_size=args.chunk, quasi_steady=args.quasi_steady,
+                restart=args.restart, flight_control=args.flight_control, aircraft=aircraft)
 
 
 def _gust_sweep(args) -> int:
@@ -193,10 +214,17 @@ def _gust_sweep(args) -> int:
 
 def _sweep_arguments(p, *, gradients, altitudes, mass_cases, speeds, cgs, maneuvers) -> None:
     p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--aircraft", metavar="FILE.toml",
+                   help="the aircraft file to fly (docs/aircraft.md; `flexjax example-deck` writes one beside its "
+                        "deck); default the embedded generic transport")
     p.add_argument("--gradients", default=gradients, help=f"gust gradients H [m], comma separated (default {gradients})")
-    p.add_argument("--altitudes", default=altitudes, help=f"altitudes [m], comma separated (default {altitudes})")
-    p.add_argument("--mass-cases", default=mass_cases, help=f"mass cases: mtow, mzfw, oew (default {mass_cases})")
-    p.add_argument("--cgs", default=cgs, help=f"c.g. variants: mid, forward, aft (default {cgs})")
+    p.add_argument("--altitudes", help=f"altitudes [m], comma separated (default: the aircraft file's; the "
+                                       f"transport {altitudes})")
+    p.add_argument("--mass-cases", help=f"mass cases of the aircraft, comma separated (default: all of an aircraft "
+                                        f"file; the transport's mtow, mzfw, oew: {mass_cases})")
+    p.add_argument("--cgs", help=f"c.g. variants (default: all of an aircraft file; the transport's mid, forward, "
+                                 f"aft: {cgs})")
+    p.set_defaults(transport_mass_cases=mass_cases, transport_cgs=cgs, transport_altitudes=altitudes)
     p.add_argument("--mach", type=float, default=0.6, help="Mach number (default 0.6; unless --speeds)")
     p.add_argument("--speeds", default=speeds,
                    help="design speeds from VA,VB,VC,VD: fly each altitude at V_A and V_B (CS 25.335(c), (d), "
@@ -213,7 +241,7 @@ def _sweep_arguments(p, *, gradients, altitudes, mass_cases, speeds, cgs, maneuv
     p.add_argument("--coarse", action="store_true", help="coarse panel mesh (96 panels)")
     p.add_argument("--quasi-steady", action="store_true",
                    help="quasi-steady aerodynamics (k = 0); default unsteady (DLM, nodal RFA with input states)")
-    p.add_argument("--n-modes", type=int, default=20, help="elastic modes (default 20)")
+    p.add_argument("--n-modes", type=int, help="elastic modes (default: the aircraft file's; 20)")
     p.add_argument("--flight-control", choices=("laws", "gla"),
                    help="fly every case through the example control laws (flexjax.control.control_laws): 'laws', "
                         "or 'gla' with load alleviation; rolls and yaws by stick and pedal (default: open loop)")
@@ -248,56 +276,62 @@ def _size_wing(args) -> int:
     return 0 if result.success else 1
 
 
-def _flight_point(args) -> None:
+def _flight_point(args):
+    """The aircraft of a one-point job, its arguments checked before any model is built."""
     from ..aero._atmosphere import ALTITUDE_RANGE_M
-    from ..models import MASS_CASES
 
     _mach(args.mach)
     low, high = ALTITUDE_RANGE_M
     if not low <= args.altitude <= high:
         raise InputError(f"--altitude {args.altitude:g} m is outside {low:g}..{high:g} m")
-    _list(args.mass_case, "--mass-case", tuple(MASS_CASES))
-    if args.n_modes < 1:
-        raise InputError(f"--n-modes {args.n_modes}: must be at least 1")
+    aircraft = _aircraft(args)
+    if args.mass_case is not None:
+        _list(args.mass_case, "--mass-case", aircraft.mass_cases)
+        if args.cg is not None:
+            _list(args.cg, "--cg", aircraft.loadings(args.mass_case))
+    return aircraft
 
 
 def _flutter(args) -> int:
     from ._linear_jobs import run_flutter
 
-    _flight_point(args)
+    aircraft = None if args.goland else _flight_point(args)
     speeds = None
     if args.speeds:
         speeds = _numbers(args.speeds, "--speeds", 1.0, 1000.0, "m/s")
         if len(speeds) < 2 or any(b <= a for a, b in zip(speeds, speeds[1:])):
             raise InputError(f"--speeds {args.speeds!r}: give at least two increasing airspeeds [m/s]")
-    run_flutter(args.out, goland=args.goland, aero_mesh="coarse" if args.coarse else "default",
-                n_modes=args.n_modes, mass_case=args.mass_case, mach=args.mach, altitude_m=args.altitude, speeds=speeds)
+    run_flutter(args.out, goland=args.goland, aircraft=aircraft, mass_case=args.mass_case, cg=args.cg, mach=args.mach,
+                altitude_m=args.altitude, speeds=speeds)
     return 0
 
 
 def _turbulence(args) -> int:
     from ._linear_jobs import run_turbulence
 
-    _flight_point(args)
+    aircraft = _flight_point(args)
     if args.speed not in ("VC", "VD"):
         raise InputError(f"--speed {args.speed!r}: choose from VC, VD")
-    run_turbulence(args.out, aero_mesh="coarse" if args.coarse else "default", n_modes=args.n_modes,
-                   mass_case=args.mass_case, mach=args.mach, altitude_m=args.altitude, speed=args.speed)
+    run_turbulence(args.out, aircraft=aircraft, mass_case=args.mass_case, cg=args.cg, mach=args.mach,
+                   altitude_m=args.altitude, speed=args.speed)
     return 0
 
 
 def _point_arguments(p, *, mach: float, altitude: float) -> None:
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--coarse", action="store_true", help="coarse panel mesh (96 panels)")
-    p.add_argument("--n-modes", type=int, default=20, help="elastic modes (default 20)")
-    p.add_argument("--mass-case", default="mtow", help="mass case: mtow, mzfw, oew (default mtow)")
+    p.add_argument("--aircraft", metavar="FILE.toml",
+                   help="the aircraft file (docs/aircraft.md); default the embedded generic transport")
+    p.add_argument("--coarse", action="store_true", help="coarse panel mesh of the embedded transport (96 panels)")
+    p.add_argument("--n-modes", type=int, help="elastic modes (default: the aircraft file's; 20)")
+    p.add_argument("--mass-case", help="mass case of the aircraft (default mtow, else its first)")
+    p.add_argument("--cg", help="c.g. variant of the mass case (default mid, else its first)")
     p.add_argument("--mach", type=float, default=mach, help=f"Mach number of the aerodynamics (default {mach})")
     p.add_argument("--altitude", type=float, default=altitude, help=f"altitude [m] (default {altitude:g})")
 
 
 def main(argv=None) -> int:
     from .._batch._devices import use_cpu_cores
-    from ._gust_sweep import CAMPAIGN_GRADIENTS
+    from ..campaign import CAMPAIGN_GRADIENTS
 
     with warnings.catch_warnings():  # (called from Python after JAX has started: it keeps its devices)
         warnings.simplefilter("ignore")

@@ -12,23 +12,34 @@ from .._files import atomic_path
 from .._linear._flutter import flutter_sweep, mode_symmetry
 from .._linear._linearize import linearize
 from .._linear._turbulence import continuous_turbulence, design_turbulence_intensity
-from ..aero._gust import flight_profile_alleviation
 from ..aero._model_rfa import fit_model_rfa
+from ..campaign import Aircraft, gust_alleviation
 from ..cases._condition import FlightCondition
 from ..cases._trim import trim
 from ._plots import flutter_diagram, spanwise_a_bar, turbulence_spectra
 
 
-def run_flutter(out_dir, *, goland: bool = False, aero_mesh: str = "default", n_modes: int = 20,
-                mass_case: str = "mtow", mach: float = 0.8, altitude_m: float = 0.0, speeds=None,
-                say=print) -> dict:
+def point_model(aircraft: Aircraft, mass_case: str | None, cg: str | None):
+    """`(mass case, c.g., model)` of a one-point job: by default the
+    aircraft's "mtow" (else its first mass case) at "mid" (else its first
+    variant)."""
+    mass = mass_case or ("mtow" if "mtow" in aircraft.mass_cases else aircraft.mass_cases[0])
+    loadings = aircraft.loadings(mass)
+    cg = cg or ("mid" if "mid" in loadings else loadings[0])
+    return mass, cg, aircraft.model(mass, cg)
+
+
+def run_flutter(out_dir, *, goland: bool = False, aircraft: Aircraft | None = None, aero_mesh: str = "default",
+                n_modes: int = 20, mass_case: str | None = None, cg: str | None = None, mach: float = 0.8,
+                altitude_m: float = 0.0, speeds=None, say=print) -> dict:
     """A flutter sweep over airspeed at a fixed Mach number and altitude
-    (non-matched), unsteady aerodynamics (nodal RFA): the generic transport
-    trimmed at 1 g at each speed (default 0.6 to 1.4 V_D), or with `goland`
-    the Goland wing in straight flight (Mach 0.1, 1867 m where the density
-    is the published points' 1.02 kg/m^3, 120-190 m/s).
-    Writes `flutter.h5` and `flutter.png` (V-g, V-f) to `out_dir`."""
-    from ..models import DESIGN_SPEEDS, GOLAND_ALTITUDE_M, goland_wing, transport_aero_correction, transport_mass_case
+    (non-matched), unsteady aerodynamics (nodal RFA): `aircraft` (default
+    the generic transport of `n_modes` and `aero_mesh`) in `mass_case` at
+    `cg` (`point_model`), trimmed at 1 g at each speed (default 0.6 to 1.4
+    V_D), or with `goland` the Goland wing in straight flight (Mach 0.1,
+    1867 m where the density is the published points' 1.02 kg/m^3, 120-190
+    m/s). Writes `flutter.h5` and `flutter.png` (V-g, V-f) to `out_dir`."""
+    from ..models import GOLAND_ALTITUDE_M, goland_wing, transport_aircraft
 
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -37,10 +48,10 @@ def run_flutter(out_dir, *, goland: bool = False, aero_mesh: str = "default", n_
         condition = FlightCondition(model, mach, altitude_m)
         speeds = np.arange(120.0, 191.0, 5.0) if speeds is None else np.asarray(speeds, float)
     else:
-        model = transport_mass_case(mass_case, n_modes=n_modes, aero_mesh=aero_mesh)
-        condition = FlightCondition(model, mach, altitude_m, extra_loads=transport_aero_correction(model, mach,
-                                                                                                  altitude_m))
-        v_d = float(DESIGN_SPEEDS.vd(altitude_m))
+        aircraft = transport_aircraft(n_modes=n_modes, aero_mesh=aero_mesh) if aircraft is None else aircraft
+        mass_case, cg, model = point_model(aircraft, mass_case, cg)
+        condition = FlightCondition(model, mach, altitude_m, extra_loads=aircraft.extra_loads(model, mach, altitude_m))
+        v_d = float(aircraft.design_speeds.vd(altitude_m))
         speeds = np.linspace(0.6, 1.4, 17) * v_d if speeds is None else np.asarray(speeds, float)
     say(f"{model.name}: {model.n_modes} modes, {model.aero.panels.n_panels} panels; Mach {mach}, {altitude_m:.0f} m, "
         f"{len(speeds)} speeds {speeds[0]:.1f}-{speeds[-1]:.1f} m/s" + ("" if v_d is None else f", V_D {v_d:.1f} m/s"))
@@ -72,7 +83,8 @@ def run_flutter(out_dir, *, goland: bool = False, aero_mesh: str = "default", n_
     path = out / "flutter.h5"
     with atomic_path(path) as partial, h5py.File(partial, "w") as f:
         g = f.create_group("flutter")
-        g.attrs.update(model=model.name, mach=mach, altitude_m=altitude_m, units="airspeed m/s, frequency Hz")
+        g.attrs.update(model=model.name, mach=mach, altitude_m=altitude_m, units="airspeed m/s, frequency Hz",
+                       mass_case="" if goland else mass_case, cg="" if goland else cg)
         g["airspeed"], g["frequency_hz"], g["damping_ratio"] = result.airspeed, result.frequency_hz, \
             result.damping_ratio
         g["eigenvalue_real"], g["eigenvalue_imag"] = result.eigenvalue.real, result.eigenvalue.imag
@@ -88,27 +100,24 @@ def run_flutter(out_dir, *, goland: bool = False, aero_mesh: str = "default", n_
     return {"result": result, "path": str(path), "figures": [str(figure)]}
 
 
-def run_turbulence(out_dir, *, aero_mesh: str = "default", n_modes: int = 20, mass_case: str = "mtow",
-                   mach: float = 0.8, altitude_m: float = 6000.0, speed: str = "VC", say=print) -> dict:
-    """CS 25.341(b) continuous turbulence of the generic transport at one
-    flight point (1 g trim, unsteady aerodynamics): A-bar, N0 and the limit
-    loads `y_1g +- U_sigma A-bar` of every station, vertical and lateral,
-    with `U_sigma` of the altitude, the model's `F_g` and `speed` ("VC", or
-    "VD" for half). Writes `turbulence.h5` and figures to `out_dir`."""
-    from ..models import (
-        MAX_OPERATING_ALTITUDE_M,
-        RIGHT_WING_STATIONS,
-        WEIGHTS_KG,
-        transport_aero_correction,
-        transport_mass_case,
-    )
+def run_turbulence(out_dir, *, aircraft: Aircraft | None = None, aero_mesh: str = "default", n_modes: int = 20,
+                   mass_case: str | None = None, cg: str | None = None, mach: float = 0.8, altitude_m: float = 6000.0,
+                   speed: str = "VC", say=print) -> dict:
+    """CS 25.341(b) continuous turbulence of `aircraft` (default the generic
+    transport of `n_modes` and `aero_mesh`) in `mass_case` at `cg`
+    (`point_model`) at one flight point (1 g trim, unsteady aerodynamics):
+    A-bar, N0 and the limit loads `y_1g +- U_sigma A-bar` of every station,
+    vertical and lateral, with `U_sigma` of the altitude, the aircraft's
+    `F_g` and `speed` ("VC", or "VD" for half). Writes `turbulence.h5` and
+    figures to `out_dir`."""
+    from ..models import transport_aircraft
 
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    model = transport_mass_case(mass_case, n_modes=n_modes, aero_mesh=aero_mesh)
-    condition = FlightCondition(model, mach, altitude_m, extra_loads=transport_aero_correction(model, mach, altitude_m))
-    w = WEIGHTS_KG
-    f_g = float(flight_profile_alleviation(w["mtow"], w["mlw"], w["mzfw"], MAX_OPERATING_ALTITUDE_M, altitude_m))
+    aircraft = transport_aircraft(n_modes=n_modes, aero_mesh=aero_mesh) if aircraft is None else aircraft
+    mass_case, cg, model = point_model(aircraft, mass_case, cg)
+    condition = FlightCondition(model, mach, altitude_m, extra_loads=aircraft.extra_loads(model, mach, altitude_m))
+    f_g = gust_alleviation(aircraft, "VC", altitude_m)
     intensity = float(design_turbulence_intensity(altitude_m, f_g, speed))
     say(f"{model.name} {mass_case}: Mach {mach}, {altitude_m:.0f} m, {float(condition.airspeed):.1f} m/s; "
         f"U_sigma {intensity:.2f} m/s TAS (F_g {f_g:.3f}, {speed})")
@@ -129,7 +138,7 @@ def run_turbulence(out_dir, *, aero_mesh: str = "default", n_modes: int = 20, ma
                                ("correlation", result.correlation)):
                 g[key] = value
             g.attrs["n0_cutoff_rad_s"] = result.n0_cutoff_rad_s
-            root = "wing_right_00.Mx" if direction == "vertical" else "vtp_root.Mx"
+            root = _reported_output(result, aircraft, direction)
             i = result.names.index(root)
             n0 = (f"N0 {result.n0_hz[i]:.2f} Hz (to {result.n0_cutoff_rad_s:.0f} rad/s"
                   + ("" if result.n0_converged[i] else
@@ -142,6 +151,20 @@ def run_turbulence(out_dir, *, aero_mesh: str = "default", n_modes: int = 20, ma
                     f"over the grid's upper half (n0_change in {path.name}): their N0 is the grid's, not converged")
             names = [root, root.replace("Mx", "Fz" if direction == "vertical" else "Fy")]
             figures.append(turbulence_spectra(result, names, out / f"psd_{direction}.png"))
-        y = np.asarray(model.stations.point)[[model.stations.index(s) for s in RIGHT_WING_STATIONS], 1]
-        figures.append(spanwise_a_bar(results["vertical"], list(RIGHT_WING_STATIONS), y, out / "a_bar_wing.png"))
+        along = list(aircraft.stations or model.stations.names)
+        y = np.asarray(model.stations.point)[[model.stations.index(s) for s in along], 1]
+        figures.append(spanwise_a_bar(results["vertical"], along, y, out / "a_bar_wing.png"))
     return {"results": results, "path": str(path), "figures": [str(p) for p in figures]}
+
+
+def _reported_output(result, aircraft: Aircraft, direction: str) -> str:
+    """The output a turbulence job prints: in vertical turbulence the
+    bending at the first of the aircraft's reported stations (the wing
+    root), in lateral the fin root's (`vtp_root`) where the model has one;
+    else the station's bending with the largest A-bar."""
+    wanted = ((aircraft.stations[0] + ".Mx") if aircraft.stations else None) if direction == "vertical" \
+        else "vtp_root.Mx"
+    if wanted in result.names:
+        return wanted
+    bending = [i for i, name in enumerate(result.names) if name.endswith(".Mx")]
+    return result.names[max(bending, key=lambda i: result.a_bar[i])]

@@ -27,6 +27,7 @@ from ._transport import (
     transport_structural_masses as transport_structural_masses,
 )
 from ._transport_jobs import (
+    transport_aircraft as transport_aircraft,
     transport_mass_case as transport_mass_case,
     transport_wing_sizing as transport_wing_sizing,
     transport_wing_sizing_problem as transport_wing_sizing_problem,

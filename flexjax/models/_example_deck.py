@@ -30,6 +30,7 @@ aerodynamics are the wing and tails only (no fuselage plate, elevators
 without the all-moving stabiliser, its own W2GJ camber).
 """
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -43,7 +44,15 @@ from ..nastran._deck import BASIC_TO_BODY as C
 from ..nastran._matrices import write_h5
 from ..nastran._reduce import block_rotation, skew
 from ..nastran._write import axes_with_y, card, conm2, cord2r
-from ._transport import ENGINE_GRIDS, _generic_transport
+from ._transport import (
+    DESIGN_SPEEDS,
+    ENGINE_GRIDS,
+    MAX_OPERATING_ALTITUDE_M,
+    TRANSPORT_CL_MAX,
+    TRANSPORT_LIFT_SLOPE,
+    WEIGHTS_KG,
+    _generic_transport,
+)
 
 CONTROL_SETUP = ControlSetup(
     pitch=("ELEVR", "ELEVL"),
@@ -61,12 +70,14 @@ _BOXES = {"fine": {"wing": (36, 7, 3), "htp": (12, 5, 3), "vtp": (12, 5, 3)},
 @dataclass(frozen=True)
 class ExampleDeck:
     """Where `write_example_deck` put the deck: `bulk` (the four bulk-data
-    files), `matrices` (the HDF5 matrix file) and the `control_setup` that
-    names its AESURF labels."""
+    files), `matrices` (the HDF5 matrix file), the `control_setup` that
+    names its AESURF labels, and `aircraft`, its aircraft file for a
+    campaign (docs/aircraft.md)."""
 
     bulk: tuple[Path, ...]
     matrices: Path
     control_setup: ControlSetup
+    aircraft: Path | None = None
 
 
 def _surface_planforms(panels):
@@ -192,7 +203,55 @@ def write_example_deck(directory, *, boxes: str = "fine") -> ExampleDeck:
         path = out / f"{name}.bdf"
         path.write_text(f"$ flexjax example loads deck: {name}\n" + "".join(lines))
         files.append(path)
-    return ExampleDeck(tuple(files), out / "example.mtx.h5", CONTROL_SETUP)
+    aircraft = out / "example.toml"
+    aircraft.write_text(aircraft_file_text(files, out / "example.mtx.h5", model))
+    return ExampleDeck(tuple(files), out / "example.mtx.h5", CONTROL_SETUP, aircraft)
+
+
+def aircraft_file_text(bulk, matrices, model) -> str:
+    """The example deck's aircraft file (docs/aircraft.md): the deck in one
+    mass case (the transport's MTOW, mid c.g.), imported when first flown,
+    with the transport's design speeds, weights and lift data; its stations
+    along the right wing are the MONPNT1 points `WR00`-`WR11`."""
+    q = json.dumps  # a TOML basic string is a JSON string for these names
+    s = DESIGN_SPEEDS
+    w = WEIGHTS_KG
+    pairs = lambda items: "{" + ", ".join(f"{q(n)} = {g!r}" for n, g in items) + "}"
+    setup = CONTROL_SETUP
+    stations = [_short_name(n) for n in model.stations.names if n.startswith("wing_right")]
+    return "\n".join([
+        "# The example loads deck as an aircraft file (docs/aircraft.md), written by `flexjax example-deck`.",
+        f"name = {q('example_deck')}",
+        f"max_operating_altitude_m = {MAX_OPERATING_ALTITUDE_M!r}",
+        f"cl_max = {TRANSPORT_CL_MAX!r}",
+        f"lift_slope_per_rad = {TRANSPORT_LIFT_SLOPE!r}",
+        "altitudes_m = [0.0, 4000.0, 8000.0, 12000.0]",
+        f"stations = [{', '.join(q(n) for n in stations)}]",
+        "",
+        "[design_speeds]",
+        f"vc_eas_m_s = {s.vc_eas_m_s!r}",
+        f"mc = {s.mc!r}",
+        f"vd_eas_m_s = {s.vd_eas_m_s!r}",
+        f"md = {s.md!r}",
+        "",
+        "[weights_kg]",
+        *(f"{k} = {float(w[k])!r}" for k in ("mtow", "mlw", "mzfw")),
+        "",
+        "[defaults.nastran]",
+        f"bulk = [{', '.join(q(Path(b).name) for b in bulk)}]",
+        f"matrices = {q(Path(matrices).name)}",
+        "n_modes = 20",
+        "",
+        "[defaults.nastran.control_setup]",
+        f"pitch = {pairs(setup.pitch)}",
+        f"roll = {pairs(setup.roll)}",
+        f"yaw = {pairs(setup.yaw)}",
+        f"engine_grids = [{', '.join(str(g) for g in setup.engine_grids)}]",
+        "",
+        "[mass_cases.mtow.mid]   # the deck's one mass case",
+        "nastran = {}",
+        "",
+    ])
 
 
 def _aero_cards(model, ids, dependents, boxes) -> list[str]:

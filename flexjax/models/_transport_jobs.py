@@ -1,11 +1,16 @@
 """What the example jobs need of the generic transport: its mass cases and
 the set-up of its wing sizing problem."""
 
+import functools
+import pathlib
+
 import numpy as np
 
 from .._design._sensitivity import LoadsProblem
 from .._design._sizing import YOUNGS_MODULUS_PA, WingSizing, wing_sizing
 from .._model._model import Model
+from ..campaign._aircraft import Aircraft
+from ..campaign._file import BUILTIN_CORRECTIONS, BUILTIN_MODELS, load_aircraft
 from ..cases._condition import FlightCondition
 from ..cases._maneuvers import gust_encounter
 from ._transport import (
@@ -25,6 +30,31 @@ def transport_mass_case(name: str, **kwargs) -> Model:
         raise ValueError(f"mass case {name!r}: choose from {sorted(MASS_CASES)}")
     fuel, payload = MASS_CASES[name]
     return generic_transport(fuel_mass_kg=fuel, payload_mass_kg=payload, **kwargs)
+
+
+TRANSPORT_AIRCRAFT_FILE = pathlib.Path(__file__).with_name("generic_transport.toml")
+
+
+def transport_aircraft(*, n_modes: int = 20, aero_mesh: str = "default") -> Aircraft:
+    """The generic transport as a campaign's `flexjax.campaign.Aircraft`,
+    from its aircraft file (`TRANSPORT_AIRCRAFT_FILE`): its mass cases
+    (`MASS_CASES`; with payload in three c.g. variants, "mid", "forward",
+    "aft", without payload one loading), design speeds, weights, C_L,max
+    and lift slope, the campaign's four altitudes, the right wing's
+    stations and its aerodynamic database (`transport_aero_correction`).
+    Models are built when first flown."""
+    return load_aircraft(TRANSPORT_AIRCRAFT_FILE, n_modes=n_modes, aero_mesh=aero_mesh)
+
+
+def _builtin_transport(*, fuel_kg: float, payload_kg: float, cg: str = "mid", n_modes: int = 20,
+                       aero_mesh: str = "default"):
+    """The aircraft file's `builtin = "generic_transport"`: a function that builds that mass case."""
+    return functools.partial(generic_transport, fuel_mass_kg=float(fuel_kg), payload_mass_kg=float(payload_kg),
+                             cg=cg, n_modes=int(n_modes), aero_mesh=aero_mesh)
+
+
+BUILTIN_MODELS["generic_transport"] = _builtin_transport
+BUILTIN_CORRECTIONS["generic_transport"] = transport_aero_correction
 
 
 def wing_elements(model: Model, side: str) -> np.ndarray:

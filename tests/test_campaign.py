@@ -1,0 +1,111 @@
+"""The public campaign layer and the aircraft file: the transport's file
+holds its constants, every key is checked by name, and an aircraft file
+beside a Nastran deck flies the campaign, flutter and turbulence jobs."""
+
+import h5py
+import numpy as np
+import pytest
+
+import flexjax
+from flexjax.cli import main
+
+BASE = """name = "mine"
+max_operating_altitude_m = 12000.0
+cl_max = 1.4
+lift_slope_per_rad = 5.0
+[design_speeds]
+vc_eas_m_s = 130.0
+mc = 0.45
+[weights_kg]
+mtow = 10000.0
+mlw = 9500.0
+mzfw = 9000.0
+"""
+
+
+def test_the_transport_s_aircraft_file_holds_its_constants():
+    """`flexjax/models/generic_transport.toml` against the constants the
+    transport's Python names (so that neither drifts)."""
+    models = flexjax.models
+    aircraft = models.transport_aircraft()
+    assert aircraft.name == "generic_transport"
+    speeds, expected = aircraft.design_speeds, models.DESIGN_SPEEDS
+    for field in ("vc_eas_m_s", "mc", "vd_eas_m_s", "md"):
+        assert getattr(speeds, field) == pytest.approx(getattr(expected, field), rel=1e-12)
+    assert aircraft.weights_kg == {k: float(v) for k, v in models.WEIGHTS_KG.items()}
+    assert aircraft.max_operating_altitude_m == models.MAX_OPERATING_ALTITUDE_M
+    assert aircraft.cl_max == models.TRANSPORT_CL_MAX and aircraft.lift_slope == models.TRANSPORT_LIFT_SLOPE
+    assert aircraft.stations == models.RIGHT_WING_STATIONS
+    assert aircraft.mass_cases == tuple(models.MASS_CASES)
+    for mass, (fuel, payload) in models.MASS_CASES.items():
+        assert aircraft.loadings(mass) == (("mid", "forward", "aft") if payload > 0 else ("mid",))
+    assert aircraft.aero_correction is models.transport_aero_correction
+
+
+def test_an_aircraft_file_with_a_model_file(own_aircraft, tmp_path):
+    """`model = "FILE.h5"` relative to the aircraft file; read when first
+    flown, the same model."""
+    flexjax.save_model(own_aircraft, tmp_path / "own.h5")
+    (tmp_path / "own.toml").write_text(BASE + '[mass_cases.heavy.mid]\nmodel = "own.h5"\n')
+    aircraft = flexjax.campaign.load_aircraft(tmp_path / "own.toml")
+    assert aircraft.mass_cases == ("heavy",) and aircraft.altitudes_m == (0.0,)
+    model = aircraft.model("heavy", "mid")
+    assert aircraft.model("heavy", "mid") is model  # read once
+    np.testing.assert_allclose(model.modes.frequency_hz, own_aircraft.modes.frequency_hz, rtol=1e-12)
+
+
+BAD_FILES = {
+    "missing key": (BASE.replace("cl_max = 1.4\n", "") + '[mass_cases.a.mid]\nmodel = "own.h5"\n', "'cl_max' is missing"),
+    "typo": (BASE.replace("cl_max", "cl_maxx") + '[mass_cases.a.mid]\nmodel = "own.h5"\n', "unknown key cl_maxx"),
+    "not a number": (BASE.replace("1.4", '"high"') + '[mass_cases.a.mid]\nmodel = "own.h5"\n', "cl_max must be a number"),
+    "out of range": (BASE.replace("cl_max = 1.4", "cl_max = 14.0") + '[mass_cases.a.mid]\nmodel = "own.h5"\n',
+                     "cl_max = 14.0"),
+    "two sources": (BASE + '[mass_cases.a.mid]\nmodel = "own.h5"\nbuiltin = "generic_transport"\n', "exactly one of"),
+    "no source": (BASE + "[mass_cases.a.mid]\n", "exactly one of"),
+    "no model file": (BASE + '[mass_cases.a.mid]\nmodel = "elsewhere.h5"\n', "no model file"),
+    "unknown builtin": (BASE + '[mass_cases.a.mid]\nbuiltin = "a380"\n', "flexjax embeds"),
+    "builtin option": (BASE + '[mass_cases.a.mid]\nbuiltin = "generic_transport"\nfuel = 1.0\n', "mass_cases.a.mid"),
+    "weights order": (BASE.replace("mzfw = 9000.0", "mzfw = 12000.0") + '[mass_cases.a.mid]\nmodel = "own.h5"\n',
+                      "MZFW <= MLW <= MTOW"),
+    "speeds": (BASE.replace("mc = 0.45", "mc = 1.2") + '[mass_cases.a.mid]\nmodel = "own.h5"\n', "design_speeds"),
+    "deck key": (BASE + '[mass_cases.a.mid]\nnastran = {bulk = "own.h5", n_mode = 4}\n', "unknown key .*n_mode"),
+    "setup": (BASE + '[mass_cases.a.mid]\nnastran = {bulk = "own.h5", control_setup = {roll = ["A"]}}\n',
+              "control_setup.pitch is missing"),
+    "not TOML": ("name = \n", "not a valid TOML file"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_FILES))
+def test_a_bad_aircraft_file_is_refused_naming_the_key(case, tmp_path):
+    text, message = BAD_FILES[case]
+    (tmp_path / "own.h5").write_bytes(b"")  # a file of that name (never read: the checks come first)
+    (tmp_path / "bad.toml").write_text(text)
+    with pytest.raises(flexjax.InputError, match=message):
+        flexjax.campaign.load_aircraft(tmp_path / "bad.toml")
+
+
+@pytest.mark.slow
+def test_the_example_deck_s_aircraft_file_flies_every_job(tmp_path, capsys):
+    """`flexjax example-deck` writes an aircraft file beside the deck, and
+    `campaign`, `flutter` and `turbulence` fly it with `--aircraft` (the deck
+    imported on the fly, its MONPNT1 stations reported)."""
+    deck = tmp_path / "deck"
+    assert main(["example-deck", "--out", str(deck), "--coarse"]) == 0
+    aircraft = deck / "example.toml"
+    assert f"aircraft:  {aircraft}" in capsys.readouterr().out
+    camp = tmp_path / "camp"
+    assert main(["campaign", "--aircraft", str(aircraft), "--out", str(camp), "--n-modes", "4", "--altitudes", "0",
+                 "--speeds", "VC", "--gradients", "30", "--no-maneuvers", "--quasi-steady", "--chunk", "8"]) == 0
+    out = capsys.readouterr().out
+    assert "4 cases (4 gusts" in out and "mtow-mid-h0-VC-gust" in out
+    data = flexjax.SweepFile.read(camp / "sweep.h5")
+    assert data.valid.all() and "WR00" in data.station_names
+    assert all(name.startswith("mtow-mid-h0-VC-gust-") for name in data.case_names)
+    assert main(["flutter", "--aircraft", str(aircraft), "--out", str(tmp_path / "flutter"), "--n-modes", "4",
+                 "--speeds", "200,260"]) == 0
+    with h5py.File(tmp_path / "flutter" / "flutter.h5") as f:
+        assert f["flutter/frequency_hz"].shape == (2, 4) and f["flutter"].attrs["mass_case"] == "mtow"
+    assert main(["turbulence", "--aircraft", str(aircraft), "--out", str(tmp_path / "turb"), "--n-modes", "4"]) == 0
+    assert "WR00.Mx A-bar" in capsys.readouterr().out
+    with h5py.File(tmp_path / "turb" / "turbulence.h5") as f:
+        assert np.all(f["vertical/a_bar"][()] >= 0)
