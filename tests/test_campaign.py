@@ -101,6 +101,10 @@ def test_the_example_deck_s_aircraft_file_flies_every_job(tmp_path, capsys):
     data = flexjax.SweepFile.read(camp / "sweep.h5")
     assert data.valid.all() and "WR00" in data.station_names
     assert all(name.startswith("mtow-mid-h0-VC-gust-") for name in data.case_names)
+    # The critical loads out to stress: one self-equilibrated load set per critical instant.
+    assert main(["export-loads", str(camp / "sweep.h5"), "--out", str(tmp_path / "loads.bdf")]) == 0
+    assert "flown again: mtow-mid-h0-VC-gust-" in capsys.readouterr().out
+    _check_load_sets(tmp_path / "loads.bdf", data)
     assert main(["flutter", "--aircraft", str(aircraft), "--out", str(tmp_path / "flutter"), "--n-modes", "4",
                  "--speeds", "200,260"]) == 0
     with h5py.File(tmp_path / "flutter" / "flutter.h5") as f:
@@ -109,3 +113,40 @@ def test_the_example_deck_s_aircraft_file_flies_every_job(tmp_path, capsys):
     assert "WR00.Mx A-bar" in capsys.readouterr().out
     with h5py.File(tmp_path / "turb" / "turbulence.h5") as f:
         assert np.all(f["vertical/a_bar"][()] >= 0)
+
+
+def _check_load_sets(bdf, data):
+    """pyNastran reads every set; each sums to zero force and moment (about
+    the basic origin) relative to its own scale; the CSV names the critical
+    case of every station, component and sign."""
+    import csv
+
+    from pyNastran.bdf.bdf import BDF
+
+    deck = BDF(debug=False)
+    deck.read_bdf(str(bdf), punch=True, xref=False)
+    model = data.model(0)
+    basic = np.diag([-1.0, 1.0, -1.0])  # body axes to Nastran's basic (x aft, z up)
+    position = dict(zip(np.asarray(model.structure.grid_id).tolist(), np.asarray(model.structure.position) @ basic))
+    assert len(deck.loads) > 1
+    for sid, cards in deck.loads.items():
+        force, moment, scale_f, scale_m = np.zeros(3), np.zeros(3), 0.0, 0.0
+        for card in cards:
+            vector = card.mag * np.asarray(card.xyz, float)
+            assert card.cid == 0
+            r = position[card.node_id]
+            if card.type == "FORCE":
+                force += vector
+                moment += np.cross(r, vector)
+                scale_f += np.linalg.norm(vector)
+                scale_m += np.linalg.norm(r) * np.linalg.norm(vector)
+            else:
+                assert card.type == "MOMENT"
+                moment += vector
+                scale_m += np.linalg.norm(vector)
+        assert np.linalg.norm(force) < 1e-6 * scale_f and np.linalg.norm(moment) < 1e-6 * scale_m, sid
+    with open(bdf.with_suffix(".csv")) as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 2 * 6 * len(data.station_names)
+    assert {r["label"] for r in rows} <= set(data.case_names)
+    assert {int(r["load_set"]) for r in rows} == set(deck.loads)

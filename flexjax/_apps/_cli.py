@@ -263,6 +263,14 @@ def _envelope(args) -> int:
     return 0
 
 
+def _export_loads(args) -> int:
+    from ..campaign import export_critical_loads
+
+    stations = args.stations.split(",") if args.stations else None
+    export_critical_loads(args.file, args.out, stations=stations)
+    return 0
+
+
 def _size_wing(args) -> int:
     from ..aero._gust import GRADIENT_RANGE_M
     from ._size_wing import run_wing_sizing
@@ -398,6 +406,17 @@ def main(argv=None) -> int:
     p.add_argument("--stations", help="stations to plot along, comma separated, in order (default: all)")
     p.add_argument("--correlated", help="station of the correlated-load plots (default: the first plotted)")
     p.set_defaults(run=_envelope)
+    p = sub.add_parser("export-loads", help="the critical loads of a campaign's envelope as Nastran FORCE/MOMENT "
+                       "load sets, with a CSV table",
+                       description="Fly the critical cases of a campaign sweep again (checked against the sweep) "
+                       "and write the force-summation nodal loads of each critical instant (per station and "
+                       "component, max and min) as one self-equilibrated Nastran load set each, in the model's "
+                       "grid ids and the basic system, plus FILE.csv: the critical cases by label with n_z and the "
+                       "correlated loads.")
+    p.add_argument("file", help="sweep HDF5 file of flexjax campaign or gust-sweep")
+    p.add_argument("--out", required=True, metavar="FILE.bdf", help="Nastran bulk-data file to write")
+    p.add_argument("--stations", help="stations whose critical loads to export, comma separated (default: all)")
+    p.set_defaults(run=_export_loads)
     p = sub.add_parser(
         "size-wing", help="gradient-based wing sizing against a gust envelope (load sensitivities by autodiff)",
         description="Size the generic transport's wing box (one thickness factor per spanwise segment, scaling "

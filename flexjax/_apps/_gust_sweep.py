@@ -10,6 +10,7 @@ import numpy as np
 from .._batch._file import SweepFile
 from .._batch._sweep import sweep
 from ..campaign import Aircraft, campaign_cases as build_campaign_cases, case_matrix
+from ..campaign._export import record_campaign
 from ..models import transport_aircraft
 from ._plots import correlated_loads, spanwise_envelope
 
@@ -27,6 +28,9 @@ def campaign_cases(*, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0
     matrix = case_matrix(aircraft, mass_cases=mass_cases, cgs=cgs, altitudes=altitudes, speeds=speeds, mach=mach,
                          gradients=gradients, maneuvers=maneuvers, say=say)
     return build_campaign_cases(aircraft, matrix, quasi_steady=quasi_steady, flight_control=flight_control, say=say)
+
+
+N_OUT = 121  # output times per case
 
 
 def run_gust_sweep(out_dir, *, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.0, 6000.0),
@@ -53,7 +57,12 @@ def run_gust_sweep(out_dir, *, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.
     kinds = np.bincount(np.asarray(params["kind"], dtype=int), minlength=4)
     say(f"{len(cases)} cases ({kinds[0]} gusts, {kinds[1]} balanced maneuvers, {kinds[2]} rolls, {kinds[3]} yaws), "
         f"chunks of {chunk_size}")
-    result = sweep(cases, path, parameters=params, chunk_size=chunk_size, n_out=121, dt=dt, restart=restart)
+    result = sweep(cases, path, parameters=params, chunk_size=chunk_size, n_out=N_OUT, dt=dt, restart=restart)
+    matrix = dict(mass_cases=list(mass_cases), cgs=list(cgs), altitudes=[float(h) for h in altitudes],
+                  speeds=None if speeds is None else list(speeds), mach=float(mach),
+                  gradients=[float(h) for h in gradients], maneuvers=bool(maneuvers))
+    record_campaign(path, aircraft, matrix, quasi_steady=quasi_steady, flight_control=flight_control, dt=dt,
+                    n_out=N_OUT)
     say(f"swept in {result['seconds']:.1f} s; failed cases: {result['failed']}")
     figures = write_envelope(path, out, stations=aircraft.stations or None, say=say)
     return {**result, "figures": figures}

@@ -39,6 +39,9 @@ class Aircraft:
     - `alpha_limit_deg`: the largest trim incidence accepted [deg] (the V_A
       maneuver is at C_L,max by definition, and the linear panels reach it
       beyond trim's default 15 deg).
+    - `source`: where it was read from (`load_aircraft` sets it): `{"file":
+      absolute path, "sha256": of its text, "n_modes", "aero_mesh"}` (the
+      overrides), so that a sweep's critical cases can be flown again.
     """
 
     name: str
@@ -52,6 +55,7 @@ class Aircraft:
     stations: tuple[str, ...] = ()
     aero_correction: Callable | None = None
     alpha_limit_deg: float = 18.0
+    source: Mapping | None = None
     _built: dict = dataclasses.field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self):

@@ -10,6 +10,7 @@ relative to the aircraft file.
 """
 
 import functools
+import hashlib
 import os
 import pathlib
 import tomllib
@@ -44,12 +45,14 @@ def load_aircraft(path: str | os.PathLike, *, n_modes: int | None = None, aero_m
     path = pathlib.Path(path)
     where = str(path)
     try:
-        with open(path, "rb") as f:
-            data = tomllib.load(f)
+        raw = path.read_bytes()
+        data = tomllib.loads(raw.decode("utf-8"))
     except FileNotFoundError:
         raise InputError(f"{where}: no such aircraft file") from None
-    except tomllib.TOMLDecodeError as error:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
         raise InputError(f"{where}: not a valid TOML file: {error}") from None
+    source = {"file": str(path.resolve()), "sha256": hashlib.sha256(raw).hexdigest(), "n_modes": n_modes,
+              "aero_mesh": aero_mesh}
     _known(data, _TOP, where, "")
     for key in ("name", "mass_cases", "design_speeds", "weights_kg", "max_operating_altitude_m", "cl_max",
                 "lift_slope_per_rad"):
@@ -104,7 +107,7 @@ def load_aircraft(path: str | os.PathLike, *, n_modes: int | None = None, aero_m
                         _number(data["max_operating_altitude_m"], where, "max_operating_altitude_m"),
                         _number(data["cl_max"], where, "cl_max"),
                         _number(data["lift_slope_per_rad"], where, "lift_slope_per_rad"),
-                        aero_correction=correction, **options)
+                        aero_correction=correction, source=source, **options)
     except InputError as error:
         raise InputError(f"{where}: {error}") from None
 
