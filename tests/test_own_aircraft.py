@@ -122,3 +122,29 @@ def test_a_campaign_of_the_own_aircraft_with_two_mass_cases(tmp_path):
         rows = (p["kind"] == 1) & (p["trim_load_factor"] == n_trim)
         assert rows.sum() == count
         np.testing.assert_allclose(nz[rows], n_trim, atol=5e-3)
+
+
+def test_a_given_airspeed_on_another_mach_number_s_aerodynamics(own_aircraft):
+    """100 m/s TAS (or its EAS at altitude) on Mach 0.27 influence matrices
+    (Mach 0.29 flown), the standard set-up of loads tools (70 m/s on Mach
+    0.27 is a transport's): the condition flies that speed, its
+    trim balances the weight at that dynamic pressure; a supersonic speed
+    or both speeds given are refused, a Mach number far from the
+    aerodynamics' is warned of."""
+    from flexjax.aero import isa
+
+    tas = flexjax.FlightCondition(own_aircraft, 0.27, 0.0, airspeed_m_s=100.0)
+    assert float(tas.airspeed) == 100.0 and float(tas.mach) == pytest.approx(0.27)
+    trim = flexjax.trim(tas)
+    assert float(jnp.linalg.norm(trim.state.V)) == pytest.approx(100.0, rel=1e-12) and trim.residual < 1e-8
+    sigma = float(isa(3000.0).density / isa(0.0).density)
+    eas = flexjax.FlightCondition(own_aircraft, 0.27, 3000.0, eas_m_s=100.0)
+    assert float(eas.airspeed) == pytest.approx(100.0 / np.sqrt(sigma), rel=1e-12)
+    with pytest.raises(flexjax.InputError, match="not both"):
+        flexjax.FlightCondition(own_aircraft, 0.27, 0.0, airspeed_m_s=70.0, eas_m_s=70.0)
+    with pytest.raises(flexjax.InputError, match="below 1"):
+        flexjax.FlightCondition(own_aircraft, 0.8, 0.0, airspeed_m_s=400.0)
+    with pytest.raises(flexjax.InputError, match="positive"):
+        flexjax.FlightCondition(own_aircraft, 0.27, 0.0, airspeed_m_s=-70.0)
+    with pytest.warns(UserWarning, match="far from the aerodynamics"):
+        flexjax.FlightCondition(own_aircraft, 0.7, 0.0, airspeed_m_s=70.0)

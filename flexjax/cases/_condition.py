@@ -11,6 +11,8 @@ takes its aerodynamics from there: a case cannot be paired with another
 model's aerodynamics.
 """
 
+import warnings
+
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
@@ -32,8 +34,15 @@ class FlightCondition(eqx.Module):
     **Arguments:**
 
     - `model`: the `Model` (one mass case).
-    - `mach` [-], `altitude_m` [m] (ISA): the true airspeed is `mach` times
-      the speed of sound at `altitude_m`.
+    - `mach` [-], `altitude_m` [m] (ISA): the Mach number of the
+      aerodynamics (the influence matrices); the true airspeed is `mach`
+      times the speed of sound at `altitude_m` unless given.
+    - `airspeed_m_s` [m/s TAS] or `eas_m_s` [m/s EAS]: fly this speed on
+      `mach`'s aerodynamics instead, the standard set-up of loads tools
+      (e.g. 70 m/s on Mach 0.27 influence matrices). The speed must be
+      subsonic at `altitude_m`; a Mach number that differs from the
+      aerodynamics' by more than 0.1 is warned of (compressibility then
+      differs noticeably from the speed flown).
     - `load_factor`: `n_z` [-] of the trim (1: level flight; the paper's roll
       maneuver starts from a 1.67 g pull-up).
     - `extra_loads`: further steady loads in trim and in every case, e.g.
@@ -66,7 +75,8 @@ class FlightCondition(eqx.Module):
     extra_loads: AbstractLoads | None
 
     def __init__(self, model: Model, mach: float, altitude_m: float = 0.0, *, load_factor: float = 1.0,
-                 extra_loads: AbstractLoads | None = None, aic=None):
+                 extra_loads: AbstractLoads | None = None, aic=None, airspeed_m_s: float | None = None,
+                 eas_m_s: float | None = None):
         if not isinstance(model, Model):
             raise TypeError(f"FlightCondition: model must be a flexjax.Model, got {type(model).__name__}")
         if not 0.0 < float(mach) < 1.0:
@@ -79,7 +89,7 @@ class FlightCondition(eqx.Module):
             raise InputError(f"FlightCondition: load_factor = {load_factor}: must be finite")
         self.model = model
         self.mach, self.altitude_m, self.load_factor = mach, altitude_m, load_factor
-        self.airspeed = _f64(mach) * isa(altitude_m).speed_of_sound
+        self.airspeed = _airspeed(mach, altitude_m, airspeed_m_s, eas_m_s)
         self.eom = EOMSystem.from_model(model)
         self.aero = None if model.aero is None else AeroSystem.from_model(model, float(mach), Q=aic)
         setup = model.control_setup
@@ -111,6 +121,29 @@ class FlightCondition(eqx.Module):
     def __repr__(self) -> str:
         return (f"FlightCondition({self.model.name!r}, mach={float(self.mach):g}, altitude_m={float(self.altitude_m):g}, "
                 f"load_factor={float(self.load_factor):g}, airspeed={float(self.airspeed):.2f} m/s)")
+
+
+def _airspeed(mach, altitude_m, airspeed_m_s, eas_m_s) -> Float[Array, ""]:
+    """The true airspeed [m/s] of a condition (`FlightCondition`'s arguments)."""
+    air = isa(altitude_m)
+    if airspeed_m_s is None and eas_m_s is None:
+        return _f64(mach) * air.speed_of_sound
+    if airspeed_m_s is not None and eas_m_s is not None:
+        raise InputError("FlightCondition: give airspeed_m_s (TAS) or eas_m_s, not both")
+    name, given = ("airspeed_m_s", airspeed_m_s) if airspeed_m_s is not None else ("eas_m_s", eas_m_s)
+    if not (np.isfinite(float(given)) and float(given) > 0):
+        raise InputError(f"FlightCondition: {name} = {given!r}: a positive speed [m/s]")
+    tas = float(given) if airspeed_m_s is not None else float(given) * float(
+        jnp.sqrt(isa(0.0).density / air.density))
+    flown = tas / float(air.speed_of_sound)
+    if not flown < 1.0:
+        raise InputError(f"FlightCondition: {name} = {given!r} is Mach {flown:.2f} at {float(altitude_m):g} m: the "
+                         "subsonic panel aerodynamics need a Mach number below 1")
+    if abs(flown - float(mach)) > 0.1:
+        warnings.warn(f"FlightCondition: the speed flown, Mach {flown:.3f} ({tas:.1f} m/s TAS at {float(altitude_m):g} "
+                      f"m), is far from the aerodynamics' Mach {float(mach):g}: their compressibility is not the "
+                      "speed's", stacklevel=3)
+    return _f64(tas)
 
 
 def _no_setup(model: Model, what: str) -> str:
