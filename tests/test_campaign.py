@@ -113,6 +113,16 @@ def test_the_example_deck_s_aircraft_file_flies_every_job(tmp_path, capsys):
     assert "WR00.Mx A-bar" in capsys.readouterr().out
     with h5py.File(tmp_path / "turb" / "turbulence.h5") as f:
         assert np.all(f["vertical/a_bar"][()] >= 0)
+    # The report of all three, along the aircraft's right-wing stations.
+    assert main(["report", "--sweep", str(camp / "sweep.h5"), "--flutter", str(tmp_path / "flutter" / "flutter.h5"),
+                 "--turbulence", str(tmp_path / "turb" / "turbulence.h5"), "--stations", "WR00,WR04,WR08",
+                 "--out", str(tmp_path / "report")]) == 0
+    text = (tmp_path / "report" / "report.md").read_text()
+    for heading in ("## Envelope", "## Critical cases", "## Flutter", "## Continuous turbulence"):
+        assert heading in text
+    assert "| WR00 | Mx | max |" in text and "`mtow-mid-h0-VC-gust-" in text and "PARTIAL" not in text
+    for figure in ("station_envelope.png", "potato_Fz_My.png", "report_flutter.png", "report_a_bar.png"):
+        assert f"({figure})" in text and (tmp_path / "report" / figure).stat().st_size > 1000
 
 
 def _check_load_sets(bdf, data):

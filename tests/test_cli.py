@@ -79,7 +79,7 @@ def test_example_deck_import_and_info(capsys, tmp_path):
 
 
 @pytest.mark.parametrize("command", ["info", "import", "example-deck", "demo", "gust-sweep", "campaign", "envelope",
-                                     "export-loads", "size-wing", "flutter", "turbulence"])
+                                     "export-loads", "report", "size-wing", "flutter", "turbulence"])
 def test_every_command_has_help(command, capsys):
     with pytest.raises(SystemExit) as exit_:
         main([command, "--help"])

@@ -271,6 +271,14 @@ def _export_loads(args) -> int:
     return 0
 
 
+def _report(args) -> int:
+    from ._report import write_report
+
+    stations = args.stations.split(",") if args.stations else None
+    write_report(args.out, sweep=args.sweep, flutter=args.flutter, turbulence=args.turbulence, stations=stations)
+    return 0
+
+
 def _size_wing(args) -> int:
     from ..aero._gust import GRADIENT_RANGE_M
     from ._size_wing import run_wing_sizing
@@ -417,6 +425,16 @@ def main(argv=None) -> int:
     p.add_argument("--out", required=True, metavar="FILE.bdf", help="Nastran bulk-data file to write")
     p.add_argument("--stations", help="stations whose critical loads to export, comma separated (default: all)")
     p.set_defaults(run=_export_loads)
+    p = sub.add_parser("report", help="a short loads report (Markdown with figures) of a campaign, its flutter and "
+                       "turbulence", description="Write DIR/report.md with the envelope along the stations, "
+                       "correlated-load plots, the critical cases by label, and where given the flutter sweep's V-g "
+                       "diagram and crossings and the continuous turbulence's A-bar.")
+    p.add_argument("--sweep", required=True, help="sweep HDF5 file of flexjax campaign or gust-sweep")
+    p.add_argument("--flutter", help="flutter.h5 of flexjax flutter")
+    p.add_argument("--turbulence", help="turbulence.h5 of flexjax turbulence")
+    p.add_argument("--stations", help="stations to draw along and tabulate, in order, comma separated (default: all)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.set_defaults(run=_report)
     p = sub.add_parser(
         "size-wing", help="gradient-based wing sizing against a gust envelope (load sensitivities by autodiff)",
         description="Size the generic transport's wing box (one thickness factor per spanwise segment, scaling "
