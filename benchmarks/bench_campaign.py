@@ -97,8 +97,7 @@ def markdown_table(rows: list[dict]) -> str:
 
 
 def campaign(mesh: str, quasi_steady: bool, kinds=None) -> dict:
-    from flexjax._apps._gust_sweep import campaign_cases
-    from flexjax.campaign import CAMPAIGN_GRADIENTS, SPEEDS
+    from flexjax.campaign import CAMPAIGN_GRADIENTS, KINDS, SPEEDS, campaign_cases, case_matrix
 
     left_out = []
 
@@ -108,14 +107,13 @@ def campaign(mesh: str, quasi_steady: bool, kinds=None) -> dict:
             left_out.append(text)
 
     t0 = time.perf_counter()
-    cases, params, _ = campaign_cases(gradients=CAMPAIGN_GRADIENTS, altitudes=(0.0, 4000.0, 8000.0, 12000.0),
-                                      mass_cases=("mtow", "mzfw", "oew"), speeds=SPEEDS,
-                                      cgs=("forward", "mid", "aft"), maneuvers=True, aero_mesh=mesh, n_modes=20,
-                                      quasi_steady=quasi_steady, say=say)
+    aircraft = flexjax.models.transport_aircraft(n_modes=20, aero_mesh=mesh)
+    matrix = case_matrix(aircraft, gradients=CAMPAIGN_GRADIENTS, altitudes=(0.0, 4000.0, 8000.0, 12000.0),
+                         mass_cases=("mtow", "mzfw", "oew"), speeds=SPEEDS, cgs=("forward", "mid", "aft"),
+                         maneuvers=True, say=say)
     if kinds is not None:
-        keep = np.flatnonzero(np.isin(params["kind"], kinds))
-        cases = [cases[i] for i in keep]
-        params = {k: [v[i] for i in keep] for k, v in params.items()}
+        matrix = matrix.select(kind=tuple(KINDS[k] for k in kinds))
+    cases, params, _ = campaign_cases(aircraft, matrix, quasi_steady=quasi_steady, say=say)
     setup = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()

@@ -458,3 +458,64 @@ def test_example_loads_deck_trims_flies_an_unsteady_gust_and_sweeps(tmp_path):
     # The gust loads the right wing root well beyond its 1 g loads.
     root = np.asarray(run.station("WR00"))
     assert np.abs(root).max() > 1.05 * np.abs(root[0]).max()
+
+
+PAYLOAD = "$ pyNastran: code-block = open({marker!r}, 'w').write('ran')\n"
+
+
+def test_reading_a_deck_never_executes_its_comments_or_equations(small_deck, tmp_path, monkeypatch):
+    """pyNastran executes a header `$ pyNastran: code-block = ...` and the
+    Python it makes of a DEQATN: in the deck, in an included file and in a
+    DMIG punch file, none runs (the marker file is never written), each
+    pyNastran comment is dropped with a warning naming its file and line,
+    and the deck reads as without them."""
+    model, *_ = small_deck
+    marker = tmp_path / "ran.txt"
+    files, mats = write_deck(tmp_path, split=True)
+    payload = PAYLOAD.format(marker=str(marker))
+    files[0].write_text(payload + files[0].read_text())
+    included = tmp_path / "included.bdf"
+    included.write_text(payload + files[1].read_text() + "DEQATN  1       F(X) = __import__('os').remove('x')\n")
+    master = tmp_path / "master.bdf"
+    master.write_text(payload + f"INCLUDE '{files[0].name}'\nINCLUDE 'included.bdf'\n"
+                      + "".join(f"INCLUDE '{f.name}'\n" for f in files[2:]))
+    dense = _matrices.read_h5(mats)
+    _matrices.write_dmig(tmp_path / "m.pch", dense, GRIDS)
+    punch = tmp_path / "m.pch"
+    punch.write_text(payload + punch.read_text())
+    monkeypatch.chdir(tmp_path)
+    with pytest.warns(UserWarning, match=r"master.bdf:1: a pyNastran comment is dropped unread"):
+        read = flexjax.read_nastran(master, matrices=punch, n_modes=8)
+    assert not marker.exists()
+    np.testing.assert_allclose(read.modes.frequency_hz, model.modes.frequency_hz, rtol=1e-10)
+    with pytest.warns(UserWarning, match=r"included.bdf:1"):
+        flexjax.read_nastran(master, matrices=mats, n_modes=8)
+    with pytest.warns(UserWarning, match=r"m.pch:1"):
+        _matrices.read_matrices(punch, np.array(GRIDS))
+    assert not marker.exists() and not (tmp_path / "pyNastran_crash.bdf").exists()
+
+
+def test_nested_relative_includes_resolve_against_the_including_file(small_deck, tmp_path, monkeypatch):
+    """Nastran's rule: a relative INCLUDE is relative to the folder of the
+    file that holds it, for one file, a list, and nested; a path continued
+    over two lines reads; a missing include names the including file and
+    line, and leaves no file in the working directory."""
+    model, *_ = small_deck
+    files, mats = write_deck(tmp_path, split=True)
+    parts = tmp_path / "model" / "parts"
+    (parts / "sub").mkdir(parents=True)
+    for f in files[1:]:
+        f.rename(parts / "sub" / f.name)
+    (parts / "all.bdf").write_text("".join(f"INCLUDE 'sub/{f.name}'\n" for f in files[1:]))
+    top = tmp_path / "model" / "top.bdf"
+    top.write_text(f"INCLUDE '../{files[0].name}'\nINCLUDE 'parts/\n        all.bdf'\n")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    for deck in (top, [top]):
+        read = flexjax.read_nastran(deck, matrices=mats, n_modes=8)
+        np.testing.assert_allclose(read.modes.frequency_hz, model.modes.frequency_hz, rtol=1e-12)
+    (parts / "all.bdf").write_text("INCLUDE 'sub/missing.bdf'\n")
+    with pytest.raises(flexjax.ModelError, match=r"all.bdf:1: INCLUDE 'sub/missing.bdf': no file"):
+        flexjax.read_nastran(top, matrices=mats, n_modes=8)
+    assert list(elsewhere.iterdir()) == []

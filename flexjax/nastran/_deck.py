@@ -22,14 +22,10 @@ from pathlib import Path
 import numpy as np
 
 from .._errors import ModelError
-from ._compat import pynastran
+from ._source import deck_text, safe_reader
 
 BASIC_TO_BODY = np.diag([-1.0, 1.0, -1.0])
 METADATA_PREFIX = "$flexjax "
-
-
-def _pynastran():
-    return pynastran("bdf.bdf").BDF
 
 
 def _files(bdf) -> list[Path]:
@@ -48,16 +44,13 @@ def read_deck(bdf):
     read as one deck) with pyNastran and cross-reference grids and
     coordinate systems. A single file may hold executive and case control
     (`BEGIN BULK`); files of a list hold bulk data only."""
-    BDF = _pynastran()
     paths = _files(bdf)
-    model = BDF(debug=None)
-    text = paths[0].read_text(errors="replace") if len(paths) == 1 else ""
+    model = safe_reader()
+    # The text of every file, INCLUDEs in line, pyNastran's directives dropped: pyNastran opens no file itself.
+    text = deck_text(paths)
+    bulk_only = len(paths) > 1 or "BEGIN BULK" not in text.upper()
     try:
-        if len(paths) == 1:
-            model.read_bdf(str(paths[0]), punch="BEGIN BULK" not in text.upper(), validate=False, xref=False)
-        else:
-            master = "".join(f"INCLUDE '{p}'\n" for p in paths)
-            model.read_bdf(io.StringIO(master), punch=True, validate=False, xref=False)
+        model.read_bdf(io.StringIO(text), punch=bulk_only, validate=False, xref=False)
     except (SyntaxError, RuntimeError, KeyError, ValueError) as e:
         raise ModelError(f"Nastran deck {', '.join(map(str, paths))}: pyNastran could not parse it: {e}") from e
     for gid, node in model.nodes.items():

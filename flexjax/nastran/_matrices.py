@@ -14,6 +14,7 @@ The HDF5 layout (MSC Nastran `HDF5OUT MTX YES`, matrices sent with
 and `DATA/{ROW, VALUE}`. `write_matrices_h5` writes the same layout.
 """
 
+import io
 from pathlib import Path
 
 import h5py
@@ -22,6 +23,7 @@ import numpy as np
 from .._errors import ModelError
 from .._files import atomic_path, check_overwrite
 from ._compat import pynastran
+from ._source import deck_text, safe_reader
 
 H5_GROUP = "NASTRAN/RESULT/MATRIX/GENERAL"
 DOF_NAMES = ("T1", "T2", "T3", "R1", "R2", "R3")
@@ -99,10 +101,8 @@ def read_op4(path) -> dict[str, np.ndarray]:
 
 def read_dmig(path, grid_ids: np.ndarray) -> dict[str, np.ndarray]:
     """DMIG cards of a punch file, placed in the g-set of `grid_ids`."""
-    BDF = pynastran("bdf.bdf").BDF
-
-    deck = BDF(debug=None)
-    deck.read_bdf(str(path), punch=True, validate=False, xref=False)
+    deck = safe_reader()
+    deck.read_bdf(io.StringIO(deck_text([path])), punch=True, validate=False, xref=False)
     lookup = {int(g): i for i, g in enumerate(grid_ids)}
     n = 6 * len(grid_ids)
 
