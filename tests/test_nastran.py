@@ -103,6 +103,7 @@ BULK = {
         "RBE2    901     31      123456  32\n",
     ]),
     "aero": "".join([
+        "AEROS   0       0       1.21    5.0     6.05\n",  # reference chord, span, area
         "AEFACT  10      0.0     0.2     0.5     1.0\n",
         # Wing boxes 1001..1006: three strips (AEFACT 10), two chordwise boxes.
         f16("CAERO1", 1001, 1, 0, 0, 2, 10, None, 1, -0.3, 0.0, 0.0, 1.2, -0.3, 5.0, 0.0, 0.9),
@@ -519,3 +520,23 @@ def test_nested_relative_includes_resolve_against_the_including_file(small_deck,
     with pytest.raises(flexjax.ModelError, match=r"all.bdf:1: INCLUDE 'sub/missing.bdf': no file"):
         flexjax.read_nastran(top, matrices=mats, n_modes=8)
     assert list(elsewhere.iterdir()) == []
+
+
+def test_a_deck_without_aeros_needs_its_chord_and_the_camber_can_be_left_out(small_deck, tmp_path):
+    """Without AEROS the reference chord is not guessed from the boxes (the
+    RFA's reduced frequencies are relative to it): refused, naming the card
+    and the argument; given, it is the model's. `downwash=False` leaves the
+    W2GJ camber out."""
+    model, *_ = small_deck
+    parts = dict(BULK)
+    parts["aero"] = parts["aero"].replace("AEROS   0       0       1.21    5.0     6.05\n", "")
+    deck, mats = write_deck(tmp_path, parts=parts)
+    with pytest.raises(flexjax.ModelError, match=r"no AEROS card .* reference_chord_m="):
+        flexjax.read_nastran(deck, matrices=mats, n_modes=8)
+    given = flexjax.read_nastran(deck, matrices=mats, n_modes=8, reference_chord_m=1.5)
+    assert given.aero.chord_m == 1.5 and given.aero.area_m2 == pytest.approx(model.aero.area_m2)
+    with pytest.raises(flexjax.ModelError, match="AEROS gives the reference chord"):
+        flexjax.read_nastran(small_deck[1], matrices=mats, n_modes=8, reference_chord_m=1.5)
+    assert np.abs(np.asarray(model.aero.panels.camber_twist)).max() > 0
+    flat = flexjax.read_nastran(small_deck[1], matrices=mats, n_modes=8, downwash=False)
+    assert np.all(np.asarray(flat.aero.panels.camber_twist) == 0.0)

@@ -37,7 +37,8 @@ def _load(args):
         if not args.matrices:
             raise InputError("a Nastran deck needs --matrices (KGG, MGG, GM of the Nastran run)")
         return flexjax.read_nastran(args.model, matrices=args.matrices, n_modes=args.n_modes,
-                                    control_setup=_setup(args))
+                                    control_setup=_setup(args), reference_chord_m=args.reference_chord,
+                                    downwash=False if args.no_camber else None)
     return flexjax.load_model(args.model[0])
 
 
@@ -123,6 +124,9 @@ def _deck_arguments(p, required: bool) -> None:
     p.add_argument("--roll", help="AESURF labels that roll, NAME[:GAIN],... (+1 rolls to starboard)")
     p.add_argument("--yaw", help="AESURF labels that yaw, NAME[:GAIN],...")
     p.add_argument("--engines", help="engine grid ids, comma separated")
+    p.add_argument("--reference-chord", type=float, metavar="M",
+                   help="reference chord [m] of a deck without an AEROS card")
+    p.add_argument("--no-camber", action="store_true", help="leave the deck's W2GJ camber and twist out")
 
 
 def _demo(args) -> int:

@@ -32,7 +32,8 @@ _TOP = {"name", "mass_cases", "design_speeds", "weights_kg", "max_operating_alti
         "lift_slope_per_rad", "altitudes_m", "stations", "aero_correction", "alpha_limit_deg", "defaults"}
 _SPEEDS = {"vc_eas_m_s", "mc", "vd_eas_m_s", "md"}
 _SOURCES = {"model", "nastran", "builtin"}
-_NASTRAN = {"bulk", "matrices", "n_modes", "mass", "damping_ratio", "control_setup", "name"}
+_NASTRAN = {"bulk", "matrices", "n_modes", "mass", "damping_ratio", "control_setup", "name", "reference_chord_m",
+            "downwash"}
 _SETUP = {"pitch", "roll", "yaw", "engine_grids", "trim", "limits_deg"}
 
 
@@ -141,7 +142,12 @@ def _source(spec: Mapping, defaults: Mapping, override: Mapping, folder: pathlib
         for file in bulk + (matrices or []):
             if not file.is_file():
                 raise InputError(f"{where}: {key}.nastran: no file {str(file)!r}")
-        options = {k: deck[k] for k in ("n_modes", "mass", "damping_ratio", "name") if k in deck}
+        options = {k: deck[k] for k in ("n_modes", "mass", "damping_ratio", "name", "reference_chord_m") if k in deck}
+        if "downwash" in deck:
+            if deck["downwash"] is not False and not isinstance(deck["downwash"], str):
+                raise InputError(f"{where}: {key}.nastran.downwash must be false (none) or the name of a DMI, got "
+                                 f"{deck['downwash']!r}")
+            options["downwash"] = deck["downwash"]
         if "n_modes" in override:
             options["n_modes"] = override["n_modes"]
         if "n_modes" in options:

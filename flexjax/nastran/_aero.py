@@ -119,7 +119,9 @@ def controls(deck, box_ids, shift, names: dict):
 
 def downwash(deck, n_boxes: int, source) -> np.ndarray | None:
     """The per-box downwash [rad]: an array, the name of a DMI (column 1),
-    or None (a `W2GJ` DMI is used if the deck has one)."""
+    None (a `W2GJ` DMI is used if the deck has one) or False (none)."""
+    if source is False:
+        return None
     if source is None:
         source = "W2GJ" if "W2GJ" in deck.dmi else None
         if source is None:
@@ -177,7 +179,8 @@ def spline_rows(deck, box_ids, centres_basic, grid_ids, position_basic, dependen
     return owner
 
 
-def aero_model(deck, grid_ids, position_basic, dependents, indep_rows, shift, names, downwash_source):
+def aero_model(deck, grid_ids, position_basic, dependents, indep_rows, shift, names, downwash_source,
+               reference_chord_m=None):
     """The `AeroModel` of the deck's CAERO1 boxes in body axes (shifted by
     `shift` [m], the c.g. centring), or None without CAERO1 cards."""
     box_ids, corners_basic, owner = boxes(deck)
@@ -197,18 +200,29 @@ def aero_model(deck, grid_ids, position_basic, dependents, indep_rows, shift, na
     n_pos = position_basic[indep_rows] @ BASIC_TO_BODY + shift
     load = RigidSpline(jnp.asarray(grid_rows), jnp.asarray(np.asarray(panels.load_point) - n_pos[grid_rows]))
     control = RigidSpline(jnp.asarray(grid_rows), jnp.asarray(np.asarray(panels.control_point) - n_pos[grid_rows]))
-    area, chord, span = _reference(deck, panels)
+    area, chord, span = _reference(deck, panels, reference_chord_m)
     return AeroModel(panels, load, control, area_m2=area, chord_m=chord, span_m=span), box_ids
 
 
-def _reference(deck, panels) -> tuple[float, float, float]:
-    """Reference area, chord and span [m^2, m, m]: the AEROS card, else
-    the horizontal boxes' area, span and area / span."""
+def _reference(deck, panels, reference_chord_m=None) -> tuple[float, float, float]:
+    """Reference area, chord and span [m^2, m, m]: the AEROS card; without
+    one the chord must be given (`reference_chord_m`: the RFA's reduced
+    frequencies and the coefficients are relative to it, and the boxes do
+    not say it), and area and span are the horizontal boxes'."""
     if deck.aeros is not None and deck.aeros.cref and deck.aeros.bref and deck.aeros.sref:
+        if reference_chord_m is not None:
+            raise ModelError(f"reference_chord_m = {reference_chord_m}: the deck's AEROS gives the reference chord "
+                             f"({float(deck.aeros.cref):g}); leave reference_chord_m out")
         return float(deck.aeros.sref), float(deck.aeros.cref), float(deck.aeros.bref)
+    if reference_chord_m is None:
+        raise ModelError("the deck has no AEROS card (reference chord, span and area): add one, or pass "
+                         "read_nastran(..., reference_chord_m=...): the RFA's reduced frequencies and the "
+                         "aerodynamic coefficients are relative to it")
+    if not float(reference_chord_m) > 0:
+        raise ModelError(f"reference_chord_m = {reference_chord_m}: a positive length [m]")
     area = np.asarray(panels.area)
     flat = np.abs(np.asarray(panels.normal)[:, 2]) > 0.5
     y = np.asarray(panels.corners)[flat][..., 1]
     s = float(area[flat].sum()) if flat.any() else float(area.sum())
     b = float(y.max() - y.min()) if flat.any() else 1.0
-    return s, s / b, b
+    return s, float(reference_chord_m), b

@@ -41,6 +41,7 @@ def read_nastran(
     downwash=None,
     control_setup: ControlSetup | dict | None = None,
     name: str | None = None,
+    reference_chord_m: float | None = None,
 ) -> Model:
     """Read a Nastran model: bulk data plus the stiffness (and mass) matrices
     of a SOL 103 run, as a `flexjax.Model` in body axes centred at its c.g.
@@ -62,12 +63,16 @@ def read_nastran(
       default `"matrix"` when the files hold `MGG`.
     - `damping_ratio`: modal damping ratio.
     - `downwash`: camber and twist per box [rad], as an array `(P,)` or the
-      name of a DMI (column 1); default the deck's `W2GJ` if it has one.
+      name of a DMI (column 1); default the deck's `W2GJ` if it has one;
+      `False` for none (a flat lattice, the deck's W2GJ left out).
     - `control_setup`: a `flexjax.ControlSetup` (or its keyword dict) naming
       the AESURF labels that pitch, roll and yaw the aircraft; default the
       one `write_nastran` stored in the deck, else none.
     - `name`: the model's name; default the deck's file name (its
       directory's name for a list of files).
+    - `reference_chord_m`: the reference chord [m] of a deck without an
+      `AEROS` card (required then: the RFA's reduced frequencies and the
+      coefficients are relative to it; a deck with AEROS refuses it).
 
     What is done with each card, the axes and the reduction:
     `docs/nastran.md`. Errors name the card, its id and the field.
@@ -118,7 +123,7 @@ def read_nastran(
     K_n = 0.5 * (K_n + K_n.T)
     modes = free_free_modes(centered, jnp.asarray(K_n), n_modes, damping_ratio=damping_ratio)
     names = meta.get("names", {})
-    aero, _ = aero_model(deck, ids, pos_basic, dependents, indep_rows, shift, names, downwash)
+    aero, _ = aero_model(deck, ids, pos_basic, dependents, indep_rows, shift, names, downwash, reference_chord_m)
     stations = monitor_stations(deck, ids, dependents, indep_rows, shift, names)
     setup = control_setup if control_setup is not None else meta.get("control_setup")
     if isinstance(setup, dict):
