@@ -540,3 +540,31 @@ def test_a_deck_without_aeros_needs_its_chord_and_the_camber_can_be_left_out(sma
     assert np.abs(np.asarray(model.aero.panels.camber_twist)).max() > 0
     flat = flexjax.read_nastran(small_deck[1], matrices=mats, n_modes=8, downwash=False)
     assert np.all(np.asarray(flat.aero.panels.camber_twist) == 0.0)
+
+
+def test_a_card_flexjax_does_not_need_never_aborts_the_import(small_deck, tmp_path):
+    """Two CONM2 with a value in field 8 of their continuation, beyond the
+    card's last field (pyNastran asserts on it), and a malformed element
+    card: with the mass from MGG the deck reads,
+    each card left out with a warning naming file, line and card, and the
+    model is the same; with the mass from the cards, or a GRID that does not
+    parse, it is an error that names them."""
+    model, *_ = small_deck
+    parts = dict(BULK)
+    parts["structure"] = "".join(
+        line + " " * 8 + "".join(f"{'':8s}" for _ in range(7)) + "     1.0\n" if line.startswith("CONM2   1") else line
+        for line in parts["structure"].splitlines(keepends=True)) + "CBAR    1       1       1       nope\n"
+    files, mats = write_deck(tmp_path, parts=parts, split=True)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        read = flexjax.read_nastran(files, matrices=mats, n_modes=8)
+    left = [str(w.message) for w in caught if "left out" in str(w.message)]
+    assert any("structure.bdf:" in m and "CONM2 105" in m for m in left) and any("CBAR 1" in m for m in left)
+    np.testing.assert_allclose(read.modes.frequency_hz, model.modes.frequency_hz, rtol=1e-12)
+    with pytest.warns(UserWarning), pytest.raises(flexjax.ModelError, match=r"structure.bdf:\d+: CONM2 .*mass='matrix'"):
+        flexjax.read_nastran(files, matrices=mats, n_modes=8, mass="cards")
+    parts = dict(BULK)
+    parts["grids"] += "GRID    77      0       abc\n"
+    files, mats = write_deck(tmp_path, parts=parts, split=True)
+    with pytest.raises(flexjax.ModelError, match=r"grids.bdf:\d+: GRID 77: pyNastran cannot parse .*flexjax needs it"):
+        flexjax.read_nastran(files, matrices=mats, n_modes=8)

@@ -14,6 +14,7 @@ axes (x forward, y starboard, z down) by the half turn about y,
 proper rotation, so it turns rotations (axial vectors) like translations.
 """
 
+import contextlib
 import io
 import json
 import os
@@ -22,9 +23,15 @@ from pathlib import Path
 import numpy as np
 
 from .._errors import ModelError
-from ._source import deck_text, safe_reader
+from ._source import check_parse_errors, deck_text, safe_reader
 
 BASIC_TO_BODY = np.diag([-1.0, 1.0, -1.0])
+# Cards flexjax cannot do without: one that does not parse is an error. Any other card that does not parse
+# is left out with a warning (the mass cards too, unless the mass comes from them: `read_nastran`).
+STRICT_CARDS = frozenset({"GRID", "CORD1R", "CORD2R", "CORD1C", "CORD2C", "CORD1S", "CORD2S", "RBE2", "RBE3",
+                          "CAERO1", "AEFACT", "AESURF", "AELIST", "SPLINE1", "SPLINE2", "SPLINE4", "SPLINE5", "SET1",
+                          "AECOMP", "MONPNT1", "AEROS", "DMI"})
+MASS_CARDS = frozenset({"CONM2", "CONM1", "CMASS2"})
 METADATA_PREFIX = "$flexjax "
 
 
@@ -47,12 +54,16 @@ def read_deck(bdf):
     paths = _files(bdf)
     model = safe_reader()
     # The text of every file, INCLUDEs in line, pyNastran's directives dropped: pyNastran opens no file itself.
-    text = deck_text(paths)
+    origins: dict = {}
+    text = deck_text(paths, origins)
     bulk_only = len(paths) > 1 or "BEGIN BULK" not in text.upper()
+    printed = io.StringIO()  # pyNastran prints each card it cannot parse, with its fields
     try:
-        model.read_bdf(io.StringIO(text), punch=bulk_only, validate=False, xref=False)
+        with contextlib.redirect_stdout(printed):
+            model.read_bdf(io.StringIO(text), punch=bulk_only, validate=False, xref=False)
     except (SyntaxError, RuntimeError, KeyError, ValueError) as e:
         raise ModelError(f"Nastran deck {', '.join(map(str, paths))}: pyNastran could not parse it: {e}") from e
+    model.flexjax_dropped = check_parse_errors(model, origins, STRICT_CARDS, printed.getvalue())
     for gid, node in model.nodes.items():
         for field in ("cp", "cd"):
             cid = getattr(node, field)

@@ -14,7 +14,7 @@ from .._model._modes import free_free_modes
 from .._model._structure import DenseStiffness, Structure
 from .._model._validate import validate_model
 from ._aero import aero_model
-from ._deck import BASIC_TO_BODY, grid_table, read_deck
+from ._deck import BASIC_TO_BODY, MASS_CARDS, grid_table, read_deck
 from ._matrices import check_square, read_matrices
 from ._monitor import stations as monitor_stations
 from ._reduce import NotLumped, block_rotation, card_mass_matrix, dependent_grids, lumped_elements, reduction, to_body
@@ -93,6 +93,11 @@ def read_nastran(
             raise ModelError(f"mass='matrix': no MGG among the matrices {sorted(mats)}; use mass='cards'")
         M = to_basic @ check_square("MGG", mats["MGG"], ids) @ to_basic.T
     elif mass == "cards":
+        unread = [(n, i, w) for n, i, w in deck.flexjax_dropped if n in MASS_CARDS]
+        if unread:
+            name, ident, where = unread[0]
+            raise ModelError(f"{where}: {name} {ident} could not be parsed (warned above), and mass='cards' takes the "
+                             "mass from the cards: mend it, or take the mass from MGG (mass='matrix')")
         M = card_mass_matrix(deck, ids, pos_basic, cd_axes)
     else:
         raise ValueError(f"mass = {mass!r}: must be 'matrix' or 'cards'")

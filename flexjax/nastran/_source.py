@@ -19,6 +19,7 @@ lines until its closing quote; an unquoted path is one word.
 """
 
 import os
+import re
 import warnings
 from pathlib import Path
 
@@ -30,21 +31,74 @@ _UNREAD = ("DEQATN",)
 
 
 def safe_reader():
-    """A pyNastran `BDF` that obeys no header comment and reads no card
-    whose parsing runs code (`_UNREAD`)."""
+    """A pyNastran `BDF` that obeys no header comment, reads no card whose
+    parsing runs code (`_UNREAD`), and keeps going past a card it cannot
+    parse: such cards are collected in `model.flexjax_parse_errors`
+    (`(fields, message)`) for `check_parse_errors`, instead of aborting the
+    whole deck."""
     model = pynastran("bdf.bdf").BDF(debug=None)
     model._check_pynastran_header = lambda *args, **kwargs: None  # nothing in a file steers or runs the reader
     model.disable_cards(list(_UNREAD))
+    model.flexjax_parse_errors = []
+    check_duplicates = model.pop_parse_errors
+
+    def collect():  # pyNastran's own check, less the parse errors, which flexjax judges per card
+        model.flexjax_parse_errors.extend(model._stored_parse_errors)
+        model._stored_parse_errors, model._iparse_errors = [], 0
+        check_duplicates()
+
+    model.pop_parse_errors = collect
     return model
 
 
-def deck_text(paths) -> str:
+def check_parse_errors(model, origins: dict, strict, printed: str = "") -> list[tuple[str, str, str]]:
+    """Judge the cards pyNastran could not parse: one of the `strict` card
+    types (what flexjax reads and cannot do without) is a `ModelError`
+    naming file, line, card and pyNastran's reason; any other is left out
+    with a warning. `printed`: what pyNastran printed while reading (its
+    "problem adding [fields]" line of each card, in order: the only place
+    it says the card's id). Returns the cards left out, `(name, id,
+    where)`."""
+    dropped = []
+    fields = r"\[\s*'([^']*)'\s*,\s*'?([^',\]]*)"
+    problems = re.findall("problem adding " + fields, printed)
+    for card, message in model.flexjax_parse_errors:
+        text = " ".join("".join(message).split())
+        reason = text.split(" card=")[0][-200:]
+        said = re.search("card=" + fields, text)  # most messages name the fields; else the printed line does
+        name, ident = said.groups() if said else next(
+            (problems.pop(i) for i, p in enumerate(problems) if p[0].strip().upper() == str(card).upper()), (card, ""))
+        name, ident = str(name).strip().rstrip("*").upper(), str(ident).strip()
+        where = origins.get((name, ident), "the deck")
+        if name in strict:
+            raise ModelError(f"{where}: {name} {ident}: pyNastran cannot parse the card ({reason}); flexjax needs it")
+        warnings.warn(f"{where}: {name} {ident} left out: pyNastran cannot parse it ({reason})", stacklevel=3)
+        dropped.append((name, ident, where))
+    return dropped
+
+
+def deck_text(paths, origins: dict | None = None) -> str:
     """The text of the files `paths`, in order, with their INCLUDEs in line
-    and their pyNastran comments dropped (module docs)."""
-    return "\n".join(_text(Path(p), ()) for p in paths) + "\n"
+    and their pyNastran comments dropped (module docs). `origins`, where
+    given, is filled with `{(card name, first field): "file:line"}` of every
+    card, for messages."""
+    origins = {} if origins is None else origins
+    return "\n".join(_text(Path(p), (), origins) for p in paths) + "\n"
 
 
-def _text(path: Path, chain: tuple) -> str:
+def _card_start(line: str) -> tuple[str, str] | None:
+    """`(name, first field)` of a line that starts a card, else None."""
+    if not line[:1].isalpha():
+        return None
+    if "," in line[:10]:  # free field
+        fields = line.split("$")[0].split(",")
+        return fields[0].strip().rstrip("*").upper(), (fields[1].strip() if len(fields) > 1 else "")
+    name = line[:8].strip().upper()
+    width = 16 if name.endswith("*") else 8
+    return name.rstrip("*"), line[8:8 + width].strip()
+
+
+def _text(path: Path, chain: tuple, origins: dict) -> str:
     path = path.resolve()
     if path in chain:
         raise ModelError(f"INCLUDE {path}: the file includes itself (through {' -> '.join(str(p) for p in chain)})")
@@ -70,8 +124,11 @@ def _text(path: Path, chain: tuple) -> str:
             if not target.is_file():
                 raise ModelError(f"{path}:{i}: INCLUDE '{name}': no file {target.resolve()} (a relative path is "
                                  "relative to the folder of the file that includes it)")
-            out.append(_text(target, chain + (path,)))
+            out.append(_text(target, chain + (path,), origins))
             continue
+        start = _card_start(line)
+        if start is not None:
+            origins.setdefault(start, f"{path}:{i + 1}")
         out.append(line)
         i += 1
     return "\n".join(out)
