@@ -568,3 +568,17 @@ def test_a_card_flexjax_does_not_need_never_aborts_the_import(small_deck, tmp_pa
     files, mats = write_deck(tmp_path, parts=parts, split=True)
     with pytest.raises(flexjax.ModelError, match=r"grids.bdf:\d+: GRID 77: pyNastran cannot parse .*flexjax needs it"):
         flexjax.read_nastran(files, matrices=mats, n_modes=8)
+
+
+@pytest.mark.parametrize("field, new", [("X12", -1.2), ("X43", 0.0)])
+def test_a_caero1_with_a_non_positive_chord_is_refused(field, new, tmp_path):
+    """A CAERO1 written from its trailing edge (negative chords, which Nastran
+    refuses) moved the neutral point from 106 % to 231 % MAC silently."""
+    parts = dict(BULK)
+    line = f16("CAERO1", 1001, 1, 0, 0, 2, 10, None, 1, -0.3, 0.0, 0.0, 1.2, -0.3, 5.0, 0.0, 0.9)
+    values = [1001, 1, 0, 0, 2, 10, None, 1, -0.3, 0.0, 0.0, 1.2, -0.3, 5.0, 0.0, 0.9]
+    values[11 if field == "X12" else 15] = new
+    parts["aero"] = parts["aero"].replace(line, f16("CAERO1", *values))
+    deck, mats = write_deck(tmp_path, parts=parts)
+    with pytest.raises(flexjax.ModelError, match=f"CAERO1 1001 field {field} = {new:g}: the chord must be"):
+        flexjax.read_nastran(deck, matrices=mats, n_modes=8)

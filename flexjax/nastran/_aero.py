@@ -67,6 +67,13 @@ def boxes(deck) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         what = f"CAERO1 {c.eid}"
         p1 = to_basic(deck, c.cp, c.p1, f"{what} field CP")
         p4 = to_basic(deck, c.cp, c.p4, f"{what} field CP")
+        for field, value in (("X12", c.x12), ("X43", c.x43)):
+            if not float(value) > 0:
+                raise ModelError(f"{what} field {field} = {value:g}: the chord must be positive (a card written from its "
+                                 "trailing edge, which Nastran refuses too: give the leading-edge points P1, P4 and "
+                                 "positive chords)")
+        if not np.linalg.norm((p4 - p1)[1:]) > 0:
+            raise ModelError(f"{what}: P1 and P4 coincide across the flow (span 0): the card has no area")
         span = _divisions(deck, c, "nspan", "lspan")
         chord = _divisions(deck, c, "nchord", "lchord")
         s, x = np.meshgrid(span, chord, indexing="ij")
