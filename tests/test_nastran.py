@@ -582,3 +582,21 @@ def test_a_caero1_with_a_non_positive_chord_is_refused(field, new, tmp_path):
     deck, mats = write_deck(tmp_path, parts=parts)
     with pytest.raises(flexjax.ModelError, match=f"CAERO1 1001 field {field} = {new:g}: the chord must be"):
         flexjax.read_nastran(deck, matrices=mats, n_modes=8)
+
+
+def test_implausible_matrices_are_warned_of_with_the_likely_unit_error(small_deck, tmp_path):
+    """A stiffness whose grid order is not the deck's leaves a rigid-body
+    residual of order 1 against round-off for a consistent deck, and MGG in
+    tonnes (/1000) puts the first frequency at 445 Hz: both warned of, by
+    name; the consistent deck gives neither warning."""
+    model, deck, mats, caught = small_deck
+    assert not any("rigid-body" in m or "frequency is" in m for m in caught)
+    dense = _matrices.read_h5(mats)
+    swap = np.arange(6 * len(GRIDS))
+    swap[:6], swap[6:12] = np.arange(6, 12), np.arange(6)  # grids 1 and 2 swapped in KGG
+    _matrices.write_h5(tmp_path / "swapped.h5", {"KGG": dense["KGG"][np.ix_(swap, swap)], "MGG": dense["MGG"]})
+    with pytest.warns(UserWarning, match=r"KGG does not leave the rigid-body motion .* units or grid order"):
+        flexjax.read_nastran(deck, matrices=tmp_path / "swapped.h5", n_modes=8)
+    _matrices.write_h5(tmp_path / "tonnes.h5", {"KGG": dense["KGG"], "MGG": dense["MGG"] / 1000.0})
+    with pytest.warns(UserWarning, match=r"first elastic frequency is 4\d\d.\d Hz"):
+        flexjax.read_nastran(deck, matrices=tmp_path / "tonnes.h5", n_modes=8)

@@ -87,6 +87,7 @@ def read_nastran(
         raise ModelError(f"matrices: no KGG among {sorted(mats)}: the g-set stiffness is required")
     to_basic = block_rotation(cd_axes)
     K = to_basic @ check_square("KGG", mats["KGG"], ids) @ to_basic.T
+    _check_plausible(K, pos_basic)
     mass = mass or ("matrix" if "MGG" in mats else "cards")
     if mass == "matrix":
         if "MGG" not in mats:
@@ -141,4 +142,41 @@ def read_nastran(
         name = meta.get("name", default)
     model = Model(centered, modes, DenseStiffness(jnp.asarray(K_n)), name=name, aero=aero, stations=stations,
                   control_setup=setup)
+    _check_frequencies(np.asarray(modes.frequency_hz))
     return validate_model(model)
+
+
+# A free structure's stiffness leaves rigid motion free to round-off (1e-15 on good decks); units or grid
+# orders that differ between the deck and the matrices leave a residual of order 1e-3..1e-2.
+GROUNDING_TOLERANCE = 1e-8
+
+
+def _check_plausible(K: np.ndarray, position: np.ndarray) -> None:
+    """Warnings that name the likely unit error: a stiffness that does not
+    leave the grids' rigid-body motion free (`||K Phi_R|| / (||K|| ||Phi_R||)`
+    above `GROUNDING_TOLERANCE`), and a span outside 0.5-150 m."""
+    n = len(position)
+    rigid = np.zeros((6 * n, 6))
+    for i, r in enumerate(position):
+        rigid[6 * i:6 * i + 3, :3] = np.eye(3)
+        rigid[6 * i:6 * i + 3, 3:] = -np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+        rigid[6 * i + 3:6 * i + 6, 3:] = np.eye(3)
+    scale = float(np.linalg.norm(K)) * float(np.linalg.norm(rigid))
+    residual = float(np.linalg.norm(K @ rigid)) / max(scale, 1e-300)
+    if residual > GROUNDING_TOLERANCE:
+        warnings.warn(f"read_nastran: KGG does not leave the rigid-body motion of the deck's grids free (relative "
+                      f"residual {residual:.1e}, a consistent deck gives ~1e-15): the matrices' units or grid order "
+                      "may not be the deck's (e.g. grids in mm with matrices in SI), or KGG is constrained",
+                      stacklevel=3)
+    span = float(np.ptp(position[:, 1])) if n else 0.0
+    if n > 1 and not 0.5 <= span <= 150.0:
+        warnings.warn(f"read_nastran: the grids span {span:.4g} m across y: flexjax reads SI units (m, kg, N); a deck "
+                      f"in {'mm' if span > 150 else 'km or another unit'} needs converting", stacklevel=3)
+
+
+def _check_frequencies(frequency_hz: np.ndarray) -> None:
+    """A warning where the first elastic frequency is outside 0.05-200 Hz
+    (a stiffness or mass off by a unit factor: KGG x 1e-6 or MGG / 1000)."""
+    if frequency_hz.size and not 0.05 <= float(frequency_hz[0]) <= 200.0:
+        warnings.warn(f"read_nastran: the first elastic frequency is {float(frequency_hz[0]):.4g} Hz, outside "
+                      "0.05-200 Hz of an aircraft: KGG and MGG may not be in the same (SI) units", stacklevel=3)
