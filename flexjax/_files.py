@@ -21,7 +21,19 @@ from collections.abc import Iterator
 
 import h5py
 
-from ._errors import FileConflictError
+from ._errors import FileConflictError, InputError
+
+
+def group_name(name: str, what: str) -> str:
+    """`name` as the name of one HDF5 group inside its parent: names are
+    data, never paths. Refused (`InputError`, naming `what`): an empty name,
+    '.' or '..', and any name with '/' or a NUL character, which HDF5 would
+    take as a path (`"/sweep"` would name the file's sweep, not a case)."""
+    text = str(name)
+    if not text or text in (".", "..") or "/" in text or "\0" in text:
+        raise InputError(f"{what} = {text!r}: a name here is one HDF5 group name, not a path: no '/', no NUL "
+                         "character, not empty, '.' or '..' (e.g. 'gust_H30')")
+    return text
 
 
 def check_overwrite(path: str | os.PathLike, owned: set[str], *, overwrite: bool, writer: str) -> None:

@@ -192,3 +192,24 @@ def test_a_missing_model_file_is_one_line(tmp_path, capsys):
     assert main(["info", str(tmp_path / "nothing.h5")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"flexjax info: error: {tmp_path / 'nothing.h5'}: no such file"]
+
+
+@pytest.mark.parametrize("name", ["/sweep", "../structure", "a/b", ".", "gust\0x"])
+def test_a_case_name_is_data_never_an_hdf5_path(coarse_trim, tmp_path, name):
+    """`run_case(...).save(path)` used the case's label as an HDF5 path: a
+    label "/sweep" replaced a whole sweep in the file, "/structure" a model's
+    structure. A name that is not one group's name is refused, given or as
+    the case's label, and the file keeps what it had."""
+    import h5py
+
+    path = tmp_path / "results.h5"
+    with h5py.File(path, "w") as f:
+        f.create_group("sweep").attrs["kept"] = 1
+    case = flexjax.cases.gust_encounter(coarse_trim, gradient_m=30.0, duration=0.05, label=name)
+    run = flexjax.run_case(case, n_out=3)
+    with pytest.raises(flexjax.InputError, match="the case's label .* one HDF5 group name, not a path"):
+        run.save(path)
+    with pytest.raises(flexjax.InputError, match="CaseResult.save: name .* not a path"):
+        run.save(path, name=name)
+    with h5py.File(path, "r") as f:
+        assert f["sweep"].attrs["kept"] == 1 and "cases" not in f

@@ -34,7 +34,7 @@ from .._dynamics._simulate import (
     solve_case,
     stepping,
 )
-from .._files import open_for_writing, replaced_group
+from .._files import group_name, open_for_writing, replaced_group
 from .._forcing import AbstractLoads
 from .._model._model import Model
 from .._model._stations import COMPONENTS, Stations
@@ -119,7 +119,8 @@ class CaseResult(eqx.Module):
         """Write to HDF5 group `/cases/<name>` of `path` (default name: the
         case's), replacing a group of that name only once the new one is
         complete, and keeping the rest of the file (write the model first with `save_model` to make the file
-        self-contained). Layout:
+        self-contained). The name is one group's name, never a path: a name
+        with '/' (a label like "/sweep") is refused. Layout:
 
             /cases/<name>/time (T,) [s]
               states/{position, quaternion, euler, V, Omega, eta, eta_dot,
@@ -135,7 +136,7 @@ class CaseResult(eqx.Module):
         **Returns:** the group's path in the file.
         """
         r = self.result
-        name = name or r.case_name
+        name = group_name(name or r.case_name, "CaseResult.save: name" if name else "CaseResult.save: the case's label")
         strings = h5py.string_dtype()
         with open_for_writing(path) as f, replaced_group(f.require_group("cases"), name) as g:
             g.attrs.update(coupling=r.coupling, loads_method=self.loads_method, gravity_m_s2=float(r.gravity),
