@@ -89,8 +89,18 @@ def replaced_group(f: h5py.Group, name: str) -> Iterator[h5py.Group]:
 
 def held_elsewhere(error: OSError) -> bool:
     """Whether h5py's `error` on opening a file means another process holds
-    it: HDF5's file lock (`BlockingIOError`), or a file open for writing."""
-    return isinstance(error, BlockingIOError) or "lock" in str(error) or "already open" in str(error)
+    it: HDF5's file lock (`BlockingIOError`, "unable to lock file"), or a
+    file open for writing. (Not a damaged file: its message says "sblock",
+    which holds "lock" too.)"""
+    text = str(error).lower()
+    return isinstance(error, BlockingIOError) or "unable to lock file" in text or "already open" in text
+
+
+def damaged(error: OSError) -> bool:
+    """Whether h5py's `error` on opening a file means the file is damaged:
+    truncated, or not an HDF5 file at all."""
+    text = str(error).lower()
+    return "truncated file" in text or "file signature not found" in text or "bad object header" in text
 
 
 def open_for_writing(path: str | os.PathLike, **kwargs) -> h5py.File:

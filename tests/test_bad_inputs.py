@@ -213,3 +213,49 @@ def test_a_case_name_is_data_never_an_hdf5_path(coarse_trim, tmp_path, name):
         run.save(path, name=name)
     with h5py.File(path, "r") as f:
         assert f["sweep"].attrs["kept"] == 1 and "cases" not in f
+
+
+@pytest.mark.parametrize("kwargs, message", [({"tau_s": -0.1}, "tau_s"), ({"tau_s": 0.0}, "tau_s"),
+                                             ({"K_phi": -1.0}, "K_phi"), ({"K_p": float("nan")}, "K_p")])
+def test_a_wings_level_hold_that_would_be_unstable_is_refused(coarse_trim, kwargs, message):
+    """`hold_wings_level(case, tau_s=-0.1)` integrated an unstable servo."""
+    yaw = flexjax.cases.yaw_maneuver(coarse_trim, rudder_deg=5.0, gust=flexjax.cases.still_air(coarse_trim))
+    with pytest.raises(flexjax.InputError, match=message):
+        flexjax.control.hold_wings_level(yaw, **kwargs)
+
+
+def test_a_truncated_sweep_file_is_named_damaged_not_busy(tmp_path):
+    """h5py's message for a truncated file says "sblock", which holds
+    "lock": it was reported as being written by a running sweep."""
+    import h5py
+
+    path = tmp_path / "sweep.h5"
+    with h5py.File(path, "w") as f:
+        f.create_dataset("sweep/station_loads", data=np.zeros((64, 64)))
+    path.write_bytes(path.read_bytes()[:1000])
+    with pytest.raises(flexjax.FileConflictError, match="is damaged") as error:
+        flexjax.SweepFile.read(path)
+    assert "being written" not in str(error.value)
+
+
+def test_write_nastran_onto_a_model_file_leaves_it_as_it_was(coarse, tmp_path):
+    """`save_model(m, "x.h5"); write_nastran(m, "x.h5")` overwrote the model
+    file with deck text before refusing. Now it refuses first, and the
+    model file reads back."""
+    path = tmp_path / "x.h5"
+    flexjax.save_model(coarse, path)
+    before = path.read_bytes()
+    with pytest.raises(flexjax.FileConflictError):
+        flexjax.write_nastran(coarse, path)
+    assert path.read_bytes() == before
+    assert flexjax.load_model(path).n_modes == coarse.n_modes
+
+
+def test_one_output_time_is_refused(coarse_trim, tmp_path):
+    """`sweep(..., n_out=1)` kept only t = 0, so its envelope was the 1 g loads."""
+    gust = flexjax.cases.gust_encounter(coarse_trim, gradient_m=30.0, duration=0.5)
+    with pytest.raises(flexjax.InputError, match="n_out = 1: at least two output times"):
+        flexjax.sweep([gust], tmp_path / "one.h5", n_out=1, progress=False)
+    assert not (tmp_path / "one.h5").exists()
+    with pytest.raises(flexjax.InputError, match="n_out = 1"):
+        flexjax.run_case(gust, n_out=1)

@@ -7,7 +7,7 @@ import h5py
 import numpy as np
 
 from .._errors import FileConflictError
-from .._files import held_elsewhere, open_for_writing, replaced_group
+from .._files import damaged, held_elsewhere, open_for_writing, replaced_group
 from ._envelope import envelope
 
 
@@ -50,6 +50,10 @@ class SweepFile:
                 raise FileConflictError(f"{path} is being written (a running sweep holds it); watch its progress "
                                         "with flexjax.sweep_progress(path) and read it when the sweep ends"
                                         ) from None
+            if damaged(error):
+                raise FileConflictError(f"{path} is damaged ({' '.join(str(error).split())[:120]}): it is not a "
+                                        "readable HDF5 file (truncated by a full disk or an interrupted copy?); "
+                                        "rerun the sweep into a new file") from None
             raise
         with f:
             if "sweep" not in f:

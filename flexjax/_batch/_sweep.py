@@ -49,7 +49,7 @@ from .._dynamics._eom import AbstractCoupling, CouplingName, EOMSystem, get_coup
 from .._dynamics._fixed_step import GridSteps, first_same_as_last
 from .._dynamics._inputs import check_inputs
 from .._dynamics._simulate import output_times, stepping
-from .._errors import SweepMismatchError
+from .._errors import InputError, SweepMismatchError
 from .._files import open_for_writing, writer_lock
 from .._model._io import write_model
 from .._model._model import Model
@@ -222,6 +222,9 @@ def sweep(
     n = len(cases)
     if n == 0:
         raise ValueError("sweep: no cases")
+    if int(n_out) < 2:
+        raise InputError(f"sweep: n_out = {n_out!r}: at least two output times (t = 0 and t_end); one keeps only "
+                         "the trim, so its envelope would be the 1 g loads")
     devices = list(jax.devices() if devices is None else devices)
     chunk = int(np.ceil(max(1, min(chunk_size, n)) / len(devices)) * len(devices))
     coupling = get_coupling(coupling)

@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from .._errors import FlexjaxError
+from .._errors import FlexjaxError, InputError
 from .._forcing import AbstractLoads, SumOfLoads
 from .._kinematics import euler_from_quaternion
 from .._model._model import Model
@@ -209,6 +209,9 @@ def output_times(case: AbstractCase, t_out, n_out: int) -> Float[Array, " T"]:
     """`t_out` [s], or `n_out` points over `[0, t_end]`."""
     if t_out is not None:
         return jnp.asarray(t_out, dtype=float)
+    if int(n_out) < 2:
+        raise InputError(f"n_out = {n_out!r}: at least two output times (t = 0 and t_end); one keeps only the "
+                         "initial state")
     return jnp.linspace(0.0, jnp.asarray(case.t_end, dtype=float), n_out)
 
 

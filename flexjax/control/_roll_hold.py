@@ -29,6 +29,7 @@ from jaxtyping import Array, Float
 
 from .._dynamics._eom import EOMSystem
 from .._dynamics._flight_control import AbstractFlightControl
+from .._errors import InputError
 from .._kinematics import euler_from_quaternion
 from .._state import State
 from ..cases._maneuvers import ControlSchedule, Maneuver
@@ -81,6 +82,11 @@ class RollHold(AbstractFlightControl):
         return {"roll_hold": self.command(state)}
 
 
+def _concrete(x) -> bool:
+    """Whether `x` has a value now (not a tracer: gains may be differentiated)."""
+    return not isinstance(x, jax.core.Tracer)
+
+
 def hold_wings_level(case: Maneuver, *, K_phi: float = 1.0, K_p: float = 1.0, tau_s: float = 0.1,
                      limit_deg: float | None = None) -> Maneuver:
     """`case` (flown open loop, by its schedule) with its wings held level
@@ -92,6 +98,13 @@ def hold_wings_level(case: Maneuver, *, K_phi: float = 1.0, K_p: float = 1.0, ta
     `ControlSetup` with roll surfaces where a gain is not zero."""
     if case.flight_control is not None:
         raise ValueError(f"hold_wings_level: case {case.label!r} is already flown by a flight control")
+    if _concrete(tau_s) and not (np.isfinite(float(tau_s)) and float(tau_s) > 0):
+        raise InputError(f"hold_wings_level: tau_s = {tau_s!r}: the servo's time constant is a positive time [s]; "
+                         "zero or negative integrates an unstable servo")
+    for name, gain in (("K_phi", K_phi), ("K_p", K_p)):
+        if _concrete(gain) and not (np.isfinite(float(gain)) and float(gain) >= 0):
+            raise InputError(f"hold_wings_level: {name} = {gain!r}: the hold's gains are >= 0 (a negative gain "
+                             "rolls the aircraft away from wings level)")
     condition = case.trim.condition
     setup, names = condition.model.control_setup, condition.aero.control_names
     roll = np.zeros(len(names)) if setup is None else setup.gains("roll", names)

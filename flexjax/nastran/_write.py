@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .._errors import FileConflictError
+from .._files import atomic_path
 from .._model._model import Model
 from .._model._structure import mass_matrix
 from ._compat import pynastran
@@ -69,6 +71,17 @@ def write_nastran(model: Model, path: str | os.PathLike, *, matrices: str = "h5"
     (grids, masses, stiffness, panels, controls, splines, stations,
     downwash, control setup; modes recomputed)."""
     path = Path(path)
+    if matrices not in ("h5", "dmig"):
+        raise ValueError(f"matrices = {matrices!r}: must be 'h5' or 'dmig'")
+    out = path.with_suffix(".h5" if matrices == "h5" else ".pch")
+    if out == path:
+        raise FileConflictError(f"write_nastran: the deck {path} would be its own matrix file; name the deck .bdf")
+    if path.exists() and path.read_bytes()[:8] == b"\x89HDF\r\n\x1a\n":
+        raise FileConflictError(f"write_nastran: {path} is an HDF5 file (a model, results or a sweep), not a deck; "
+                                "it is left as it is: write the deck to another name (e.g. model.bdf)")
+    K = model.K_gg()
+    if K is None:
+        raise ValueError("write_nastran: the model has no stiffness (modes only); Nastran needs KGG")
     s = model.structure
     ids = np.asarray(s.grid_id)
     names: dict[str, str] = {}
@@ -94,19 +107,13 @@ def write_nastran(model: Model, path: str | os.PathLike, *, matrices: str = "h5"
                                  "limits_deg": {n: [lo, hi] for n, lo, hi in cs.limits_deg}}
     header = [f"$ flexjax model {model.name!r}: bulk data in basic axes (x aft, z up), SI units\n",
               METADATA_PREFIX + json.dumps(meta) + "\n"]
-    path.write_text("".join(header + lines))
-    K = model.K_gg()
-    if K is None:
-        raise ValueError("write_nastran: the model has no stiffness (modes only); Nastran needs KGG")
     mats = {"KGG": to_body(np.asarray(K)), "MGG": to_body(np.asarray(mass_matrix(s)))}
     if matrices == "h5":
-        out = path.with_suffix(".h5")
         write_h5(out, mats)
-    elif matrices == "dmig":
-        out = path.with_suffix(".pch")
-        write_dmig(out, mats, ids)
     else:
-        raise ValueError(f"matrices = {matrices!r}: must be 'h5' or 'dmig'")
+        write_dmig(out, mats, ids)
+    with atomic_path(path) as partial:  # the deck last, whole or not at all
+        partial.write_text("".join(header + lines))
     return path, out
 
 
