@@ -259,3 +259,38 @@ def test_one_output_time_is_refused(coarse_trim, tmp_path):
     assert not (tmp_path / "one.h5").exists()
     with pytest.raises(flexjax.InputError, match="n_out = 1"):
         flexjax.run_case(gust, n_out=1)
+
+
+def test_a_stored_envelope_is_of_the_results_beside_it(coarse_trim, tmp_path, capsys):
+    """The envelope written on a sweep stopped at 2 of 4 cases stayed that
+    envelope after the sweep finished. Now the stored envelope records the
+    sweep's signature and counts and says it is partial (so does the
+    command's printout), and resuming the sweep removes it."""
+    import h5py
+
+    from flexjax.cli import main
+
+    class Stop(Exception):
+        pass
+
+    def stop(done, total):
+        raise Stop
+
+    cases = [flexjax.cases.gust_encounter(coarse_trim, gradient_m=H, duration=0.3, label=f"H{H:g}")
+             for H in (20.0, 40.0, 60.0, 80.0)]
+    path = tmp_path / "sweep.h5"
+    with pytest.raises(Stop):
+        flexjax.sweep(cases, path, chunk_size=2, n_out=7, dt=5e-3, progress=stop)
+    data = flexjax.SweepFile.read(path)
+    assert data.partial and data.counts == {"cases": 4, "done": 2, "failed": 0, "pending": 2}
+    assert main(["envelope", str(path), "--out", str(tmp_path)]) == 0
+    assert "PARTIAL envelope: 2 of 4 cases finished" in capsys.readouterr().out
+    with h5py.File(path, "r") as f:
+        assert f["envelope"].attrs["partial"] and f["envelope"].attrs["n_done"] == 2
+        assert f["envelope"].attrs["signature"] == f["sweep"].attrs["signature"]
+    flexjax.sweep(cases, path, chunk_size=2, n_out=7, dt=5e-3, progress=False)  # resumed: finishes the rest
+    with h5py.File(path, "r") as f:
+        assert "envelope" not in f
+    flexjax.SweepFile.read(path).write_envelope()
+    with h5py.File(path, "r") as f:
+        assert not f["envelope"].attrs["partial"] and f["envelope"].attrs["n_done"] == 4

@@ -86,6 +86,10 @@ def write_envelope(path, out_dir, *, stations=None, correlated: str | None = Non
                correlated_loads(data.station_loads, root, names[root], (2, 4), out / "potato_Fz_My.png", data.valid),
                correlated_loads(data.station_loads, root, names[root], (3, 4), out / "potato_Mx_My.png", data.valid)]
     critical = np.argsort(-np.abs(env["max"]["value"][:, 3]))[:5]
+    if data.partial:
+        c = data.counts
+        say(f"PARTIAL envelope: {c['done']} of {c['cases']} cases finished ({c['pending']} pending, {c['failed']} "
+            "failed); it is of the finished cases only")
     say("largest bending moments Mx (max over cases and times):")
     for i in critical:
         nz = f"  n_z {env['max']['load_factor'][i, 3, 2]:5.2f}" if "load_factor" in env["max"] else ""

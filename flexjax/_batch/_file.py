@@ -98,11 +98,29 @@ class SweepFile:
             raise ValueError(f"{self.path}: no finished cases to envelope")
         return envelope(self.station_loads, self.time, self.station_names, self.valid, self.load_factor)
 
+    @property
+    def counts(self) -> dict:
+        """`{"cases", "done", "failed", "pending"}` of the sweep."""
+        return {"cases": int(self.status.size), "done": int((self.status == 1).sum()),
+                "failed": int((self.status == -1).sum()), "pending": int((self.status == 0).sum())}
+
+    @property
+    def partial(self) -> bool:
+        """Whether some cases are not finished (pending or failed): an
+        envelope is then of the finished cases only."""
+        return not bool(self.valid.all())
+
     def write_envelope(self) -> dict:
         """Compute the envelope and write it to `/envelope` of the file
-        (`{max,min}/{value, case, time, correlated, load_factor}`, `station_names`)."""
+        (`{max,min}/{value, case, time, correlated, load_factor}`,
+        `station_names`; attributes: the sweep's `signature`, its `counts`
+        and `partial`). A sweep that writes more results into the file
+        removes a stored envelope, so a stored one always is of the results
+        beside it."""
         env = self.envelope()
         with open_for_writing(self.path) as f, replaced_group(f, "envelope") as g:
+            g.attrs.update(signature=str(f["sweep"].attrs.get("signature", "")), partial=self.partial,
+                           **{f"n_{k}": v for k, v in self.counts.items()})
             g.create_dataset("station_names", data=list(self.station_names), dtype=h5py.string_dtype())
             for kind in ("max", "min"):
                 for key, value in env[kind].items():

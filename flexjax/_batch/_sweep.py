@@ -389,6 +389,8 @@ def _run(f, path, leaves, treedef, axes, status, chunk, n, coupling, n_out, solv
             ts, S, nz, ok = ts[:m], S[:m], nz[:m], ok[:m]
             status[start:start + m] = np.where(ok, 1, -1)
             if writer:
+                if "envelope" in f:  # an envelope of fewer results no longer holds: it is made again from the file
+                    del f["envelope"]
                 g = f["sweep"]
                 g["station_loads"][start:start + m] = np.where(ok[:, None, None, None], S, np.nan)
                 g["time"][start:start + m] = ts
