@@ -294,3 +294,20 @@ def test_a_stored_envelope_is_of_the_results_beside_it(coarse_trim, tmp_path, ca
     flexjax.SweepFile.read(path).write_envelope()
     with h5py.File(path, "r") as f:
         assert not f["envelope"].attrs["partial"] and f["envelope"].attrs["n_done"] == 4
+
+
+def test_a_sweep_s_labels_and_parameters_are_as_given_now(coarse_trim, tmp_path):
+    """Rerunning a finished sweep with corrected parameters or labels kept
+    the old ones silently, and 3 parameter values for 2 cases were stored."""
+    cases = [flexjax.cases.gust_encounter(coarse_trim, gradient_m=H, duration=0.3, label=f"H{H:g}")
+             for H in (20.0, 40.0)]
+    path = tmp_path / "sweep.h5"
+    with pytest.raises(flexjax.InputError, match=r"parameters\['H'\] has \(3,\) values for 2 cases"):
+        flexjax.sweep(cases, path, parameters={"H": [20.0, 40.0, 60.0]}, n_out=7, dt=5e-3, progress=False)
+    flexjax.sweep(cases, path, parameters={"H": [2.0, 4.0]}, n_out=7, dt=5e-3, progress=False)
+    relabelled = [flexjax.cases.gust_encounter(coarse_trim, gradient_m=H, duration=0.3, label=f"gust_H{H:g}")
+                  for H in (20.0, 40.0)]
+    flexjax.sweep(relabelled, path, parameters={"H": [20.0, 40.0]}, n_out=7, dt=5e-3, progress=False)
+    data = flexjax.SweepFile.read(path)
+    assert data.case_names == ("gust_H20", "gust_H40") and data.valid.all()
+    np.testing.assert_array_equal(data.parameters["H"], [20.0, 40.0])

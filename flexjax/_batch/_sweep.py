@@ -225,6 +225,10 @@ def sweep(
     if int(n_out) < 2:
         raise InputError(f"sweep: n_out = {n_out!r}: at least two output times (t = 0 and t_end); one keeps only "
                          "the trim, so its envelope would be the 1 g loads")
+    for key, values in (parameters or {}).items():
+        if np.ndim(values) != 1 or len(values) != n:
+            raise InputError(f"sweep: parameters[{key!r}] has {np.shape(values)} values for {n} cases: give one "
+                             "value per case")
     devices = list(jax.devices() if devices is None else devices)
     chunk = int(np.ceil(max(1, min(chunk_size, n)) / len(devices)) * len(devices))
     coupling = get_coupling(coupling)
@@ -277,6 +281,7 @@ def sweep(
                             model_index)
             if not differs:
                 status = g["status"][()]
+                _describe(g, cases, parameters)
         if jax.process_count() > 1:
             flag, status = multihost_utils.broadcast_one_to_all((np.int8(bool(differs)), status))
             differs, status = (differs or "its cases") if flag else "", np.array(status, np.int8)
@@ -362,6 +367,21 @@ def _create(f: h5py.File, identity, sig, coupling, n, chunk, n_out, stations, ca
         write_model(g.create_group(f"models/{i}"), model)
     f.flush()
     return g
+
+
+def _describe(g: h5py.Group, cases, parameters) -> None:
+    """The case names and parameters of a resumed sweep, as given now: they
+    describe the cases and are not part of its identity, so a corrected
+    label or parameter replaces the stored one instead of being dropped."""
+    names = [c.name for c in cases]
+    if [n.decode() if isinstance(n, bytes) else str(n) for n in g["case_names"][()]] != names:
+        del g["case_names"]
+        g.create_dataset("case_names", data=names, dtype=h5py.string_dtype())
+    if parameters is not None:
+        del g["parameters"]
+        p = g.create_group("parameters")
+        for key, values in parameters.items():
+            p[key] = np.asarray(values)
 
 
 def _run(f, path, leaves, treedef, axes, status, chunk, n, coupling, n_out, solver, controller, dt0, max_steps,
