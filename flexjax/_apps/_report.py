@@ -14,7 +14,7 @@ from .._batch._file import SweepFile, _strings
 from .._files import atomic_path
 from ..campaign._export import critical_instants
 from ..campaign._matrix import KINDS
-from ._gust_sweep import write_envelope
+from ._gust_sweep import envelope_figures
 from ._plots import flutter_diagram, spanwise_a_bar
 
 
@@ -27,7 +27,8 @@ def write_report(out_dir, *, sweep, flutter=None, turbulence=None, stations=None
     out.mkdir(parents=True, exist_ok=True)
     data = SweepFile.read(sweep)
     names = list(stations) if stations is not None else list(data.station_names)
-    figures = [pathlib.Path(p) for p in write_envelope(sweep, out, stations=names, say=lambda *a: None)]
+    env = data.write_envelope()
+    figures = [pathlib.Path(p) for p in envelope_figures(data, env, out, stations=names)]
     done, total = int(data.valid.sum()), len(data.valid)
     lines = [f"# Loads report: {pathlib.Path(sweep).name}", ""]
     if done < total:
@@ -42,7 +43,7 @@ def write_report(out_dir, *, sweep, flutter=None, turbulence=None, stations=None
               f"Correlated loads at {names[0]}:", "", f"![Fz-My]({figures[1].name}) ![Mx-My]({figures[2].name})", "",
               "## Critical cases", "",
               "| station | component | | value | case | t [s] | n_z |", "| --- | --- | --- | ---: | --- | ---: | ---: |"]
-    for r in critical_instants(data, names):
+    for r in critical_instants(data, names, env):
         if r["component"] in ("Fz", "Mx", "My"):
             label = "kN" if r["component"].startswith("F") else "kN m"
             nz = "" if r["load_factor"] is None else f"{r['load_factor']:.2f}"

@@ -279,9 +279,10 @@ def sweep(
             elif g is None:
                 g = _create(f, identity, sig, coupling, n, chunk, n_out, stations, cases, parameters, models,
                             model_index)
+            else:  # resumed: the names and parameters as given now
+                _describe(g, cases, parameters)
             if not differs:
                 status = g["status"][()]
-                _describe(g, cases, parameters)
         if jax.process_count() > 1:
             flag, status = multihost_utils.broadcast_one_to_all((np.int8(bool(differs)), status))
             differs, status = (differs or "its cases") if flag else "", np.array(status, np.int8)
@@ -358,10 +359,7 @@ def _create(f: h5py.File, identity, sig, coupling, n, chunk, n_out, stations, ca
                                      ("status", (n,), 0, "i1")):
         g.create_dataset(name, shape, dtype=dtype, fillvalue=fill, chunks=(rows,) + shape[1:], dcpl=early.copy())
     g.create_dataset("station_names", data=list(stations.names), dtype=h5py.string_dtype())
-    g.create_dataset("case_names", data=[c.name for c in cases], dtype=h5py.string_dtype())
-    p = g.create_group("parameters")
-    for key, values in (parameters or {}).items():
-        p[key] = np.asarray(values)
+    _describe(g, cases, parameters or {})
     g["model_index"] = model_index
     for i, model in enumerate(models):
         write_model(g.create_group(f"models/{i}"), model)
@@ -370,15 +368,15 @@ def _create(f: h5py.File, identity, sig, coupling, n, chunk, n_out, stations, ca
 
 
 def _describe(g: h5py.Group, cases, parameters) -> None:
-    """The case names and parameters of a resumed sweep, as given now: they
-    describe the cases and are not part of its identity, so a corrected
-    label or parameter replaces the stored one instead of being dropped."""
-    names = [c.name for c in cases]
-    if [n.decode() if isinstance(n, bytes) else str(n) for n in g["case_names"][()]] != names:
-        del g["case_names"]
-        g.create_dataset("case_names", data=names, dtype=h5py.string_dtype())
+    """Write the case names and parameters (`None`: keep the stored ones).
+    They describe the cases and are not part of a sweep's identity, so a
+    resumed sweep's corrected labels or parameters replace the stored ones
+    instead of being dropped."""
+    for name in ("case_names",) + (() if parameters is None else ("parameters",)):
+        if name in g:
+            del g[name]
+    g.create_dataset("case_names", data=[c.name for c in cases], dtype=h5py.string_dtype())
     if parameters is not None:
-        del g["parameters"]
         p = g.create_group("parameters")
         for key, values in parameters.items():
             p[key] = np.asarray(values)
@@ -397,6 +395,8 @@ def _run(f, path, leaves, treedef, axes, status, chunk, n, coupling, n_out, solv
     t0 = time.perf_counter()
     report = _Progress(path, n, writer)
     report.write(status, 0.0, "running")
+    if writer and starts and "envelope" in f:  # an envelope of fewer results no longer holds
+        del f["envelope"]
     state = "stopped"
     try:
         for start in starts:
@@ -409,8 +409,6 @@ def _run(f, path, leaves, treedef, axes, status, chunk, n, coupling, n_out, solv
             ts, S, nz, ok = ts[:m], S[:m], nz[:m], ok[:m]
             status[start:start + m] = np.where(ok, 1, -1)
             if writer:
-                if "envelope" in f:  # an envelope of fewer results no longer holds: it is made again from the file
-                    del f["envelope"]
                 g = f["sweep"]
                 g["station_loads"][start:start + m] = np.where(ok[:, None, None, None], S, np.nan)
                 g["time"][start:start + m] = ts

@@ -202,16 +202,15 @@ def _tracked(model, points, x, rfa, coupling, trimmed) -> Flutter:
     crossings = []
     for a in range(n):
         if damping[0, a] < _UNSTABLE:
-            kind = "divergence" if abs(roots[0, a].imag) < 1e-6 * np.abs(roots[0, a]) else "flutter"
             crossings.append({"mode": a, "speed_m_s": float(x[0]), "frequency_hz": float(roots[0, a].imag / (2 * np.pi)),
-                              "kind": kind, "bracket_m_s": (float("nan"), float(x[0])), "at_start": True,
+                              "kind": _kind(roots[0, a]), "bracket_m_s": (float("nan"), float(x[0])), "at_start": True,
                               "outside_fit": bool(outside[0, a])})
         for i in np.flatnonzero((damping[:-1, a] > 0) & (damping[1:, a] <= 0)):
             f = damping[i, a] / (damping[i, a] - damping[i + 1, a])  # linear in x between the two
             speed = x[i] + f * (x[i + 1] - x[i])
             frequency = (roots[i, a].imag + f * (roots[i + 1, a].imag - roots[i, a].imag)) / (2 * np.pi)
-            kind = "divergence" if abs(roots[i + 1, a].imag) < 1e-6 * np.abs(roots[i + 1, a]) else "flutter"
-            crossings.append({"mode": a, "speed_m_s": float(speed), "frequency_hz": float(frequency), "kind": kind,
+            crossings.append({"mode": a, "speed_m_s": float(speed), "frequency_hz": float(frequency),
+                              "kind": _kind(roots[i + 1, a]),
                               "bracket_m_s": (float(x[i]), float(x[i + 1])), "at_start": False,
                               "outside_fit": bool(outside[i, a] or outside[i + 1, a])})
     crossings = tuple(sorted(crossings, key=lambda c: c["speed_m_s"]))
@@ -220,17 +219,21 @@ def _tracked(model, points, x, rfa, coupling, trimmed) -> Flutter:
             warnings.warn(f"flutter sweep: mode {c['mode']} is unstable ({c['kind']}) at the first speed "
                           f"{x[0]:.2f} m/s already; its instability speed is below the sweep (start it lower)",
                           stacklevel=3)
-        if c["outside_fit"]:
-            warnings.warn(f"flutter sweep: the {c['kind']} crossing of mode {c['mode']} at {c['speed_m_s']:.2f} m/s "
-                          f"has a reduced frequency beyond the RFA's fit range (k <= {k_max:g}): refit with a "
-                          "wider k_reduced before trusting it", stacklevel=3)
     if outside.any():
         beyond = np.flatnonzero(outside.any(axis=0))
         k_top = float(np.max(np.array(reduced)[outside]))
+        suspect = [f"{c['kind']} of mode {c['mode']} at {c['speed_m_s']:.2f} m/s" for c in crossings if c["outside_fit"]]
         warnings.warn(f"flutter sweep: the roots of modes {beyond.tolist()} have reduced frequencies beyond the RFA's "
                       f"fit range (k <= {k_max:g}, up to k = {k_top:.3g}) at {int(outside.any(axis=1).sum())} of "
-                      f"{len(x)} speeds: there they are extrapolated (Flutter.outside_fit)", stacklevel=3)
+                      f"{len(x)} speeds: there they are extrapolated (Flutter.outside_fit)"
+                      + (f"; refit with a wider k_reduced before trusting the crossings {suspect}" if suspect else ""),
+                      stacklevel=3)
     return Flutter(x, roots, roots.imag / (2 * np.pi), damping, np.array(macs), crossings, outside, k_max)
+
+
+def _kind(root) -> str:
+    """"divergence" for a real root, else "flutter"."""
+    return "divergence" if abs(root.imag) < 1e-6 * abs(root) else "flutter"
 
 
 def _mac(shapes, part) -> np.ndarray:

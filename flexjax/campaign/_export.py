@@ -51,12 +51,13 @@ def record_campaign(path, aircraft: Aircraft, matrix: dict, *, quasi_steady: boo
         g.attrs["recipe"] = json.dumps(recipe)
 
 
-def critical_instants(data: SweepFile, stations=None) -> list[dict]:
-    """The envelope's critical instants of `data`: per station (`stations`,
-    names, default all) and component, the maximum and the minimum, each
-    `{"station", "component", "kind", "value", "case", "label", "time",
-    "time_index", "load_factor", "correlated" (6,)}`."""
-    env = data.envelope()
+def critical_instants(data: SweepFile, stations=None, env: dict | None = None) -> list[dict]:
+    """The envelope's critical instants of `data` (`env`: its envelope where
+    the caller has it): per station (`stations`, names, default all) and
+    component, the maximum and the minimum, each `{"station", "component",
+    "kind", "value", "case", "label", "time", "time_index", "load_factor",
+    "correlated" (6,)}`."""
+    env = data.envelope() if env is None else env
     rows = data.station_index(list(stations)) if stations is not None else range(len(data.station_names))
     out = []
     for s in rows:
@@ -177,9 +178,7 @@ def _load_set(sid: int, label: str, time: float, rows: list[dict], nodal: np.nda
     """FORCE and MOMENT cards (free field, full precision) of one set."""
     lines = [f"$ load set {sid}: case {label}, t = {time:.6g} s; critical for"]
     lines += [f"$   {r['station']} {r['component']} {r['kind']} = {r['value']:.6e}" for r in rows]
-    basic = nodal.copy()
-    basic[:, :3] = nodal[:, :3] @ BASIC_TO_BODY.T
-    basic[:, 3:] = nodal[:, 3:] @ BASIC_TO_BODY.T
+    basic = (nodal.reshape(-1, 2, 3) @ BASIC_TO_BODY.T).reshape(-1, 6)  # forces and moments alike
     floor = 1e-14 * max(float(np.abs(basic).max()), 1e-300)
     for g, load in zip(grid_ids, basic):
         for card, part in (("FORCE", load[:3]), ("MOMENT", load[3:])):

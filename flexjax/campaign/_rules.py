@@ -32,6 +32,9 @@ GUST_SPEEDS = ("VB", "VC", "VD", "fixed")
 CAMPAIGN_GRADIENTS = (9.0, 15.0, 22.0, 30.0, 40.0, 50.0, 62.0, 76.0, 91.0, 107.0)
 MANEUVER_LOAD_FACTORS = {"VA": (2.5, -1.0), "VB": (), "VC": (2.5, -1.0), "VD": (2.5, 0.0), "fixed": (2.5, -1.0)}
 ROLL_LOAD_FACTOR = 2.5 * 2 / 3
+# A rudder limiter of the class leaves more rudder at V_A, but the transport sideslips 1.2-1.5 deg per deg of
+# rudder, and beyond 10 deg the ailerons cannot hold its wings level against the dihedral effect. Through the
+# example control laws the roll-rate law gives the same rate at V_A and V_C (`PILOT_INPUTS`).
 LATERAL_COMMANDS_DEG = {"VA": (25.0, 10.0), "VC": (15.0, 10.0), "VD": (7.5, 5.0), "fixed": (15.0, 10.0)}
 PILOT_INPUTS = {"VA": (1.0, 1.0), "VC": (1.0, 1.0), "VD": (0.5, 0.5), "fixed": (1.0, 1.0)}
 
