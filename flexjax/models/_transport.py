@@ -11,6 +11,8 @@ local inertias on pylon beams forward of and below the wing, the outer pair at
 """
 
 import functools
+import pathlib
+import tomllib
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -65,18 +67,20 @@ CONTROL_SETUP = ControlSetup(
                 "aileron_inboard_left": (-25.0, 25.0), "aileron_outboard_left": (-25.0, 25.0),
                 "rudder": (-30.0, 30.0)},
 )
-# Mass cases: (fuel [kg], payload [kg]).
-MASS_CASES = {"mtow": (88_000.0, 40_000.0), "mzfw": (6_000.0, 40_000.0), "oew": (6_000.0, 0.0)}
-# Design speeds and weights of the class (A340-300-like: V_MO/M_MO 330 kt /
-# 0.86, V_D/M_D 365 kt / 0.93; landing weight 76 % of take-off, maximum
-# operating altitude 41,000 ft), for gust campaigns (CS 25.335, 25.341).
-DESIGN_SPEEDS = DesignSpeeds(vc_eas_m_s=330 * 0.514444, mc=0.86, vd_eas_m_s=365 * 0.514444, md=0.93)
-# The clean maximum lift coefficient of the class at low Mach, for the low
-# design speeds (flexjax.cases.low_speeds, CS 25.335(c), (d)): the panels do
-# not stall.
-TRANSPORT_CL_MAX = 1.45
-WEIGHTS_KG = {"mtow": 250_500.0, "mlw": 190_000.0, "mzfw": 168_500.0}
-MAX_OPERATING_ALTITUDE_M = 12_497.0
+# The campaign data of the class live in the transport's aircraft file
+# (`generic_transport.toml`, docs/aircraft.md); these names read it.
+# A340-300-like: V_MO/M_MO 330 kt / 0.86, V_D/M_D 365 kt / 0.93; landing
+# weight 76 % of take-off, maximum operating altitude 41,000 ft; the clean
+# maximum lift coefficient at low Mach for the low design speeds
+# (flexjax.cases.low_speeds, CS 25.335(c), (d)): the panels do not stall.
+_AIRCRAFT_FILE = tomllib.loads(pathlib.Path(__file__).with_name("generic_transport.toml").read_text())
+# Mass cases: (fuel [kg], payload [kg]), of each mass case's mid loading.
+MASS_CASES = {name: (float(v["mid"]["fuel_kg"]), float(v["mid"]["payload_kg"]))
+              for name, v in _AIRCRAFT_FILE["mass_cases"].items()}
+DESIGN_SPEEDS = DesignSpeeds(**_AIRCRAFT_FILE["design_speeds"])
+TRANSPORT_CL_MAX = float(_AIRCRAFT_FILE["cl_max"])
+WEIGHTS_KG = {k: float(v) for k, v in _AIRCRAFT_FILE["weights_kg"].items()}
+MAX_OPERATING_ALTITUDE_M = float(_AIRCRAFT_FILE["max_operating_altitude_m"])
 
 
 @dataclass
