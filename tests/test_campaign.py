@@ -160,3 +160,30 @@ def _check_load_sets(bdf, data):
     assert len(rows) == 2 * 6 * len(data.station_names)
     assert {r["label"] for r in rows} <= set(data.case_names)
     assert {int(r["load_set"]) for r in rows} == set(deck.loads)
+
+
+def test_v_a_and_v_b_given_in_the_aircraft_file(own_aircraft, tmp_path):
+    """V_A and V_B given (EAS) instead of derived from C_L,max: the Mach
+    numbers the campaign flies at altitude, each not above V_C; derived
+    where not given; a V_A above V_D refused by name."""
+    flexjax.save_model(own_aircraft, tmp_path / "own.h5")
+    text = BASE.replace("mc = 0.45\n", "mc = 0.45\nva_eas_m_s = 90.0\nvb_eas_m_s = 160.0\n")
+    (tmp_path / "own.toml").write_text(text + '[mass_cases.heavy.mid]\nmodel = "own.h5"\n')
+    aircraft = flexjax.campaign.load_aircraft(tmp_path / "own.toml")
+    assert (aircraft.va_eas_m_s, aircraft.vb_eas_m_s) == (90.0, 160.0)
+    air, sea = flexjax.aero.isa(3000.0), flexjax.aero.isa(0.0)
+    va = flexjax.campaign.design_mach(aircraft, own_aircraft, "VA", 3000.0)
+    assert va == pytest.approx(90.0 * float(np.sqrt(sea.density / air.density)) / float(air.speed_of_sound), rel=1e-12)
+    vb = flexjax.campaign.design_mach(aircraft, own_aircraft, "VB", 3000.0)  # 160 m/s EAS, above V_C: V_C instead
+    assert vb == pytest.approx(float(aircraft.design_speeds.mach("VC", 3000.0)), rel=1e-12)
+    (tmp_path / "plain.toml").write_text(BASE + '[mass_cases.heavy.mid]\nmodel = "own.h5"\n')
+    plain = flexjax.campaign.load_aircraft(tmp_path / "plain.toml")
+    low = flexjax.cases.low_speeds(plain.design_speeds, float(own_aircraft.structure.total_mass),
+                                   own_aircraft.aero.area_m2, own_aircraft.aero.chord_m, cl_max=1.4, lift_slope=5.0,
+                                   altitude_m=3000.0)
+    assert flexjax.campaign.design_mach(plain, own_aircraft, "VA", 3000.0) == pytest.approx(
+        float(low["va_tas"]) / float(air.speed_of_sound), rel=1e-12)
+    (tmp_path / "fast.toml").write_text(text.replace("va_eas_m_s = 90.0", "va_eas_m_s = 900.0")
+                                        + '[mass_cases.heavy.mid]\nmodel = "own.h5"\n')
+    with pytest.raises(flexjax.InputError, match="va_eas_m_s = 900.0"):
+        flexjax.campaign.load_aircraft(tmp_path / "fast.toml")

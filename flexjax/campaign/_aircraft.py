@@ -30,6 +30,8 @@ class Aircraft:
     - `cl_max`: the clean maximum lift coefficient and `lift_slope`
       [1/rad] the aircraft's `C_L,alpha`, for V_A and V_B (CS 25.335(c),
       (d)).
+    - `va_eas_m_s`, `vb_eas_m_s` [m/s EAS]: V_A and V_B given instead (for
+      every mass case, each not above V_C); `None`: from `cl_max`.
     - `altitudes_m`: the campaign's default altitudes [m].
     - `stations`: monitoring stations to draw the envelope along (names, in
       order, e.g. root to tip); empty: all.
@@ -55,6 +57,8 @@ class Aircraft:
     stations: tuple[str, ...] = ()
     aero_correction: Callable | None = None
     alpha_limit_deg: float = 18.0
+    va_eas_m_s: float | None = None
+    vb_eas_m_s: float | None = None
     source: Mapping | None = None
     _built: dict = dataclasses.field(default_factory=dict, init=False, repr=False)
 
@@ -77,6 +81,10 @@ class Aircraft:
                                         ("alpha_limit_deg", self.alpha_limit_deg, 1.0, 30.0)):
             if not (np.isfinite(float(value)) and low <= float(value) <= high):
                 raise InputError(f"{what}: {field} = {value!r}: expected {low:g} to {high:g}")
+        for field in ("va_eas_m_s", "vb_eas_m_s"):
+            value = getattr(self, field)
+            if value is not None and not (np.isfinite(float(value)) and 0 < float(value) <= self.design_speeds.vd_eas_m_s):
+                raise InputError(f"{what}: {field} = {value!r}: a positive speed [m/s EAS], not above V_D")
         low, high = ALTITUDE_RANGE_M
         if not self.altitudes_m or not all(low <= float(h) <= high for h in self.altitudes_m):
             raise InputError(f"{what}: altitudes_m = {self.altitudes_m!r}: at least one, each in {low:g}..{high:g} m")

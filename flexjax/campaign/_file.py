@@ -30,7 +30,9 @@ BUILTIN_CORRECTIONS: dict[str, Callable] = {}
 
 _TOP = {"name", "mass_cases", "design_speeds", "weights_kg", "max_operating_altitude_m", "cl_max",
         "lift_slope_per_rad", "altitudes_m", "stations", "aero_correction", "alpha_limit_deg", "defaults"}
-_SPEEDS = {"vc_eas_m_s", "mc", "vd_eas_m_s", "md"}
+_SPEEDS = {"vc_eas_m_s", "mc", "vd_eas_m_s", "md", "va_eas_m_s", "vb_eas_m_s"}
+_LOW_SPEEDS = ("va_eas_m_s", "vb_eas_m_s")  # given instead of derived from cl_max: the Aircraft's, not DesignSpeeds'
+
 _SOURCES = {"model", "nastran", "builtin"}
 _NASTRAN = {"bulk", "matrices", "n_modes", "mass", "damping_ratio", "control_setup", "name", "reference_chord_m",
             "downwash"}
@@ -82,7 +84,8 @@ def load_aircraft(path: str | os.PathLike, *, n_modes: int | None = None, aero_m
         if key not in speeds:
             raise InputError(f"{where}: design_speeds.{key} is missing (V_C [m/s EAS] and M_C)")
     try:
-        design_speeds = DesignSpeeds(**{k: _number(v, where, f"design_speeds.{k}") for k, v in speeds.items()})
+        design_speeds = DesignSpeeds(**{k: _number(v, where, f"design_speeds.{k}") for k, v in speeds.items()
+                                        if k not in _LOW_SPEEDS})
     except ValueError as error:
         raise InputError(f"{where}: design_speeds: {error}") from None
     weights = _table(data["weights_kg"], where, "weights_kg")
@@ -95,7 +98,7 @@ def load_aircraft(path: str | os.PathLike, *, n_modes: int | None = None, aero_m
             raise InputError(f"{where}: aero_correction = {correction!r}: flexjax has the databases "
                              f"{sorted(BUILTIN_CORRECTIONS)}; leave the key out for none")
         correction = BUILTIN_CORRECTIONS[correction]
-    options = {}
+    options = {k: _number(speeds[k], where, f"design_speeds.{k}") for k in _LOW_SPEEDS if k in speeds}
     if "altitudes_m" in data:
         options["altitudes_m"] = tuple(_number(h, where, "altitudes_m") for h in _list(data["altitudes_m"], where,
                                                                                      "altitudes_m"))

@@ -21,6 +21,8 @@ speed name "fixed": gusts of `U_ref` without alleviation, and the maneuvers
 of V_C.
 """
 
+import numpy as np
+
 from ..aero._atmosphere import isa
 from ..aero._gust import flight_profile_alleviation
 from ..cases._speeds import low_speeds
@@ -62,13 +64,20 @@ def trim_load_factors(speed: str, maneuvers: bool) -> tuple[float, ...]:
 def design_mach(aircraft, model, speed: str, altitude_m: float) -> float:
     """Mach number of design speed `speed` ("VA", "VB", "VC", "VD") of
     `aircraft` in mass case `model` at `altitude_m`: V_C/M_C and V_D/M_D
-    of its `DesignSpeeds`, V_A and V_B of CS 25.335(c), (d) from the mass
-    case's stall speed (`flexjax.cases.low_speeds` with the aircraft's
-    `cl_max` and `lift_slope`), not above V_C."""
+    of its `DesignSpeeds`; V_A and V_B as the aircraft gives them (EAS), or
+    else of CS 25.335(c), (d) from the mass case's stall speed
+    (`flexjax.cases.low_speeds` with the aircraft's `cl_max` and
+    `lift_slope`); each not above V_C."""
     if speed in ("VC", "VD"):
         return float(aircraft.design_speeds.mach(speed, altitude_m))
     if speed not in ("VA", "VB"):
         raise ValueError(f"design_mach: speed = {speed!r}: choose from {SPEEDS}")
+    given = aircraft.va_eas_m_s if speed == "VA" else aircraft.vb_eas_m_s
+    if given is not None:
+        air = isa(altitude_m)
+        tas = min(float(given) * float(np.sqrt(isa(0.0).density / air.density)),
+                  float(aircraft.design_speeds.vc(altitude_m)))
+        return tas / float(air.speed_of_sound)
     low = low_speeds(aircraft.design_speeds, float(model.structure.total_mass), model.aero.area_m2,
                      model.aero.chord_m, cl_max=aircraft.cl_max, lift_slope=aircraft.lift_slope, altitude_m=altitude_m)
     return float(low[speed.lower() + "_tas"]) / float(isa(altitude_m).speed_of_sound)
