@@ -110,11 +110,6 @@ def test_flutter_point_and_its_gradient_match_central_differences(goland, sweep)
     assert abs(float(point.eigenvalue.real)) < 1e-8 * abs(complex(point.eigenvalue))
     assert float(point.speed_m_s) == pytest.approx(crossing["speed_m_s"], rel=2e-3)  # the sweep interpolates
     assert float(point.eigenvalue.imag) / (2 * np.pi) == pytest.approx(crossing["frequency_hz"], rel=2e-3)
-    low, high = crossing["bracket_m_s"]
-    assert low <= float(point.speed_m_s) <= high
-    # A bracket that holds no crossing: whatever Newton finds from inside it lies outside, and is not converged.
-    elsewhere = dict(crossing, bracket_m_s=(low - 40.0, low - 30.0), speed_m_s=low - 35.0)
-    assert not bool(flexjax.flutter_point(condition, elsewhere, rfa=rfa, trimmed=False).converged)
     value, gradient = jax.jit(jax.value_and_grad(speed))(p0)
     assert float(value) == pytest.approx(float(point.speed_m_s), rel=1e-10)
     speed = jax.jit(speed)
@@ -234,3 +229,16 @@ def test_mode_symmetry_with_a_deck_s_round_off_and_refusing_an_asymmetric_model(
     moved = eqx.tree_at(lambda m: m.structure.position, model, jnp.asarray(position).at[tip, 0].add(0.3))
     with pytest.raises(flexjax.ModelError, match=f"grid {int(model.structure.grid_id[tip])}"):
         flexjax.mode_symmetry(moved)
+
+
+def test_flutter_point_is_refined_inside_its_bracket(goland, sweep):
+    """The refinement starts inside the crossing's bracket and is converged
+    only where it ends there: a bracket that holds no crossing gives a point
+    that is not converged, never another crossing's speed as this one's."""
+    model, condition, rfa = goland
+    crossing = next(c for c in sweep.crossings if flexjax.mode_symmetry(model)[c["mode"]] == 1)
+    point = flexjax.flutter_point(condition, crossing, rfa=rfa, trimmed=False)
+    low, high = crossing["bracket_m_s"]
+    assert bool(point.converged) and low <= float(point.speed_m_s) <= high
+    elsewhere = dict(crossing, bracket_m_s=(low - 40.0, low - 30.0), speed_m_s=low - 35.0)
+    assert not bool(flexjax.flutter_point(condition, elsewhere, rfa=rfa, trimmed=False).converged)
