@@ -119,7 +119,7 @@ def campaign(mesh: str, quasi_steady: bool, kinds=None) -> dict:
         t0 = time.perf_counter()
         print(f"set-up {setup:.0f} s; sweeping {len(cases)} cases", flush=True)
         out = flexjax.sweep(cases, pathlib.Path(d) / "campaign.h5", parameters=params, chunk_size=64, n_out=121,
-                            dt=5e-3, progress=True)
+                            integrator=flexjax.FixedStep(5e-3), progress=True)
         seconds = time.perf_counter() - t0
         data = flexjax.SweepFile.read(pathlib.Path(d) / "campaign.h5")
         env = data.envelope()

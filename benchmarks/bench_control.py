@@ -36,7 +36,7 @@ def timed(case, repeats=3):
     times = []
     for _ in range(repeats + 1):
         t0 = time.perf_counter()
-        np.asarray(flexjax.run_case(case, n_out=101, dt=5e-3).station_loads)
+        np.asarray(flexjax.run_case(case, n_out=101, integrator=flexjax.FixedStep(5e-3)).station_loads)
         times.append(time.perf_counter() - t0)
     run_s = float(np.median(times[1:]))
     return times[0] - run_s, run_s

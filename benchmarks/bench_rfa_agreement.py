@@ -40,7 +40,7 @@ def main():
         for H in GRADIENTS:
             t0 = time.perf_counter()
             run = flexjax.run_case(flexjax.cases.gust_encounter(trim, gradient_m=H, rfa=rfa, duration=2.0),
-                                   n_out=201, dt=5e-3)
+                                   n_out=201, integrator=flexjax.FixedStep(5e-3))
             root = np.asarray(run.station("wing_right_00"))
             times.append(time.perf_counter() - t0)
             peaks[name].append(np.abs(root - root[0]).max(axis=0)[[2, 3]])

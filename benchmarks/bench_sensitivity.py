@@ -40,7 +40,7 @@ def problem_for(model, items, n_cases, duration):
                                              label="gust")
                 for H in gradients for negative in (False, True)][:n_cases]
 
-    return flexjax.LoadsProblem([condition], gusts, items=items, dt=5e-3, n_out=101)
+    return flexjax.LoadsProblem([condition], gusts, items=items, integrator=flexjax.FixedStep(5e-3), n_out=101)
 
 
 def timed(fn, repeat=3):

@@ -33,7 +33,8 @@ def gust_cases(model, n):
 def timed_sweep(cases, chunk):
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
-        out = flexjax.sweep(cases, pathlib.Path(d) / "s.h5", chunk_size=chunk, n_out=101, dt=5e-3, progress=False)
+        out = flexjax.sweep(cases, pathlib.Path(d) / "s.h5", chunk_size=chunk, n_out=101,
+                            integrator=flexjax.FixedStep(5e-3), progress=False)
         assert not out["failed"]
         return time.perf_counter() - t0
 

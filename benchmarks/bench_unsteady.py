@@ -78,7 +78,7 @@ def timed_cases(cases):
     times = []
     for case in cases:
         t0 = time.perf_counter()
-        np.asarray(flexjax.run_case(case, n_out=101, dt=5e-3).station_loads)
+        np.asarray(flexjax.run_case(case, n_out=101, integrator=flexjax.FixedStep(5e-3)).station_loads)
         times.append(time.perf_counter() - t0)
     return times[0] - float(np.median(times[1:])), float(np.min(times[1:])), float(np.median(times[1:]))
 

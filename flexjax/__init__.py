@@ -75,6 +75,11 @@ from ._dynamics._eom import (
     invariants as invariants,
     vector_field as vector_field,
 )
+from ._dynamics._integrator import (
+    AbstractIntegrator as AbstractIntegrator,
+    Adaptive as Adaptive,
+    FixedStep as FixedStep,
+)
 from ._dynamics._simulate import Result as Result, SimulationError as SimulationError, simulate as simulate
 from ._errors import (
     FileConflictError as FileConflictError,

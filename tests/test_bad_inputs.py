@@ -37,20 +37,23 @@ OUT_OF_RANGE = {
     "negative duration": (lambda m, tr, g: flexjax.simulate(m, free_flight(m.n_modes, t_end=-1.0)),
                           r"t_end = -1 s: must be > 0"),
     "negative gust duration": (lambda m, tr, g: flexjax.run_case(
-        flexjax.cases.gust_encounter(tr, gradient_m=30.0, duration=-1.0), dt=DT), r"t_end = -1 s"),
+        flexjax.cases.gust_encounter(tr, gradient_m=30.0, duration=-1.0), integrator=flexjax.FixedStep(DT)),
+                               r"t_end = -1 s"),
     "negative alleviation": (lambda m, tr, g: flexjax.cases.gust_encounter(tr, gradient_m=30.0, alleviation=-1.0),
                              r"alleviation = -1.0: .* in \(0, 1\]"),
     "alleviation above one": (lambda m, tr, g: flexjax.cases.gust_encounter(tr, gradient_m=30.0, alleviation=1.5),
                               r"alleviation = 1.5"),
     "gust gradient 5 m": (lambda m, tr, g: flexjax.cases.gust_encounter(tr, gradient_m=5.0), r"9 to 107 m"),
-    "negative step": (lambda m, tr, g: flexjax.run_case(g, dt=-1e-3), r"dt = -0.001 s: a fixed step must be > 0"),
-    "zero step": (lambda m, tr, g: flexjax.run_case(g, dt=0.0), r"dt = 0 s"),
-    "NaN step": (lambda m, tr, g: flexjax.simulate(g, dt=float("nan")), r"dt = nan s"),
-    "step longer than the case": (lambda m, tr, g: flexjax.run_case(g, dt=2.0), r"longer than the case"),
+    "negative step": (lambda m, tr, g: flexjax.run_case(g, integrator=flexjax.FixedStep(-1e-3)),
+                      r"dt = -0.001 s: a fixed step must be > 0"),
+    "zero step": (lambda m, tr, g: flexjax.run_case(g, integrator=flexjax.FixedStep(0.0)), r"dt = 0 s"),
+    "NaN step": (lambda m, tr, g: flexjax.simulate(g, integrator=flexjax.FixedStep(float("nan"))), r"dt = nan s"),
+    "step longer than the case": (lambda m, tr, g: flexjax.run_case(g, integrator=flexjax.FixedStep(2.0)),
+                                  r"longer than the case"),
     "NaN initial modal coordinate": (lambda m, tr, g: flexjax.simulate(
         m, free_flight(m.n_modes, eta0=jnp.zeros(m.n_modes).at[1].set(jnp.nan))), r"FreeFlight.eta0\[1\] = nan"),
     "NaN gust velocity": (lambda m, tr, g: flexjax.run_case(eqx.tree_at(lambda c: c.gust.velocity, g, jnp.nan),
-                                                            dt=DT), r"gust.velocity = nan"),
+                                                            integrator=flexjax.FixedStep(DT)), r"gust.velocity = nan"),
     "roll rate in deg/s": (lambda m, tr, g: flexjax.simulate(m, free_flight(m.n_modes, Omega0=[30.0, 0, 0])),
                            r"initial angular rate \|Omega\| = 30 rad/s"),
     "initial deflection beyond the aircraft": (lambda m, tr, g: flexjax.simulate(
@@ -74,14 +77,14 @@ def test_a_diverging_response_fails_with_the_time_and_the_quantity(gust):
     (not at the step limit) and says so. (A 50x gust no longer serves: with
     the relative wind tilting the lift, a gust of several times the
     airspeed turns the lift forward instead of deflecting the wing.)"""
-    nominal = flexjax.run_case(gust, dt=DT, n_out=51)
+    nominal = flexjax.run_case(gust, integrator=flexjax.FixedStep(DT), n_out=51)
     system = gust.trim.condition.eom
     bound = float(jnp.max(flexjax._dynamics._simulate.deflection_bound(system, nominal.result.eta)))
     assert bound < 0.2 * float(system.size_m)  # the guard is far from a real gust's response
     unstable = eqx.tree_at(lambda c: c.trim.condition.eom.tensors.K_EE, gust, -system.tensors.K_EE)
     with pytest.raises(flexjax.SimulationError, match=r"diverged between t = [\d.]+ s and [\d.]+ s: the elastic "
                                                       r"deflection grew past the aircraft's size"):
-        flexjax.run_case(unstable, dt=DT, n_out=51)
+        flexjax.run_case(unstable, integrator=flexjax.FixedStep(DT), n_out=51)
 
 
 # Finding 3: writes that destroyed data.
@@ -280,7 +283,7 @@ def test_a_stored_envelope_is_of_the_results_beside_it(coarse_trim, tmp_path, ca
              for H in (20.0, 40.0, 60.0, 80.0)]
     path = tmp_path / "sweep.h5"
     with pytest.raises(Stop):
-        flexjax.sweep(cases, path, chunk_size=2, n_out=7, dt=5e-3, progress=stop)
+        flexjax.sweep(cases, path, chunk_size=2, n_out=7, integrator=flexjax.FixedStep(5e-3), progress=stop)
     data = flexjax.SweepFile.read(path)
     assert data.partial and data.counts == {"cases": 4, "done": 2, "failed": 0, "pending": 2}
     assert main(["envelope", str(path), "--out", str(tmp_path)]) == 0
@@ -288,7 +291,8 @@ def test_a_stored_envelope_is_of_the_results_beside_it(coarse_trim, tmp_path, ca
     with h5py.File(path, "r") as f:
         assert f["envelope"].attrs["partial"] and f["envelope"].attrs["n_done"] == 2
         assert f["envelope"].attrs["signature"] == f["sweep"].attrs["signature"]
-    flexjax.sweep(cases, path, chunk_size=2, n_out=7, dt=5e-3, progress=False)  # resumed: finishes the rest
+    flexjax.sweep(cases, path, chunk_size=2, n_out=7, integrator=flexjax.FixedStep(5e-3),
+                  progress=False)  # resumed: finishes the rest
     with h5py.File(path, "r") as f:
         assert "envelope" not in f
     flexjax.SweepFile.read(path).write_envelope()
@@ -303,11 +307,14 @@ def test_a_sweep_s_labels_and_parameters_are_as_given_now(coarse_trim, tmp_path)
              for H in (20.0, 40.0)]
     path = tmp_path / "sweep.h5"
     with pytest.raises(flexjax.InputError, match=r"parameters\['H'\] has \(3,\) values for 2 cases"):
-        flexjax.sweep(cases, path, parameters={"H": [20.0, 40.0, 60.0]}, n_out=7, dt=5e-3, progress=False)
-    flexjax.sweep(cases, path, parameters={"H": [2.0, 4.0]}, n_out=7, dt=5e-3, progress=False)
+        flexjax.sweep(cases, path, parameters={"H": [20.0, 40.0, 60.0]}, n_out=7, integrator=flexjax.FixedStep(5e-3),
+                      progress=False)
+    flexjax.sweep(cases, path, parameters={"H": [2.0, 4.0]}, n_out=7, integrator=flexjax.FixedStep(5e-3),
+                  progress=False)
     relabelled = [flexjax.cases.gust_encounter(coarse_trim, gradient_m=H, duration=0.3, label=f"gust_H{H:g}")
                   for H in (20.0, 40.0)]
-    flexjax.sweep(relabelled, path, parameters={"H": [20.0, 40.0]}, n_out=7, dt=5e-3, progress=False)
+    flexjax.sweep(relabelled, path, parameters={"H": [20.0, 40.0]}, n_out=7, integrator=flexjax.FixedStep(5e-3),
+                  progress=False)
     data = flexjax.SweepFile.read(path)
     assert data.case_names == ("gust_H20", "gust_H40") and data.valid.all()
     np.testing.assert_array_equal(data.parameters["H"], [20.0, 40.0])

@@ -1,7 +1,6 @@
 """Flight control in the loop: actuators, sensors, the example laws, closed-loop
 maneuvers and load alleviation."""
 
-import diffrax
 import equinox as eqx
 import h5py
 import jax
@@ -43,14 +42,15 @@ def test_the_laws_hold_the_trim_and_the_actuator_rate_is_the_state_rate(coarse_t
     the deflection rate the aerodynamics use is the actuators' state rate."""
     laws = control_laws(coarse_trim)
     case = roll_maneuver(coarse_trim, duration=1.0, flight_control=laws, stick=0.0)
-    run = flexjax.run_case(case, dt=DT, n_out=21)
+    run = flexjax.run_case(case, integrator=flexjax.FixedStep(DT), n_out=21)
     V0 = np.asarray(coarse_trim.state.V)
     assert np.abs(np.asarray(run.result.V) - V0).max() < 1e-5 * np.linalg.norm(V0)
     # The trim's own residual moves the surfaces by about 1e-7 rad in a second.
     np.testing.assert_allclose(run.controls, np.broadcast_to(coarse_trim.controls, run.controls.shape), atol=1e-6)
     # At a disturbed state (t = 0.5 s of a full-stick roll):
     rolling = roll_maneuver(coarse_trim, duration=1.0, flight_control=laws)
-    y = jax.tree_util.tree_map(lambda a: a[-1], flexjax.run_case(rolling, dt=DT, n_out=3).result.states)
+    y = jax.tree_util.tree_map(lambda a: a[-1], flexjax.run_case(rolling, integrator=flexjax.FixedStep(DT),
+                                                                 n_out=3).result.states)
     system = coarse_trim.condition.eom
     acc = (jnp.zeros(3), jnp.zeros(3), jnp.zeros_like(y.eta))
     g_b = jnp.array([0.0, 0.0, 9.80665])
@@ -108,7 +108,7 @@ def test_closed_loop_step_equals_the_linearised_closed_loop(coarse_trim, closed_
         pilot[:, column] = a
         case = roll_maneuver(coarse_trim, duration=2.0, flight_control=laws)
         case = eqx.tree_at(lambda c: c.flight_control.pilot, case, ControlSchedule([0.0, 2.0], pilot))
-        run = flexjax.run_case(case, t_out=jnp.asarray(ts), dt=DT)
+        run = flexjax.run_case(case, t_out=jnp.asarray(ts), integrator=flexjax.FixedStep(DT))
         rate = np.asarray(run.result.Omega)[:, 1 if axis == "stick_pitch" else 0] - float(
             coarse_trim.state.Omega[1 if axis == "stick_pitch" else 0])
         load = np.asarray(run.station_loads)[:, root, 3] - float(linear.y0[load_row])
@@ -131,7 +131,7 @@ def test_a_saturating_roll_respects_the_actuator_limits_and_the_loads_identities
                      jnp.where(aileron, np.radians(-8.0), a.lower_rad), jnp.where(aileron, np.radians(8.0), a.upper_rad))
     laws = eqx.tree_at(lambda c: c.actuators, base, slow)
     ts = jnp.linspace(0.0, 6.0, 1201)
-    run = flexjax.run_case(roll_maneuver(coarse_trim, flight_control=laws), t_out=ts, dt=DT)
+    run = flexjax.run_case(roll_maneuver(coarse_trim, flight_control=laws), t_out=ts, integrator=flexjax.FixedStep(DT))
     delta = np.asarray(run.controls)[:, aileron]
     rate = np.diff(delta, axis=0) / np.diff(np.asarray(ts))[:, None]
     limit = np.radians(10.0)
@@ -152,7 +152,7 @@ def test_load_alleviation_lowers_the_wing_root_bending_of_a_gust_sweep(coarse_tr
     cases = [gust_encounter(coarse_trim, gradient_m=h, duration=1.5, label=f"H{h:g}_gla{on}",
                             flight_control=control_laws(coarse_trim, load_alleviation=on))
              for on in (False, True) for h in (30.0, 90.0)]
-    out = flexjax.sweep(cases, tmp_path / "gla.h5", dt=DT, n_out=151, progress=False)
+    out = flexjax.sweep(cases, tmp_path / "gla.h5", integrator=flexjax.FixedStep(DT), n_out=151, progress=False)
     assert not out["failed"]
     f = flexjax.SweepFile.read(tmp_path / "gla.h5")
     root = f.station_names.index("wing_right_00")
@@ -174,13 +174,12 @@ def test_gradient_of_a_peak_load_to_a_controller_gain_matches_central_difference
     laws = control_laws(coarse_trim, load_alleviation=True)
     gust = gust_encounter(coarse_trim, gradient_m=60.0, duration=1.2, flight_control=laws)
     ts = jnp.linspace(0.0, 1.2, 61)
+    forward = flexjax.FixedStep(DT, max_steps=1000).path([1.2], [np.asarray(ts)], "forward")
 
     @eqx.filter_jit
     def peak(gain):
         case = eqx.tree_at(lambda c: c.flight_control.gains.K_gla, gust, gain)
-        out = case_loads(system, case, get_coupling("full"), ts, stations=stations, solver=diffrax.Tsit5(),
-                         controller=diffrax.ConstantStepSize(), dt0=DT, max_steps=1000,
-                         adjoint=diffrax.ForwardMode())
+        out = case_loads(system, case, get_coupling("full"), ts, stations=stations, path=forward)
         return flexjax.ks_max(-out.stations[:, root, 3] / 1e6, 50.0)  # upward bending [MN m]
 
     k = jnp.asarray(0.15)
@@ -198,11 +197,13 @@ def test_pitch_and_yaw_maneuvers_fly_through_the_laws_and_save_their_commands(co
     yaws the nose left (sideslip from starboard); the results hold the
     commands and the controller's states, in memory and in the file."""
     laws = control_laws(coarse_trim)
-    pitch = flexjax.run_case(checked_pitch_maneuver(coarse_trim, duration=3.0, flight_control=laws), dt=DT, n_out=61)
+    pitch = flexjax.run_case(checked_pitch_maneuver(coarse_trim, duration=3.0, flight_control=laws),
+                             integrator=flexjax.FixedStep(DT), n_out=61)
     n_z = np.asarray(pitch.load_factor)[:, 2]
     assert 1.5 < n_z.max() < 2.6, n_z.max()
     np.testing.assert_allclose(np.asarray(pitch.commands["stick_pitch"]).max(), 1.0)
-    yaw = flexjax.run_case(yaw_maneuver(coarse_trim, duration=3.0, flight_control=laws), dt=DT, n_out=61)
+    yaw = flexjax.run_case(yaw_maneuver(coarse_trim, duration=3.0, flight_control=laws),
+                           integrator=flexjax.FixedStep(DT), n_out=61)
     V = np.asarray(yaw.result.V)
     assert np.asarray(yaw.result.Omega)[:, 2].min() < -1e-3  # nose left
     assert V[:, 1].max() > 0.5  # wind from starboard
@@ -235,7 +236,8 @@ def test_a_campaign_flies_through_the_laws(tmp_path):
     assert all(c.flight_control is not None and not np.any(np.asarray(c.schedule.values)) for c in cases)
     rolls = [c for c, k in zip(cases, kinds) if k == 2]
     assert np.abs(np.asarray(rolls[0].flight_control.pilot.values)[:, 1]).max() == pytest.approx(1.0)
-    out = flexjax.sweep(cases, tmp_path / "campaign.h5", dt=DT, n_out=21, progress=False, parameters=params)
+    out = flexjax.sweep(cases, tmp_path / "campaign.h5", integrator=flexjax.FixedStep(DT), n_out=21, progress=False,
+                        parameters=params)
     assert not out["failed"]
 
 
@@ -251,7 +253,7 @@ def test_bank_angle_protection_switches_from_hold_to_return(coarse_trim):
         laws = control_laws(coarse_trim, gains=gains).flown_by(pilot)
         case = eqx.tree_at(lambda c: c.flight_control, roll_maneuver(coarse_trim, duration=12.0,
                                                                          flight_control=laws), laws)
-        run = flexjax.run_case(case, dt=DT, n_out=25)
+        run = flexjax.run_case(case, integrator=flexjax.FixedStep(DT), n_out=25)
         banks[label] = np.degrees(np.asarray(flexjax.euler_from_quaternion(run.result.quaternion))[:, 0])
     assert banks["free"][-1] > 40.0, banks["free"]
     assert abs(banks["protected"][-1] - 33.0) < 3.0, banks["protected"]
@@ -276,7 +278,7 @@ def test_the_yaw_holds_the_wings_level():
     runs, bank = {}, {}
     for label, case in (("open", yaw), ("zero gains", hold_wings_level(yaw, K_phi=0.0, K_p=0.0)),
                         ("held", hold_wings_level(yaw))):
-        runs[label] = flexjax.run_case(case, dt=DT, n_out=41)
+        runs[label] = flexjax.run_case(case, integrator=flexjax.FixedStep(DT), n_out=41)
         bank[label] = np.abs(np.degrees(np.asarray(flexjax.euler_from_quaternion(
             runs[label].result.quaternion))[:, 0])).max()
     assert bank["open"] > 90.0 and bank["held"] < 20.0, bank

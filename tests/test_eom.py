@@ -139,7 +139,7 @@ def test_torque_free_axisymmetric_precession():
     model = one_body([I1, I1, I3])
     w1, w3 = 0.2, 1.5
     case = flexjax.cases.FreeFlight([0.0, 0, 0], [w1, 0.0, w3], jnp.zeros(0), jnp.zeros(0), 10.0, gravity=False)
-    r = flexjax.simulate(model, case, rtol=1e-11, atol=1e-12)
+    r = flexjax.simulate(model, case, integrator=flexjax.Adaptive(rtol=1e-11, atol=1e-12))
     lam = (I3 - I1) * w3 / I1
     np.testing.assert_allclose(r.Omega[:, 0], w1 * jnp.cos(lam * r.t), atol=1e-8)
     np.testing.assert_allclose(r.Omega[:, 1], w1 * jnp.sin(lam * r.t), atol=1e-8)
@@ -152,7 +152,7 @@ def test_spin_about_intermediate_axis_is_unstable():
         omega = np.full(3, 1e-4)
         omega[axis] = 1.0
         case = flexjax.cases.FreeFlight([0.0, 0, 0], omega, jnp.zeros(0), jnp.zeros(0), 30.0, gravity=False)
-        r = flexjax.simulate(model, case, rtol=1e-10, atol=1e-12)
+        r = flexjax.simulate(model, case, integrator=flexjax.Adaptive(rtol=1e-10, atol=1e-12))
         others = np.delete(np.asarray(r.Omega), axis, axis=1)
         return np.abs(others).max()
     assert spin(1) > 0.3  # the perturbation grows by orders of magnitude (the tumble)
@@ -187,7 +187,7 @@ def test_free_flight_conserves_energy_and_momenta(undamped):
     system = flexjax.EOMSystem.from_model(undamped)
     case = tumbling_elastic_case(undamped)
     assert abs(float(jnp.linalg.norm(case.Omega0)) - 0.5) < 0.05
-    r = flexjax.simulate(system, case, rtol=1e-12, atol=1e-12)
+    r = flexjax.simulate(system, case, integrator=flexjax.Adaptive(rtol=1e-12, atol=1e-12))
     energy, linear, angular = invariant_histories(system, r)
     assert max_rel_drift(energy) < 1e-9
     assert max_rel_drift(linear) < 1e-9
@@ -203,13 +203,13 @@ def test_free_flight_conserves_energy_and_momenta(undamped):
 def test_uncoupled_form_breaks_angular_momentum_conservation(undamped):
     system = flexjax.EOMSystem.from_model(undamped)
     case = tumbling_elastic_case(undamped)
-    r = flexjax.simulate(system, case, coupling="none", rtol=1e-12, atol=1e-12)
+    r = flexjax.simulate(system, case, coupling="none", integrator=flexjax.Adaptive(rtol=1e-12, atol=1e-12))
     _, _, angular = invariant_histories(system, r)
     assert max_rel_drift(angular) > 1e-4
     # Without elastic motion the uncoupled form is exact: no drift.
     rigid_case = flexjax.cases.FreeFlight(case.V0, case.Omega0, jnp.zeros(undamped.n_modes),
                                           jnp.zeros(undamped.n_modes), 10.0, gravity=False)
-    r0 = flexjax.simulate(system, rigid_case, coupling="none", rtol=1e-12, atol=1e-12)
+    r0 = flexjax.simulate(system, rigid_case, coupling="none", integrator=flexjax.Adaptive(rtol=1e-12, atol=1e-12))
     assert max_rel_drift(invariant_histories(system, r0)[2]) < 1e-9
 
 
@@ -217,8 +217,8 @@ def test_physical_trajectory_equals_full(coarse):
     model = coarse
     system = flexjax.EOMSystem.from_model(model)
     case = tumbling_elastic_case(model, t_end=2.0)
-    full = flexjax.simulate(system, case, rtol=1e-12, atol=1e-12)
-    physical = flexjax.simulate(system, case, coupling="physical", rtol=1e-12, atol=1e-12)
+    full = flexjax.simulate(system, case, integrator=flexjax.Adaptive(rtol=1e-12, atol=1e-12))
+    physical = flexjax.simulate(system, case, coupling="physical", integrator=flexjax.Adaptive(rtol=1e-12, atol=1e-12))
     for k in ("V", "Omega", "eta", "eta_dot", "quaternion", "position", "J", "h"):
         a, b = getattr(physical, k), getattr(full, k)
         assert float(jnp.abs(a - b).max() / jnp.abs(b).max()) < 1e-9, k
@@ -232,7 +232,7 @@ def test_gravity_free_fall_and_energy(undamped):
     n = model.n_modes
     case = flexjax.cases.FreeFlight([200.0, 0, 0], [0.1, 0.2, -0.1], jnp.zeros(n).at[0].set(20.0),
                                     jnp.zeros(n), 3.0, euler0=[0.3, 0.1, 1.0])
-    r = flexjax.simulate(system, case, rtol=1e-12, atol=1e-12)
+    r = flexjax.simulate(system, case, integrator=flexjax.Adaptive(rtol=1e-12, atol=1e-12))
     inv = jax.vmap(lambda y: flexjax.invariants(system, y, flexjax.STANDARD_GRAVITY))(r.states)
     assert max_rel_drift(inv["energy"] - inv["energy"][0] + inv["kinetic_energy"][0]) < 1e-9
     p = inv["linear_momentum"] / model.structure.total_mass
@@ -269,17 +269,17 @@ def test_failed_solve_raises_with_time_and_reason(coarse):
     case = flexjax.cases.FreeFlight([200.0, 0, 0], [0.0, 0, 0], jnp.zeros(n), jnp.zeros(n), 1.0,
                                     external=nan_after)
     with pytest.raises(flexjax.SimulationError, match=r"after t = 0\.[23] s .*maximum number of solver steps"):
-        flexjax.simulate(model, case, t_out=jnp.linspace(0, 1, 11), max_steps=500)
+        flexjax.simulate(model, case, t_out=jnp.linspace(0, 1, 11), integrator=flexjax.Adaptive(max_steps=500))
     ok = flexjax.cases.FreeFlight([200.0, 0, 0], [0.0, 0, 0], jnp.ones(n), jnp.zeros(n), 1.0)
     with pytest.raises(flexjax.SimulationError, match="maximum number of solver steps"):
-        flexjax.simulate(model, ok, max_steps=3)
+        flexjax.simulate(model, ok, integrator=flexjax.Adaptive(max_steps=3))
 
 
 def test_fixed_step_matches_adaptive(coarse):
     model, n = coarse, coarse.n_modes
     case = flexjax.cases.FreeFlight([200.0, 0, 0], [0.1, 0.2, 0.0], jnp.ones(n) * 5, jnp.zeros(n), 1.0)
-    a = flexjax.simulate(model, case, rtol=1e-10, atol=1e-10, n_out=11)
-    b = flexjax.simulate(model, case, dt=2e-3, n_out=11)
+    a = flexjax.simulate(model, case, integrator=flexjax.Adaptive(rtol=1e-10, atol=1e-10), n_out=11)
+    b = flexjax.simulate(model, case, integrator=flexjax.FixedStep(2e-3), n_out=11)
     np.testing.assert_allclose(b.eta, a.eta, atol=1e-6 * float(jnp.abs(a.eta).max()))
     np.testing.assert_allclose(b.Omega, a.Omega, atol=1e-9)
 

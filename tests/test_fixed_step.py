@@ -12,6 +12,7 @@ import flexjax
 from flexjax import aero
 from flexjax._dynamics._eom import get_coupling
 from flexjax._dynamics._fixed_step import GridSteps, ScanSteps, grid_solve, on_steps, scan_solve
+from flexjax._dynamics._integrator import _Grid, _Loop, _Scan
 from flexjax._dynamics._simulate import solve_case
 from flexjax._forcing import AbstractTimeFunction, StageValues
 
@@ -156,12 +157,12 @@ def test_scan_equals_diffrax_fixed_step_loop(coarse_trim, unsteady):
     case = flexjax.cases.gust_encounter(coarse_trim, gradient_m=30.0, duration=0.4, rfa=rfa)
     system = coarse_trim.condition.eom
     ts = jnp.linspace(0.0, 0.4, 21)
-    common = dict(solver=diffrax.Tsit5(), controller=diffrax.ConstantStepSize(), dt0=5e-3, max_steps=200)
-    a = solve_case(system, case, get_coupling("full"), ts, **common)
+    loop = _Loop(diffrax.Tsit5(), diffrax.ConstantStepSize(), 5e-3, 200, diffrax.RecursiveCheckpointAdjoint())
+    a = solve_case(system, case, get_coupling("full"), ts, path=loop)
     # Rates at the outputs from the stages in one scan, from the vector field (as diffrax's loop) in the other.
     for differentiable, rates in ((True, True), (False, False)):
         steps = ScanSteps(100, differentiable, rates=rates)
-        b = solve_case(system, case, get_coupling("full"), ts, adjoint=steps, **common)
+        b = solve_case(system, case, get_coupling("full"), ts, path=_Scan(diffrax.Tsit5(), 5e-3, steps))
         assert b.result == diffrax.RESULTS.successful
         assert int(b.n_steps) == int(a.n_steps) == 80
         for x, y in zip(jax.tree_util.tree_leaves(a.states), jax.tree_util.tree_leaves(b.states)):
@@ -171,7 +172,9 @@ def test_scan_equals_diffrax_fixed_step_loop(coarse_trim, unsteady):
         for x, y in zip(a.accelerations, b.accelerations):
             np.testing.assert_allclose(y, x, rtol=1e-10, atol=1e-10 * float(jnp.max(jnp.abs(x))))
     # The outputs every 4 steps, states and rates at them from the grid's own steps (what `sweep` flies).
-    c = solve_case(system, case, get_coupling("full"), ts, adjoint=GridSteps.of(ts, 5e-3), **common)
+    grid = flexjax.FixedStep(5e-3).path([0.4], [np.asarray(ts)], "batch")
+    assert grid == _Grid(diffrax.Tsit5(), 5e-3, GridSteps.of(ts, 5e-3))
+    c = solve_case(system, case, get_coupling("full"), ts, path=grid)
     assert c.result == diffrax.RESULTS.successful and int(c.n_steps) == 80
     for x, y in zip(jax.tree_util.tree_leaves(a.states), jax.tree_util.tree_leaves(c.states)):
         if x.size:

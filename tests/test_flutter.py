@@ -83,7 +83,7 @@ def test_the_nonlinear_simulation_decays_below_and_grows_above_the_flutter_speed
     start = eqx.tree_at(lambda t: t.state.eta, flexjax.straight_flight(flown), jnp.full(6, 1e-3))
     case = Maneuver(start, ControlSchedule(jnp.array([0.0, 1.0]), jnp.zeros((2, 1))), 3.0, rfa=rfa, label="kick",
                     g=0.0)
-    eta = np.abs(np.asarray(flexjax.simulate(case, n_out=601, dt=1e-3).eta))
+    eta = np.abs(np.asarray(flexjax.simulate(case, n_out=601, integrator=flexjax.FixedStep(1e-3)).eta))
     ratio = eta[-150:].max() / eta[50:200].max()
     assert (ratio < 0.5) if factor < 1 else (ratio > 2.0)
 

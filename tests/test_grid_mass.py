@@ -149,7 +149,7 @@ def test_coupled_mass_free_flight_conserves_energy_and_momenta(distributed):
     n = model.n_modes
     case = flexjax.cases.FreeFlight([120.0, 3.0, -2.0], [0.4, -0.3, 0.5], jnp.zeros(n).at[0].set(2.0),
                                     jnp.zeros(n).at[1].set(5.0), 3.0, gravity=False)
-    r = flexjax.simulate(system, case, rtol=1e-12, atol=1e-12)
+    r = flexjax.simulate(system, case, integrator=flexjax.Adaptive(rtol=1e-12, atol=1e-12))
     energy, linear, angular = invariant_histories(system, r)
     assert max_rel_drift(energy) < 1e-9 and max_rel_drift(linear) < 1e-9 and max_rel_drift(angular) < 1e-9
 
@@ -165,7 +165,7 @@ def test_coupled_mass_loads_identities_and_file(distributed, tmp_path):
     n = model.n_modes
     case = flexjax.cases.FreeFlight([100.0, 0.0, 0.0], [0.2, 0.1, -0.1], jnp.zeros(n), jnp.zeros(n), 1.0)
     forcing = flexjax.NodalLoads(lambda t, y: nodal * jnp.cos(3.0 * t))
-    r = flexjax.simulate(system, case, forcing=forcing, rtol=1e-10, atol=1e-10)
+    r = flexjax.simulate(system, case, forcing=forcing, integrator=flexjax.Adaptive(rtol=1e-10, atol=1e-10))
     ext = flexjax.loads.external_nodal_loads(forcing, system, r)
     L = flexjax.loads.nodal_loads(system, r, ext)
     res = flexjax.loads.residuals(system, r, L)

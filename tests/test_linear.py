@@ -42,9 +42,9 @@ def test_small_gust_response_equals_the_nonlinear_one_to_second_order(lateral, u
     errors = []
     for scale in (0.2, 0.1):
         case = eqx.tree_at(lambda c: c.gust.velocity, gust, scale * gust.gust.velocity)
-        run = flexjax.run_case(case, t_out=ts, dt=DT)
+        run = flexjax.run_case(case, t_out=ts, integrator=flexjax.FixedStep(DT))
         nonlinear = jnp.concatenate([run.station_loads.reshape(len(ts), -1), run.load_factor], axis=1)
-        _, y = linear.gust_response(case.gust, ts, dt=DT)
+        _, y = linear.gust_response(case.gust, ts, integrator=flexjax.FixedStep(DT))
         response = nonlinear - linear.y0[None, :]
         errors.append(float(jnp.linalg.norm(response - y) / jnp.linalg.norm(response)))
     assert errors[0] < 0.05  # the linear model is the response
@@ -59,7 +59,7 @@ def test_gust_transfer_with_exact_delays_equals_the_transform_of_the_time_respon
     the trapezoid rule on 5 ms steps is good to (omega dt)^2 / 12 = 4e-5."""
     gust = gust_encounter(coarse_trim, gradient_m=107.0, duration=20.0).gust
     ts = jnp.linspace(0.0, 20.0, 4001)
-    _, y = linear.gust_response(gust, ts, dt=5e-3)
+    _, y = linear.gust_response(gust, ts, integrator=flexjax.FixedStep(5e-3))
     s = 0.5 + 1j * np.array([0.0, 1.0, 2.0, 4.0])
     t = np.asarray(ts)
     # The gust at the reference point (the foremost control point), which H refers to.
@@ -257,7 +257,7 @@ def test_a_seeded_turbulence_time_series_has_the_rms_a_bar_predicts():
     gust = flexjax.aero.VonKarmanGust.seeded(7, 1.0, V, band=band, d_omega=d_omega)
     period, warm = 2 * np.pi / d_omega, 10.0  # the plunge forgets its start in 1/a = 0.4 s
     ts = jnp.asarray(warm + np.arange(4000) * period / 4000)
-    _, y = linear.gust_response(gust, jnp.concatenate([jnp.zeros(1), ts]), dt=5e-3)
+    _, y = linear.gust_response(gust, jnp.concatenate([jnp.zeros(1), ts]), integrator=flexjax.FixedStep(5e-3))
     mean_square = float(jnp.mean(y[1:, 0] ** 2))
     H2 = np.abs(np.asarray(linear.gust_frequency_response(gust.omega))[:, 0]) ** 2
     c2 = np.asarray(gust.coefficient_real) ** 2 + np.asarray(gust.coefficient_imag) ** 2
@@ -321,7 +321,8 @@ def test_n0_states_its_cut_off_and_whether_it_converged():
     (lambda lin: flexjax.continuous_turbulence(lin, airspeed=0.0), "airspeed"),
     (lambda lin: flexjax.continuous_turbulence(lin, airspeed=170.0, scale_m=-762.0), "scale_m"),
     (lambda lin: flexjax.continuous_turbulence(lin, airspeed=170.0, omega=np.geomspace(300.0, 1e-3, 100)), "ascending"),
-    (lambda lin: flexjax.continuous_turbulence(lin, airspeed=170.0, omega=np.linspace(-300.0, 300.0, 101)), "one-sided"),
+    (lambda lin: flexjax.continuous_turbulence(lin, airspeed=170.0, omega=np.linspace(-300.0, 300.0, 101)),
+     "one-sided"),
     (lambda lin: flexjax.continuous_turbulence(lin, airspeed=170.0, omega=[1.0]), "at least two"),
     (lambda lin: flexjax.continuous_turbulence(lin, airspeed=170.0, omega=[1.0, np.inf]), "finite"),
     (lambda lin: flexjax.continuous_turbulence(lin, airspeed=170.0).limit_loads(-27.0), "non-negative"),

@@ -21,8 +21,8 @@ def test_trim_residual_and_load_factor(coarse, n_z):
     assert abs(tr.load_factor - n_z) < 1e-12
     # Independently: the accelerations of the trimmed state vanish and the
     # specific force along -z is n_z g.
-    r = flexjax.simulate(flexjax.cases.roll_maneuver(tr, aileron_deg=0.0, duration=0.2), n_out=3, rtol=1e-10,
-                         atol=1e-10)
+    r = flexjax.simulate(flexjax.cases.roll_maneuver(tr, aileron_deg=0.0, duration=0.2), n_out=3,
+                         integrator=flexjax.Adaptive(rtol=1e-10, atol=1e-10))
     assert float(jnp.abs(r.V_dot[0]).max()) < 1e-8 and float(jnp.abs(r.Omega_dot[0]).max()) < 1e-10
     assert float(jnp.abs(r.eta_ddot[0]).max()) < 1e-7
     g_b = flexjax.body_to_earth(r.quaternion[0]).T @ jnp.array([0.0, 0, G])
@@ -189,7 +189,7 @@ def test_load_factor_in_every_result(coarse_trim, tmp_path):
     """n_z = 1 in the 1 g trim, rises in an upward gust, stored in the case
     file, the sweep file and the envelope; n = 0 in free fall."""
     gust = flexjax.cases.gust_encounter(coarse_trim, gradient_m=30.0, duration=1.0)
-    run = flexjax.run_case(gust, n_out=41, dt=5e-3)
+    run = flexjax.run_case(gust, n_out=41, integrator=flexjax.FixedStep(5e-3))
     n = np.asarray(run.load_factor)
     # The trim flies n_z = 1 in body axes at pitch attitude alpha with the
     # pitch rate that keeps it: the force balances m (g + Omega x V), n_x = tan(alpha).
@@ -198,7 +198,7 @@ def test_load_factor_in_every_result(coarse_trim, tmp_path):
     run.save(tmp_path / "case.h5")
     with h5py.File(tmp_path / "case.h5") as f:
         np.testing.assert_array_equal(f[f"cases/{gust.name}/load_factor"][()], n)
-    flexjax.sweep([gust], tmp_path / "sweep.h5", n_out=41, dt=5e-3, progress=False)
+    flexjax.sweep([gust], tmp_path / "sweep.h5", n_out=41, integrator=flexjax.FixedStep(5e-3), progress=False)
     data = flexjax.SweepFile.read(tmp_path / "sweep.h5")
     np.testing.assert_allclose(data.load_factor[0], n, rtol=1e-9, atol=1e-12)
     env = data.envelope()

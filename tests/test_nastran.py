@@ -442,8 +442,8 @@ def test_example_loads_deck_trims_flies_an_unsteady_gust_and_sweeps(tmp_path):
     trim = flexjax.trim(condition)
     rfa = flexjax.aero.fit_model_rfa(model, condition.aero, nodal=True, n_poles=4)
     gusts = [flexjax.cases.gust_encounter(trim, gradient_m=H, rfa=rfa, duration=1.0) for H in (30.0, 90.0)]
-    run = flexjax.run_case(gusts[0], n_out=41, dt=5e-3)
-    out = flexjax.sweep(gusts, tmp_path / "gusts.h5", n_out=41, dt=5e-3, progress=False)
+    run = flexjax.run_case(gusts[0], n_out=41, integrator=flexjax.FixedStep(5e-3))
+    out = flexjax.sweep(gusts, tmp_path / "gusts.h5", n_out=41, integrator=flexjax.FixedStep(5e-3), progress=False)
     # --- checks ---
     assert model.n_grids >= 80 and model.stations.n_stations >= 30
     inertia = np.linalg.eigvalsh(np.asarray(model.structure.inertia))[:, 0]

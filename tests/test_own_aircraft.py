@@ -47,10 +47,11 @@ def test_gust_and_roll_with_consistent_loads(trimmed):
 def test_sweep_of_the_own_aircraft(trimmed, tmp_path):
     cases = [flexjax.cases.gust_encounter(trimmed, gradient_m=H, negative=neg, duration=1.0, label="gust")
              for H in (15.0, 60.0) for neg in (False, True)]
-    out = flexjax.sweep(cases, tmp_path / "own.h5", chunk_size=2, n_out=21, dt=4e-3, progress=False)
+    out = flexjax.sweep(cases, tmp_path / "own.h5", chunk_size=2, n_out=21, integrator=flexjax.FixedStep(4e-3),
+                        progress=False)
     assert out["failed"] == []
     data = flexjax.SweepFile.read(tmp_path / "own.h5")
-    single = flexjax.run_case(cases[1], n_out=21, dt=4e-3)
+    single = flexjax.run_case(cases[1], n_out=21, integrator=flexjax.FixedStep(4e-3))
     S = np.asarray(single.station_loads)
     np.testing.assert_allclose(data.station_loads[1], S, rtol=1e-9, atol=1e-9 * np.abs(S).max())
     env = data.envelope()
@@ -112,7 +113,8 @@ def test_a_campaign_of_the_own_aircraft_with_two_mass_cases(tmp_path):
     u = {(lab.split("-")[3], lab.split("-", 4)[4]): float(c.gust.velocity) for lab, c in zip(labels, cases)
          if lab.startswith("loaded") and "gust" in lab}
     np.testing.assert_allclose(u[("VD", "gust-vertical-H20")], 0.5 * u[("VC", "gust-vertical-H20")], rtol=1e-12)
-    out = flexjax.sweep(cases, tmp_path / "campaign.h5", parameters=params, chunk_size=8, n_out=21, dt=5e-3,
+    out = flexjax.sweep(cases, tmp_path / "campaign.h5", parameters=params, chunk_size=8, n_out=21,
+                        integrator=flexjax.FixedStep(5e-3),
                         progress=False)
     assert out["failed"] == []
     data = flexjax.SweepFile.read(tmp_path / "campaign.h5")

@@ -31,7 +31,8 @@ def problem():
         return [flexjax.cases.gust_encounter(trim, gradient_m=H, duration=0.6, lead_m=5.0, label="gust")
                 for H in (20.0, 60.0)]
 
-    return flexjax.LoadsProblem([flexjax.FlightCondition(model, 0.5)], gusts, items=items, dt=5e-3, n_out=41)
+    return flexjax.LoadsProblem([flexjax.FlightCondition(model, 0.5)], gusts, items=items,
+                                integrator=flexjax.FixedStep(5e-3), n_out=41)
 
 
 @pytest.fixture(scope="module")
@@ -187,7 +188,7 @@ def test_unsteady_gradient_matches_central_differences(problem):
     def gust(trim):
         return [flexjax.cases.gust_encounter(trim, gradient_m=40.0, duration=0.5, lead_m=5.0, rfa=rfa, label="gust")]
 
-    unsteady = flexjax.LoadsProblem([condition], gust, dt=5e-3, n_out=26)
+    unsteady = flexjax.LoadsProblem([condition], gust, integrator=flexjax.FixedStep(5e-3), n_out=26)
     response = flexjax.peak_load(unsteady, "wing_right_00", "Mx")
     value, g = flexjax.sensitivities(unsteady, response)
     p0 = unsteady.nominal_parameters()

@@ -270,7 +270,7 @@ def test_nodal_rfa_gives_consistent_unsteady_loads(unsteady):
     case = flexjax.cases.FreeFlight([U, 0, 0], [0.0, 0, 0], jnp.zeros(n), jnp.zeros(n), 0.6, gravity=False,
                                     external=loads_model)
     # A fixed step, so that both RFA forms are integrated on the same steps.
-    run = flexjax.run_case(eom, case, n_out=13, dt=2e-3)
+    run = flexjax.run_case(eom, case, n_out=13, integrator=flexjax.FixedStep(2e-3))
     r = run.result
     assert float(run.residual_elastic.max()) < 1e-8 and float(run.residual_rigid.max()) < 1e-8
     # The generalised-row RFA flies the same trajectory: its matrices are the
@@ -278,7 +278,7 @@ def test_nodal_rfa_gives_consistent_unsteady_loads(unsteady):
     # amplified by the response, far below 1e-8.
     generalised = aero.UnsteadyAerodynamics(system, rfa, 0.0, gust=gust)
     r_gen = flexjax.simulate(eom, flexjax.cases.FreeFlight([U, 0, 0], [0.0, 0, 0], jnp.zeros(n), jnp.zeros(n), 0.6,
-                                                           gravity=False, external=generalised), n_out=13, dt=2e-3)
+                                                           gravity=False, external=generalised), n_out=13, integrator=flexjax.FixedStep(2e-3))
     assert_close(r.eta, r_gen.eta, 1e-8)
     with pytest.raises(NotImplementedError, match="nodal=True"):
         aero.UnsteadyAerodynamics(system, rfa, 0.0).nodal(0.0, r.states, eom, (r.V_dot[0], r.Omega_dot[0], r.eta_ddot[0]))
@@ -298,7 +298,7 @@ def test_input_states_agree_with_row_state_roger(coarse_trim, dlm):
     peaks = []
     for rfa in (fast, roger):
         run = flexjax.run_case(flexjax.cases.gust_encounter(trim, gradient_m=40.0, rfa=rfa, duration=0.8),
-                               n_out=81, dt=4e-3)
+                               n_out=81, integrator=flexjax.FixedStep(4e-3))
         assert float(run.residual_elastic.max()) < 1e-8 and float(run.residual_rigid.max()) < 1e-8
         root = np.asarray(run.station("wing_right_00"))
         peaks.append(np.abs(root - root[0]).max(axis=0))  # the gust increment, per component

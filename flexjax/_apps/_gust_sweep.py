@@ -9,6 +9,7 @@ import numpy as np
 
 from .._batch._file import SweepFile
 from .._batch._sweep import sweep
+from .._dynamics._integrator import FixedStep
 from ..campaign import Aircraft, campaign_cases, case_matrix
 from ..campaign._export import record_campaign
 from ..models import transport_aircraft
@@ -47,7 +48,8 @@ def run_gust_sweep(out_dir, *, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.
     kinds = np.bincount(np.asarray(params["kind"], dtype=int), minlength=4)
     say(f"{len(cases)} cases ({kinds[0]} gusts, {kinds[1]} balanced maneuvers, {kinds[2]} rolls, {kinds[3]} yaws), "
         f"chunks of {chunk_size}")
-    result = sweep(cases, path, parameters=params, chunk_size=chunk_size, n_out=N_OUT, dt=dt, restart=restart)
+    result = sweep(cases, path, parameters=params, chunk_size=chunk_size, n_out=N_OUT,
+                   integrator=FixedStep(dt), restart=restart)
     record_campaign(path, aircraft, recipe, quasi_steady=quasi_steady, flight_control=flight_control, dt=dt,
                     n_out=N_OUT)
     say(f"swept in {result['seconds']:.1f} s; failed cases: {result['failed']}")

@@ -1,0 +1,2 @@
+"""Batch runs: `sweep` (cases vmapped in chunks over a device mesh, streamed to HDF5, resumable), the envelope
+and the sweep file reader."""

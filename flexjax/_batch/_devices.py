@@ -2,9 +2,8 @@
 
 JAX shows a CPU as a single device, and XLA runs one compiled call mostly
 on one core: a sweep (whose case axis is sharded over `jax.devices()`)
-then leaves the other cores idle. Measured on the 2-core reference machine
-(`benchmarks/bench_unsteady.py`, 128 unsteady gust cases in chunks of 64):
-182 ms per case on one device, 127 ms on two.
+then leaves the other cores idle (`docs/performance.md`,
+`bench_unsteady`, for what the second core gains).
 """
 
 import os

@@ -35,7 +35,6 @@ import pathlib
 import time
 from collections.abc import Callable, Sequence
 
-import diffrax
 import equinox as eqx
 import h5py
 import jax
@@ -46,9 +45,9 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .._dynamics._case import case_system, lean, unlabelled
 from .._dynamics._eom import AbstractCoupling, CouplingName, EOMSystem, get_coupling
-from .._dynamics._fixed_step import GridSteps, first_same_as_last
 from .._dynamics._inputs import check_inputs
-from .._dynamics._simulate import output_times, stepping
+from .._dynamics._integrator import AbstractIntegrator, Adaptive
+from .._dynamics._simulate import output_times
 from .._errors import InputError, SweepMismatchError
 from .._files import open_for_writing, writer_lock
 from .._model._io import write_model
@@ -99,11 +98,10 @@ def stack_by_reference(cases: Sequence):
 
 
 @eqx.filter_jit
-def _run_chunk(leaves, treedef, axes, size, coupling, n_out, solver, controller, dt0, max_steps, grid):
+def _run_chunk(leaves, treedef, axes, size, coupling, n_out, path):
     def one(*case_leaves):
         system, stations, case = jax.tree_util.tree_unflatten(treedef, case_leaves)
-        out = case_loads(system, case, coupling, output_times(case, None, n_out), stations=stations,
-                         solver=solver, controller=controller, dt0=dt0, max_steps=max_steps, adjoint=grid,
+        out = case_loads(system, case, coupling, output_times(case, None, n_out), stations=stations, path=path,
                          keep_nodal=False)
         return out.solution.ts, out.stations, out.load_factor, out.ok
 
@@ -127,14 +125,13 @@ def _digest(columns, treedef=None) -> str:
     return h.hexdigest()
 
 
-def _identity(columns, first, models, *, n_out, chunk, coupling, solver, dt, rtol, atol,
-              max_steps) -> dict[str, str]:
+def _identity(columns, first, models, *, n_out, chunk, coupling, integrator) -> dict[str, str]:
     """Everything that determines a sweep's results, part by part (so that a
     mismatch can be named): the systems, stations and cases (their stacked
     leaves and structure), the models, the output count, the chunking (the
     batch size of the compiled call), the coupling and loads method, the
-    solver and its step settings, and the package version (the integration
-    path, `GridSteps` or diffrax's loop, follows from them)."""
+    integrator, and the package version (the integration path follows
+    from them)."""
     from .. import __version__
 
     parts, start = {}, 0
@@ -147,7 +144,7 @@ def _identity(columns, first, models, *, n_out, chunk, coupling, solver, dt, rto
     parts["output times"] = str(n_out)
     parts["chunking"] = str(chunk)
     parts["coupling"] = f"{coupling.name}/{coupling.loads_method}"
-    parts["solver"] = f"{type(solver).__name__} dt={dt!r} rtol={rtol!r} atol={atol!r} max_steps={max_steps}"
+    parts["solver"] = integrator.describe()
     parts["flexjax version"] = __version__
     return parts
 
@@ -170,10 +167,7 @@ def sweep(
     parameters: dict | None = None,
     chunk_size: int = 16,
     n_out: int = 101,
-    dt: float | None = None,
-    rtol: float = 1e-6,
-    atol: float = 1e-8,
-    max_steps: int = 20_000,
+    integrator: AbstractIntegrator = Adaptive(rtol=1e-6, atol=1e-8, max_steps=20_000),
     progress: bool | Callable[[int, int], None] = True,
     devices=None,
     restart: bool = False,
@@ -189,7 +183,7 @@ def sweep(
       `flexjax.SweepFile`). If it holds an unfinished sweep of the same
       identity (a hash of everything that determines the results: systems,
       stations, stacked case leaves, models, output count, chunking,
-      coupling, solver and step settings, flexjax version), finished chunks
+      coupling, integrator, flexjax version), finished chunks
       are kept and the sweep resumes; a finished one is returned as it is.
       A sweep of another identity is refused (`SweepMismatchError`, naming
       what differs) unless `restart`. The file stays open for the whole run
@@ -205,10 +199,11 @@ def sweep(
     - `chunk_size`: cases per compiled call (bounds memory); rounded up to a
       multiple of the number of JAX devices, over which the case axis is
       sharded.
-    - `dt`: fixed step [s] instead of adaptive (rtol, atol). Cases that all
-      last as long, with output times on the step grid, are integrated as
-      a scan over the outputs (`GridSteps`, about half diffrax's compile
-      time); others by diffrax's loop.
+    - `integrator`: `flexjax.Adaptive(rtol, atol)` (default 1e-6, 1e-8,
+      at most 20 000 steps) or `flexjax.FixedStep(dt)`. At a fixed step,
+      cases that all last as long, with output times on the step grid,
+      are integrated as a scan over the outputs (about half diffrax's
+      compile time); others by diffrax's loop.
     - `progress`: a progress bar (tqdm), or a function `fn(done, total)`
       called after every chunk (to log, or to stop: an exception it raises
       ends the sweep with every finished chunk kept in the file).
@@ -238,7 +233,7 @@ def sweep(
     systems = [case_system(s, c) for s, c in zip(given, cases)]
     seen: set = set()  # arrays the cases share are checked once
     for s, c in zip(systems, cases):
-        check_inputs(s, c, dt=dt, seen=seen)
+        check_inputs(s, c, integrator=integrator, seen=seen)
     station_list = [s.stations if st is None else st for s, st in zip(systems, _per_case(stations, n, "stations"))]
     if any(st is None for st in station_list):
         raise ValueError("sweep: a case's model has no monitoring stations; pass stations=")
@@ -252,13 +247,11 @@ def sweep(
     trims: dict = {}  # each trim made lean once
     triples = [(sy, st, lean(c, trims)) for sy, st, c in zip(systems, station_list, cases)]
     leaves, treedef, axes = stack_by_reference(triples)
-    solver = diffrax.Tsit5()
     models, model_index = _models(cases, given_models)
-    grid = _grid(cases, dt, n_out, solver, max_steps)
+    integration = batch_path(cases, integrator, n_out)
     identity = _identity(leaves, _unlabelled(triples[0]), models, n_out=n_out, chunk=chunk, coupling=coupling,
-                         solver=solver, dt=dt, rtol=rtol, atol=atol, max_steps=max_steps)
+                         integrator=integrator)
     sig = hashlib.blake2b(json.dumps(identity, sort_keys=True).encode(), digest_size=16).hexdigest()
-    controller, dt0 = stepping(dt, rtol, atol)
     mesh = Mesh(np.array(devices), ("case",))
     by_case, replicated = NamedSharding(mesh, PartitionSpec("case")), NamedSharding(mesh, PartitionSpec())
     writer = jax.process_index() == 0
@@ -291,23 +284,15 @@ def sweep(
                 f"{path}: /sweep holds a different sweep ({differs} differ); resuming would mix its results "
                 "with these. Use another file, or start afresh with restart=True (flexjax gust-sweep / "
                 "campaign: --restart)")
-        return _run(f, path, leaves, treedef, axes, status, chunk, n, coupling, n_out, solver, controller, dt0,
-                    max_steps, grid, by_case, progress, writer)
+        return _run(f, path, leaves, treedef, axes, status, chunk, n, coupling, n_out, integration, by_case,
+                    progress, writer)
 
 
-def _grid(cases, dt, n_out: int, solver, max_steps: int) -> GridSteps | None:
-    """The fixed step's grid when every case lasts as long and its output
-    times are step ends (a gust campaign at a fixed step): the sweep then
-    keeps the states and rates at the outputs only (`GridSteps`), which
-    compiles in about half the time of diffrax's loop with its dense
-    output; else `None` (diffrax's loop, which also applies `max_steps`)."""
-    if dt is None or not first_same_as_last(solver):
-        return None
-    durations = {float(c.t_end) for c in cases}
-    if len(durations) != 1:
-        return None
-    grid = GridSteps.of(np.linspace(0.0, durations.pop(), n_out), dt)
-    return grid if grid is not None and (n_out - 1) * grid.per_output <= max_steps else None
+def batch_path(cases, integrator: AbstractIntegrator, n_out: int):
+    """How a sweep of `cases` with `n_out` outputs each integrates
+    (`AbstractIntegrator.path` of the job "batch")."""
+    durations = [float(c.t_end) for c in cases]
+    return integrator.path(durations, [np.linspace(0.0, t, n_out) for t in sorted(set(durations))], "batch")
 
 
 def _unlabelled(triple):
@@ -382,8 +367,8 @@ def _describe(g: h5py.Group, cases, parameters) -> None:
             p[key] = np.asarray(values)
 
 
-def _run(f, path, leaves, treedef, axes, status, chunk, n, coupling, n_out, solver, controller, dt0, max_steps,
-         grid, by_case, progress, writer) -> dict:
+def _run(f, path, leaves, treedef, axes, status, chunk, n, coupling, n_out, integration, by_case, progress,
+         writer) -> dict:
     """Fly the pending chunks, writing each into the open file `f` (process 0)."""
     starts = [s for s in range(0, n, chunk) if (status[s:s + chunk] == 0).any()]
     done = n - sum(min(chunk, n - s) for s in starts)
@@ -402,8 +387,7 @@ def _run(f, path, leaves, treedef, axes, status, chunk, n, coupling, n_out, solv
         for start in starts:
             idx = np.minimum(np.arange(start, start + chunk), n - 1)  # pad the last chunk
             part = [x if a is None else _global(x[0][x[1][idx]], by_case) for x, a in zip(leaves, axes)]
-            ts, S, nz, ok = _run_chunk(part, treedef, axes, chunk, coupling, n_out, solver, controller, dt0,
-                                       max_steps, grid)
+            ts, S, nz, ok = _run_chunk(part, treedef, axes, chunk, coupling, n_out, integration)
             ts, S, nz, ok = _to_host((ts, S, nz, ok))
             m = min(chunk, n - start)
             ts, S, nz, ok = ts[:m], S[:m], nz[:m], ok[:m]

@@ -43,10 +43,8 @@ Decisions, written down:
   (gust gradient, direction, schedules) is design-independent data.
 """
 
-import math
 from collections.abc import Callable, Sequence
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -56,9 +54,10 @@ from jaxtyping import Array, Float
 from .._batch._sweep import stack_cases
 from .._dynamics._case import lean
 from .._dynamics._eom import get_coupling
-from .._dynamics._fixed_step import ScanSteps, on_steps
 from .._dynamics._inputs import check_inputs
-from .._dynamics._simulate import SimulationError, output_times, stepping
+from .._dynamics._integrator import AbstractIntegrator, AbstractPath, FixedStep
+from .._dynamics._simulate import SimulationError, output_times
+from .._errors import InputError
 from .._model._model import Model
 from .._model._stations import COMPONENTS, Stations
 from ..aero._model_rfa import project_nodal_rfa
@@ -95,7 +94,8 @@ class LoadsProblem(eqx.Module):
     - `items`: `MassItems` the design scales (e.g. wing structure), or None.
     - `stations`: defaults to the model's.
     - `coupling`: "full" (coupled EOM and FSM), "physical" or "none".
-    - `dt`: fixed step [s]; `n_out`: output times per case.
+    - `integrator`: a `flexjax.FixedStep(dt)` (default 5 ms): the gradient
+      is that of a fixed discretisation; `n_out`: output times per case.
 
     Building it trims the nominal model (raising `TrimError` if it cannot)
     and builds the nominal cases. `station_loads(parameters)` then gives
@@ -107,15 +107,17 @@ class LoadsProblem(eqx.Module):
     items: MassItems | None
     stations: Stations
     coupling: str = eqx.field(static=True)
-    dt: float = eqx.field(static=True)
+    integrator: FixedStep
     n_out: int = eqx.field(static=True)
-    max_steps: int = eqx.field(static=True)
     case_names: tuple[str, ...] = eqx.field(static=True)
-    outputs_on_steps: bool = eqx.field(static=True)
+    paths: dict[str, AbstractPath]  # "reverse" and "forward", chosen once for every case
 
     def __init__(self, conditions: Sequence[FlightCondition], cases: Callable | Sequence[Callable], *,
                  items: MassItems | None = None, stations: Stations | None = None, coupling: str = "full",
-                 dt: float = 5e-3, n_out: int = 101):
+                 integrator: AbstractIntegrator = FixedStep(5e-3), n_out: int = 101):
+        if not isinstance(integrator, FixedStep):
+            raise InputError(f"LoadsProblem: integrator = {integrator!r}: the loads are differentiated at a fixed "
+                             "step (an adaptive one's steps jump with the design); give flexjax.FixedStep(dt)")
         conditions = list(conditions)
         if not conditions:
             raise ValueError("LoadsProblem: no flight conditions")
@@ -130,14 +132,14 @@ class LoadsProblem(eqx.Module):
         if stations is None:
             raise ValueError(f"model {model.name!r} has no monitoring stations; pass stations=")
         Parameters.nominal(model, items)  # checks the stiffness kind
-        templates, names, durations, seen, aligned = [], [], [], set(), True
+        templates, names, durations, outputs, seen = [], [], [], [], set()
         for k, (cond, build) in enumerate(zip(conditions, builders)):
             tr = trim(cond, coupling=coupling)
             flown = list(build(tr))
             if not flown:
                 raise ValueError(f"FlightCondition {k}: the case builder returned no cases")
             for i, c in enumerate(flown):
-                check_inputs(cond.eom, c, dt=dt, seen=seen)
+                check_inputs(cond.eom, c, integrator=integrator, seen=seen)
                 if getattr(c, "trim", None) is not tr:
                     raise ValueError(f"FlightCondition {k}, case {i}: build every case from the trim the builder "
                                      "is given (it is recomputed per design)")
@@ -152,15 +154,15 @@ class LoadsProblem(eqx.Module):
             templates.append(_Template(cond, leaves, treedef, axes, len(flown), float(cond.load_factor) == 1.0))
             names += [f"{k}/{c.name}" for c in flown]
             durations += [float(c.t_end) for c in flown]
-            aligned &= all(on_steps(output_times(c, None, n_out), dt) for c in flown)
+            outputs += [np.asarray(output_times(c, None, n_out)) for c in flown]
         self.model, self.templates = model, tuple(templates)
         self.items, self.stations, self.coupling = items, stations, coupling
-        self.dt, self.n_out = float(dt), int(n_out)
-        self.max_steps = math.ceil(max(durations) / dt) + 2
+        self.integrator, self.n_out = integrator, int(n_out)
         self.case_names = tuple(names)
-        # Output times on the step grid: the accelerations there are the steps' own stage rates, not one more
-        # evaluation of the vector field per output (in reverse mode, one more copy of it and its transpose).
-        self.outputs_on_steps = aligned
+        # Reverse mode: the fixed steps as a scan, which JAX differentiates natively, without diffrax's
+        # checkpointed loop; output times on the step grid take the accelerations from the steps' own stage
+        # rates, not one more evaluation of the vector field per output.
+        self.paths = {job: integrator.path(durations, outputs, job) for job in ("reverse", "forward")}
 
     @property
     def n_cases(self) -> int:
@@ -204,10 +206,7 @@ def _trims(problem: LoadsProblem, parameters: Parameters) -> tuple:
 def _station_loads(problem: LoadsProblem, parameters: Parameters, forward_mode: bool, trims: tuple):
     model = parametrized_model(problem.model, parameters, problem.items)
     coupling = get_coupling(problem.coupling)
-    controller, dt0 = stepping(problem.dt, 1e-6, 1e-8)
-    # The fixed steps as a scan: JAX differentiates it natively, without
-    # diffrax's checkpointed loop (`flexjax._dynamics._fixed_step`).
-    adjoint = diffrax.ForwardMode() if forward_mode else ScanSteps(problem.max_steps, rates=problem.outputs_on_steps)
+    path = problem.paths["forward" if forward_mode else "reverse"]
     out = []
     for tpl, known in zip(problem.templates, trims):
         condition = tpl.condition.with_model(model)
@@ -221,8 +220,7 @@ def _station_loads(problem: LoadsProblem, parameters: Parameters, forward_mode: 
         def one(*case_leaves):
             system, stations, c = jax.tree_util.tree_unflatten(tpl.treedef, case_leaves)
             loads = case_loads(system, c, coupling, output_times(c, None, problem.n_out), stations=stations,
-                               solver=diffrax.Tsit5(), controller=controller, dt0=dt0,
-                               max_steps=problem.max_steps, adjoint=adjoint, keep_nodal=False)
+                               path=path, keep_nodal=False)
             return loads.solution.ts, loads.stations, loads.ok
 
         out.append(jax.vmap(one, in_axes=tpl.axes, axis_size=tpl.n_cases)(*leaves))

@@ -1,0 +1,1 @@
+"""Dynamics: coupling tensors, the one vector field, the integrators and the solve every job shares."""

@@ -1,18 +1,15 @@
 """Fixed-step integration as a `jax.lax.scan` of a diffrax solver's own
-steps: `flexjax.run_case` at a fixed step, and the solves that
-`LoadsProblem` differentiates.
+steps: the paths `flexjax.FixedStep` takes for one case, for a sweep and
+for a gradient (`flexjax/_dynamics/_integrator.py` chooses among them).
 
 diffrax's `RecursiveCheckpointAdjoint` differentiates a `while_loop` through
 equinox's checkpointed loop, whose backward pass is traced and compiled
-anew around the vector field (and XLA's simplifier loops on it). With a
-fixed step the number of steps is known before the solve, so a `scan` of
-that many steps does the same arithmetic (the solver's `step`, its dense
-output at the output times) and JAX differentiates it natively in either
-mode. Measured (`benchmarks/bench_sensitivity.py`, default transport, 8 two-
-second gusts): the gradient runs in 13 s instead of 26 s and compiles in 64 s
-instead of 80 s; one unsteady gust case runs in 0.26 s instead of 0.32 s and
-compiles in 9 s instead of 13 s. Steps past a case's end time (cases of one
-batch may end at different times) are skipped.
+anew around the vector field. With a fixed step the number of steps is
+known before the solve, so a `scan` of that many steps does the same
+arithmetic (the solver's `step`, its dense output at the output times) and
+JAX differentiates it natively in either mode, faster to run and to
+compile. Steps past a case's end time (cases of one batch may end at
+different times) are skipped.
 
 A differentiable scan evaluates the load models' time functions (a 1-cos
 gust's closed-form sums, `flexjax._forcing.AbstractTimeFunction`) at every
@@ -20,28 +17,24 @@ stage time before the loop and hands each step its own values
 (`StageValues`). Their tables depend on the mode shapes; read inside the
 loop, reverse mode would add a table-sized cotangent (3 x panels x rows) at
 every evaluation. Tabulated, the cotangents come out stacked and reach the
-table in one scatter: the default transport's 8-gust gradient runs in 4.1 s
-instead of 9.8 s. The cost is memory: the values, steps x stages x rows
-per case (4 MB for a quasi-steady 2 s gust at 5 ms on the default
-transport, 15 MB unsteady with the rates), and their cotangents; the
-8-gust gradient's compiled memory is 520 MiB instead of 222 MiB.
+table in one scatter. The cost is memory: the values, steps x stages x
+rows per case, and their cotangents.
 
 For Tsit5 and Dopri5 (first same as last) a differentiable scan steps
 with the solver's own tableau and dense output, not through diffrax's
 stage loop, a bounded while loop of conditionals whose reverse pass costs
-twice as much: the same gradient then runs in 1.7 s instead of 3.1 s. Its
-stages are one flat scan over every step's stages (`_fsal_scan`), each
-iteration one stage, rather than a scan of steps around a scan of stages:
-reverse mode then recomputes one stage at a time instead of stacking each
-of the vector field's intermediates per stage, and the gradient compiles
-in 21 s instead of 28 s ahead of time. A forward-only scan keeps diffrax's
-step.
+about twice as much. Its stages are one flat scan over every step's stages
+(`_fsal_scan`), each iteration one stage, rather than a scan of steps
+around a scan of stages: reverse mode then recomputes one stage at a time
+instead of stacking each of the vector field's intermediates per stage. A
+forward-only scan keeps diffrax's step.
 
 Where the output times are themselves step ends, every `p`-th (a sweep of
 cases of one duration), `GridSteps` integrates a scan over the outputs of
 `p` steps each and keeps only the states and their last-stage rates there:
-no dense output to store or interpolate. A 512-gust sweep of the default
-transport compiles in 3.2 s instead of 7.0 s through diffrax's loop.
+no dense output to store or interpolate, and about half the compile time
+of diffrax's loop. The measured effect of each choice is in
+`CHANGELOG.md` and `docs/performance.md`.
 """
 
 import math
@@ -64,7 +57,7 @@ transport's 160 states."""
 
 class ScanSteps(eqx.Module):
     """Integrate with `n_steps` constant steps of `dt` [s] in a `lax.scan`
-    (pass as `solve_case(..., adjoint=ScanSteps(n))`): differentiable in
+    (the path `_Scan` of `flexjax/_dynamics/_integrator.py`): differentiable in
     forward and reverse mode without diffrax's checkpointed loop. `n_steps`
     must cover the longest case (`ceil(t_end / dt)`); the steps beyond a
     case's end are skipped. `differentiable=False`: the Runge-Kutta stages
@@ -105,9 +98,9 @@ STEP_END_TOL = 1e-9
 
 class GridSteps(eqx.Module):
     """Integrate with constant steps whose ends include every output time:
-    `ts[i] = i * per_output * dt` (pass as `solve_case(..., adjoint=
-    GridSteps.of(ts, dt))`). The solve then keeps the state and its rate at
-    the outputs only: no dense output and no interpolation, and the rate is
+    `ts[i] = i * per_output * dt` (the path `_Grid` of
+    `flexjax/_dynamics/_integrator.py`). The solve then keeps the state
+    and its rate at the outputs only: no dense output and no interpolation, and the rate is
     the last stage's (first same as last), not one more evaluation of the
     vector field per output. For forward runs (`flexjax.sweep`): reverse
     mode through it would store every stage's intermediates (use
@@ -275,7 +268,8 @@ def _fsal_scan(vector_field, solver, y0, args, t_a, t_b, stop):
     # Per iteration: its step's times, the stage's row of the tableau and the time functions' values at
     # the stage's time. Stage 0 is the last of the step before, except in the first iteration.
     stage = np.concatenate([[0], np.tile(np.arange(1, s), K)])
-    t_a_i, t_b_i = jnp.concatenate([t_a[:1], jnp.repeat(t_a, s - 1)]), jnp.concatenate([t_b[:1], jnp.repeat(t_b, s - 1)])
+    t_a_i = jnp.concatenate([t_a[:1], jnp.repeat(t_a, s - 1)])
+    t_b_i = jnp.concatenate([t_b[:1], jnp.repeat(t_b, s - 1)])
     per_stage, fixed = _stage_tables(args, _stage_time(jnp.asarray(c[stage]), t_a_i, t_b_i)[:, None])
     xs = (t_a_i, t_b_i, jnp.asarray(stage), jnp.asarray(a[stage]), jnp.asarray(c[stage]), per_stage)
 

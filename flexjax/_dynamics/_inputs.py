@@ -9,7 +9,8 @@ from .._errors import InputError
 from .._model._model import Model
 from ._case import AbstractCase
 from ._eom import EOMSystem
-from ._simulate import MAX_RATE, deflection_bound
+from ._guard import MAX_RATE, deflection_bound
+from ._integrator import AbstractIntegrator, FixedStep
 
 
 def _value(x) -> np.ndarray | None:
@@ -17,11 +18,12 @@ def _value(x) -> np.ndarray | None:
     return None if isinstance(x, jax.core.Tracer) else np.asarray(x)
 
 
-def check_inputs(system: EOMSystem, case: AbstractCase, *, dt=None, t_out=None, seen: set | None = None) -> None:
+def check_inputs(system: EOMSystem, case: AbstractCase, *, integrator: AbstractIntegrator | None = None, t_out=None,
+                 seen: set | None = None) -> None:
     """Raise `InputError` naming the quantity where `case` cannot be flown:
-    a duration that is not > 0, a fixed step `dt` that is not > 0 and
-    finite, output times outside the case, a number of the case that is not
-    finite (initial state, gust, schedule, aerodynamic matrices; the model
+    a duration that is not > 0, a fixed step longer than the case (one not
+    > 0 is refused by `FixedStep` itself), output times outside the case,
+    a number of the case that is not finite (initial state, gust, schedule, aerodynamic matrices; the model
     itself is checked when it is built or loaded), an initial angular rate
     beyond `MAX_RATE` or an initial elastic deflection larger than the
     aircraft. `seen`: ids of arrays already checked (a sweep's shared ones)."""
@@ -29,12 +31,8 @@ def check_inputs(system: EOMSystem, case: AbstractCase, *, dt=None, t_out=None, 
     t_end = _value(case.t_end)
     if t_end is not None and not (np.isfinite(t_end) and t_end > 0):
         raise InputError(f"{name}: duration t_end = {float(t_end):g} s: must be > 0 s and finite")
-    if dt is not None and _value(dt) is not None:
-        step = float(dt)
-        if not (np.isfinite(step) and step > 0):
-            raise InputError(f"dt = {step:g} s: a fixed step must be > 0 s and finite (dt=None steps adaptively)")
-        if t_end is not None and step > t_end:
-            raise InputError(f"dt = {step:g} s is longer than the case {name} ({float(t_end):g} s)")
+    if isinstance(integrator, FixedStep) and t_end is not None and integrator.dt > t_end:
+        raise InputError(f"dt = {integrator.dt:g} s is longer than the case {name} ({float(t_end):g} s)")
     if t_out is not None and _value(t_out) is not None:
         t = np.asarray(t_out, float)
         if not np.isfinite(t).all() or (np.diff(t) < 0).any() or t.min(initial=0) < 0 or (

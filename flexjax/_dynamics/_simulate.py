@@ -1,8 +1,9 @@
 """Time integration with diffrax, and the simulation result.
 
-`solve_case` is the one traceable solve (integration and the accelerations
-at the output times) that `simulate`, `flexjax.run_case`, `flexjax.sweep`
-and `flexjax.LoadsProblem` share.
+`solve_case` is the one traceable solve (integration along the path an
+integrator chose, and the accelerations at the output times) that
+`simulate`, `flexjax.run_case`, `flexjax.sweep` and `flexjax.LoadsProblem`
+share.
 """
 
 import diffrax
@@ -19,7 +20,9 @@ from .._model._model import Model
 from .._state import State
 from ._case import AbstractCase, case_system, unlabelled
 from ._eom import AbstractCoupling, CouplingName, EOMSystem, VectorFieldArgs, get_coupling, vector_field
-from ._fixed_step import GridSteps, ScanSteps, first_same_as_last, grid_solve, on_steps, scan_solve
+from ._guard import MAX_RATE, deflection_bound, diverged
+from ._inputs import check_inputs
+from ._integrator import AbstractIntegrator, AbstractPath, Adaptive
 
 
 class SimulationError(FlexjaxError, RuntimeError):
@@ -114,74 +117,15 @@ def prepare(system: EOMSystem, case: AbstractCase, coupling: AbstractCoupling, f
     return args, y0, jnp.asarray(case.t_end, dtype=float)
 
 
-MAX_RATE = 4 * jnp.pi
-"""Angular rate [rad/s] beyond which a response counts as diverged (720
-deg/s: beyond any aircraft's roll rate)."""
-
-
-def deflection_bound(system: EOMSystem, eta: Float[Array, "*T n"]) -> Float[Array, "*T"]:
-    """An upper bound [m] of the largest elastic grid translation,
-    `sum_a |eta_a| reach_a` (no product with the mode shapes)."""
-    return jnp.einsum("...a,a->...", jnp.abs(eta), system.mode_reach)
-
-
-def diverged(t, y: State, args: VectorFieldArgs, **kwargs):
-    """The divergence guard of every solve (a diffrax event, checked after
-    each step): the elastic translation bound beyond the aircraft's size, an
-    angular rate beyond `MAX_RATE`, or a state that is not finite. Such a
-    solve stops there and fails with the time and the quantity (`check`),
-    instead of running to the step limit."""
-    finite = jnp.all(jnp.isfinite(y.V)) & jnp.all(jnp.isfinite(y.Omega)) & jnp.all(jnp.isfinite(y.eta))
-    return ((deflection_bound(args.system, y.eta) > args.system.size_m)
-            | (jnp.linalg.norm(y.Omega) > MAX_RATE) | ~finite)
-
-
-def stepping(dt, rtol, atol):
-    """Step-size controller and initial step: adaptive (PID) or fixed `dt` [s]."""
-    if dt is None:
-        return diffrax.PIDController(rtol=rtol, atol=atol), None
-    return diffrax.ConstantStepSize(), jnp.asarray(dt, dtype=float)
-
-
-def fixed_steps(case: AbstractCase, dt, ts, solver) -> ScanSteps | None:
-    """How one case at a fixed step `dt` [s] is integrated: a scan of the
-    solver's steps (`ScanSteps`, faster to run and to compile than diffrax's
-    loop), or `None` for diffrax's loop (adaptive steps, or more steps than
-    the scan keeps). Output times `ts` on the step grid take the rates from
-    the steps of a first-same-as-last `solver` (`ScanSteps.rates`)."""
-    if dt is None:
-        return None
-    rates = first_same_as_last(solver) and on_steps(ts, dt)
-    return ScanSteps.covering(float(case.t_end), float(dt), rates=rates)
-
-
 def solve_case(system: EOMSystem, case: AbstractCase, coupling: AbstractCoupling, ts: Float[Array, " T"], *,
-               forcing: AbstractLoads | None = None, solver: diffrax.AbstractSolver, controller, dt0,
-               max_steps: int, adjoint: diffrax.AbstractAdjoint | ScanSteps | GridSteps | None = None) -> Solution:
-    """Integrate `case` and evaluate the accelerations at the output times
-    `ts` [s]. Traceable (no Python control flow on values); `forcing`: extra
-    external loads added to the case's own. `adjoint`: diffrax's (default
-    checkpointed reverse mode; `diffrax.ForwardMode()` for `jax.jvp`;
-    `ScanSteps(n)`, a fixed step as a `lax.scan`, for either mode; or
-    `GridSteps`, a fixed step with the outputs on its grid, forward only)."""
+               path: AbstractPath, forcing: AbstractLoads | None = None) -> Solution:
+    """Integrate `case` along `path` (`AbstractIntegrator.path`) and
+    evaluate the accelerations at the output times `ts` [s]. Traceable (no
+    Python control flow on values); `forcing`: extra external loads added
+    to the case's own."""
     forcing = case.loads if forcing is None else SumOfLoads((case.loads, forcing))
     args, y0, t1 = prepare(system, case, coupling, forcing)
-    if isinstance(adjoint, ScanSteps | GridSteps) and not isinstance(controller, diffrax.ConstantStepSize):
-        raise ValueError(f"solve_case: {type(adjoint).__name__} integrates with a fixed step; give dt")
-    if isinstance(adjoint, ScanSteps):
-        ys, dys, result, n_steps = scan_solve(vector_field, solver, t1, jnp.asarray(dt0, dtype=float),
-                                              y0, args, ts, adjoint, stop=diverged)
-    elif isinstance(adjoint, GridSteps):
-        ys, dys, result, n_steps = grid_solve(vector_field, solver, jnp.asarray(dt0, dtype=float), y0, args, ts,
-                                              adjoint, stop=diverged)
-    else:
-        adjoint = diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint
-        sol = diffrax.diffeqsolve(
-            diffrax.ODETerm(vector_field), solver, 0.0, t1, dt0, y0, args=args,
-            saveat=diffrax.SaveAt(ts=ts), stepsize_controller=controller,
-            max_steps=max_steps, throw=False, adjoint=adjoint, event=diffrax.Event(diverged),
-        )
-        ys, dys, result, n_steps = sol.ys, None, sol.result, sol.stats["num_steps"]
+    ys, dys, result, n_steps = path.solve(vector_field, y0, args, t1, ts, stop=diverged)
     if dys is None:
         dys = jax.vmap(lambda t, y: vector_field(t, y, args))(ts, ys)
     return Solution(ts, ys, (dys.V, dys.Omega, dys.eta_dot), args.gravity, forcing, result, n_steps)
@@ -198,9 +142,8 @@ def coupling_history(system: EOMSystem, coupling: AbstractCoupling, states: Stat
 
 
 @eqx.filter_jit
-def _simulate(system, case, coupling, forcing, ts, solver, controller, dt0, max_steps, adjoint):
-    sol = solve_case(system, case, coupling, ts, forcing=forcing, solver=solver, controller=controller,
-                     dt0=dt0, max_steps=max_steps, adjoint=adjoint)
+def _simulate(system, case, coupling, forcing, ts, path):
+    sol = solve_case(system, case, coupling, ts, path=path, forcing=forcing)
     # The load model is the case's own: not returned.
     return eqx.tree_at(lambda s: s.forcing, sol, None), *coupling_history(system, coupling, sol.states)
 
@@ -223,11 +166,7 @@ def simulate(
     forcing: AbstractLoads | None = None,
     t_out: Float[Array, " T"] | None = None,
     n_out: int = 201,
-    rtol: float = 1e-7,
-    atol: float = 1e-9,
-    dt: float | None = None,
-    solver: diffrax.AbstractSolver | None = None,
-    max_steps: int = 100_000,
+    integrator: AbstractIntegrator = Adaptive(),
     name: str = "",
 ) -> Result:
     """Simulate `case` with the chosen equations of motion.
@@ -241,12 +180,9 @@ def simulate(
       mean axes) or `"physical"` (grid sums, for validation).
     - `forcing`: extra external loads, added to the case's own.
     - `t_out`: output times [s]; default `n_out` points over `[0, t_end]`.
-    - `rtol`, `atol`: tolerances of the adaptive step (PID controller).
-    - `dt`: a fixed step [s] instead of adaptive stepping (for batches);
-      up to 2048 steps it is integrated as a `lax.scan` of the solver's
-      steps (`ScanSteps`), beyond that by diffrax's loop, to round-off alike.
-    - `solver`: a diffrax solver; default `Tsit5`.
-    - `max_steps`: step limit.
+    - `integrator`: `flexjax.Adaptive(rtol, atol)` (default: 1e-7, 1e-9)
+      or `flexjax.FixedStep(dt)`, each with its diffrax solver (default
+      `Tsit5`) and step limit.
 
     The vector field is compiled once per model, coupling and load-model
     structure: cases that differ only in their numbers reuse it. For the
@@ -256,19 +192,23 @@ def simulate(
     integration fails (step limit, step-size collapse, NaN); never returns a
     truncated or NaN trajectory.
     """
-    system, case, coupling = resolve(model, case, coupling)
-    from ._inputs import check_inputs  # (it builds on this module's guard)
-
-    check_inputs(system, case, dt=dt, t_out=t_out)
-    ts = output_times(case, t_out, n_out)
-    controller, dt0 = stepping(dt, rtol, atol)
-    solver = diffrax.Tsit5() if solver is None else solver
-    sol, J, h = _simulate(system, unlabelled(case), coupling, forcing, ts, solver, controller, dt0, max_steps,
-                          fixed_steps(case, dt, ts, solver))
+    system, case, coupling, ts, path = flown(model, case, coupling, t_out, n_out, integrator)
+    sol, J, h = _simulate(system, unlabelled(case), coupling, forcing, ts, path)
     check(sol, case, system)
     V_dot, Omega_dot, eta_ddot = sol.accelerations
     return Result(ts, sol.states, V_dot, Omega_dot, eta_ddot, J, h, sol.gravity, coupling.name,
                   name or case.name)
+
+
+def flown(model, case, coupling, t_out, n_out: int, integrator: AbstractIntegrator):
+    """The preamble `simulate` and `flexjax.run_case` share: `(system,
+    case, coupling, output times, integration path)`, the inputs checked."""
+    system, case, coupling = resolve(model, case, coupling)
+    if not isinstance(integrator, AbstractIntegrator):
+        raise InputError(f"integrator = {integrator!r}: give flexjax.Adaptive(rtol, atol) or flexjax.FixedStep(dt)")
+    check_inputs(system, case, integrator=integrator, t_out=t_out)
+    ts = output_times(case, t_out, n_out)
+    return system, case, coupling, ts, integrator.path([float(case.t_end)], [np.asarray(ts)], "case")
 
 
 def resolve(model: Model | EOMSystem | AbstractCase | None, case: AbstractCase | None,

@@ -25,7 +25,6 @@ domain the delays are exact (`gust_frequency_response`); in the time domain
 `gust_response` feeds each panel its own profile of a gust object.
 """
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -35,6 +34,7 @@ from jaxtyping import Array, ArrayLike, Complex, Float
 
 from .._dynamics._case import lean
 from .._dynamics._eom import get_coupling, vector_field
+from .._dynamics._integrator import AbstractIntegrator, Adaptive
 from .._dynamics._simulate import prepare
 from .._kinematics import body_to_earth
 from .._model._stations import COMPONENTS
@@ -123,10 +123,12 @@ class StateSpace(eqx.Module):
         x = jnp.linalg.solve(s * jnp.eye(self.A.shape[0], dtype=complex) - self.A.astype(complex), b)
         return self.C.astype(complex) @ x + d
 
-    def gust_response(self, gust, ts: Float[ArrayLike, " T"], *, dt: float | None = None):
+    def gust_response(self, gust, ts: Float[ArrayLike, " T"], *,
+                      integrator: AbstractIntegrator = Adaptive(rtol=1e-8, atol=1e-10)):
         """The linear response to a gust object (e.g. a `OneMinusCosineGust`
         along `gust_direction`), each panel fed its own profile: `(x (T, X),
-        y (T, Y))` increments over the trim at the times `ts` [s]."""
+        y (T, Y))` increments over the trim at the times `ts` [s] (from 0,
+        concrete), integrated by `integrator`."""
         w, wd = self._columns("w"), self._columns("w_dot")
         along = gust.direction @ self.gust_direction
 
@@ -138,16 +140,16 @@ class StateSpace(eqx.Module):
             u, du = inputs(t)
             return self.A @ x + self.B[:, w] @ u + self.B[:, wd] @ du
 
-        controller = diffrax.PIDController(rtol=1e-8, atol=1e-10) if dt is None else diffrax.ConstantStepSize()
+        t_end = float(np.asarray(ts)[-1])
+        path = integrator.path([t_end], [np.asarray(ts, dtype=float)], "case")
         ts = jnp.asarray(ts, dtype=float)
-        sol = diffrax.diffeqsolve(diffrax.ODETerm(field), diffrax.Tsit5(), 0.0, ts[-1], dt, jnp.zeros_like(self.x0),
-                                  saveat=diffrax.SaveAt(ts=ts), stepsize_controller=controller, max_steps=100_000)
+        xs, _, _, _ = path.solve(field, jnp.zeros_like(self.x0), None, jnp.asarray(t_end), ts)
 
         def output(t, x):
             u, du = inputs(t)
             return self.C @ x + self.D[:, w] @ u + self.D[:, wd] @ du
 
-        return sol.ys, jax.vmap(output)(ts, sol.ys)
+        return xs, jax.vmap(output)(ts, xs)
 
 
 def _over_frequencies(fn, s):

@@ -70,8 +70,7 @@ def dlm_aic(panels: PanelGrid, mach: float, k_per_m, *, workers: int | None = No
     The frequencies are shared among `workers` threads (default: one per
     core this process may use): panelaero's kernels are numpy array
     operations, which release the GIL, and each frequency's matrix is
-    independent, so the result is the same (measured: 564 panels, 15
-    frequencies, 5.2 s on one thread, 3.2 s on two cores)."""
+    independent, so the result is the same on any number of threads."""
     if not 0.0 <= mach < 1.0:
         raise ValueError(f"mach = {mach}: the VLM/DLM are subsonic, 0 <= mach < 1")
     _, DLM = _import_panelaero()  # here, not in the threads (see below)

@@ -26,6 +26,7 @@ import h5py
 import numpy as np
 
 from .._batch._file import SweepFile
+from .._dynamics._integrator import FixedStep
 from .._errors import InputError, SweepMismatchError
 from .._files import atomic_path, open_for_writing, replaced_group
 from ..loads._case_loads import run_case
@@ -111,7 +112,7 @@ def export_critical_loads(sweep_path: str | os.PathLike, out: str | os.PathLike,
     results = {}
     for label in sorted(wanted, key=lambda name: data.case_names.index(name)):
         i = data.case_names.index(label)
-        run = run_case(by_label[label], dt=recipe["dt"], n_out=recipe["n_out"])
+        run = run_case(by_label[label], integrator=FixedStep(recipe["dt"]), n_out=recipe["n_out"])
         _check(run, data, i, label, sweep_path)
         results[label] = run
         say(f"flown again: {label}")

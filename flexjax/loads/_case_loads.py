@@ -20,20 +20,8 @@ from jaxtyping import Array, Bool, Float
 
 from .._dynamics._case import AbstractCase, unlabelled
 from .._dynamics._eom import AbstractCoupling, CouplingName, EOMSystem
-from .._dynamics._fixed_step import GridSteps, ScanSteps
-from .._dynamics._inputs import check_inputs
-from .._dynamics._simulate import (
-    Result,
-    SimulationError,
-    Solution,
-    check,
-    coupling_history,
-    fixed_steps,
-    output_times,
-    resolve,
-    solve_case,
-    stepping,
-)
+from .._dynamics._integrator import AbstractIntegrator, AbstractPath, Adaptive
+from .._dynamics._simulate import Result, SimulationError, Solution, check, coupling_history, flown, solve_case
 from .._files import group_name, open_for_writing, replaced_group
 from .._forcing import AbstractLoads
 from .._model._model import Model
@@ -58,14 +46,13 @@ class CaseLoads(eqx.Module):
 
 
 def case_loads(system: EOMSystem, case: AbstractCase, coupling: AbstractCoupling, ts: Float[Array, " T"], *,
-               stations: Stations | None, solver: diffrax.AbstractSolver, controller, dt0, max_steps: int,
-               forcing: AbstractLoads | None = None, adjoint: diffrax.AbstractAdjoint | ScanSteps | GridSteps | None = None,
+               stations: Stations | None, path: AbstractPath, forcing: AbstractLoads | None = None,
                keep_nodal: bool = True) -> CaseLoads:
-    """Loads of one case at the output times `ts` [s], traceable (no Python
-    control flow on values). The force summation is the one `coupling` owns
-    (coupled for "full" and "physical", conventional for "none")."""
-    sol = solve_case(system, case, coupling, ts, forcing=forcing, solver=solver, controller=controller,
-                     dt0=dt0, max_steps=max_steps, adjoint=adjoint)
+    """Loads of one case at the output times `ts` [s], integrated along
+    `path` (`AbstractIntegrator.path`), traceable (no Python control flow
+    on values). The force summation is the one `coupling` owns (coupled for
+    "full" and "physical", conventional for "none")."""
+    sol = solve_case(system, case, coupling, ts, path=path, forcing=forcing)
     ext = external_nodal_loads(sol.forcing, system, sol)
     L = force_summation(system, sol.states, sol.accelerations, ext, sol.gravity, coupling)
     S = None if stations is None else stations.history(system.grid_position, L)
@@ -172,9 +159,8 @@ class CaseResult(eqx.Module):
 
 
 @eqx.filter_jit
-def _run(system, case, coupling, forcing, stations, ts, solver, controller, dt0, max_steps, adjoint):
-    out = case_loads(system, case, coupling, ts, stations=stations, solver=solver, controller=controller,
-                     dt0=dt0, max_steps=max_steps, forcing=forcing, adjoint=adjoint)
+def _run(system, case, coupling, forcing, stations, ts, path):
+    out = case_loads(system, case, coupling, ts, stations=stations, path=path, forcing=forcing)
     J, h = coupling_history(system, coupling, out.solution.states)
     controls = commands = None
     if isinstance(case, Maneuver) and case.flight_control is not None:
@@ -195,11 +181,7 @@ def run_case(
     stations: Stations | None = None,
     t_out: Float[Array, " T"] | None = None,
     n_out: int = 201,
-    rtol: float = 1e-7,
-    atol: float = 1e-9,
-    dt: float | None = None,
-    solver: diffrax.AbstractSolver | None = None,
-    max_steps: int = 100_000,
+    integrator: AbstractIntegrator = Adaptive(),
     name: str = "",
 ) -> CaseResult:
     """Fly `case` and recover its loads: nodal loads by the force summation
@@ -212,14 +194,9 @@ def run_case(
 
     **Raises:** `SimulationError` when the integration fails.
     """
-    system, case, coupling = resolve(model, case, coupling)
-    check_inputs(system, case, dt=dt, t_out=t_out)
+    system, case, coupling, ts, path = flown(model, case, coupling, t_out, n_out, integrator)
     stations = system.stations if stations is None else stations
-    ts = output_times(case, t_out, n_out)
-    controller, dt0 = stepping(dt, rtol, atol)
-    solver = diffrax.Tsit5() if solver is None else solver
-    out, J, h, controls, commands = _run(system, unlabelled(case), coupling, forcing, stations, ts, solver, controller,
-                                         dt0, max_steps, fixed_steps(case, dt, ts, solver))
+    out, J, h, controls, commands = _run(system, unlabelled(case), coupling, forcing, stations, ts, path)
     sol = out.solution
     check(sol, case, system)
     if not bool(out.ok):

@@ -32,7 +32,7 @@ from .._model._stations import stations_from_cuts
 from .._model._structure import ElementStiffness, Structure, combine_mass_elements
 from ..cases._speeds import DesignSpeeds
 
-# Layout chosen for balance and trim (issue 14; docs/transport.md): the wing
+# Layout chosen for balance and trim (docs/transport.md): the wing
 # box 6 m forward of its fuselage grid (c.g. at 24 % MAC at MTOW, 29 %
 # empty), its panels 1.5 m below the elastic axis (a low wing), 0.5 deg
 # incidence, 3 deg washout to the tip, 3 % parabolic camber (C_m0 about

@@ -8,6 +8,7 @@ import numpy as np
 
 from .._design._sensitivity import LoadsProblem
 from .._design._sizing import YOUNGS_MODULUS_PA, WingSizing, wing_sizing
+from .._dynamics._integrator import FixedStep
 from .._model._model import Model
 from ..campaign._aircraft import Aircraft
 from ..campaign._file import BUILTIN_CORRECTIONS, BUILTIN_MODELS, load_aircraft
@@ -115,5 +116,6 @@ def transport_wing_sizing_problem(*, aero_mesh: str = "default", n_modes: int = 
         return [gust_encounter(trim, gradient_m=float(H), negative=negative, duration=duration, label="gust", rfa=rfa)
                 for H in gradients for negative in (False, True)]
 
-    problem = LoadsProblem([condition], gusts, items=transport_structural_masses(**kw), dt=dt, n_out=n_out)
+    problem = LoadsProblem([condition], gusts, items=transport_structural_masses(**kw),
+                           integrator=FixedStep(dt), n_out=n_out)
     return transport_wing_sizing(problem, transport_sections(**kw), allowable_Pa=allowable_Pa)
