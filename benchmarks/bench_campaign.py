@@ -53,8 +53,8 @@ def balance(mesh: str) -> list[dict]:
             model = transport_mass_case(mass, n_modes=20, aero_mesh=mesh, cg=cg)
             mach, altitude = CRUISE
             database = transport_aero_correction(model, mach, altitude)
-            panels = flexjax.aero.longitudinal_stability(model, mach)
-            st = flexjax.aero.longitudinal_stability(model, mach, extra_loads=database, altitude_m=altitude)
+            panels = flexjax.cases.longitudinal_stability(model, mach)
+            st = flexjax.cases.longitudinal_stability(model, mach, extra_loads=database, altitude_m=altitude)
             tr = flexjax.trim(flexjax.FlightCondition(model, mach, altitude, extra_loads=database))
             weight = float(model.structure.total_mass) * 9.80665
             row = {"mass_case": mass, "cg": cg, "mass_kg": float(model.structure.total_mass),

@@ -1,13 +1,19 @@
 """flexjax: flight loads of free-flying elastic aircraft with inertially coupled
 equations of motion, compiled and differentiated with JAX.
 
-The pipeline, one layer per subpackage, each depending only on those before
-it: model (`Model`, `ControlSetup`, HDF5 format) -> aerodynamics
-(`flexjax.aero`) -> dynamics (coupling tensors, the one vector field,
-`simulate`) -> cases (`FlightCondition`, `trim`, `flexjax.cases`) -> loads
-(`run_case`, `flexjax.loads`) -> batch (`sweep`, `envelope`, `SweepFile`)
--> design (`LoadsProblem`, `sensitivities`, wing sizing). The command line
-and the example jobs live apart (`flexjax.cli`, `flexjax.plots`). The theory
+The pipeline, one layer per folder, each importing only from those before
+it at module level (`tests/test_layers.py` holds the order): utilities
+(errors, safe writes, geometry, kinematics, devices, the state, external
+loads) -> model (`Model`, `ControlSetup`, HDF5 format) -> Nastran in and
+out (`flexjax.nastran`) -> aerodynamics (`flexjax.aero`) -> dynamics
+(coupling tensors, the one vector field, the integrators, `simulate`) ->
+cases (`FlightCondition`, `trim`, `flexjax.cases`) -> flight control
+(`flexjax.control`) -> loads (`run_case`, `flexjax.loads`) -> batch
+(`sweep`, `envelope`, `SweepFile`) -> linear tools (linearisation,
+turbulence, flutter) -> design (`LoadsProblem`, `sensitivities`, wing
+sizing) -> campaign (`flexjax.campaign`) -> embedded models
+(`flexjax.models`) -> this namespace -> the applications, which stand on
+it (`flexjax.cli`, `flexjax.plots`). The theory
 is in `docs/theory.md`; docstrings cite its sections as "theory §n" and
 Reschke's paper, *Flight Loads Analysis with Inertially Coupled Equations of
 Motion* (its references list), as "[R]".
@@ -18,6 +24,8 @@ made before the import with flexjax's is not supported.
 """
 
 import jax as _jax
+
+from ._version import __version__ as __version__
 
 _jax.config.update("jax_enable_x64", True)
 
@@ -30,7 +38,6 @@ from . import (
     models as models,
     nastran as nastran,
 )
-from ._batch._devices import use_cpu_cores as use_cpu_cores
 from ._batch._envelope import envelope as envelope
 from ._batch._file import SweepFile as SweepFile
 from ._batch._sweep import stack_cases as stack_cases, sweep as sweep, sweep_progress as sweep_progress
@@ -52,6 +59,7 @@ from ._design._sizing import (
     size_wing as size_wing,
     wing_sizing as wing_sizing,
 )
+from ._devices import use_cpu_cores as use_cpu_cores
 from ._dynamics._coupling import (
     CouplingTensors as CouplingTensors,
     MassElements as MassElements,
@@ -147,4 +155,3 @@ from .cases._trim import Trim as Trim, TrimError as TrimError, trim as trim, tri
 from .loads._case_loads import CaseResult as CaseResult, run_case as run_case
 from .nastran import read_nastran as read_nastran, write_nastran as write_nastran
 
-__version__ = "0.2.0"

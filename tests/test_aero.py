@@ -327,7 +327,7 @@ def test_mean_aerodynamic_chord_and_neutral_point_of_a_trapezoidal_wing():
     got, x_le = aero.mean_aerodynamic_chord(model)
     np.testing.assert_allclose(got, mac, rtol=2e-3)  # 16 strips of a linear chord: O(1/n^2)
     np.testing.assert_allclose(x_le, -y_mac * np.tan(sweep), rtol=2e-3)
-    st = aero.longitudinal_stability(model)
+    st = flexjax.cases.longitudinal_stability(model)
     assert 25.0 < st["neutral_point_percent_mac"] < 28.0
 
 

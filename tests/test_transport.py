@@ -34,7 +34,7 @@ def test_balance_and_static_margin(variants):
     percent = {}
     for key, model in variants.items():
         mach, altitude = CRUISE
-        st = flexjax.aero.longitudinal_stability(
+        st = flexjax.cases.longitudinal_stability(
             model, mach, extra_loads=transport_aero_correction(model, mach, altitude), altitude_m=altitude)
         percent[key] = st["cg_percent_mac"]
         margin = (5.0, 20.0) if key[1] == "mid" else (3.0, 25.0)

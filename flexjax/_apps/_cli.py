@@ -1,18 +1,30 @@
 """The `flexjax` command line."""
 
 import argparse
+import pathlib
 import sys
 import warnings
 
 import numpy as np
 
+import flexjax
+from flexjax.models import DESIGN_SPEEDS, TRANSPORT_CL_MAX, TRANSPORT_LIFT_SLOPE, transport_aero_correction
+
+from .._devices import use_cpu_cores
 from .._errors import FlexjaxError, InputError
+from ..aero._atmosphere import ALTITUDE_RANGE_M
+from ..aero._gust import GRADIENT_RANGE_M
+from ..campaign import CAMPAIGN_GRADIENTS, export_critical_loads, load_aircraft
+from ..models import transport_aircraft
+from ._demo import run_demo, update_readme
+from ._gust_sweep import run_gust_sweep, write_envelope
+from ._linear_jobs import run_flutter, run_turbulence
+from ._report import write_report
+from ._size_wing import run_wing_sizing
 
 
 def _setup(args):
     """A ControlSetup from `--pitch A,B --roll A:-1,B:1 --yaw C --engines 1,2`, or None."""
-    import flexjax
-
     def pairs(text):
         out = []
         for item in filter(None, (text or "").split(",")):
@@ -29,8 +41,6 @@ def _setup(args):
 
 def _load(args):
     """A model file, a Nastran deck (with --matrices), or the embedded transport."""
-    import flexjax
-
     if not args.model:
         return flexjax.models.generic_transport()
     if args.matrices or len(args.model) > 1 or not args.model[0].endswith((".h5", ".hdf5")):
@@ -43,12 +53,10 @@ def _load(args):
 
 
 def _info(args) -> int:
-    import flexjax
-
     model = _load(args)
     print(model.summary())
     if model.aero is not None:
-        st = flexjax.aero.longitudinal_stability(model, 0.0)
+        st = flexjax.cases.longitudinal_stability(model, 0.0)
         print(f"  wing MAC {st['mac_m']:.3f} m, leading edge at x = {st['x_le_mac_m']:.3f} m; c.g. at "
               f"{st['cg_percent_mac']:.1f} % MAC, neutral point at {st['neutral_point_percent_mac']:.1f} % MAC, "
               f"static margin {st['static_margin_percent_mac']:.1f} % MAC (VLM, Mach 0, rigid, controls fixed)")
@@ -70,19 +78,15 @@ def _transport_cruise(model) -> None:
     """The embedded transport at its cruise point (Mach 0.83, 10,668 m) with
     its example aerodynamic database: stability and the 1 g trim; and its
     low design speeds (V_S1, V_A, V_B of CS 25.335) at sea level and 6000 m."""
-    import flexjax
-    from flexjax.models import transport_aero_correction
-
     mach, altitude = 0.83, 10_668.0
     database = transport_aero_correction(model, mach, altitude)
-    st = flexjax.aero.longitudinal_stability(model, mach, extra_loads=database, altitude_m=altitude)
+    st = flexjax.cases.longitudinal_stability(model, mach, extra_loads=database, altitude_m=altitude)
     tr = flexjax.trim(flexjax.FlightCondition(model, mach, altitude, extra_loads=database))
     deg = lambda x: float(np.degrees(float(x)))
     print(f"  cruise Mach {mach}, {altitude:.0f} m, with the example database: neutral point at "
           f"{st['neutral_point_percent_mac']:.1f} % MAC, static margin {st['static_margin_percent_mac']:.1f} % MAC; "
           f"1 g trim alpha {deg(tr.alpha):.2f} deg, stabiliser {deg(tr.stabiliser):.2f} deg, elevator "
           f"{deg(tr.pitch):.2f} deg, thrust {float(tr.thrust_N) / 1e3:.0f} kN")
-    from flexjax.models import DESIGN_SPEEDS, TRANSPORT_CL_MAX, TRANSPORT_LIFT_SLOPE
 
     mass = float(model.structure.total_mass)
     for h in (0.0, 6000.0):
@@ -93,8 +97,6 @@ def _transport_cruise(model) -> None:
 
 
 def _import(args) -> int:
-    import flexjax
-
     model = _load(args)
     print(model.summary())
     flexjax.save_model(model, args.out)
@@ -103,8 +105,6 @@ def _import(args) -> int:
 
 
 def _example_deck(args) -> int:
-    import flexjax
-
     deck = flexjax.models.write_example_deck(args.out, boxes="coarse" if args.coarse else "fine")
     print("bulk data: " + " ".join(str(p) for p in deck.bulk))
     print(f"matrices:  {deck.matrices}")
@@ -130,12 +130,8 @@ def _deck_arguments(p, required: bool) -> None:
 
 
 def _demo(args) -> int:
-    from ._demo import run_demo
-
     summary = run_demo(args.out, aero_mesh="coarse" if args.coarse else "default", n_modes=args.n_modes)
     if args.readme:
-        from ._demo import update_readme
-
         update_readme(args.readme, summary["markdown"])
         print(f"table written into {args.readme}")
     return 0
@@ -172,9 +168,6 @@ def _mach(mach: float) -> None:
 def _aircraft(args):
     """The aircraft of `--aircraft FILE`, else the generic transport, with
     `--n-modes` and `--coarse` (an aircraft file's own unless given)."""
-    from ..campaign import load_aircraft
-    from ..models import transport_aircraft
-
     n_modes = getattr(args, "n_modes", None)
     if n_modes is not None and n_modes < 1:
         raise InputError(f"--n-modes {n_modes}: must be at least 1")
@@ -186,9 +179,6 @@ def _aircraft(args):
 
 def _sweep_options(args) -> dict:
     """The campaign's arguments, checked before any model is built."""
-    from ..aero._atmosphere import ALTITUDE_RANGE_M
-    from ..aero._gust import GRADIENT_RANGE_M
-
     _mach(args.mach)
     if args.chunk < 1:
         raise InputError(f"--chunk {args.chunk}: must be at least 1")
@@ -210,8 +200,6 @@ def _sweep_options(args) -> dict:
 
 
 def _gust_sweep(args) -> int:
-    from ._gust_sweep import run_gust_sweep
-
     run_gust_sweep(args.out, **_sweep_options(args))
     return 0
 
@@ -257,9 +245,6 @@ def _sweep_arguments(p, *, gradients, altitudes, mass_cases, speeds, cgs, maneuv
 
 
 def _envelope(args) -> int:
-    import pathlib
-
-    from ._gust_sweep import write_envelope
 
     stations = args.stations.split(",") if args.stations else None
     write_envelope(args.file, args.out or str(pathlib.Path(args.file).parent), stations=stations,
@@ -268,24 +253,18 @@ def _envelope(args) -> int:
 
 
 def _export_loads(args) -> int:
-    from ..campaign import export_critical_loads
-
     stations = args.stations.split(",") if args.stations else None
     export_critical_loads(args.file, args.out, stations=stations)
     return 0
 
 
 def _report(args) -> int:
-    from ._report import write_report
-
     stations = args.stations.split(",") if args.stations else None
     write_report(args.out, sweep=args.sweep, flutter=args.flutter, turbulence=args.turbulence, stations=stations)
     return 0
 
 
 def _size_wing(args) -> int:
-    from ..aero._gust import GRADIENT_RANGE_M
-    from ._size_wing import run_wing_sizing
 
     gradients = _numbers(args.gradients, "--gradients", *GRADIENT_RANGE_M, "m")
     if not args.allowable_mpa > 0:
@@ -298,8 +277,6 @@ def _size_wing(args) -> int:
 
 def _flight_point(args):
     """The aircraft of a one-point job, its arguments checked before any model is built."""
-    from ..aero._atmosphere import ALTITUDE_RANGE_M
-
     _mach(args.mach)
     low, high = ALTITUDE_RANGE_M
     if not low <= args.altitude <= high:
@@ -313,8 +290,6 @@ def _flight_point(args):
 
 
 def _flutter(args) -> int:
-    from ._linear_jobs import run_flutter
-
     aircraft = None if args.goland else _flight_point(args)
     speeds = None
     if args.speeds:
@@ -327,8 +302,6 @@ def _flutter(args) -> int:
 
 
 def _turbulence(args) -> int:
-    from ._linear_jobs import run_turbulence
-
     aircraft = _flight_point(args)
     if args.speed not in ("VC", "VD"):
         raise InputError(f"--speed {args.speed!r}: choose from VC, VD")
@@ -350,8 +323,6 @@ def _point_arguments(p, *, mach: float, altitude: float) -> None:
 
 
 def main(argv=None) -> int:
-    from .._batch._devices import use_cpu_cores
-    from ..campaign import CAMPAIGN_GRADIENTS
 
     with warnings.catch_warnings():  # (called from Python after JAX has started: it keeps its devices)
         warnings.simplefilter("ignore")

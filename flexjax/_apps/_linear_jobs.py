@@ -16,6 +16,7 @@ from ..aero._model_rfa import fit_model_rfa
 from ..campaign import Aircraft, gust_alleviation
 from ..cases._condition import FlightCondition
 from ..cases._trim import trim
+from ..models import GOLAND_ALTITUDE_M, goland_wing, transport_aircraft
 from ._plots import flutter_diagram, spanwise_a_bar, turbulence_spectra
 
 
@@ -39,8 +40,6 @@ def run_flutter(out_dir, *, goland: bool = False, aircraft: Aircraft | None = No
     V_D), or with `goland` the Goland wing in straight flight (Mach 0.1,
     1867 m where the density is the published points' 1.02 kg/m^3, 120-190
     m/s). Writes `flutter.h5` and `flutter.png` (V-g, V-f) to `out_dir`."""
-    from ..models import GOLAND_ALTITUDE_M, goland_wing, transport_aircraft
-
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if goland:
@@ -110,8 +109,6 @@ def run_turbulence(out_dir, *, aircraft: Aircraft | None = None, aero_mesh: str 
     vertical and lateral, with `U_sigma` of the altitude, the aircraft's
     `F_g` and `speed` ("VC", or "VD" for half). Writes `turbulence.h5` and
     figures to `out_dir`."""
-    from ..models import transport_aircraft
-
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     aircraft = transport_aircraft(n_modes=n_modes, aero_mesh=aero_mesh) if aircraft is None else aircraft

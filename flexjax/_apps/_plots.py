@@ -10,7 +10,9 @@ returned (a notebook shows it).
 import pathlib
 
 import numpy as np
+from matplotlib.collections import LineCollection, PolyCollection
 from matplotlib.figure import Figure
+from scipy.spatial import ConvexHull
 
 from .._model._stations import COMPONENTS
 
@@ -52,8 +54,6 @@ def correlated_loads(station_loads: np.ndarray, station: int, name: str, pair: t
     """The 2-D correlated-load envelope ("potato") of one station: every
     (case, time) point of the component pair, their convex hull, and the
     extremes of each component."""
-    from scipy.spatial import ConvexHull
-
     S = np.asarray(station_loads)
     if valid is not None:
         S = S[np.asarray(valid, bool)]
@@ -128,8 +128,6 @@ def planform(model, path=None):
     grids, the spline arms from each panel's load point to its grid, and the
     monitoring stations; body axes (x forward up the page, y to starboard
     to the right)."""
-    from matplotlib.collections import LineCollection, PolyCollection
-
     fig, ax = subplots(1, 1, figsize=(8, 7))
     pos = np.asarray(model.structure.position)
     if model.aero is not None:

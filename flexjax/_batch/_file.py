@@ -8,6 +8,7 @@ import numpy as np
 
 from .._errors import FileConflictError
 from .._files import damaged, held_elsewhere, open_for_writing, replaced_group
+from .._model._io import load_model
 from ._envelope import envelope
 
 
@@ -76,8 +77,6 @@ class SweepFile:
     def model(self, index: int = 0):
         """The `index`-th model the sweep flew (`/sweep/models/<index>`; the
         parameter or `model_index` of a case says which)."""
-        from .._model._io import load_model
-
         return load_model(self.path, f"sweep/models/{index}")
 
     @property

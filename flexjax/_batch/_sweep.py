@@ -42,6 +42,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.experimental import multihost_utils
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
+from tqdm.auto import tqdm
 
 from .._dynamics._case import case_system, lean, unlabelled
 from .._dynamics._eom import AbstractCoupling, CouplingName, EOMSystem, get_coupling
@@ -53,6 +54,7 @@ from .._files import open_for_writing, writer_lock
 from .._model._io import write_model
 from .._model._model import Model
 from .._model._stations import Stations
+from .._version import __version__
 from ..loads._case_loads import case_loads
 
 
@@ -132,8 +134,6 @@ def _identity(columns, first, models, *, n_out, chunk, coupling, integrator) -> 
     batch size of the compiled call), the coupling and loads method, the
     integrator, and the package version (the integration path follows
     from them)."""
-    from .. import __version__
-
     parts, start = {}, 0
     for name, tree in zip(("systems", "stations", "cases"), first):  # the first case's (system, stations, case)
         leaves, structure = jax.tree_util.tree_flatten(tree)
@@ -374,8 +374,6 @@ def _run(f, path, leaves, treedef, axes, status, chunk, n, coupling, n_out, inte
     done = n - sum(min(chunk, n - s) for s in starts)
     bar = None
     if progress is True and writer:
-        from tqdm.auto import tqdm
-
         bar = tqdm(total=n, initial=done, unit="case", desc="sweep")
     t0 = time.perf_counter()
     report = _Progress(path, n, writer)

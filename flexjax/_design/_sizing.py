@@ -30,7 +30,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
+from scipy.optimize import minimize
 
+from .._files import open_for_writing, replaced_group
 from .._model._structure import mass_matrix
 from ._parameters import Parameters, parametrized_model
 from ._sensitivity import LoadsProblem, _check, ks_max
@@ -178,8 +180,6 @@ class SizingResult:
     def save(self, path, group: str = "sizing") -> None:
         """Write every field to HDF5 group `group` of `path` (an existing
         group of that name is replaced once the new one is complete)."""
-        from .._files import open_for_writing, replaced_group
-
         with open_for_writing(path) as f, replaced_group(f, group) as g:
             for k, v in dataclasses.asdict(self).items():
                 if k == "history":
@@ -221,8 +221,6 @@ def size_wing(sizing: WingSizing, x0=None, *, max_iterations: int = 80, toleranc
     **Raises:** `SimulationError` if a case fails at some design (the
     bounds keep the design away from that).
     """
-    from scipy.optimize import minimize
-
     k = sizing.n_segments
     x0 = np.ones(k) if x0 is None else np.asarray(x0, float)
     lower, upper = sizing.bounds

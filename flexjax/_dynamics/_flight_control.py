@@ -8,6 +8,11 @@ from jaxtyping import Array, Float, PyTree
 from .._state import State
 from ._eom import EOMSystem
 
+PILOT = ("stick_pitch", "stick_roll", "pedal")
+"""The pilot's inputs a flight control system is flown by (`flown_by`), in
+this order: stick in pitch and roll, pedal, each as a fraction of full
+travel."""
+
 
 class AbstractFlightControl(eqx.Module):
     """A flight control system (EFCS) with its actuators, part of the one

@@ -38,6 +38,8 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 from jaxtyping import Array, Bool, Complex, Float
+from scipy.optimize import linear_sum_assignment
+from scipy.spatial import cKDTree
 
 from .._errors import InputError, ModelError
 from .._state import State
@@ -164,8 +166,6 @@ _UNSTABLE = -1e-9
 def _tracked(model, points, x, rfa, coupling, trimmed) -> Flutter:
     """The roots at each flight condition of `points`, tracked mode by mode
     (module docs), and the damping crossings along the sweep variable `x`."""
-    from scipy.optimize import linear_sum_assignment
-
     modes = model.modes
     n = modes.n_modes
     omega = 2 * np.pi * np.asarray(modes.frequency_hz)
@@ -330,8 +330,6 @@ def mode_symmetry(model, *, tolerance_m: float | None = None) -> np.ndarray:
     (default 1e-4 of the model's largest extent: 3 mm on a 30 m aircraft,
     the round-off of a deck's coordinates); a model that is not
     mirror-symmetric raises `ModelError`, naming the grid."""
-    from scipy.spatial import cKDTree
-
     position = np.asarray(model.structure.position)
     extent = float(np.max(np.ptp(position, axis=0))) if len(position) else 0.0
     tolerance = 1e-4 * extent if tolerance_m is None else float(tolerance_m)

@@ -32,6 +32,7 @@ import numpy as np
 from jax.flatten_util import ravel_pytree
 from jaxtyping import Array, ArrayLike, Complex, Float
 
+from .._batch._sweep import stack_cases
 from .._dynamics._case import lean
 from .._dynamics._eom import get_coupling, vector_field
 from .._dynamics._integrator import AbstractIntegrator, Adaptive
@@ -39,6 +40,7 @@ from .._dynamics._simulate import prepare
 from .._kinematics import body_to_earth
 from .._model._stations import COMPONENTS
 from ..aero._gust import PanelGust
+from ..aero._model_rfa import project_nodal_rfa
 from ..cases._maneuvers import ControlSchedule, Maneuver
 from ..cases._trim import Trim
 from ..loads._load_factor import COMPONENTS as LOAD_FACTORS, load_factor
@@ -215,9 +217,6 @@ def linearize_many(trims, *, rfa=None, coupling: str = "full", lateral: bool = F
     RFA for all, or one per trim (e.g. per Mach number); each is projected
     on its trim's modes. The stations default to each trim's model's (a
     mass case's body axes are at its own c.g.)."""
-    from .._batch._sweep import stack_cases
-    from ..aero._model_rfa import project_nodal_rfa
-
     trims = list(trims)
     if not trims:
         raise ValueError("linearize_many: no trims")

@@ -19,9 +19,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
+from scipy.linalg import schur
 
 from .._errors import InputError
 from ..aero._gust import VON_KARMAN_SCALE_M, von_karman_psd
+from ..cases._trim import trim
 from ._linearize import StateSpace, linearize_many
 
 # N0 counts as converged where it changes by less than this from half the grid's cut-off to the cut-off.
@@ -206,8 +208,6 @@ def turbulence_sweep(conditions, *, rfa=None, lateral: bool = False, coupling: s
     `rfa` one nodal RFA for all, one per condition, or `None`), then the
     eigenvector quadrature per point. `options` go to
     `continuous_turbulence`."""
-    from ..cases._trim import trim
-
     batch = linearize_many([trim(c, coupling=coupling) for c in conditions], rfa=rfa, coupling=coupling,
                            lateral=lateral)
     return [continuous_turbulence(batch.entry(i), **options) for i in range(len(conditions))]
@@ -281,8 +281,6 @@ def modal_gust_response(linear: StateSpace, omega, *, frozen=(), check_rtol: flo
     `s I - A`, which near the neutral rigid-body roots at the lowest
     frequency reaches 1e-5 on the transport (lateral): the default
     tolerance sits above that."""
-    from scipy.linalg import schur
-
     A, B, C, D = (np.asarray(m) for m in (linear.A, linear.B, linear.C, linear.D))
     held = [linear.state_names.index(name) for name in frozen]
     keep = np.setdiff1d(np.flatnonzero(np.any(A != 0, axis=0) | np.any(C != 0, axis=0)), held)

@@ -11,6 +11,7 @@ from ._controls import ControlSetup
 from ._modes import Modes
 from ._stations import Stations
 from ._structure import AbstractStiffness, Structure
+from ._validate import validate_model  # (takes any model: it imports no Model, so no cycle)
 
 
 class Model(eqx.Module):
@@ -62,8 +63,6 @@ class Model(eqx.Module):
         # checked when it is built, not first in a solve. (`eqx.tree_at`
         # builds no new model: `save_model` checks again.)
         if _concrete(self):
-            from ._validate import validate_model
-
             validate_model(self)
 
     @property

@@ -7,7 +7,6 @@ because a model may also be built from traced arrays inside `jit` or `grad`.
 import numpy as np
 
 from .._errors import ModelError
-from ._model import Model
 from ._structure import DenseStiffness, ElementStiffness, mass_blocks, rigid_body_modes
 
 
@@ -57,8 +56,8 @@ def check_grid_ids(grid_id) -> np.ndarray:
     return grid_id
 
 
-def validate_model(model: Model) -> Model:
-    """Check every value of `model`; return it unchanged or raise `ModelError`."""
+def validate_model(model):
+    """Check every value of `model` (a `flexjax.Model`); return it unchanged or raise `ModelError`."""
     s = model.structure
     grid_id = check_grid_ids(s.grid_id)
     _finite("structure/position", s.position)
@@ -240,7 +239,7 @@ are at round-off (1e-10); a row order that does not match the grids, a
 rigid-body mode kept as elastic or frequencies of another model are O(1)."""
 
 
-def check_free_free_modes(model: Model, tolerance: float = MODE_TOLERANCE) -> None:
+def check_free_free_modes(model, tolerance: float = MODE_TOLERANCE) -> None:
     """Check that `model`'s modes are free-free modes of its own mass (and
     stiffness, where it has one): M-orthogonal to the rigid-body modes and to
     each other, with frequencies equal to the Rayleigh quotients. Computed

@@ -10,6 +10,7 @@ from .._model._panels import (
 from .._model._spline import RigidSpline as RigidSpline, rigid_spline as rigid_spline
 from ._aic import aerogrid as aerogrid, dlm_aic as dlm_aic, vlm_aic as vlm_aic, with_aic as with_aic
 from ._atmosphere import Atmosphere as Atmosphere, isa as isa
+from ._chord import mean_aerodynamic_chord as mean_aerodynamic_chord
 from ._corrections import CoefficientCorrection as CoefficientCorrection
 from ._forces import (
     AeroSystem as AeroSystem,
@@ -44,7 +45,3 @@ from ._rfa import (
     fit_rfa as fit_rfa,
 )
 from ._rfa_io import load_rfa as load_rfa, save_rfa as save_rfa
-from ._stability import (
-    longitudinal_stability as longitudinal_stability,
-    mean_aerodynamic_chord as mean_aerodynamic_chord,
-)

@@ -18,21 +18,17 @@ from concurrent.futures import ThreadPoolExecutor
 import equinox as eqx
 import numpy as np
 
-from .._batch._devices import cpu_cores
+from .._devices import cpu_cores
 from .._model._aero import AICTable
 from .._model._model import Model
 from .._model._panels import PanelGrid
 
+_saved = np.geterr()  # importing panelaero.DLM sets numpy's global error state to "ignore": restored
+from panelaero import DLM, VLM  # noqa: E402
+
+np.seterr(**_saved)
+
 _TO_AERO = np.array([-1.0, 1.0, -1.0])
-
-
-def _import_panelaero():
-    saved = np.geterr()
-    try:
-        from panelaero import DLM, VLM
-    finally:
-        np.seterr(**saved)
-    return VLM, DLM
 
 
 def aerogrid(panels: PanelGrid) -> dict:
@@ -58,7 +54,6 @@ def vlm_aic(panels: PanelGrid, mach: float) -> np.ndarray:
     """Steady VLM influence matrix `Q_jj` (P, P) at Mach `mach`."""
     if not 0.0 <= mach < 1.0:
         raise ValueError(f"mach = {mach}: the VLM/DLM are subsonic, 0 <= mach < 1")
-    VLM, _ = _import_panelaero()
     q, _ = VLM.calc_Qjj(aerogrid(panels), mach)
     return q
 
@@ -73,7 +68,6 @@ def dlm_aic(panels: PanelGrid, mach: float, k_per_m, *, workers: int | None = No
     independent, so the result is the same on any number of threads."""
     if not 0.0 <= mach < 1.0:
         raise ValueError(f"mach = {mach}: the VLM/DLM are subsonic, 0 <= mach < 1")
-    _, DLM = _import_panelaero()  # here, not in the threads (see below)
     k = np.atleast_1d(np.asarray(k_per_m, float))
     n = max(1, min(k.size, cpu_cores() if workers is None else int(workers)))
     if n == 1:

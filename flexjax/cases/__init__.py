@@ -15,4 +15,5 @@ from ._maneuvers import (
     yaw_maneuver as yaw_maneuver,
 )
 from ._speeds import DesignSpeeds as DesignSpeeds, low_speeds as low_speeds, stall_speed_eas as stall_speed_eas
+from ._stability import longitudinal_stability as longitudinal_stability
 from ._trim import Trim as Trim, TrimError as TrimError, trim as trim

@@ -24,7 +24,7 @@ from jaxtyping import Array, Float
 
 from .._dynamics._case import AbstractCase, lean
 from .._dynamics._eom import STANDARD_GRAVITY, EOMSystem
-from .._dynamics._flight_control import AbstractFlightControl
+from .._dynamics._flight_control import PILOT, AbstractFlightControl
 from .._errors import InputError
 from .._forcing import AbstractLoads, SumOfLoads
 from ..aero._forces import AeroSystem, QuasiSteadyAerodynamics, UnsteadyAerodynamics
@@ -205,8 +205,6 @@ def _flown(trim: Trim, times, command: str, profile, duration, label, flight_con
     (peak 1) times `stick` as the pilot's input of that axis."""
     if flight_control is None:
         return Maneuver(trim, _schedule(trim, times, {command: profile}), duration, label=label, **kwargs)
-    from ..control._laws import PILOT
-
     axis = {"pitch": "stick_pitch", "roll": "stick_roll", "yaw": "pedal"}[command]
     peak = np.max(np.abs(profile))
     shape = np.asarray(profile, float) / (peak if peak > 0 else 1.0)

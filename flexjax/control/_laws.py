@@ -54,7 +54,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .._dynamics._eom import STANDARD_GRAVITY, EOMSystem
-from .._dynamics._flight_control import AbstractFlightControl
+from .._dynamics._flight_control import PILOT, AbstractFlightControl
 from .._kinematics import body_to_earth
 from .._state import State
 from ..cases._maneuvers import ControlSchedule
@@ -63,7 +63,6 @@ from ._actuators import Actuators, smooth_clip
 from ._sensors import Sensors
 
 COMMANDS = ("pitch", "roll", "yaw", "gla")
-PILOT = ("stick_pitch", "stick_roll", "pedal")
 
 _float = lambda x: jnp.asarray(x, dtype=float)  # noqa: E731
 

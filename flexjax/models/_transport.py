@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._design._parameters import MassItems
+from .._forcing import SumOfLoads
 from .._model._aero import AeroModel
 from .._model._beam import beam_stiffness
 from .._model._controls import ControlSetup
@@ -30,6 +31,7 @@ from .._model._panels import ControlSurfaceSpec, SurfaceSpec, build_panels
 from .._model._spline import RigidSpline, rigid_spline
 from .._model._stations import stations_from_cuts
 from .._model._structure import ElementStiffness, Structure, combine_mass_elements
+from ..aero._corrections import CoefficientCorrection
 from ..cases._speeds import DesignSpeeds
 
 # Layout chosen for balance and trim (docs/transport.md): the wing
@@ -576,8 +578,6 @@ def transport_aero_correction(model: Model, mach: float, altitude_m: float = 0.0
     `FlightCondition(extra_loads=...)`. Illustrative numbers, not data of
     any aircraft (an L/D of about 16 at cruise, MTOW).
     """
-    from .._forcing import SumOfLoads
-    from ..aero._corrections import CoefficientCorrection
 
     s = model.structure
     ids, pos = np.asarray(s.grid_id), np.asarray(s.position)

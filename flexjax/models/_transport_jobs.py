@@ -10,6 +10,7 @@ from .._design._sensitivity import LoadsProblem
 from .._design._sizing import YOUNGS_MODULUS_PA, WingSizing, wing_sizing
 from .._dynamics._integrator import FixedStep
 from .._model._model import Model
+from ..aero._model_rfa import fit_model_rfa
 from ..campaign._aircraft import Aircraft
 from ..campaign._file import BUILTIN_CORRECTIONS, BUILTIN_MODELS, load_aircraft
 from ..cases._condition import FlightCondition
@@ -104,8 +105,6 @@ def transport_wing_sizing_problem(*, aero_mesh: str = "default", n_modes: int = 
     outboard wing has margin to give). Unsteady aerodynamics (a nodal RFA
     with input states, whose grid rows hold for every design) unless
     `quasi_steady`."""
-    from ..aero._model_rfa import fit_model_rfa
-
     kw = dict(aero_mesh=aero_mesh, n_modes=n_modes)
     model = generic_transport(**kw)
     condition = FlightCondition(model, mach, altitude_m,
