@@ -148,8 +148,12 @@ class AbstractLoads(eqx.Module):
     `State.aero`: `initial_state` gives them and `state_rate` their rate,
     which gets the accelerations just solved for, so that rates of the
     downwash are analytic and no state is hidden. At most one part of a
-    `SumOfLoads` may carry states. Load models without states derive from
-    `AbstractStatelessLoads`.
+    `SumOfLoads` may carry states. A load model of your own without states,
+    the same at every solve and blind to a gust, derives from
+    `AbstractFixedLoads` and gives `__call__` and `nodal` only.
+    Every method is abstract here and final where it is implemented
+    (equinox's abstract/final rule): a subclass never overrides behaviour
+    it inherits.
     """
 
     @abc.abstractmethod
@@ -171,25 +175,37 @@ class AbstractLoads(eqx.Module):
         """Time derivative of `State.aero`; `accelerations = (V_dot,
         Omega_dot, eta_ddot)`."""
 
+    @abc.abstractmethod
     def loads_and_rate(self, t, state, system) -> tuple[GeneralizedLoads, Callable]:
         """`(self(t, state, system), rate)`, `rate(accelerations)` the
         `state_rate`: what the vector field calls, so that a load model with
-        states computes what both need (its inputs) once per evaluation."""
-        return self(t, state, system), lambda accelerations: self.state_rate(t, state, system, accelerations)
+        states computes what both need (its inputs) once per evaluation
+        (`separate_rate` for one that has nothing to share)."""
 
+    @abc.abstractmethod
     def for_integration(self, system) -> "AbstractLoads":
         """The load model as the integrator evaluates it: what depends on
         the case but not on time (a gust's closed-form sums,
         `flexjax.aero.GustSums`) made once per solve, inside the compiled
-        function (`prepare`). The default returns the model unchanged."""
-        return self
+        function (`prepare`); the model itself where there is nothing."""
 
+    @abc.abstractmethod
     def in_gust(self, gust) -> "AbstractLoads":
         """This load model as flown through `gust` (an `AbstractGust`): a
         model whose loads depend on the wind relative to the aircraft (an
         aerodynamic database in angle of attack) returns a copy that sees
-        it. The default returns the model unchanged."""
-        return self
+        it; one that does not, itself."""
+
+
+def separate_rate(loads: AbstractLoads, t, state, system) -> tuple[GeneralizedLoads, Callable]:
+    """`loads.loads_and_rate` of a model whose loads and state rate share
+    nothing: the two evaluated apart."""
+    return loads(t, state, system), lambda accelerations: loads.state_rate(t, state, system, accelerations)
+
+
+def no_state_rate(state):
+    """The rate of `State.aero` for a load model without states: zero."""
+    return jax.tree_util.tree_map(jnp.zeros_like, state.aero)
 
 
 class AbstractStatelessLoads(AbstractLoads):
@@ -199,7 +215,21 @@ class AbstractStatelessLoads(AbstractLoads):
         return None
 
     def state_rate(self, t, state, system, accelerations):
-        return jax.tree_util.tree_map(jnp.zeros_like, state.aero)
+        return no_state_rate(state)
+
+    def loads_and_rate(self, t, state, system):
+        return separate_rate(self, t, state, system)
+
+
+class AbstractFixedLoads(AbstractStatelessLoads):
+    """A load model without states, the same at every solve and blind to a
+    gust: subclasses give `__call__` and `nodal`."""
+
+    def for_integration(self, system) -> "AbstractFixedLoads":
+        return self
+
+    def in_gust(self, gust) -> "AbstractFixedLoads":
+        return self
 
 
 def no_nodal_form(loads: AbstractLoads):
@@ -209,7 +239,7 @@ def no_nodal_form(loads: AbstractLoads):
     )
 
 
-class NoLoads(AbstractStatelessLoads):
+class NoLoads(AbstractFixedLoads):
     """No external loads (free flight in vacuum)."""
 
     def __call__(self, t, state, system) -> GeneralizedLoads:
@@ -219,7 +249,7 @@ class NoLoads(AbstractStatelessLoads):
         return jnp.zeros((system.shapes.shape[0], 6))
 
 
-class NodalLoads(AbstractStatelessLoads):
+class NodalLoads(AbstractFixedLoads):
     """Nodal loads `P_g = fn(t, state)` of shape (N, 6): forces [N] and moments
     [N m] at the grids, body axes. Define `fn` once (it is static under jit)."""
 
@@ -232,7 +262,7 @@ class NodalLoads(AbstractStatelessLoads):
         return jnp.asarray(self.fn(t, state))
 
 
-class BodyLoads(AbstractStatelessLoads):
+class BodyLoads(AbstractFixedLoads):
     """Body loads `(force, moment) = fn(t, state)`: force [N] and moment about the
     body-frame origin [N m], body axes."""
 
@@ -281,13 +311,13 @@ class SumOfLoads(AbstractLoads):
     def state_rate(self, t, state, system, accelerations):
         owner = self._stateful(system)
         if owner is None:
-            return jax.tree_util.tree_map(jnp.zeros_like, state.aero)
+            return no_state_rate(state)
         return owner.state_rate(t, state, system, accelerations)
 
     def loads_and_rate(self, t, state, system):
         owner = self._stateful(system)
         if owner is None:
-            return super().loads_and_rate(t, state, system)
+            return separate_rate(self, t, state, system)
         total, rate = owner.loads_and_rate(t, state, system)
         for part in self.parts:
             if part is not owner:

@@ -4,11 +4,13 @@ import abc
 import dataclasses
 
 import equinox as eqx
+from jaxtyping import Array, Float
 
 from .._forcing import AbstractLoads
 from .._model._model import Model
 from .._state import State
 from ._eom import EOMSystem
+from ._flight_control import AbstractFlightControl
 
 
 class AbstractCase(eqx.Module):
@@ -18,42 +20,26 @@ class AbstractCase(eqx.Module):
     their numbers share one compilation (and can be stacked for `vmap`).
     A case flown from a trim knows its own `EOMSystem` (`system`), so that it
     cannot be flown on another model by mistake; a free flight does not.
+    Each quantity below is a field or a property of the case.
     """
+
+    t_end: eqx.AbstractVar[Float[Array, ""]]
+    """Duration [s]."""
+    gravity: eqx.AbstractVar[Float[Array, ""]]
+    """Gravitational acceleration [m/s^2] (0 for none)."""
+    loads: eqx.AbstractVar[AbstractLoads]
+    """External load model (aerodynamics, thrust, given loads)."""
+    system: eqx.AbstractVar[EOMSystem | None]
+    """The `EOMSystem` the case belongs to, or `None` if it flies on any."""
+    name: eqx.AbstractVar[str]
+    """A label for files and messages."""
+    flight_control: eqx.AbstractVar[AbstractFlightControl | None]
+    """The flight control system flown (`flexjax.control.AbstractFlightControl`),
+    or `None`: controls, if any, are scheduled."""
 
     @abc.abstractmethod
     def initial_state(self, system: EOMSystem) -> State:
         """State at t = 0."""
-
-    @property
-    @abc.abstractmethod
-    def t_end(self):
-        """Duration [s]."""
-
-    @property
-    @abc.abstractmethod
-    def gravity(self):
-        """Gravitational acceleration [m/s^2] (0 for none)."""
-
-    @property
-    @abc.abstractmethod
-    def loads(self) -> AbstractLoads:
-        """External load model (aerodynamics, thrust, given loads)."""
-
-    @property
-    @abc.abstractmethod
-    def system(self) -> EOMSystem | None:
-        """The `EOMSystem` the case belongs to, or `None` if it flies on any."""
-
-    @property
-    @abc.abstractmethod
-    def name(self) -> str:
-        """A label for files and messages."""
-
-    @property
-    def flight_control(self):
-        """The flight control system flown (`flexjax.control.AbstractFlightControl`),
-        or `None`: controls, if any, are scheduled."""
-        return None
 
 
 def unlabelled(case):

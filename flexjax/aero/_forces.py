@@ -318,6 +318,10 @@ class QuasiSteadyAerodynamics(AbstractStatelessLoads):
         self.controls = controls
         self.gust = gust
 
+    def in_gust(self, gust) -> "QuasiSteadyAerodynamics":
+        """Itself: the panels see a gust through the case's own `gust`."""
+        return self
+
     def for_integration(self, system) -> "QuasiSteadyAerodynamics":
         """With a 1-cos gust: its generalised force, lift tilt and mean
         over the panels in closed form (`GustSums`)."""
@@ -431,6 +435,10 @@ class UnsteadyAerodynamics(AbstractLoads):
 
     def initial_state(self, eom_system):
         return jnp.zeros(self.rfa.state_shape)
+
+    def in_gust(self, gust) -> "UnsteadyAerodynamics":
+        """Itself: the panels see a gust through the case's own `gust`."""
+        return self
 
     def for_integration(self, system) -> "UnsteadyAerodynamics":
         """What stays fixed during a case, made once: the inverse of the
@@ -652,6 +660,10 @@ class Thrust(AbstractStatelessLoads):
 
     def nodal(self, t, state, eom_system, accelerations=None):
         return self._nodal_of(self._forces(t, state), eom_system.shapes.shape[0])
+
+    def in_gust(self, gust) -> "Thrust":
+        """Itself: the engines' force does not depend on the wind."""
+        return self
 
     def for_integration(self, system) -> "Thrust":
         """The generalised loads per unit engine force, made once per solve."""

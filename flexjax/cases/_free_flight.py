@@ -89,3 +89,8 @@ class FreeFlight(AbstractCase):
     @property
     def name(self) -> str:
         return "free_flight"
+
+    @property
+    def flight_control(self) -> None:
+        """None: a free flight's controls, if any, are in its loads."""
+        return None
