@@ -19,15 +19,12 @@ import numpy as np
 from _common import mesh_arguments, per_evaluation, write_result
 
 import flexjax
-from flexjax._dynamics._simulate import prepare
 
 
 def evaluation_s(case):
     """Seconds per vector-field evaluation of a case (loads, equations of
     motion and the controller, full coupling)."""
-    eom = case.system
-    forcing = case.loads
-    args, y0, _ = prepare(eom, case, flexjax.FullCoupling(), forcing)
+    args, y0 = flexjax.case_inputs(case, coupling="full")
     return per_evaluation(args, y0, loop=500)[0]
 
 

@@ -40,7 +40,7 @@ from . import (
 )
 from ._batch._envelope import envelope as envelope
 from ._batch._file import SweepFile as SweepFile
-from ._batch._sweep import stack_cases as stack_cases, sweep as sweep, sweep_progress as sweep_progress
+from ._batch._sweep import sweep as sweep, sweep_progress as sweep_progress
 from ._design._parameters import (
     MassItems as MassItems,
     Parameters as Parameters,
@@ -62,7 +62,6 @@ from ._design._sizing import (
 from ._devices import use_cpu_cores as use_cpu_cores
 from ._dynamics._coupling import (
     CouplingTensors as CouplingTensors,
-    MassElements as MassElements,
     coupling_tensors as coupling_tensors,
     h_term as h_term,
     h_term_rate as h_term_rate,
@@ -88,7 +87,12 @@ from ._dynamics._integrator import (
     Adaptive as Adaptive,
     FixedStep as FixedStep,
 )
-from ._dynamics._simulate import Result as Result, SimulationError as SimulationError, simulate as simulate
+from ._dynamics._simulate import (
+    Result as Result,
+    SimulationError as SimulationError,
+    case_inputs as case_inputs,
+    simulate as simulate,
+)
 from ._errors import (
     FileConflictError as FileConflictError,
     FlexjaxError as FlexjaxError,
@@ -97,6 +101,7 @@ from ._errors import (
     SweepMismatchError as SweepMismatchError,
 )
 from ._forcing import (
+    AbstractFixedLoads as AbstractFixedLoads,
     AbstractLoads as AbstractLoads,
     AbstractStatelessLoads as AbstractStatelessLoads,
     BodyLoads as BodyLoads,
@@ -149,9 +154,9 @@ from ._model._structure import (
 )
 from ._model._validate import validate_model as validate_model
 from ._state import State as State
-from .aero._gust import von_karman_psd as von_karman_psd
 from .cases._condition import FlightCondition as FlightCondition
 from .cases._trim import Trim as Trim, TrimError as TrimError, trim as trim, trim_solution as trim_solution
 from .loads._case_loads import CaseResult as CaseResult, run_case as run_case
-from .nastran import read_nastran as read_nastran, write_nastran as write_nastran
+from .nastran._read import read_nastran as read_nastran
+from .nastran._write import write_nastran as write_nastran
 

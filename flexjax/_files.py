@@ -148,3 +148,13 @@ def writer_lock(path: str | os.PathLike) -> Iterator[None]:
             yield
         finally:
             fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+MODEL_GROUPS = {"structure", "modes", "stiffness", "aero", "stations", "control_setup"}
+"""The groups a model file holds (`flexjax.save_model`); a file with others
+is not overwritten by a model without `overwrite=True`."""
+
+
+def decoded(data) -> tuple[str, ...]:
+    """HDF5 strings (bytes or str) as a tuple of `str`."""
+    return tuple(x.decode() if isinstance(x, bytes) else str(x) for x in data)

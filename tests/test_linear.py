@@ -154,7 +154,7 @@ def test_von_karman_spectrum_has_unit_variance():
     from scipy.integrate import quad
 
     V = 170.0
-    total = quad(lambda w: flexjax.von_karman_psd(w, V), 0.0, np.inf, limit=500)[0]
+    total = quad(lambda w: flexjax.aero.von_karman_psd(w, V), 0.0, np.inf, limit=500)[0]
     # CS 25.341(b)'s 1.339 rounds Gamma(1/3) / (sqrt(pi) Gamma(5/6)) = 1.33898: 1.6e-5 off unit variance.
     assert abs(total - 1.0) < 3e-5
 
@@ -175,7 +175,7 @@ def test_plunge_a_bar_and_n0_equal_the_closed_form_integrals():
     a, k, V = 2.5, 3.0e5, 170.0
     result = flexjax.continuous_turbulence(plunge(a, k), airspeed=V)
     h2 = lambda w: k**2 * w**2 / (a**2 + w**2)  # |H|^2
-    spectrum = lambda w: h2(w) * flexjax.von_karman_psd(w, V)
+    spectrum = lambda w: h2(w) * flexjax.aero.von_karman_psd(w, V)
     variance = quad(spectrum, 0.0, np.inf, limit=1000)[0]
     np.testing.assert_allclose(result.a_bar[0], np.sqrt(variance), rtol=1e-4)
     w_max = result.omega[-1]
@@ -264,7 +264,7 @@ def test_a_seeded_turbulence_time_series_has_the_rms_a_bar_predicts():
     np.testing.assert_allclose(mean_square, np.sum(c2 * H2) / 2, rtol=1e-3)  # Parseval of the realisation
     band_grid = np.geomspace(*band, 4000)
     expected = flexjax.continuous_turbulence(linear, airspeed=V, omega=band_grid, tail=False).a_bar[0] ** 2
-    w = H2 * flexjax.von_karman_psd(np.asarray(gust.omega), V) * d_omega  # each harmonic's expected power
+    w = H2 * flexjax.aero.von_karman_psd(np.asarray(gust.omega), V) * d_omega  # each harmonic's expected power
     sigma = np.sqrt(np.sum(w**2))  # standard deviation of the realisation's mean square
     assert abs(mean_square - expected) < 3 * sigma + 1e-3 * expected
     assert sigma < 0.1 * expected  # and the check means something
@@ -301,7 +301,7 @@ def test_n0_states_its_cut_off_and_whether_it_converged():
     load = flexjax.continuous_turbulence(plunge(a, k), airspeed=V)
     w0, w_max = load.omega[0], load.omega[-1]
     w_half = load.omega[load.omega <= w_max / 2][-1]
-    moment = lambda w1: quad(lambda w: w**2 * k**2 * w**2 / (a**2 + w**2) * flexjax.von_karman_psd(w, V),
+    moment = lambda w1: quad(lambda w: w**2 * k**2 * w**2 / (a**2 + w**2) * flexjax.aero.von_karman_psd(w, V),
                              w0, w1, limit=2000)[0]
     assert load.n0_cutoff_rad_s == w_max
     np.testing.assert_allclose(load.n0_change[0], np.sqrt(moment(w_max) / moment(w_half)) - 1, rtol=1e-3)

@@ -93,7 +93,7 @@ def test_balanced_maneuver_case_holds_the_trim(variants):
     n_z = 2.5 and its loads (the case starts in equilibrium), with both
     force-summation identities."""
     tr = flexjax.trim(cruise_condition(variants["mtow", "mid"], 2.5, 0.6, 3000.0))
-    run = flexjax.loads.run_case(flexjax.cases.balanced_maneuver(tr, duration=0.2), n_out=11)
+    run = flexjax.run_case(flexjax.cases.balanced_maneuver(tr, duration=0.2), n_out=11)
     nz = np.asarray(run.load_factor)[:, 2]
     np.testing.assert_allclose(nz, 2.5, atol=2e-3)
     loads = np.asarray(run.station_loads)

@@ -8,14 +8,18 @@ import warnings
 import numpy as np
 
 import flexjax
-from flexjax.models import DESIGN_SPEEDS, TRANSPORT_CL_MAX, TRANSPORT_LIFT_SLOPE, transport_aero_correction
+from flexjax import use_cpu_cores
+from flexjax.aero import ALTITUDE_RANGE_M, GRADIENT_RANGE_M
+from flexjax.campaign import CAMPAIGN_GRADIENTS, export_critical_loads, load_aircraft
+from flexjax.models import (
+    DESIGN_SPEEDS,
+    TRANSPORT_CL_MAX,
+    TRANSPORT_LIFT_SLOPE,
+    transport_aero_correction,
+    transport_aircraft,
+)
 
-from .._devices import use_cpu_cores
 from .._errors import FlexjaxError, InputError
-from ..aero._atmosphere import ALTITUDE_RANGE_M
-from ..aero._gust import GRADIENT_RANGE_M
-from ..campaign import CAMPAIGN_GRADIENTS, export_critical_loads, load_aircraft
-from ..models import transport_aircraft
 from ._demo import run_demo, update_readme
 from ._gust_sweep import run_gust_sweep, write_envelope
 from ._linear_jobs import run_flutter, run_turbulence

@@ -7,15 +7,12 @@ import time
 
 import numpy as np
 
-from .. import loads
-from .._files import atomic_path, check_overwrite
-from .._model._io import MODEL_GROUPS, save_model
-from .._model._model import Model
-from ..cases import roll_maneuver
-from ..cases._condition import FlightCondition
-from ..cases._trim import trim
-from ..loads._case_loads import run_case
-from ..models import RIGHT_OUTER_ENGINE_GRID, RIGHT_WING_STATIONS, generic_transport, transport_aero_correction
+from flexjax import FlightCondition, Model, run_case, save_model, trim
+from flexjax.cases import roll_maneuver
+from flexjax.loads import COMPONENTS
+from flexjax.models import RIGHT_OUTER_ENGINE_GRID, RIGHT_WING_STATIONS, generic_transport, transport_aero_correction
+
+from .._files import MODEL_GROUPS, atomic_path, check_overwrite
 from ._plots import subplots
 
 
@@ -147,7 +144,7 @@ def update_readme(path, markdown: str) -> None:
 
 
 def _difference_table(model: Model, runs: dict) -> list[dict]:
-    comps = loads.COMPONENTS
+    comps = COMPONENTS
     peak = {c: np.abs(np.asarray(run.station_loads)).max(axis=0) for c, run in runs.items()}  # (S, 6)
     scale = np.maximum(peak["full"], peak["none"]).max(axis=0)  # per component
     rows = []
@@ -218,7 +215,7 @@ def _figures(model: Model, runs: dict, out: pathlib.Path) -> list:
             ax[k].plot(y, s.max(0), marker="o", ms=3, **style[c])
             ax[k].plot(y, s.min(0), marker="v", ms=3, **{**style[c], "label": None})
         ax[k].set_xlabel("station y [m] (right wing)")
-        ax[k].set_ylabel(f"{loads.COMPONENTS[comp]} envelope [kN] (max, min)")
+        ax[k].set_ylabel(f"{COMPONENTS[comp]} envelope [kN] (max, min)")
         ax[k].grid(alpha=0.3)
     ax[0].set_title("wing shear Fy")
     ax[1].set_title("wing shear Fz")

@@ -7,12 +7,10 @@ import pathlib
 
 import numpy as np
 
-from .._batch._file import SweepFile
-from .._batch._sweep import sweep
-from .._dynamics._integrator import FixedStep
-from ..campaign import Aircraft, campaign_cases, case_matrix
-from ..campaign._export import record_campaign
-from ..models import transport_aircraft
+from flexjax import FixedStep, SweepFile, sweep
+from flexjax.campaign import Aircraft, campaign_cases, case_matrix, record_campaign
+from flexjax.models import transport_aircraft
+
 from ._plots import correlated_loads, spanwise_envelope
 
 N_OUT = 121  # output times per case

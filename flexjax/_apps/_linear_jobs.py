@@ -7,16 +7,21 @@ import pathlib
 import h5py
 import numpy as np
 
+from flexjax import (
+    FlightCondition,
+    continuous_turbulence,
+    design_turbulence_intensity,
+    flutter_sweep,
+    linearize,
+    mode_symmetry,
+    trim,
+)
+from flexjax.aero import fit_model_rfa
+from flexjax.campaign import Aircraft, gust_alleviation
+from flexjax.models import GOLAND_ALTITUDE_M, goland_wing, transport_aircraft
+
 from .._errors import ModelError
 from .._files import atomic_path
-from .._linear._flutter import flutter_sweep, mode_symmetry
-from .._linear._linearize import linearize
-from .._linear._turbulence import continuous_turbulence, design_turbulence_intensity
-from ..aero._model_rfa import fit_model_rfa
-from ..campaign import Aircraft, gust_alleviation
-from ..cases._condition import FlightCondition
-from ..cases._trim import trim
-from ..models import GOLAND_ALTITUDE_M, goland_wing, transport_aircraft
 from ._plots import flutter_diagram, spanwise_a_bar, turbulence_spectra
 
 

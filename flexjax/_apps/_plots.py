@@ -14,7 +14,7 @@ from matplotlib.collections import LineCollection, PolyCollection
 from matplotlib.figure import Figure
 from scipy.spatial import ConvexHull
 
-from .._model._stations import COMPONENTS
+from flexjax.loads import COMPONENTS
 
 
 def subplots(*shape, figsize, **kwargs):

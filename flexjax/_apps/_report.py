@@ -10,10 +10,10 @@ import types
 import h5py
 import numpy as np
 
-from .._batch._file import SweepFile, _strings
-from .._files import atomic_path
-from ..campaign._export import critical_instants
-from ..campaign._matrix import KINDS
+from flexjax import SweepFile
+from flexjax.campaign import KINDS, critical_instants
+
+from .._files import atomic_path, decoded
 from ._gust_sweep import envelope_figures
 from ._plots import flutter_diagram, spanwise_a_bar
 
@@ -65,7 +65,7 @@ def _flutter(path, out: pathlib.Path, figures: list) -> list[str]:
     with h5py.File(path, "r") as f:
         g = f["flutter"]
         zeta, freq, speed = g["damping_ratio"][()], g["frequency_hz"][()], g["airspeed"][()]
-        kinds = _strings(g["crossing_kind"][()])
+        kinds = decoded(g["crossing_kind"][()])
         at_start = g["crossing_at_start"][()] if "crossing_at_start" in g else np.zeros(len(kinds), bool)
         crossings = [{"mode": int(m), "speed_m_s": float(v), "frequency_hz": float(h), "kind": k, "at_start": bool(a)}
                      for m, v, h, k, a in zip(g["crossing_mode"][()], g["crossing_speed"][()],
@@ -89,7 +89,7 @@ def _flutter(path, out: pathlib.Path, figures: list) -> list[str]:
 def _turbulence(path, out: pathlib.Path, figures: list, stations: list[str]) -> list[str]:
     with h5py.File(path, "r") as f:
         g = f["vertical"]
-        result = types.SimpleNamespace(names=list(_strings(g["names"][()])), a_bar=g["a_bar"][()])
+        result = types.SimpleNamespace(names=list(decoded(g["names"][()])), a_bar=g["a_bar"][()])
         n0, change = g["n0_hz"][()], g["n0_change"][()] if "n0_change" in g else None
         intensity, where = float(f.attrs["intensity_m_s"]), f"Mach {f.attrs['mach']:g}, {f.attrs['altitude_m']:.0f} m"
         cutoff = g.attrs.get("n0_cutoff_rad_s", np.nan)

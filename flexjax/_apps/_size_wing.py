@@ -2,8 +2,9 @@
 
 import pathlib
 
-from .._design._sizing import size_wing
-from ..models import transport_wing_sizing_problem
+from flexjax import size_wing
+from flexjax.models import transport_wing_sizing_problem
+
 from ._plots import sizing_distribution, sizing_history
 
 

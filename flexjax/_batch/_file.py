@@ -7,13 +7,9 @@ import h5py
 import numpy as np
 
 from .._errors import FileConflictError
-from .._files import damaged, held_elsewhere, open_for_writing, replaced_group
+from .._files import damaged, decoded, held_elsewhere, open_for_writing, replaced_group
 from .._model._io import load_model
 from ._envelope import envelope
-
-
-def _strings(data) -> tuple[str, ...]:
-    return tuple(x.decode() if isinstance(x, bytes) else str(x) for x in data)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,13 +56,13 @@ class SweepFile:
             if "sweep" not in f:
                 raise ValueError(f"{path}: no /sweep group (not a flexjax sweep file)")
             g = f["sweep"]
-            names = _strings(g["station_names"][()])
+            names = decoded(g["station_names"][()])
             n = int(g.attrs["n_cases"])
-            case_names = _strings(g["case_names"][()]) if "case_names" in g else tuple(f"case_{i}" for i in range(n))
+            case_names = decoded(g["case_names"][()]) if "case_names" in g else tuple(f"case_{i}" for i in range(n))
             points = None
             # The stations of the first model swept (older files: the model at the file's root).
             for group in ("sweep/models/0/stations", "stations"):
-                if group in f and _strings(f[f"{group}/names"][()]) == names:
+                if group in f and decoded(f[f"{group}/names"][()]) == names:
                     points = f[f"{group}/point"][()]
                     break
             return cls(str(path), g["station_loads"][()], g["time"][()], g["status"][()], names, case_names,

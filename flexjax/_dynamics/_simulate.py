@@ -131,6 +131,18 @@ def solve_case(system: EOMSystem, case: AbstractCase, coupling: AbstractCoupling
     return Solution(ts, ys, (dys.V, dys.Omega, dys.eta_dot), args.gravity, forcing, result, n_steps)
 
 
+def case_inputs(model: Model | EOMSystem | AbstractCase | None, case: AbstractCase | None = None, *,
+                coupling: CouplingName | AbstractCoupling = "full") -> tuple[VectorFieldArgs, State]:
+    """`(args, y0)`: the vector field's arguments and the initial state
+    (with the load model's and the flight control's own states) of a case,
+    as `simulate` integrates them; `flexjax.vector_field(t, y0, args)` is
+    then the state's rate. Call forms as `simulate`. For inspecting or
+    timing the vector field."""
+    system, case, coupling = resolve(model, case, coupling)
+    args, y0, _ = prepare(system, case, coupling, case.loads)
+    return args, y0
+
+
 def coupling_history(system: EOMSystem, coupling: AbstractCoupling, states: State):
     """`J (T, 3, 3)` [kg m^2] and `h (T, 3)` [kg m^2/s] along a state
     history, as the coupling form sees them (`J0` and 0 for "none")."""

@@ -56,7 +56,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._errors import ModelError
-from .._files import atomic_path, check_overwrite
+from .._files import MODEL_GROUPS, atomic_path, check_overwrite
 from ._aero import AeroModel, AICTable
 from ._controls import ControlSetup
 from ._model import Model
@@ -76,7 +76,6 @@ def _write(group: h5py.Group, name: str, data, dtype=np.float64) -> None:
     group.create_dataset(name, data=np.asarray(data, dtype=dtype))
 
 
-MODEL_GROUPS = {"structure", "modes", "stiffness", "aero", "stations", "control_setup"}
 
 
 def save_model(model: Model, path: str | os.PathLike, *, overwrite: bool = False) -> None:

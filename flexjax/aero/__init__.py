@@ -9,7 +9,7 @@ from .._model._panels import (
 )
 from .._model._spline import RigidSpline as RigidSpline, rigid_spline as rigid_spline
 from ._aic import aerogrid as aerogrid, dlm_aic as dlm_aic, vlm_aic as vlm_aic, with_aic as with_aic
-from ._atmosphere import Atmosphere as Atmosphere, isa as isa
+from ._atmosphere import ALTITUDE_RANGE_M as ALTITUDE_RANGE_M, Atmosphere as Atmosphere, isa as isa
 from ._chord import mean_aerodynamic_chord as mean_aerodynamic_chord
 from ._corrections import CoefficientCorrection as CoefficientCorrection
 from ._forces import (
@@ -19,6 +19,7 @@ from ._forces import (
     UnsteadyAerodynamics as UnsteadyAerodynamics,
 )
 from ._gust import (
+    GRADIENT_RANGE_M as GRADIENT_RANGE_M,
     AbstractGust as AbstractGust,
     OneMinusCosineGust as OneMinusCosineGust,
     PanelGust as PanelGust,

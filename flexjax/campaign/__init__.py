@@ -5,7 +5,11 @@ the rules of CS 25.321-25.351 (`design_mach`, `gust_alleviation`,
 (`campaign_cases`)."""
 
 from ._aircraft import Aircraft as Aircraft
-from ._export import critical_instants as critical_instants, export_critical_loads as export_critical_loads
+from ._export import (
+    critical_instants as critical_instants,
+    export_critical_loads as export_critical_loads,
+    record_campaign as record_campaign,
+)
 from ._file import load_aircraft as load_aircraft
 from ._matrix import (
     KINDS as KINDS,

@@ -2,7 +2,6 @@
 Modules that define a case's initial state and loads."""
 
 from .._dynamics._case import AbstractCase as AbstractCase
-from ._condition import FlightCondition as FlightCondition
 from ._free_flight import FreeFlight as FreeFlight
 from ._maneuvers import (
     ControlSchedule as ControlSchedule,
@@ -16,4 +15,3 @@ from ._maneuvers import (
 )
 from ._speeds import DesignSpeeds as DesignSpeeds, low_speeds as low_speeds, stall_speed_eas as stall_speed_eas
 from ._stability import longitudinal_stability as longitudinal_stability
-from ._trim import Trim as Trim, TrimError as TrimError, trim as trim

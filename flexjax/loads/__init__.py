@@ -4,12 +4,7 @@ identities and monitoring stations."""
 
 from .._dynamics._inertia import inertial_nodal_loads as inertial_nodal_loads
 from .._model._stations import COMPONENTS as COMPONENTS, Stations as Stations, stations_from_cuts as stations_from_cuts
-from ._case_loads import (
-    CaseLoads as CaseLoads,
-    CaseResult as CaseResult,
-    case_loads as case_loads,
-    run_case as run_case,
-)
+from ._case_loads import CaseLoads as CaseLoads, case_loads as case_loads
 from ._load_factor import load_factor as load_factor
 from ._recovery import (
     external_nodal_loads as external_nodal_loads,
