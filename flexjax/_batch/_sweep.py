@@ -38,7 +38,6 @@ from collections.abc import Callable, Sequence
 import equinox as eqx
 import h5py
 import jax
-import jax.numpy as jnp
 import numpy as np
 from jax.experimental import multihost_utils
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
@@ -56,78 +55,34 @@ from .._model._model import Model
 from .._model._stations import Stations
 from .._version import __version__
 from ..loads._case_loads import case_loads
-
-
-def stack_cases(cases: Sequence):
-    """Stack cases of one structure along a leading case axis.
-
-    Leaves shared by every case (the same array object, e.g. the aerodynamic
-    matrices) stay unbatched. **Returns:** `(leaves, treedef, axes)`, with
-    `axes[i]` 0 for a stacked leaf and `None` for a shared one.
-    """
-    columns, treedef, axes = stack_by_reference(cases)
-    leaves = [c if a is None else jnp.asarray(c[0][c[1]]) for c, a in zip(columns, axes)]
-    return leaves, treedef, axes
-
-
-def stack_by_reference(cases: Sequence):
-    """`stack_cases` without the copies: a leaf that differs between cases
-    is kept once per distinct array object, `(unique (U, ...), index (C,))`,
-    and gathered per chunk. Cases of one trim share their condition's
-    matrices (e.g. the aerodynamic influence matrix, P x P), so a campaign
-    of thousands of cases over tens of conditions holds tens of copies, not
-    thousands. **Returns:** `(columns, treedef, axes)`: `columns[i]` the
-    shared leaf where `axes[i]` is `None`, else `(unique, index)`."""
-    cases = [tuple(unlabelled(x) for x in c) if isinstance(c, tuple) else unlabelled(c) for c in cases]
-    flat = [jax.tree_util.tree_flatten(c) for c in cases]
-    leaves0, tree0 = flat[0]
-    for i, (_, tree) in enumerate(flat[1:], 1):
-        if tree != tree0:
-            raise ValueError(f"sweep: case {i} has a different structure from case 0 (kind, load model or static fields)")
-    columns, axes = [], []
-    for j, x0 in enumerate(leaves0):
-        column = [leaves[j] for leaves, _ in flat]
-        if all(x is x0 for x in column):
-            columns.append(x0)
-            axes.append(None)
-            continue
-        unique = {id(x): x for x in column}  # in first-seen order
-        position = {k: i for i, k in enumerate(unique)}
-        index = np.array([position[id(x)] for x in column])
-        columns.append((np.stack([np.asarray(x) for x in unique.values()]), index))
-        axes.append(0)
-    return columns, tree0, tuple(axes)
+from ._engine import Spec, Stacked, digest, map_items
 
 
 @eqx.filter_jit
-def _run_chunk(leaves, treedef, axes, size, coupling, n_out, path):
-    def one(*case_leaves):
-        system, stations, case = jax.tree_util.tree_unflatten(treedef, case_leaves)
+def _run_chunk(columns, rows, spec: Spec, size, coupling, n_out, path):
+    def one(item):
+        system, stations, case = item
         out = case_loads(system, case, coupling, output_times(case, None, n_out), stations=stations, path=path,
                          keep_nodal=False)
         return out.solution.ts, out.stations, out.load_factor, out.ok
 
-    return jax.vmap(one, in_axes=axes, axis_size=size)(*leaves)
+    return map_items(one, spec, columns, rows, size)
 
 
-def _digest(columns, treedef=None) -> str:
-    """A hash of leaf columns as `stack_by_reference` gives them (a shared
-    leaf, or unique values and a per-case index), and of their tree."""
+def _digest(columns, index, treedef=None) -> str:
+    """A hash of stacked leaf columns and each case's rows into them, and
+    of their tree."""
     h = hashlib.blake2b(digest_size=16)
     if treedef is not None:
         h.update(str(treedef).encode())
-    for column in columns:
-        for a in (column if isinstance(column, tuple) else (column,)):
-            if isinstance(a, (jax.Array, np.ndarray, np.generic, float, int, bool)):
-                a = np.ascontiguousarray(np.asarray(a))
-                h.update(f"{a.dtype}{a.shape}".encode())
-                h.update(a.tobytes())
-            else:
-                h.update(repr(a).encode())
+    for column, rows in zip(columns, index):
+        h.update(digest(column))
+        if rows is not None:
+            h.update(np.asarray(rows, np.int64).tobytes())
     return h.hexdigest()
 
 
-def _identity(columns, first, models, *, n_out, chunk, coupling, integrator) -> dict[str, str]:
+def _identity(stacked: Stacked, first, models, *, n_out, chunk, coupling, integrator) -> dict[str, str]:
     """Everything that determines a sweep's results, part by part (so that a
     mismatch can be named): the systems, stations and cases (their stacked
     leaves and structure), the models, the output count, the chunking (the
@@ -137,10 +92,11 @@ def _identity(columns, first, models, *, n_out, chunk, coupling, integrator) -> 
     parts, start = {}, 0
     for name, tree in zip(("systems", "stations", "cases"), first):  # the first case's (system, stations, case)
         leaves, structure = jax.tree_util.tree_flatten(tree)
-        parts[name] = _digest(columns[start:start + len(leaves)], structure)
-        start += len(leaves)
-    parts["models"] = _digest([_digest(jax.tree_util.tree_leaves(m), jax.tree_util.tree_structure(m))
-                               for m in models])
+        end = start + len(leaves)
+        parts[name] = _digest(stacked.columns[start:end], stacked.index[start:end], structure)
+        start = end
+    parts["models"] = _digest([_digest(jax.tree_util.tree_leaves(m), [None] * len(jax.tree_util.tree_leaves(m)),
+                                       jax.tree_util.tree_structure(m)) for m in models], [None] * len(models))
     parts["output times"] = str(n_out)
     parts["chunking"] = str(chunk)
     parts["coupling"] = f"{coupling.name}/{coupling.loads_method}"
@@ -240,23 +196,20 @@ def sweep(
     if len({st.names for st in station_list}) != 1:
         raise ValueError("sweep: every case needs the same station names (stations=, or models with the same stations)")
     stations = station_list[0]
-    # Stations travel on their own (they may differ per mass case); the
-    # system's copy is dropped so that it is not stacked twice.
-    without = {id(s): eqx.tree_at(lambda s: s.stations, s, None) if s.stations is not None else s for s in systems}
-    systems = [without[id(s)] for s in systems]  # once per distinct system, not per case
-    trims: dict = {}  # each trim made lean once
-    triples = [(sy, st, lean(c, trims)) for sy, st, c in zip(systems, station_list, cases)]
-    leaves, treedef, axes = stack_by_reference(triples)
+    trims: dict = {}  # each trim made lean once (a cache: the cases share their trims)
+    triples = [(sy, st, unlabelled(lean(c, trims))) for sy, st, c in zip(systems, station_list, cases)]
+    stacked = Stacked.of(triples, "case")
     models, model_index = _models(cases, given_models)
     integration = batch_path(cases, integrator, n_out)
-    identity = _identity(leaves, _unlabelled(triples[0]), models, n_out=n_out, chunk=chunk, coupling=coupling,
+    identity = _identity(stacked, triples[0], models, n_out=n_out, chunk=chunk, coupling=coupling,
                          integrator=integrator)
     sig = hashlib.blake2b(json.dumps(identity, sort_keys=True).encode(), digest_size=16).hexdigest()
     mesh = Mesh(np.array(devices), ("case",))
     by_case, replicated = NamedSharding(mesh, PartitionSpec("case")), NamedSharding(mesh, PartitionSpec())
     writer = jax.process_index() == 0
-    # Shared leaves (aerodynamic matrices, one system for all cases) go to every device once.
-    leaves = [_global(x, replicated) if a is None else x for x, a in zip(leaves, axes)]
+    # Every column, shared leaves and distinct values alike, goes to every device once; a chunk sends only
+    # its cases' rows into them.
+    columns = [_global(x, replicated) for x in stacked.columns]
 
     with contextlib.ExitStack() as stack:
         f, status, differs = None, np.zeros(n, np.int8), ""
@@ -284,7 +237,7 @@ def sweep(
                 f"{path}: /sweep holds a different sweep ({differs} differ); resuming would mix its results "
                 "with these. Use another file, or start afresh with restart=True (flexjax gust-sweep / "
                 "campaign: --restart)")
-        return _run(f, path, leaves, treedef, axes, status, chunk, n, coupling, n_out, integration, by_case,
+        return _run(f, path, stacked, columns, status, chunk, n, coupling, n_out, integration, by_case,
                     progress, writer)
 
 
@@ -293,11 +246,6 @@ def batch_path(cases, integrator: AbstractIntegrator, n_out: int):
     (`AbstractIntegrator.path` of the job "batch")."""
     durations = [float(c.t_end) for c in cases]
     return integrator.path(durations, [np.linspace(0.0, t, n_out) for t in sorted(set(durations))], "batch")
-
-
-def _unlabelled(triple):
-    system, stations, case = triple
-    return system, stations, unlabelled(case)
 
 
 def _models(cases, given) -> tuple[list, np.ndarray]:
@@ -367,7 +315,7 @@ def _describe(g: h5py.Group, cases, parameters) -> None:
             p[key] = np.asarray(values)
 
 
-def _run(f, path, leaves, treedef, axes, status, chunk, n, coupling, n_out, integration, by_case, progress,
+def _run(f, path, stacked, columns, status, chunk, n, coupling, n_out, integration, by_case, progress,
          writer) -> dict:
     """Fly the pending chunks, writing each into the open file `f` (process 0)."""
     starts = [s for s in range(0, n, chunk) if (status[s:s + chunk] == 0).any()]
@@ -384,8 +332,8 @@ def _run(f, path, leaves, treedef, axes, status, chunk, n, coupling, n_out, inte
     try:
         for start in starts:
             idx = np.minimum(np.arange(start, start + chunk), n - 1)  # pad the last chunk
-            part = [x if a is None else _global(x[0][x[1][idx]], by_case) for x, a in zip(leaves, axes)]
-            ts, S, nz, ok = _run_chunk(part, treedef, axes, chunk, coupling, n_out, integration)
+            rows = [None if r is None else _global(r, by_case) for r in stacked.rows(idx)]
+            ts, S, nz, ok = _run_chunk(columns, rows, stacked.spec, chunk, coupling, n_out, integration)
             ts, S, nz, ok = _to_host((ts, S, nz, ok))
             m = min(chunk, n - start)
             ts, S, nz, ok = ts[:m], S[:m], nz[:m], ok[:m]

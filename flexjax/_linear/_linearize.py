@@ -32,7 +32,7 @@ import numpy as np
 from jax.flatten_util import ravel_pytree
 from jaxtyping import Array, ArrayLike, Complex, Float
 
-from .._batch._sweep import stack_cases
+from .._batch._engine import Stacked, map_items
 from .._dynamics._case import lean
 from .._dynamics._eom import get_coupling, vector_field
 from .._dynamics._integrator import AbstractIntegrator, Adaptive
@@ -229,13 +229,14 @@ def linearize_many(trims, *, rfa=None, coupling: str = "full", lateral: bool = F
         raise ValueError(f"linearize_many: {len(rfas)} RFAs for {len(trims)} trims")
     projected = [None if r is None else project_nodal_rfa(r, t.condition.model, t.condition.aero)
                  for r, t in zip(rfas, trims)]
-    leaves, treedef, axes = stack_cases([(lean(t), r, p) for t, r, p in zip(trims, projected, points)])
+    stacked = Stacked.of([(lean(t), r, p) for t, r, p in zip(trims, projected, points)], "trim")
 
-    def one(*point):
-        t, r, p = jax.tree_util.tree_unflatten(treedef, point)
+    def one(point):
+        t, r, p = point
         return linearize(t, coupling=coupling, rfa=r, lateral=lateral, stations=p)
 
-    return jax.vmap(one, in_axes=axes, axis_size=len(trims))(*leaves)
+    n = len(trims)
+    return map_items(one, stacked.spec, stacked.columns, stacked.rows(np.arange(n)), n)
 
 
 @eqx.filter_jit
