@@ -10,7 +10,8 @@ import sys
 
 import jax
 
-SWEEP = dict(chunk_size=2, n_out=11, dt=5e-3, progress=False)
+SWEEP = dict(chunk_size=2, n_out=11, progress=False)
+DT = 5e-3  # the fixed step [s]: flexjax.FixedStep(DT), made once flexjax is imported
 
 
 def free_flights(n_modes=6):
@@ -43,9 +44,9 @@ if __name__ == "__main__":
     assert jax.process_count() == 2 and len(jax.devices()) == 2 and len(jax.local_devices()) == 1
     model, cases = free_flights()
     try:  # interrupted after the first chunk, as a killed batch job would be
-        flexjax.sweep(cases, path, system=model, **{**SWEEP, "progress": stop})
+        flexjax.sweep(cases, path, system=model, integrator=flexjax.FixedStep(DT), **{**SWEEP, "progress": stop})
     except Interrupt:
         pass
-    out = flexjax.sweep(cases, path, system=model, **SWEEP)
+    out = flexjax.sweep(cases, path, system=model, integrator=flexjax.FixedStep(DT), **SWEEP)
     assert out["pending"] == 0 and out["failed"] == [], out
     print(f"process {pid}: done")

@@ -260,7 +260,7 @@ def test_two_processes_equal_one(tmp_path):
     """`jax.distributed` on localhost: two processes of one CPU device each,
     interrupted and resumed, write the same file as one process with two
     devices; only process 0 writes."""
-    from multihost_sweep import SWEEP, free_flights
+    from multihost_sweep import DT as PROCESS_DT, SWEEP, free_flights
 
     with socket.socket() as s:
         s.bind(("localhost", 0))
@@ -277,7 +277,7 @@ def test_two_processes_equal_one(tmp_path):
     assert not (tmp_path / "p1.h5").exists()
 
     model, cases = free_flights()
-    flexjax.sweep(cases, tmp_path / "one.h5", system=model, **SWEEP)
+    flexjax.sweep(cases, tmp_path / "one.h5", system=model, integrator=flexjax.FixedStep(PROCESS_DT), **SWEEP)
     with h5py.File(tmp_path / "p0.h5") as two, h5py.File(tmp_path / "one.h5") as one:
         assert (two["sweep/status"][()] == 1).all()
         ref = one["sweep/station_loads"][()]
