@@ -3,6 +3,7 @@ the JSON record (machine, JAX version and devices beside the figures)."""
 
 import argparse
 import json
+import os
 import pathlib
 import platform
 import time
@@ -58,10 +59,27 @@ def mesh_arguments(doc: str, name: str):
     return args, "coarse" if args.coarse else "default"
 
 
+def _cpu_model() -> str:
+    """The CPU's model name (Linux), else the platform's processor string."""
+    try:
+        for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor()
+
+
 def write_result(path, benchmark: str, payload: dict) -> None:
+    """Write the record `path` (JSON, tracked in `benchmarks/results/`):
+    the figures with the machine, its load, the versions and the date, so
+    that `docs/performance.md` (`python docs/generate.py`) can say what ran
+    where."""
     out = pathlib.Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    meta = {"machine": platform.machine(), "processor": platform.processor(), "jax": jax.__version__,
-            "devices": [str(d) for d in jax.devices()]}
+    meta = {"machine": platform.machine(), "processor": _cpu_model(), "cores": os.cpu_count(),
+            "load_1min": round(os.getloadavg()[0], 2), "python": platform.python_version(), "jax": jax.__version__,
+            "numpy": np.__version__, "flexjax": flexjax.__version__, "devices": [str(d) for d in jax.devices()],
+            "date": time.strftime("%Y-%m-%d")}
     out.write_text(json.dumps({"benchmark": benchmark, "meta": meta, **payload}, indent=2))
     print(f"written {out}")

@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from flexjax._batch._engine import Stacked, map_items
+from flexjax._batch._engine import Stacked, map_items, with_shared
 
 
 def _items():
@@ -30,13 +30,12 @@ def test_mapping_equals_each_item_alone_and_shared_leaves_can_be_replaced():
     items = _items()
     stacked = Stacked.of(items)
     fn = lambda item: jnp.sum(item[0]) * item[1] + jnp.sum(item[2])
-    rows = stacked.rows(np.array([2, 0, 1]))
-    got = map_items(fn, stacked.spec, stacked.columns, rows, 3)
+    got = map_items(fn, stacked.spec, stacked.gather(np.array([2, 0, 1])), 3)
     np.testing.assert_allclose(got, [fn(items[i]) for i in (2, 0, 1)], rtol=1e-15)
-    # A new shared leaf (a design's system) replaces the shared column; the items' own leaves stay.
-    replaced = stacked.with_shared((np.zeros((3, 4)), jnp.asarray(5.0), np.ones((3, 4))))
-    again = map_items(fn, replaced.spec, replaced.columns, stacked.rows(np.arange(3)), 3)
-    np.testing.assert_allclose(again, [12.0, 24.0, 12.0], rtol=1e-15)
+    # A new shared leaf (a design's system) replaces the shared one; the items' own leaves stay.
+    leaves = with_shared(stacked.spec, stacked.gather(np.arange(3)), (np.zeros((3, 4)), jnp.asarray(5.0),
+                                                                      np.ones((3, 4))))
+    np.testing.assert_allclose(map_items(fn, stacked.spec, leaves, 3), [12.0, 24.0, 12.0], rtol=1e-15)
 
 
 def test_items_of_another_structure_are_refused_by_position():

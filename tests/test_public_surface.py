@@ -60,6 +60,6 @@ def _sources():
 
 
 def test_benchmarks_and_notebooks_use_public_names():
-    private = re.compile(r"\bflexjax(?:\.[a-z]\w*)*\._\w+")
+    private = re.compile(r"\bflexjax(?:\.[a-z]\w*)*\._(?!_)\w+")  # (dunders such as __version__ are public)
     wrong = [f"{path.relative_to(ROOT)}: {m.group(0)}" for path, text in _sources() for m in private.finditer(text)]
     assert not wrong, wrong

@@ -7,6 +7,7 @@ import socket
 import subprocess
 import sys
 
+import equinox as eqx
 import h5py
 import jax
 import numpy as np
@@ -309,3 +310,19 @@ def test_use_cpu_cores():
         run_ = subprocess.run([sys.executable, "-c", _CORES.format(early=early)], env=env, capture_output=True,
                               text=True, timeout=300)
         assert run_.returncode == 0, run_.stderr
+
+
+def test_a_sweep_compiles_once_per_chunk_size_whatever_its_cases(gusts, coarse_trim, tmp_path, monkeypatch):
+    """The compiled chunk's inputs depend on the chunk size and on which
+    leaves the cases share, not on how many distinct values they hold: a
+    sweep of other gusts, or of more, reuses the compilation."""
+    import flexjax._dynamics._simulate as simulate_module
+
+    counted = eqx.debug.assert_max_traces(flexjax.vector_field, max_traces=None)
+    monkeypatch.setattr(simulate_module, "vector_field", counted)
+    run(gusts[1:3], tmp_path / "two.h5")  # gradients and directions differ, as in the six below
+    traces = eqx.debug.get_num_traces(counted)
+    more = [flexjax.cases.gust_encounter(coarse_trim, gradient_m=H, lateral=lat, duration=1.2, label="gust")
+            for H in (12.0, 25.0, 70.0) for lat in (False, True)]
+    run(more, tmp_path / "six.h5")
+    assert eqx.debug.get_num_traces(counted) == traces

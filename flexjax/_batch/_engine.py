@@ -11,11 +11,17 @@ arrays, and nothing has to be kept alive or stripped for the grouping to
 hold. A campaign of thousands of cases over tens of conditions holds tens
 of copies of each condition's matrices, not thousands.
 
-`Stacked.map(fn, rows)` evaluates `fn(item)` for the items `rows` with one
-`vmap`: the distinct values are gathered per item inside the compiled
-function. `sharded` places the gathered leaves' case axis on a device mesh
-for `flexjax.sweep`; `flexjax.LoadsProblem` and `flexjax.linearize_many`
-map all their items at once.
+`Stacked.gather(items)` gives the leaves of some items (each per-item leaf
+gathered on the host, `(M, ...)`; each shared leaf once), and
+`map_items(fn, spec, leaves, M)` evaluates `fn(item)` for them with one
+`vmap`. The compiled function's inputs depend on the number of items
+mapped at once and on which leaves the items share, not on how many
+distinct values they hold, so a model compiles once per chunk size for
+cases of one kind (a set of cases that happen to share a value, e.g. gusts
+of one gradient, compiles its own). `flexjax.sweep` gathers and maps chunk by
+chunk (the shared leaves placed on every device once, the chunk's sharded
+over them); `flexjax.LoadsProblem` and `flexjax.linearize_many` map all
+their items at once.
 """
 
 import dataclasses
@@ -24,7 +30,6 @@ from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 
@@ -94,30 +99,14 @@ class Stacked:
         tree and which leaves are per item."""
         return Spec(self.treedef, tuple(None if i is None else 0 for i in self.index))
 
-    def rows(self, items: np.ndarray) -> list:
-        """Each leaf column's rows for the items `items (M,)`: `None` for a
-        shared leaf."""
-        return [None if i is None else np.asarray(i)[items] for i in self.index]
+    def gather(self, items: np.ndarray) -> list:
+        """The leaves of the items `items (M,)`: a per-item leaf `(M, ...)`,
+        a shared one as it is."""
+        return [c if i is None else c[np.asarray(i)[items]] for c, i in zip(self.columns, self.index)]
 
     def item(self, i: int):
         """Item `i` as it was given (its leaves by content)."""
-        return item(self.spec, self.columns, self.rows(np.arange(self.n)), i)
-
-    def with_shared(self, tree) -> "Stacked":
-        """These items with their shared leaves taken from `tree` (of the
-        items' structure, e.g. one item rebuilt for another design): a
-        leaf that differs between items keeps its stacked values."""
-        new, treedef = jax.tree_util.tree_flatten(tree)
-        if treedef != self.treedef:
-            raise ValueError("the new item has a different structure from the stacked ones")
-        columns = [n if k is None else c for n, c, k in zip(new, self.columns, self.index)]
-        return Stacked(columns, self.index, self.treedef, self.n)
-
-
-def gathered(columns: list, rows: list) -> list:
-    """Per-item leaves, traceable: each stacked column indexed by its rows
-    (a gather inside the compiled function), each shared leaf as it is."""
-    return [c if r is None else jnp.take(jnp.asarray(c), r, axis=0) for c, r in zip(columns, rows)]
+        return item(self.spec, self.gather(np.arange(self.n)), i)
 
 
 class Spec(NamedTuple):
@@ -128,17 +117,25 @@ class Spec(NamedTuple):
     axes: tuple
 
 
-def item(spec: Spec, columns: list, rows: list, i: int):
-    """Item `i` of stacked columns and rows (traceable)."""
-    leaves = [c if r is None else c[r[i]] for c, r in zip(columns, rows)]
-    return jax.tree_util.tree_unflatten(spec.treedef, leaves)
+def item(spec: Spec, leaves: list, i: int):
+    """Item `i` of gathered leaves (`Stacked.gather`; traceable)."""
+    return jax.tree_util.tree_unflatten(spec.treedef, [x if a is None else x[i] for x, a in zip(leaves, spec.axes)])
 
 
-def map_items(fn: Callable, spec: Spec, columns: list, rows: list, size: int):
-    """`fn(item)` for `size` items with one `vmap`, traceable: `columns`
-    are a `Stacked`'s (or arrays placed like them on devices), `rows` the
-    items' rows into them (`Stacked.rows`), `spec` its `Stacked.spec`."""
-    leaves = gathered(columns, rows)
+def with_shared(spec: Spec, leaves: list, tree) -> list:
+    """Gathered leaves with the shared ones taken from `tree` (of the
+    items' structure, e.g. one item rebuilt for another design): a per-item
+    leaf stays as it is. Traceable."""
+    new, treedef = jax.tree_util.tree_flatten(tree)
+    if treedef != spec.treedef:
+        raise ValueError("the new item has a different structure from the stacked ones")
+    return [n if a is None else x for n, x, a in zip(new, leaves, spec.axes)]
+
+
+def map_items(fn: Callable, spec: Spec, leaves: list, size: int):
+    """`fn(item)` for `size` items with one `vmap`, traceable: `leaves`
+    are gathered ones (`Stacked.gather`, or arrays placed like them on
+    devices), `spec` the `Stacked.spec`."""
 
     def one(*item_leaves):
         return fn(jax.tree_util.tree_unflatten(spec.treedef, item_leaves))

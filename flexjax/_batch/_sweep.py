@@ -59,14 +59,14 @@ from ._engine import Spec, Stacked, digest, map_items
 
 
 @eqx.filter_jit
-def _run_chunk(columns, rows, spec: Spec, size, coupling, n_out, path):
+def _run_chunk(leaves, spec: Spec, size, coupling, n_out, path):
     def one(item):
         system, stations, case = item
         out = case_loads(system, case, coupling, output_times(case, None, n_out), stations=stations, path=path,
                          keep_nodal=False)
         return out.solution.ts, out.stations, out.load_factor, out.ok
 
-    return map_items(one, spec, columns, rows, size)
+    return map_items(one, spec, leaves, size)
 
 
 def _digest(columns, index, treedef=None) -> str:
@@ -207,9 +207,9 @@ def sweep(
     mesh = Mesh(np.array(devices), ("case",))
     by_case, replicated = NamedSharding(mesh, PartitionSpec("case")), NamedSharding(mesh, PartitionSpec())
     writer = jax.process_index() == 0
-    # Every column, shared leaves and distinct values alike, goes to every device once; a chunk sends only
-    # its cases' rows into them.
-    columns = [_global(x, replicated) for x in stacked.columns]
+    # Shared leaves (a condition's matrices, one system for all cases) go to every device once; a chunk
+    # sends its cases' own leaves, gathered on the host, sharded over the devices.
+    shared = [_global(x, replicated) if i is None else None for x, i in zip(stacked.columns, stacked.index)]
 
     with contextlib.ExitStack() as stack:
         f, status, differs = None, np.zeros(n, np.int8), ""
@@ -237,7 +237,7 @@ def sweep(
                 f"{path}: /sweep holds a different sweep ({differs} differ); resuming would mix its results "
                 "with these. Use another file, or start afresh with restart=True (flexjax gust-sweep / "
                 "campaign: --restart)")
-        return _run(f, path, stacked, columns, status, chunk, n, coupling, n_out, integration, by_case,
+        return _run(f, path, stacked, shared, status, chunk, n, coupling, n_out, integration, by_case,
                     progress, writer)
 
 
@@ -315,7 +315,7 @@ def _describe(g: h5py.Group, cases, parameters) -> None:
             p[key] = np.asarray(values)
 
 
-def _run(f, path, stacked, columns, status, chunk, n, coupling, n_out, integration, by_case, progress,
+def _run(f, path, stacked, shared, status, chunk, n, coupling, n_out, integration, by_case, progress,
          writer) -> dict:
     """Fly the pending chunks, writing each into the open file `f` (process 0)."""
     starts = [s for s in range(0, n, chunk) if (status[s:s + chunk] == 0).any()]
@@ -332,8 +332,9 @@ def _run(f, path, stacked, columns, status, chunk, n, coupling, n_out, integrati
     try:
         for start in starts:
             idx = np.minimum(np.arange(start, start + chunk), n - 1)  # pad the last chunk
-            rows = [None if r is None else _global(r, by_case) for r in stacked.rows(idx)]
-            ts, S, nz, ok = _run_chunk(columns, rows, stacked.spec, chunk, coupling, n_out, integration)
+            own = stacked.gather(idx)
+            leaves = [s if a is None else _global(x, by_case) for s, x, a in zip(shared, own, stacked.spec.axes)]
+            ts, S, nz, ok = _run_chunk(leaves, stacked.spec, chunk, coupling, n_out, integration)
             ts, S, nz, ok = _to_host((ts, S, nz, ok))
             m = min(chunk, n - start)
             ts, S, nz, ok = ts[:m], S[:m], nz[:m], ok[:m]

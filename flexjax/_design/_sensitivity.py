@@ -51,7 +51,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from .._batch._engine import Spec, Stacked, item, map_items
+from .._batch._engine import Spec, Stacked, item, map_items, with_shared
 from .._dynamics._case import lean
 from .._dynamics._eom import get_coupling
 from .._dynamics._inputs import check_inputs
@@ -69,12 +69,11 @@ from ._parameters import MassItems, Parameters, parametrized_model
 
 class _Template(eqx.Module):
     """One condition's cases, stacked (`flexjax._batch._engine`): the
-    `(system, stations, case)` columns and each case's rows into them; the
-    condition and trim, which its cases share, are replaced per design."""
+    `(system, stations, case)` leaves, per case or shared; the condition
+    and trim, which its cases share, are replaced per design."""
 
     condition: FlightCondition
-    columns: list
-    rows: list
+    leaves: list
     spec: Spec = eqx.field(static=True)
     n_cases: int = eqx.field(static=True)
     level: bool = eqx.field(static=True, default=False)  # n_z = 1: the trim needs one solve
@@ -152,8 +151,8 @@ class LoadsProblem(eqx.Module):
                     raise ValueError(f"FlightCondition {k}, case {i}: all cases of a condition must share one RFA")
             trims: dict = {}
             stacked = Stacked.of([(cond.eom, stations, lean(c, trims)) for c in flown], "case")
-            templates.append(_Template(cond, stacked.columns, stacked.rows(np.arange(len(flown))), stacked.spec,
-                                       len(flown), float(cond.load_factor) == 1.0))
+            templates.append(_Template(cond, stacked.gather(np.arange(len(flown))), stacked.spec, len(flown),
+                                       float(cond.load_factor) == 1.0))
             names += [f"{k}/{c.name}" for c in flown]
             durations += [float(c.t_end) for c in flown]
             outputs += [np.asarray(output_times(c, None, n_out)) for c in flown]
@@ -188,7 +187,7 @@ class LoadsProblem(eqx.Module):
 
 def _design_case(template: _Template, trim: Trim):
     """The template's first case flown from the design's trim."""
-    first = item(template.spec, template.columns, template.rows, 0)
+    first = item(template.spec, template.leaves, 0)
     case = lean(eqx.tree_at(lambda c: c.trim, first[2], trim))
     if case.rfa is not None:  # a nodal RFA: only its projection on the modes changes
         condition = trim.condition
@@ -213,11 +212,8 @@ def _station_loads(problem: LoadsProblem, parameters: Parameters, forward_mode: 
         condition = tpl.condition.with_model(model)
         tr, _ = trim_solution(condition, coupling=problem.coupling, level=tpl.level, known=known)
         case = _design_case(tpl, tr)
-        new, treedef = jax.tree_util.tree_flatten((condition.eom, problem.stations, case))
-        if treedef != tpl.spec.treedef:
-            raise ValueError("LoadsProblem: the design's trim or system has a different structure from the nominal")
         # The leaves the cases share (the system, the trim) are the design's; the cases' own stay.
-        columns = [n if a is None else x for n, x, a in zip(new, tpl.columns, tpl.spec.axes)]
+        leaves = with_shared(tpl.spec, tpl.leaves, (condition.eom, problem.stations, case))
 
         def one(flown):
             system, stations, c = flown
@@ -225,7 +221,7 @@ def _station_loads(problem: LoadsProblem, parameters: Parameters, forward_mode: 
                                path=path, keep_nodal=False)
             return loads.solution.ts, loads.stations, loads.ok
 
-        out.append(map_items(one, tpl.spec, columns, tpl.rows, tpl.n_cases))
+        out.append(map_items(one, tpl.spec, leaves, tpl.n_cases))
     return tuple(jnp.concatenate(x) for x in zip(*out))
 
 

@@ -236,7 +236,7 @@ def linearize_many(trims, *, rfa=None, coupling: str = "full", lateral: bool = F
         return linearize(t, coupling=coupling, rfa=r, lateral=lateral, stations=p)
 
     n = len(trims)
-    return map_items(one, stacked.spec, stacked.columns, stacked.rows(np.arange(n)), n)
+    return map_items(one, stacked.spec, stacked.gather(np.arange(n)), n)
 
 
 @eqx.filter_jit
