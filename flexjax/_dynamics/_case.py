@@ -36,6 +36,17 @@ class AbstractCase(eqx.Module):
     flight_control: eqx.AbstractVar[AbstractFlightControl | None]
     """The flight control system flown (`flexjax.control.AbstractFlightControl`),
     or `None`: controls, if any, are scheduled."""
+    control_names: eqx.AbstractVar[tuple[str, ...]]
+    """The control surfaces the case deflects (the columns of
+    `control_history`'s deflections), `()` for none."""
+
+    @abc.abstractmethod
+    def control_history(self, ts: Float[Array, " T"], states: State, system: EOMSystem):
+        """`(deflections (T, C) [rad], commands {name: (T,)})` along a solved
+        state history at the times `ts` [s]: the scheduled or flown
+        deflections and, for a case flown by a flight control, its laws'
+        commands and the pilot's inputs (else `None`); `(None, None)` for a
+        case that moves no control."""
 
     @abc.abstractmethod
     def initial_state(self, system: EOMSystem) -> State:

@@ -138,6 +138,11 @@ class AbstractCoupling(eqx.Module):
         ...
 
     @abc.abstractmethod
+    def angular_terms(self, system: EOMSystem, eta, eta_dot) -> tuple[Float[Array, "3 3"], Float[Array, "3"]]:
+        """`(J [kg m^2], h [kg m^2/s])`, the inertia tensor about the origin
+        and the relative angular momentum as this form sees them."""
+
+    @abc.abstractmethod
     def inertial_loads(self, system: EOMSystem, state: State, accelerations, g_b) -> Float[Array, "N 6"]:
         """Nodal inertial minus gravity loads `(N, 6)` [N, N m] at `state`
         with `accelerations = (V_dot, Omega_dot, eta_ddot)` (theory §9)."""
@@ -158,6 +163,9 @@ class FullCoupling(AbstractCoupling):
 
     name: ClassVar[str] = "full"
     loads_method: ClassVar[str] = "fsm"
+
+    def angular_terms(self, system, eta, eta_dot):
+        return system.tensors.inertia_tensor(eta), system.tensors.h_term(eta, eta_dot)
 
     def inertial_loads(self, system, state, accelerations, g_b):
         return _coupled_loads(self, system, state, accelerations, g_b)
@@ -195,6 +203,10 @@ class NoCoupling(AbstractCoupling):
     name: ClassVar[str] = "none"
     loads_method: ClassVar[str] = "conventional"
 
+    def angular_terms(self, system, eta, eta_dot):
+        """`J0` and no relative angular momentum: the mean axes' inertia."""
+        return system.tensors.J0, jnp.zeros(3)
+
     def inertial_loads(self, system, state, accelerations, g_b):
         y = state
         if system.grid_mass is not None:
@@ -227,6 +239,9 @@ class PhysicalCoupling(AbstractCoupling):
 
     name: ClassVar[str] = "physical"
     loads_method: ClassVar[str] = "fsm"
+
+    def angular_terms(self, system, eta, eta_dot):
+        return system.tensors.inertia_tensor(eta), system.tensors.h_term(eta, eta_dot)
 
     def inertial_loads(self, system, state, accelerations, g_b):
         # The same equations as "full", so the same (coupled) loads.

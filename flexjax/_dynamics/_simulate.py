@@ -145,12 +145,9 @@ def case_inputs(model: Model | EOMSystem | AbstractCase | None, case: AbstractCa
 
 def coupling_history(system: EOMSystem, coupling: AbstractCoupling, states: State):
     """`J (T, 3, 3)` [kg m^2] and `h (T, 3)` [kg m^2/s] along a state
-    history, as the coupling form sees them (`J0` and 0 for "none")."""
-    T = states.eta.shape[0]
-    if coupling.name == "none":
-        return jnp.broadcast_to(system.tensors.J0, (T, 3, 3)), jnp.zeros((T, 3))
-    return (jax.vmap(system.tensors.inertia_tensor)(states.eta),
-            jax.vmap(system.tensors.h_term)(states.eta, states.eta_dot))
+    history, as the coupling form sees them (`AbstractCoupling.angular_terms`:
+    `J0` and 0 for "none")."""
+    return jax.vmap(lambda eta, eta_dot: coupling.angular_terms(system, eta, eta_dot))(states.eta, states.eta_dot)
 
 
 @eqx.filter_jit

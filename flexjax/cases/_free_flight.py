@@ -94,3 +94,10 @@ class FreeFlight(AbstractCase):
     def flight_control(self) -> None:
         """None: a free flight's controls, if any, are in its loads."""
         return None
+
+    @property
+    def control_names(self) -> tuple[str, ...]:
+        return ()
+
+    def control_history(self, ts, states, system):
+        return None, None

@@ -139,6 +139,16 @@ class Maneuver(AbstractCase):
             return self.flight_control.deflection(t, state)
         return self.trim.controls + self.schedule(t)
 
+    def control_history(self, ts, states, system):
+        if self.flight_control is None:
+            return jax.vmap(self.controls)(ts), None
+        return (jax.vmap(self.controls)(ts, states),
+                jax.vmap(lambda t, y: self.flight_control.commands(t, y, system))(ts, states))
+
+    @property
+    def control_names(self) -> tuple[str, ...]:
+        return self.aero_system.control_names
+
     def control_rates(self, t, state) -> Float[Array, " C"]:
         """Deflection rates [rad/s] of a case flown by its flight control."""
         return self.flight_control.deflection_rate(t, state, self.system)

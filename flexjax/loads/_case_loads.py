@@ -26,7 +26,6 @@ from .._files import group_name, open_for_writing, replaced_group
 from .._forcing import AbstractLoads
 from .._model._model import Model
 from .._model._stations import COMPONENTS, Stations
-from ..cases._maneuvers import Maneuver
 from ._load_factor import COMPONENTS as LOAD_FACTORS, load_factor
 from ._recovery import external_nodal_loads, force_summation, residuals
 
@@ -162,13 +161,7 @@ class CaseResult(eqx.Module):
 def _run(system, case, coupling, forcing, stations, ts, path):
     out = case_loads(system, case, coupling, ts, stations=stations, path=path, forcing=forcing)
     J, h = coupling_history(system, coupling, out.solution.states)
-    controls = commands = None
-    if isinstance(case, Maneuver) and case.flight_control is not None:
-        states = out.solution.states
-        controls = jax.vmap(case.controls)(ts, states)
-        commands = jax.vmap(lambda t, y: case.flight_control.commands(t, y, system))(ts, states)
-    elif isinstance(case, Maneuver):
-        controls = jax.vmap(case.controls)(ts)
+    controls, commands = case.control_history(ts, out.solution.states, system)
     return eqx.tree_at(lambda o: o.solution.forcing, out, None), J, h, controls, commands
 
 
@@ -204,6 +197,6 @@ def run_case(
                               "its inputs (e.g. a gust or a control schedule outside its table)")
     result = Result(ts, sol.states, *sol.accelerations, J, h, sol.gravity, coupling.name, name or case.name)
     res = residuals(system, result, out.nodal)
-    control_names = case.aero_system.control_names if isinstance(case, Maneuver) else ()
+    control_names = case.control_names
     return CaseResult(result, out.nodal, out.stations, controls, res["elastic"], res["rigid"], out.load_factor,
                       () if stations is None else stations.names, control_names, coupling.loads_method, commands)
