@@ -461,6 +461,20 @@ def test_example_loads_deck_trims_flies_an_unsteady_gust_and_sweeps(tmp_path):
     assert np.abs(root).max() > 1.05 * np.abs(root[0]).max()
 
 
+def test_reading_leaves_the_users_numpy_as_it_was(small_deck, tmp_path, monkeypatch):
+    """pyNastran binds `np.in1d`, which numpy 2.4 removed, when it is
+    imported: flexjax lends the alias for the import only. On a numpy
+    without it (as numpy 2.4, made so here), reading and writing a deck
+    work and leave no `np.in1d` behind."""
+    model, *_ = small_deck
+    monkeypatch.delattr(np, "in1d", raising=False)
+    files, mats = write_deck(tmp_path)
+    again = flexjax.read_nastran(files, matrices=mats, n_modes=8)
+    flexjax.write_nastran(again, tmp_path / "out.bdf")
+    np.testing.assert_allclose(again.modes.frequency_hz, model.modes.frequency_hz[:8], rtol=1e-10)
+    assert not hasattr(np, "in1d")
+
+
 PAYLOAD = "$ pyNastran: code-block = open({marker!r}, 'w').write('ran')\n"
 
 
