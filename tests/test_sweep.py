@@ -3,6 +3,7 @@
 import os
 import pathlib
 import re
+import shutil
 import socket
 import subprocess
 import sys
@@ -326,3 +327,44 @@ def test_a_sweep_compiles_once_per_chunk_size_whatever_its_cases(gusts, coarse_t
             for H in (12.0, 25.0, 70.0) for lat in (False, True)]
     run(more, tmp_path / "six.h5")
     assert eqx.debug.get_num_traces(counted) == traces
+
+
+def test_a_resume_takes_round_off_in_derived_arrays_and_refuses_a_real_change(gusts, coarse_trim, tmp_path):
+    """The identity compares the floating-point values it holds (trims, mode
+    shapes, fits: results of computations whose last bits change with XLA's
+    thread count or the number of devices) to `VALUE_TOLERANCE`, not bit for
+    bit: a campaign started on one core count resumes on another. A trim
+    moved by round-off resumes the sweep, keeping its finished chunk; one
+    moved beyond it is another sweep."""
+    path = tmp_path / "s.h5"
+    with pytest.raises(Interrupt):
+        run(gusts, path, progress=stop_after_first_chunk)
+    first = flexjax.SweepFile.read(path).station_loads[:2]
+
+    def flown_from(scale):
+        tr = eqx.tree_at(lambda t: t.state.V, coarse_trim, coarse_trim.state.V * scale)
+        return [flexjax.cases.gust_encounter(tr, gradient_m=H, lateral=lat, duration=1.2, label="gust")
+                for H in (9.0, 40.0, 107.0) for lat in (False, True)]
+
+    with pytest.raises(flexjax.SweepMismatchError, match=r"\(cases differ\)"):
+        run(flown_from(1 + 1e-6), path)
+    out, data = run(flown_from(1 + 3e-14), path)
+    assert out["pending"] == 0 and out["failed"] == []
+    np.testing.assert_array_equal(data["station_loads"][:2], first)  # kept, not flown again
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not shutil.which("taskset") or len(os.sched_getaffinity(0)) < 2,
+                    reason="needs taskset and two cores")
+def test_a_sweep_started_on_one_core_resumes_on_two(tmp_path):
+    """The reported case: the same sweep, started under `taskset -c 0` and
+    resumed on every core (trims and mode shapes then differ in their last
+    bits), resumes instead of being refused as another sweep."""
+    script = pathlib.Path(__file__).with_name("core_count_sweep.py")
+    path = tmp_path / "s.h5"
+    one = subprocess.run(["taskset", "-c", "0", sys.executable, str(script), str(path), "--interrupt"],
+                         capture_output=True, text=True, timeout=300)
+    assert one.returncode == 0 and '"interrupted": true' in one.stdout, one.stderr[-2000:]
+    both = subprocess.run([sys.executable, str(script), str(path)], capture_output=True, text=True, timeout=300)
+    assert both.returncode == 0, both.stderr[-2000:]
+    assert '"pending": 0, "failed": []' in both.stdout, both.stdout

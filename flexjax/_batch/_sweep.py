@@ -69,20 +69,68 @@ def _run_chunk(leaves, spec: Spec, size, coupling, n_out, path):
     return map_items(one, spec, leaves, size)
 
 
-def _digest(columns, index, treedef=None) -> str:
-    """A hash of stacked leaf columns and each case's rows into them, and
-    of their tree."""
+VALUE_TOLERANCE = 1e-9
+"""Relative tolerance of the floating-point values in a sweep's identity
+(`_fingerprint`): far above the last bits that XLA's thread count, the
+number of devices or LAPACK's blocking change in derived arrays (mode
+shapes, trims, fits: 1e-16 to 1e-12), far below any change of an input."""
+
+
+def _digest(columns, index, treedef=None) -> dict:
+    """The identity of stacked leaf columns: `exact`, a hash of the tree,
+    each leaf's dtype and shape, each case's rows and every value that is
+    not floating point; `values`, a fingerprint `[dot, scale]` of each
+    floating-point column, compared to `VALUE_TOLERANCE` (`_same`)."""
     h = hashlib.blake2b(digest_size=16)
     if treedef is not None:
         h.update(str(treedef).encode())
+    values = []
     for column, rows in zip(columns, index):
-        h.update(digest(column))
         if rows is not None:
             h.update(np.asarray(rows, np.int64).tobytes())
-    return h.hexdigest()
+        a = np.asarray(column) if isinstance(column, jax.Array | np.ndarray | float | complex) else None
+        if a is not None and np.issubdtype(a.dtype, np.inexact):
+            h.update(f"{a.dtype}{a.shape}".encode())
+            values.append(_fingerprint(a))
+        else:
+            h.update(digest(column))
+    return {"exact": h.hexdigest(), "values": values}
 
 
-def _identity(stacked: Stacked, first, models, *, n_out, chunk, coupling, integrator) -> dict[str, str]:
+def _fingerprint(a: np.ndarray) -> list[float]:
+    """`[sum w_i x_i, sum |w_i x_i|]` of the values `x` (real and imaginary
+    parts) with fixed weights `w_i = sin(i + 1)`: equal to round-off for
+    equal values, and changed by a change of any value or of their order."""
+    x = np.ascontiguousarray(a).reshape(-1)
+    x = x.view(np.float64) if np.iscomplexobj(x) else x.astype(np.float64)
+    w = np.sin(np.arange(1.0, x.size + 1.0))
+    return [float(np.dot(w, x)), float(np.dot(np.abs(w), np.abs(x)))]
+
+
+def _same(stored, now) -> bool:
+    """Whether two identity parts agree: exactly where they are exact, to
+    `VALUE_TOLERANCE` of their scale for floating-point values. A column
+    whose values are round-off (scale below `VALUE_TOLERANCE` times the
+    part's largest, e.g. terms that vanish by symmetry) need only stay
+    round-off."""
+    if not isinstance(now, dict):
+        return stored == now
+    if not isinstance(stored, dict) or stored.get("exact") != now["exact"] or \
+            len(stored.get("values", ())) != len(now["values"]):
+        return False
+    pairs = list(zip(stored["values"], now["values"]))
+    noise = VALUE_TOLERANCE * max((max(a[1], b[1]) for a, b in pairs), default=0.0)
+    return all(abs(a[0] - b[0]) <= VALUE_TOLERANCE * max(a[1], b[1]) or max(a[1], b[1]) <= noise
+               for a, b in pairs)
+
+
+def _signature(identity: dict) -> str:
+    """A hash of the identity's exact parts (what must match bit for bit)."""
+    exact = {k: (v["exact"] if isinstance(v, dict) else v) for k, v in identity.items()}
+    return hashlib.blake2b(json.dumps(exact, sort_keys=True).encode(), digest_size=16).hexdigest()
+
+
+def _identity(stacked: Stacked, first, models, *, n_out, chunk, coupling, integrator) -> dict:
     """Everything that determines a sweep's results, part by part (so that a
     mismatch can be named): the systems, stations and cases (their stacked
     leaves and structure), the models, the output count, the chunking (the
@@ -95,8 +143,8 @@ def _identity(stacked: Stacked, first, models, *, n_out, chunk, coupling, integr
         end = start + len(leaves)
         parts[name] = _digest(stacked.columns[start:end], stacked.index[start:end], structure)
         start = end
-    parts["models"] = _digest([_digest(jax.tree_util.tree_leaves(m), [None] * len(jax.tree_util.tree_leaves(m)),
-                                       jax.tree_util.tree_structure(m)) for m in models], [None] * len(models))
+    leaves = [leaf for m in models for leaf in jax.tree_util.tree_leaves(m)]
+    parts["models"] = _digest(leaves, [None] * len(leaves), [jax.tree_util.tree_structure(m) for m in models])
     parts["output times"] = str(n_out)
     parts["chunking"] = str(chunk)
     parts["coupling"] = f"{coupling.name}/{coupling.loads_method}"
@@ -203,7 +251,7 @@ def sweep(
     integration = batch_path(cases, integrator, n_out)
     identity = _identity(stacked, triples[0], models, n_out=n_out, chunk=chunk, coupling=coupling,
                          integrator=integrator)
-    sig = hashlib.blake2b(json.dumps(identity, sort_keys=True).encode(), digest_size=16).hexdigest()
+    sig = _signature(identity)
     mesh = Mesh(np.array(devices), ("case",))
     by_case, replicated = NamedSharding(mesh, PartitionSpec("case")), NamedSharding(mesh, PartitionSpec())
     writer = jax.process_index() == 0
@@ -220,13 +268,13 @@ def sweep(
             if g is not None and restart:
                 del f["sweep"]
                 g = None
-            if g is not None and g.attrs.get("signature") != sig:
-                differs = _differences(g, identity)
-            elif g is None:
+            if g is None:
                 g = _create(f, identity, sig, coupling, n, chunk, n_out, stations, cases, parameters, models,
                             model_index)
-            else:  # resumed: the names and parameters as given now
-                _describe(g, cases, parameters)
+            else:
+                differs = _differences(g, identity)
+                if not differs:  # resumed: the names and parameters as given now
+                    _describe(g, cases, parameters)
             if not differs:
                 status = g["status"][()]
         if jax.process_count() > 1:
@@ -271,8 +319,7 @@ def _differences(g: h5py.Group, identity: dict) -> str:
     stored = json.loads(g.attrs["identity"]) if "identity" in g.attrs else None
     if stored is None:
         return "its signature, from an earlier flexjax,"
-    names = [k for k in identity if stored.get(k) != identity[k]]
-    return ", ".join(names) or "its signature"
+    return ", ".join(k for k in identity if not _same(stored.get(k), identity[k]))
 
 
 def _create(f: h5py.File, identity, sig, coupling, n, chunk, n_out, stations, cases, parameters, models,
