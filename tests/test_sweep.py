@@ -51,10 +51,11 @@ def test_cases_of_two_durations_sweep_by_diffrax_loop_and_equal_their_single_run
     duration in the same sweep, or output times off the grid, take
     diffrax's loop, whose loads equal the single runs' too."""
     from flexjax._batch._sweep import batch_path
+    from flexjax._dynamics._integrator import _Grid
 
     def grid(cases, n_out, integrator=flexjax.FixedStep(DT, max_steps=20_000)):
         path = batch_path(cases, integrator, n_out)
-        return getattr(path, "steps", None) if type(path).__name__ == "_Grid" else None
+        return path.steps if isinstance(path, _Grid) else None
 
     assert grid(gusts, 31).per_output == 10
     short = flexjax.cases.gust_encounter(coarse_trim, gradient_m=40.0, duration=0.6, label="gust")

@@ -76,20 +76,22 @@ class Stacked:
         columns, index = [], []
         known: dict[int, bytes] = {}  # digests of the leaves of this call (alive until it returns)
         for j in range(len(leaves0)):
-            column = [leaves[j] for leaves, _ in flat]
-            keys = []
-            for x in column:
-                if id(x) not in known:
-                    known[id(x)] = digest(x)
-                keys.append(known[id(x)])
-            rows = {}  # digest -> row, in first-seen order
-            position = np.array([rows.setdefault(k, len(rows)) for k in keys])
-            first = {row: column[i] for i, row in reversed(list(enumerate(position)))}
-            if len(rows) == 1:
-                columns.append(column[0])
+            rows: dict[bytes, int] = {}  # digest -> row, in first-seen order
+            distinct, position = [], np.empty(len(flat), np.int64)
+            for i, (leaves, _) in enumerate(flat):
+                x = leaves[j]
+                key = known.get(id(x))
+                if key is None:
+                    key = known[id(x)] = digest(x)
+                if key not in rows:
+                    rows[key] = len(distinct)
+                    distinct.append(x)
+                position[i] = rows[key]
+            if len(distinct) == 1:
+                columns.append(distinct[0])
                 index.append(None)
             else:
-                columns.append(np.stack([np.asarray(first[r]) for r in range(len(rows))]))
+                columns.append(np.stack([np.asarray(x) for x in distinct]))
                 index.append(position)
         return cls(columns, tuple(index), tree0, len(items))
 
@@ -106,7 +108,7 @@ class Stacked:
 
     def item(self, i: int):
         """Item `i` as it was given (its leaves by content)."""
-        return item(self.spec, self.gather(np.arange(self.n)), i)
+        return item(self.spec, self.gather(np.array([i])), 0)
 
 
 class Spec(NamedTuple):

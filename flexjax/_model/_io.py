@@ -56,7 +56,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._errors import ModelError
-from .._files import MODEL_GROUPS, atomic_path, check_overwrite
+from .._files import MODEL_GROUPS, atomic_path, check_overwrite, decoded
 from ._aero import AeroModel, AICTable
 from ._controls import ControlSetup
 from ._model import Model
@@ -203,7 +203,7 @@ def _write_aero(f: h5py.Group, a, grid_id: np.ndarray) -> None:
 def _strings(f, path):
     if path not in f:
         raise ModelError(f"{path}: dataset missing from {f.file.filename}")
-    return tuple(x.decode() if isinstance(x, bytes) else str(x) for x in f[path][()])
+    return decoded(f[path][()])
 
 
 def _read_aero(f: h5py.Group, grid_id: np.ndarray):
