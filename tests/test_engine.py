@@ -41,3 +41,9 @@ def test_mapping_equals_each_item_alone_and_shared_leaves_can_be_replaced():
 def test_items_of_another_structure_are_refused_by_position():
     with pytest.raises(ValueError, match="case 1 has a different structure from case 0"):
         Stacked.of([(1.0, 2.0), (1.0,)], "case")
+
+
+def test_items_whose_leaves_differ_in_shape_are_refused_naming_the_leaf():
+    items = [{"gust": np.zeros(3), "schedule": np.zeros(2)}, {"gust": np.ones(3), "schedule": np.zeros(8)}]
+    with pytest.raises(ValueError, match=r"case 1 holds \['schedule'\] of shape \(8,\), case 0 one of shape \(2,\)"):
+        Stacked.of(items, "case")

@@ -9,7 +9,7 @@ import pathlib
 ROOT = pathlib.Path(__file__).resolve().parent.parent / "flexjax"
 
 # Lowest first: the order `flexjax/__init__.py` states. The applications stand on the public namespace.
-ORDER = ["_version", "_errors", "_files", "_geometry", "_kinematics", "_devices", "_state", "_forcing", "_model",
+ORDER = ["_version", "_errors", "_files", "_geometry", "_kinematics", "_linalg", "_devices", "_state", "_forcing", "_model",
          "nastran", "aero", "_dynamics", "cases", "control", "loads", "_batch", "_linear", "_design", "campaign",
          "models", "__init__", "_apps", "plots", "cli", "__main__"]
 OPTIONAL = {"fcntl", "msvcrt", "pyNastran"}  # imported where they are needed: optional, or one platform's

@@ -369,3 +369,31 @@ def test_a_sweep_started_on_one_core_resumes_on_two(tmp_path):
     both = subprocess.run([sys.executable, str(script), str(path)], capture_output=True, text=True, timeout=300)
     assert both.returncode == 0, both.stderr[-2000:]
     assert '"pending": 0, "failed": []' in both.stdout, both.stdout
+
+
+class Lowered(Exception):
+    pass
+
+
+def test_a_sweep_chunk_calls_no_lapack_kernel(coarse_trim, coarse_condition, tmp_path, monkeypatch):
+    """jaxlib 0.10's batched LAPACK kernels wait for their parts on the XLA
+    CPU thread pool that their callers occupy: a sweep with one device per
+    core, each device in a batched solve, hangs with the CPU idle
+    (`flexjax/_linalg.py`). The compiled chunk of a sweep of unsteady
+    maneuvers holds no LAPACK call."""
+    from flexjax._batch import _sweep
+
+    texts, original = [], _sweep._run_chunk
+
+    def lower_only(*args):
+        texts.append(original.lower(*args).as_text())
+        raise Lowered
+
+    monkeypatch.setattr(_sweep, "_run_chunk", lower_only)
+    rfa = flexjax.aero.fit_model_rfa(coarse_condition.model, coarse_condition.aero, nodal=True)
+    calm = flexjax.cases.still_air(coarse_trim)
+    cases = [flexjax.cases.roll_maneuver(coarse_trim, aileron_deg=a, gust=calm, rfa=rfa, label="roll") for a in (-15.0, 15.0)]
+    with pytest.raises(Lowered):
+        flexjax.sweep(cases, tmp_path / "s.h5", chunk_size=2, n_out=21, progress=False)
+    assert len(texts) == 1 and "stablehlo.while" in texts[0]  # the lowered chunk, with diffrax's loop
+    assert "lapack" not in texts[0].lower(), sorted(set(re.findall(r"lapack_\w+", texts[0])))

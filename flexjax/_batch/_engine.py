@@ -91,6 +91,9 @@ class Stacked:
                 columns.append(distinct[0])
                 index.append(None)
             else:
+                shapes = [np.shape(x) for x in distinct]
+                if len(set(shapes)) > 1:
+                    _unequal_shapes(items[0], j, what, shapes, position)
                 columns.append(np.stack([np.asarray(x) for x in distinct]))
                 index.append(position)
         return cls(columns, tuple(index), tree0, len(items))
@@ -143,3 +146,14 @@ def map_items(fn: Callable, spec: Spec, leaves: list, size: int):
         return fn(jax.tree_util.tree_unflatten(spec.treedef, item_leaves))
 
     return jax.vmap(one, in_axes=spec.axes, axis_size=size)(*leaves)
+
+
+def _unequal_shapes(item, j: int, what: str, shapes: list, position: np.ndarray):
+    """Raise the error for a leaf `j` whose distinct values `shapes` differ
+    in shape, naming the leaf by its path in the item and two items."""
+    path = jax.tree_util.keystr(jax.tree_util.tree_flatten_with_path(item)[0][j][0])
+    first = [int(np.flatnonzero(position == row)[0]) for row in range(len(shapes))]
+    other = next(row for row in range(len(shapes)) if shapes[row] != shapes[0])
+    raise ValueError(f"{what} {first[other]} holds {path} of shape {shapes[other]}, {what} {first[0]} one of shape "
+                     f"{shapes[0]}: {what}s stacked together need each array in one shape (e.g. control "
+                     "schedules with as many knots, the same gust and load models)")

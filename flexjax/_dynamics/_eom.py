@@ -35,6 +35,7 @@ from jaxtyping import Array, Float
 from .._forcing import AbstractLoads, GeneralizedLoads
 from .._geometry import cross, skew
 from .._kinematics import body_to_earth, quaternion_rate
+from .._linalg import solve
 from .._model._model import Model
 from .._model._stations import Stations
 from .._model._structure import mass_blocks, mass_matrix, rigid_body_modes
@@ -304,7 +305,7 @@ def _solve_accelerations(coupling, system, V, Omega, eta, eta_dot, g_b, loads: G
     else:
         mass, inverse = mass + loads.added_mass, loads.elastic_inverse
         if inverse is None:
-            acc = jnp.linalg.solve(mass, jnp.concatenate([r_rigid, r_elastic]))
+            acc = solve(mass, jnp.concatenate([r_rigid, r_elastic]))
             return acc[:3], acc[3:6], acc[6:]
     # The elastic block of the generalised mass is M_EE in every form, constant (and so is that of
     # the unsteady added mass): eliminate it with its inverse, made once, and solve the 6x6 Schur
@@ -312,7 +313,7 @@ def _solve_accelerations(coupling, system, V, Omega, eta, eta_dot, g_b, loads: G
     C, D = mass[:6, 6:], mass[6:, :6]
     C_inv = C @ inverse
     schur = mass[:6, :6] - C_inv @ D
-    a_rigid = jnp.linalg.solve(schur, r_rigid - C_inv @ r_elastic)
+    a_rigid = solve(schur, r_rigid - C_inv @ r_elastic)
     a_elastic = inverse @ (r_elastic - D @ a_rigid)
     return a_rigid[:3], a_rigid[3:], a_elastic
 

@@ -51,6 +51,7 @@ from .._forcing import (
     with_fields,
 )
 from .._geometry import LEVI_CIVITA, cross
+from .._linalg import inv
 from .._model._model import Model
 from .._model._spline import RigidSpline
 from ._aic import vlm_aic
@@ -450,7 +451,7 @@ class UnsteadyAerodynamics(AbstractLoads):
         the panels, in closed form (`GustSums`)."""
         s, g = self.system, self.rfa.generalised
         elastic = system.tensors.M_EE + 0.5 * self.density * self.rfa.semichord_m * g.F1_rates[6:, 3:]
-        fixed = with_fields(self, elastic_inverse=jnp.linalg.inv(elastic))
+        fixed = with_fields(self, elastic_inverse=inv(elastic))
         if self.rfa.basis is None:
             return fixed
         sums = s.gust_sums(self.gust, g.gust_rows) if isinstance(self.gust, OneMinusCosineGust) else None
