@@ -20,10 +20,11 @@ import gc
 import os
 import pathlib
 
-# LLVM without its expensive passes: the suite is mostly compilation (measured: 20 % less time for the
-# demo's test), and the tests' solves are short.
+# LLVM without its expensive passes and XLA's classic fusion emitters: the suite is mostly compilation
+# (measured: 20 % less time for the demo's test without the passes; on jax 0.10 the MLIR fusion emitters
+# double the compile time of a trim and a case, 9.3 s against 4.3 s), and the tests' solves are short.
 os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2 --xla_backend_optimization_level=0 "
-                      "--xla_llvm_disable_expensive_passes=true")
+                      "--xla_llvm_disable_expensive_passes=true --xla_cpu_use_fusion_emitters=false")
 os.environ.setdefault("EQX_ON_ERROR", "nan")  # before equinox is imported
 
 import jax  # noqa: E402

@@ -24,7 +24,9 @@ def test_readme_is_a_short_guide_with_the_two_set_up_commands():
     assert len(text.splitlines()) <= 250
     commands = re.findall(r"^    (python -m pip install .*)$", text, flags=re.M)
     assert commands == ['python -m pip install -e . && flexjax demo --out demo',
-                        'python -m pip install -e ".[test]" && python -m pytest -q']
+                        'python -m pip install -e ".[test]" && python -m pip install --no-deps "pyNastran>=1.4" && '
+                        'python -m pytest -q']
+    assert commands[1] in (ROOT / ".ci" / "run").read_text().splitlines()  # CI runs what a newcomer runs
     for page in re.findall(r"`(docs/[\w.]+\.md|CHANGELOG\.md)`", text):
         assert (ROOT / page).exists(), page
 

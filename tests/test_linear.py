@@ -7,6 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from scipy.integrate import trapezoid
 
 import flexjax
 from flexjax.cases import gust_encounter
@@ -64,7 +65,7 @@ def test_gust_transfer_with_exact_delays_equals_the_transform_of_the_time_respon
     t = np.asarray(ts)
     # The gust at the reference point (the foremost control point), which H refers to.
     u_ref = np.asarray(gust.profile(ts, jnp.full_like(ts, jnp.max(linear.panel_x)))[0])
-    transform = lambda f: np.trapz(f[None, :] * np.exp(-s[:, None] * t[None, :]), t, axis=1)
+    transform = lambda f: trapezoid(f[None, :] * np.exp(-s[:, None] * t[None, :]), t, axis=1)
     rows = [linear.output_names.index(k) for k in ("wing_right_00.Mx", "wing_right_00.Fz", "nz")]
     H = np.asarray(linear.gust_transfer(s))[:, rows]
     expected = np.stack([transform(np.asarray(y[:, r])) for r in rows], axis=1) / transform(u_ref)[:, None]

@@ -76,6 +76,17 @@ def test_modes_rigid_subspace_is_deflated_not_picked():
     np.testing.assert_allclose(f2, 1e-8 * f1, rtol=1e-10)
 
 
+def test_the_sign_of_an_antisymmetric_shape_does_not_follow_round_off():
+    """An antisymmetric mode of a symmetric aircraft has two largest entries
+    of opposite sign (the wing tips); whichever round-off makes larger (it
+    changes with XLA's thread count), the first of them decides the sign."""
+    from flexjax._model._modes import _sign
+
+    for tip in (1.0 + 1e-13, 1.0 - 1e-13):
+        phi = jnp.array([[0.2, 0.0], [-tip, 3.0], [0.5, 0.0], [1.0, -2.0]])
+        np.testing.assert_array_equal(_sign(phi), [-1.0, 1.0])
+
+
 def test_modal_derivatives_match_finite_differences():
     # Frequencies separated by >= 19 %: central differences with h = 1e-4 then
     # have truncation error ~ (h / gap)^2 ~ 1e-7 and round-off ~ 1e-11.

@@ -103,6 +103,22 @@ def _complement_basis(r: Float[Array, "m 6"]) -> Float[Array, "m m-6"]:
     return q[:, 6:]
 
 
+SIGN_TIE = 1e-6
+"""Entries of a shape within this fraction of its largest magnitude count
+as tied for the sign rule (`_sign`)."""
+
+
+def _sign(phi: Float[Array, "m n"]) -> Float[Array, " n"]:
+    """The sign that makes each shape's largest-magnitude entry positive,
+    the first entry (in DOF order) of those within `SIGN_TIE` of the largest
+    deciding: an antisymmetric mode of a symmetric aircraft has two largest
+    entries of opposite sign, and round-off (which changes with XLA's
+    thread count) would otherwise pick either and flip the mode."""
+    size = jnp.abs(phi)
+    first = jnp.argmax(size >= (1.0 - SIGN_TIE) * jnp.max(size, axis=0, keepdims=True), axis=0)
+    return jnp.sign(jnp.take_along_axis(phi, first[None], axis=0)[0])
+
+
 @eqx.filter_jit
 def _free_free_modes(structure, K_gg, M_gg, n_modes, damping_ratio):
     n_dof = 6 * structure.n_grids
@@ -120,8 +136,7 @@ def _free_free_modes(structure, K_gg, M_gg, n_modes, damping_ratio):
     mu = -minus_mu
     y = jax.scipy.linalg.solve_triangular(chol.T, z, lower=False)
     phi = pq @ (y / jnp.sqrt(mu)[None, :])  # (6N, n), phi' M phi = I
-    largest = jnp.take_along_axis(phi, jnp.argmax(jnp.abs(phi), axis=0)[None], axis=0)
-    phi = phi * jnp.sign(largest)
+    phi = phi * _sign(phi)[None, :]
     frequency_hz = 1.0 / (2 * jnp.pi * jnp.sqrt(mu))
     zeta = jnp.broadcast_to(jnp.asarray(damping_ratio, dtype=M_gg.dtype), (n_modes,))
     return Modes(phi.reshape(structure.n_grids, 6, n_modes), frequency_hz, zeta)
@@ -162,7 +177,8 @@ def free_free_modes(
     - `M_gg`: the grid mass matrix; default `mass_matrix(structure)`.
 
     **Returns:** `Modes`, frequencies ascending. Each shape is signed so that its
-    largest-magnitude entry is positive.
+    largest-magnitude entry is positive (the first in DOF order of entries
+    equal in magnitude to `SIGN_TIE`, as in an antisymmetric mode).
 
     **Raises:** `ModelError` (on concrete input) when the stiffness has a
     mechanism or the mass has fewer than `n_modes` elastic DOFs, naming the

@@ -185,6 +185,6 @@ def _load_set(sid: int, label: str, time: float, rows: list[dict], nodal: np.nda
         for card, part in (("FORCE", load[:3]), ("MOMENT", load[3:])):
             size = float(np.linalg.norm(part))
             if size > floor:
-                direction = part / size
-                lines.append(f"{card},{sid},{int(g)},0,{size!r},{direction[0]!r},{direction[1]!r},{direction[2]!r}")
+                x, y, z = (float(d) for d in part / size)  # Python floats: repr is the shortest exact number
+                lines.append(f"{card},{sid},{int(g)},0,{size!r},{x!r},{y!r},{z!r}")
     return "\n".join(lines) + "\n"
