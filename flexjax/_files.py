@@ -11,12 +11,19 @@
 - A writer that keeps a file open (a sweep) holds a lock on it
   (`writer_lock`), and a file another process holds gives one clear error
   (`open_for_writing`), not h5py's `BlockingIOError`.
+- Links and permissions: a write to a symbolic link writes the file it
+  points to and leaves the link a link (`written_file`); a read-only file
+  is refused, not replaced; the lock and temporary files are created with
+  `O_EXCL`/`O_NOFOLLOW`, so a link planted in their place is never followed.
+  The lock of a file is that of the file the name resolves to, so two
+  sweeps on one file through two names exclude each other.
 """
 
 import contextlib
 import errno
 import os
 import pathlib
+import tempfile
 from collections.abc import Iterator
 
 import h5py
@@ -56,15 +63,58 @@ def check_overwrite(path: str | os.PathLike, owned: set[str], *, overwrite: bool
             "would delete it. Write to a new file, or pass overwrite=True to replace the whole file")
 
 
+def resolved(path: str | os.PathLike) -> pathlib.Path:
+    """`path`, or the file a symbolic link there points to."""
+    path = pathlib.Path(path)
+    return path.resolve() if path.is_symlink() else path
+
+
+def written_file(path: str | os.PathLike) -> pathlib.Path:
+    """The file a write to `path` changes: `path`, or the file a symbolic
+    link there points to (resolved, so that the link stays a link). An
+    existing file that this process may not write, or that nobody may
+    (no write bit: made read-only on purpose, which a superuser could still
+    write), is refused (`FileConflictError`): flexjax does not replace a
+    read-only file."""
+    path = pathlib.Path(path)
+    target = resolved(path)
+    if target.exists() and (not os.access(target, os.W_OK) or not target.stat().st_mode & 0o222):
+        raise FileConflictError(f"{path} is read-only{'' if target == path else f' (link to {target})'}; flexjax "
+                                "does not replace it. Make it writable, or write to another file")
+    return target
+
+
+def exclusive_file(beside: pathlib.Path, suffix: str) -> pathlib.Path:
+    """A new, empty file of a unique name in the folder of `beside`, created
+    with `O_EXCL` (never a file or link that was there)."""
+    handle, name = tempfile.mkstemp(prefix=f".{beside.name}.", suffix=suffix, dir=beside.parent)
+    os.close(handle)
+    return pathlib.Path(name)
+
+
+def replace_with(tmp: pathlib.Path, path: pathlib.Path) -> None:
+    """Rename the complete `tmp` over `path`, keeping the permission bits of
+    the file it replaces (a new file gets those `umask` allows)."""
+    try:
+        mode = path.stat().st_mode & 0o7777
+    except FileNotFoundError:
+        umask = os.umask(0)
+        os.umask(umask)
+        mode = 0o666 & ~umask
+    os.chmod(tmp, mode)
+    os.replace(tmp, path)
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[pathlib.Path]:
-    """A temporary path beside `path`, renamed to `path` when the block ends
-    without an exception (and removed when it raises)."""
-    path = pathlib.Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
+    """A new temporary file beside the file `path` names (`written_file`),
+    renamed over it when the block ends without an exception (and removed
+    when it raises)."""
+    path = written_file(path)
+    tmp = exclusive_file(path, ".partial")
     try:
         yield tmp
-        os.replace(tmp, path)
+        replace_with(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
 
@@ -122,14 +172,21 @@ def writer_lock(path: str | os.PathLike) -> Iterator[None]:
     side file `.<name>.lock` (kept; the lock itself is released by the operating system when the process
     ends, however it ends). Independent of HDF5's own file locking, which a
     user may have turned off (`HDF5_USE_FILE_LOCKING=FALSE`)."""
-    path = pathlib.Path(path)
+    path = written_file(path)
     lock = path.with_name(f".{path.name}.lock")
     try:
         import fcntl
     except ImportError:  # not POSIX: HDF5's own file locking is the only guard
         yield
         return
-    with open(lock, "a+") as handle:
+    try:
+        descriptor = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+    except OSError as error:
+        if error.errno != errno.ELOOP:
+            raise
+        raise FileConflictError(f"{lock}, the lock file of {path}, is a symbolic link; flexjax does not follow "
+                                "it. Remove the link and run again") from None
+    with open(descriptor, "a+") as handle:
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as error:

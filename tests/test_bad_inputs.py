@@ -318,3 +318,69 @@ def test_a_sweep_s_labels_and_parameters_are_as_given_now(coarse_trim, tmp_path)
     data = flexjax.SweepFile.read(path)
     assert data.case_names == ("gust_H20", "gust_H40") and data.valid.all()
     np.testing.assert_array_equal(data.parameters["H"], [20.0, 40.0])
+
+
+def test_a_model_saved_through_a_link_writes_its_target_and_the_link_stays(coarse, tmp_path):
+    """`--out link.h5` turned the link into a plain file while its target kept the old model."""
+    target, link = tmp_path / "model.h5", tmp_path / "link.h5"
+    link.symlink_to(target)
+    flexjax.save_model(coarse, link)
+    assert link.is_symlink() and target.is_file()
+    assert flexjax.load_model(target).structure.n_grids == coarse.structure.n_grids
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link.h5", "model.h5"]  # no partial file left
+
+
+def test_a_read_only_file_is_refused_not_replaced(coarse, tmp_path):
+    """A read-only file in a writable folder was replaced (and changed owner)."""
+    path, deck = tmp_path / "model.h5", tmp_path / "deck.bdf"
+    flexjax.save_model(coarse, path)
+    flexjax.write_nastran(coarse, deck)
+    for file, write in ((path, lambda: flexjax.save_model(coarse, path)),
+                        (deck, lambda: flexjax.write_nastran(coarse, deck))):
+        file.chmod(0o444)
+        before, matrices = file.read_bytes(), (tmp_path / "deck.h5").stat().st_mtime_ns
+        with pytest.raises(flexjax.FileConflictError, match="read-only"):
+            write()
+        assert file.read_bytes() == before and file.stat().st_mode & 0o777 == 0o444
+        assert (tmp_path / "deck.h5").stat().st_mtime_ns == matrices  # nor the deck's matrix file written
+
+
+def test_a_saved_file_keeps_the_permissions_of_the_file_it_replaces(coarse, tmp_path):
+    path = tmp_path / "model.h5"
+    flexjax.save_model(coarse, path)
+    path.chmod(0o640)
+    flexjax.save_model(coarse, path)
+    assert path.stat().st_mode & 0o777 == 0o640
+
+
+def test_two_sweeps_on_one_file_through_a_link_exclude_each_other(tmp_path):
+    """With HDF5's file locking off, two sweeps on one file through a link
+    both reported success and left a file that no longer opened: the lock was
+    keyed on the name."""
+    from flexjax._files import writer_lock
+
+    (tmp_path / "s.h5").write_bytes(b"")
+    (tmp_path / "link.h5").symlink_to(tmp_path / "s.h5")
+    with writer_lock(tmp_path / "s.h5"):
+        with pytest.raises(flexjax.FileConflictError, match="is being written"):
+            with writer_lock(tmp_path / "link.h5"):
+                pass
+
+
+def test_a_link_planted_as_the_lock_or_progress_file_is_never_followed(coarse_trim, tmp_path):
+    """The sweep's lock and progress files followed symlinks: a planted
+    link truncated another file."""
+    from flexjax._files import writer_lock
+
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me")
+    (tmp_path / ".s.h5.lock").symlink_to(victim)
+    with pytest.raises(flexjax.FileConflictError, match="symbolic link"):
+        with writer_lock(tmp_path / "s.h5"):
+            pass
+    (tmp_path / ".s.h5.lock").unlink()
+    (tmp_path / "s.h5.progress.json.partial").symlink_to(victim)  # the old fixed temporary name
+    case = flexjax.cases.gust_encounter(coarse_trim, gradient_m=30.0, duration=0.3, label="gust")
+    flexjax.sweep([case], tmp_path / "s.h5", n_out=7, integrator=flexjax.FixedStep(DT), progress=False)
+    assert victim.read_text() == "keep me"
+    assert flexjax.sweep_progress(tmp_path / "s.h5")["done"] == 1

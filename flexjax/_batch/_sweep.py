@@ -49,7 +49,7 @@ from .._dynamics._inputs import check_inputs
 from .._dynamics._integrator import AbstractIntegrator, Adaptive
 from .._dynamics._simulate import output_times
 from .._errors import InputError, SweepMismatchError
-from .._files import open_for_writing, writer_lock
+from .._files import exclusive_file, open_for_writing, replace_with, resolved, writer_lock
 from .._model._io import write_model
 from .._model._model import Model
 from .._model._stations import Stations
@@ -422,13 +422,17 @@ class _Progress:
         data = {"state": state, "n_cases": self.n, "done": int((status == 1).sum()),
                 "failed": int((status == -1).sum()), "pending": int((status == 0).sum()),
                 "seconds": round(seconds, 3), "process": os.getpid(), "updated": time.time()}
-        tmp = self.path.with_name(self.path.name + ".partial")
-        tmp.write_text(json.dumps(data))
-        os.replace(tmp, self.path)
+        tmp = exclusive_file(self.path, ".partial")
+        try:
+            tmp.write_text(json.dumps(data))
+            replace_with(tmp, self.path)
+        finally:
+            tmp.unlink(missing_ok=True)
 
 
 def progress_path(path) -> pathlib.Path:
-    path = pathlib.Path(path)
+    """`<file>.progress.json` beside the file `path` names (a link resolved)."""
+    path = resolved(path)
     return path.with_name(path.name + ".progress.json")
 
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .._errors import FileConflictError
-from .._files import atomic_path
+from .._files import atomic_path, written_file
 from .._model._model import Model
 from .._model._structure import mass_matrix
 from ._compat import pynastran
@@ -79,6 +79,8 @@ def write_nastran(model: Model, path: str | os.PathLike, *, matrices: str = "h5"
     if path.exists() and path.read_bytes()[:8] == b"\x89HDF\r\n\x1a\n":
         raise FileConflictError(f"write_nastran: {path} is an HDF5 file (a model, results or a sweep), not a deck; "
                                 "it is left as it is: write the deck to another name (e.g. model.bdf)")
+    for file in (path, out):
+        written_file(file)  # a read-only deck or matrix file refused before either is written
     K = model.K_gg()
     if K is None:
         raise ValueError("write_nastran: the model has no stiffness (modes only); Nastran needs KGG")
