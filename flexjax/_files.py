@@ -154,9 +154,11 @@ def damaged(error: OSError) -> bool:
 
 
 def open_for_writing(path: str | os.PathLike, **kwargs) -> h5py.File:
-    """`h5py.File(path, "a")`, with a clear error where another process holds the file."""
+    """`h5py.File(path, "a")`, with a clear error where another process
+    holds the file, and refused (`FileConflictError`) where the file reaches
+    outside itself (`outside_links`): a write there would change other files."""
     try:
-        return h5py.File(path, "a", **kwargs)
+        f = h5py.File(path, "a", **kwargs)
     except OSError as error:
         if held_elsewhere(error):
             raise FileConflictError(
@@ -164,6 +166,32 @@ def open_for_writing(path: str | os.PathLike, **kwargs) -> h5py.File:
                 "there and run again. A running sweep's progress is in its .progress.json file "
                 "(flexjax.sweep_progress)") from None
         raise
+    outside = outside_links(f)
+    if outside:
+        f.close()
+        raise FileConflictError(f"{path} reaches outside itself ({'; '.join(outside[:3])}): flexjax writes only "
+                                "into files that hold their own data. Write to another file")
+    return f
+
+
+def outside_links(group: h5py.Group, seen: set | None = None) -> list[str]:
+    """The objects of `group` (recursively) that lead outside its file:
+    external links, and datasets whose data lie in external files (HDF5's
+    external storage), each as 'name: what'."""
+    found, seen = [], set() if seen is None else seen
+    seen.add(group.id)  # hard links may make cycles
+    for name in group:
+        link = group.get(name, getlink=True)
+        path = f"{group.name.rstrip('/')}/{name}"
+        if isinstance(link, h5py.ExternalLink):
+            found.append(f"{path}: a link to {link.filename}:{link.path}")
+        elif isinstance(link, h5py.HardLink):
+            item = group[name]
+            if isinstance(item, h5py.Group) and item.id not in seen:
+                found += outside_links(item, seen)
+            elif isinstance(item, h5py.Dataset) and item.external:
+                found.append(f"{path}: data stored in {item.external[0][0]!r}")
+    return found
 
 
 @contextlib.contextmanager

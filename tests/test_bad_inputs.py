@@ -384,3 +384,23 @@ def test_a_link_planted_as_the_lock_or_progress_file_is_never_followed(coarse_tr
     flexjax.sweep([case], tmp_path / "s.h5", n_out=7, integrator=flexjax.FixedStep(DT), progress=False)
     assert victim.read_text() == "keep me"
     assert flexjax.sweep_progress(tmp_path / "s.h5")["done"] == 1
+
+
+@pytest.mark.parametrize("outside", ["external link", "external storage"])
+def test_a_file_that_reaches_outside_itself_is_not_written_into(coarse_trim, tmp_path, outside):
+    """A resumed sweep wrote into whatever HDF5 external storage the file
+    named (the file grew 14 kB, a file elsewhere 95 MB)."""
+    path, elsewhere = tmp_path / "results.h5", tmp_path / "elsewhere.bin"
+    with h5py.File(path, "w") as f:
+        if outside == "external link":
+            f["cases"] = h5py.ExternalLink(str(elsewhere), "/")
+        else:
+            f.create_group("notes").create_dataset("x", shape=(8,), dtype="f8", external=[(str(elsewhere), 0, 64)])
+    before = elsewhere.read_bytes() if elsewhere.exists() else None
+    case = flexjax.cases.gust_encounter(coarse_trim, gradient_m=30.0, duration=0.3, label="gust")
+    result = flexjax.run_case(case, n_out=7, integrator=flexjax.FixedStep(DT))
+    with pytest.raises(flexjax.FileConflictError, match="reaches outside itself"):
+        result.save(path)
+    with pytest.raises(flexjax.FileConflictError, match="reaches outside itself"):
+        flexjax.sweep([case], path, n_out=7, integrator=flexjax.FixedStep(DT), progress=False)
+    assert (elsewhere.read_bytes() if elsewhere.exists() else None) == before
