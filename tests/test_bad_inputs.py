@@ -404,3 +404,27 @@ def test_a_file_that_reaches_outside_itself_is_not_written_into(coarse_trim, tmp
     with pytest.raises(flexjax.FileConflictError, match="reaches outside itself"):
         flexjax.sweep([case], path, n_out=7, integrator=flexjax.FixedStep(DT), progress=False)
     assert (elsewhere.read_bytes() if elsewhere.exists() else None) == before
+
+
+def test_a_sweep_whose_file_creation_failed_is_made_afresh_by_the_next_run(coarse_trim, tmp_path, monkeypatch):
+    """After a failure while the sweep file was made (a full disk, a bad
+    value), the rerun took the half-made group for the sweep, computed, and
+    then `SweepFile.read` or `.model(0)` failed."""
+    from flexjax._batch import _sweep
+
+    path = tmp_path / "s.h5"
+    case = flexjax.cases.gust_encounter(coarse_trim, gradient_m=30.0, duration=0.3, label="gust")
+    run = lambda: flexjax.sweep([case], path, n_out=7, integrator=flexjax.FixedStep(DT), progress=False)
+
+    def full_disk(group, model):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(_sweep, "write_model", full_disk)
+    with pytest.raises(OSError, match="No space"):
+        run()
+    with h5py.File(path) as f:
+        assert list(f) == []  # nothing half-made left
+    monkeypatch.undo()
+    assert run()["failed"] == []
+    read = flexjax.SweepFile.read(path)
+    assert read.valid.all() and read.model(0).structure.n_grids == coarse_trim.condition.model.structure.n_grids

@@ -49,7 +49,7 @@ from .._dynamics._inputs import check_inputs
 from .._dynamics._integrator import AbstractIntegrator, Adaptive
 from .._dynamics._simulate import output_times
 from .._errors import InputError, SweepMismatchError
-from .._files import exclusive_file, open_for_writing, replace_with, resolved, writer_lock
+from .._files import exclusive_file, open_for_writing, replace_with, replaced_group, resolved, writer_lock
 from .._model._io import write_model
 from .._model._model import Model
 from .._model._stations import Stations
@@ -327,8 +327,17 @@ def _create(f: h5py.File, identity, sig, coupling, n, chunk, n_out, stations, ca
     """The `/sweep` group of a new sweep: datasets allocated in full at
     once, so that a chunk's write changes data only, never the file's
     structure (a sweep killed between chunks leaves a file as of its last
-    flush)."""
-    g = f.create_group("sweep")
+    flush). Built complete under a temporary name and then linked in
+    (`replaced_group`): a failure while it is made (a full disk, a bad
+    value) leaves no half-made `/sweep` that a rerun would resume."""
+    with replaced_group(f, "sweep") as g:
+        _fill(g, identity, sig, coupling, n, chunk, n_out, stations, cases, parameters, models, model_index)
+    f.flush()
+    return f["sweep"]
+
+
+def _fill(g: h5py.Group, identity, sig, coupling, n, chunk, n_out, stations, cases, parameters, models,
+          model_index) -> None:
     g.attrs.update(signature=sig, identity=json.dumps(identity, sort_keys=True), coupling=coupling.name,
                    loads_method=coupling.loads_method, n_cases=n, chunk_size=chunk)
     early = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
@@ -343,8 +352,6 @@ def _create(f: h5py.File, identity, sig, coupling, n, chunk, n_out, stations, ca
     g["model_index"] = model_index
     for i, model in enumerate(models):
         write_model(g.create_group(f"models/{i}"), model)
-    f.flush()
-    return g
 
 
 def _describe(g: h5py.Group, cases, parameters) -> None:
