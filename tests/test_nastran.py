@@ -614,3 +614,21 @@ def test_implausible_matrices_are_warned_of_with_the_likely_unit_error(small_dec
     _matrices.write_h5(tmp_path / "tonnes.h5", {"KGG": dense["KGG"], "MGG": dense["MGG"] / 1000.0})
     with pytest.warns(UserWarning, match=r"first elastic frequency is 4\d\d.\d Hz"):
         flexjax.read_nastran(deck, matrices=tmp_path / "tonnes.h5", n_modes=8)
+    assert not any("the mass is" in m or "centre of gravity" in m for m in caught)
+    for factor, unit in ((1e-3, "tonnes"), (1e3, "grams")):
+        _matrices.write_h5(tmp_path / f"{unit}.h5", {"KGG": dense["KGG"], "MGG": dense["MGG"] * factor})
+        with pytest.warns(UserWarning, match=rf"the mass is .* kg for a span of .* may be in {unit}"):
+            flexjax.read_nastran(deck, matrices=tmp_path / f"{unit}.h5", n_modes=8)
+
+
+def test_a_centre_of_gravity_outside_the_structure_is_warned_of():
+    """Mass offsets in mm with grids in m put the c.g. far outside the
+    aircraft; inside the grids' box (with a tenth of margin) is quiet."""
+    from flexjax.nastran._read import _check_mass
+
+    grids = np.array([[0.0, -5.0, 0.0], [2.0, 0.0, 0.5], [0.0, 5.0, 0.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _check_mass(500.0, np.array([1.0, 0.0, 0.2]), grids)
+    with pytest.warns(UserWarning, match=r"centre of gravity \[1000.0, 0.0, 0.2\] m lies outside"):
+        _check_mass(500.0, np.array([1000.0, 0.0, 0.2]), grids)

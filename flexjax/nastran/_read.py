@@ -124,6 +124,7 @@ def read_nastran(
         m, s, J, coupled = np.zeros(N), np.zeros((N, 3)), np.zeros((N, 3, 3)), jnp.asarray(0.5 * (M_n + M_n.T))
     structure = Structure(jnp.asarray(n_ids), jnp.asarray(position), jnp.asarray(m), jnp.asarray(s), jnp.asarray(J),
                           coupled)
+    _check_mass(float(structure.total_mass), np.asarray(structure.center_of_gravity), np.asarray(position))
     centered = center_at_cg(structure)
     shift = np.asarray(centered.position[0] - structure.position[0])
     K_n = 0.5 * (K_n + K_n.T)
@@ -172,6 +173,30 @@ def _check_plausible(K: np.ndarray, position: np.ndarray) -> None:
     if n > 1 and not 0.5 <= span <= 150.0:
         warnings.warn(f"read_nastran: the grids span {span:.4g} m across y: flexjax reads SI units (m, kg, N); a deck "
                       f"in {'mm' if span > 150 else 'km or another unit'} needs converting", stacklevel=3)
+
+
+# Mass over span squared of flying aircraft: about 1 kg/m^2 (gliders, small UAVs), 10 (light aircraft),
+# 70 (a 250 t transport of 60 m), 200 (fighters); a factor 1000 (tonnes, grams) leaves the range.
+MASS_PER_SPAN2_KG_M2 = (0.3, 1000.0)
+
+
+def _check_mass(mass_kg: float, cg: np.ndarray, position: np.ndarray) -> None:
+    """Warnings that name the likely unit error: a mass over span squared
+    outside `MASS_PER_SPAN2_KG_M2` (MGG in tonnes or grams with grids in m),
+    and a c.g. outside the box of the grids enlarged by a tenth of its size
+    (mass offsets in another unit than the grids, or negative masses)."""
+    low, high = position.min(axis=0), position.max(axis=0)
+    span = float(high[1] - low[1])
+    if span >= 0.5 and not MASS_PER_SPAN2_KG_M2[0] <= mass_kg / span**2 <= MASS_PER_SPAN2_KG_M2[1]:
+        unit = "tonnes" if mass_kg / span**2 < MASS_PER_SPAN2_KG_M2[0] else "grams"
+        warnings.warn(f"read_nastran: the mass is {mass_kg:.4g} kg for a span of {span:.4g} m ({mass_kg / span**2:.3g} "
+                      f"kg/m^2; aircraft have {MASS_PER_SPAN2_KG_M2[0]:g}-{MASS_PER_SPAN2_KG_M2[1]:g}): the mass may be "
+                      f"in {unit} (flexjax reads kg; check MGG, CONM2 and WTMASS)", stacklevel=3)
+    margin = 0.1 * float(np.max(high - low))
+    if np.any(cg < low - margin) or np.any(cg > high + margin):
+        warnings.warn(f"read_nastran: the centre of gravity {np.round(cg, 3).tolist()} m lies outside "
+                      f"the structure's grids ({np.round(low, 2).tolist()} to {np.round(high, 2).tolist()} m): mass "
+                      "offsets may be in another unit than the grids, or masses negative", stacklevel=3)
 
 
 def _check_frequencies(frequency_hz: np.ndarray) -> None:
