@@ -38,6 +38,8 @@ jax.config.update("jax_numpy_dtype_promotion", "strict")
 jax.config.update("jax_numpy_rank_promotion", "raise")
 CACHE = pathlib.Path(os.environ.get("FLEXJAX_TEST_CACHE", pathlib.Path.home() / ".cache" / "flexjax" / "jax"))
 jax.config.update("jax_compilation_cache_dir", str(CACHE))
+# The tests' aerodynamic matrices in a cache of their own, beside the compiled code (not the user's).
+os.environ.setdefault("FLEXJAX_AERO_CACHE", str(CACHE.parent / "aero-tests"))
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 

@@ -22,6 +22,7 @@ from .._devices import cpu_cores
 from .._model._aero import AICTable
 from .._model._model import Model
 from .._model._panels import PanelGrid
+from ._cache import cached, entry_key
 
 _saved = np.geterr()  # importing panelaero.DLM sets numpy's global error state to "ignore": restored
 from panelaero import DLM, VLM  # noqa: E402
@@ -54,8 +55,8 @@ def vlm_aic(panels: PanelGrid, mach: float) -> np.ndarray:
     """Steady VLM influence matrix `Q_jj` (P, P) at Mach `mach`."""
     if not 0.0 <= mach < 1.0:
         raise ValueError(f"mach = {mach}: the VLM/DLM are subsonic, 0 <= mach < 1")
-    q, _ = VLM.calc_Qjj(aerogrid(panels), mach)
-    return q
+    grid = aerogrid(panels)
+    return cached("vlm", entry_key("vlm", _arrays(grid), mach), lambda: VLM.calc_Qjj(aerogrid(panels), mach)[0])
 
 
 def dlm_aic(panels: PanelGrid, mach: float, k_per_m, *, workers: int | None = None) -> np.ndarray:
@@ -65,10 +66,24 @@ def dlm_aic(panels: PanelGrid, mach: float, k_per_m, *, workers: int | None = No
     The frequencies are shared among `workers` threads (default: one per
     core this process may use): panelaero's kernels are numpy array
     operations, which release the GIL, and each frequency's matrix is
-    independent, so the result is the same on any number of threads."""
+    independent, so the result is the same on any number of threads.
+
+    Computed once per panels, Mach number and frequencies: later calls read
+    the on-disk cache (`flexjax/aero/_cache.py`; `FLEXJAX_AERO_CACHE=off`
+    bypasses it)."""
     if not 0.0 <= mach < 1.0:
         raise ValueError(f"mach = {mach}: the VLM/DLM are subsonic, 0 <= mach < 1")
     k = np.atleast_1d(np.asarray(k_per_m, float))
+    key = entry_key("dlm", _arrays(aerogrid(panels)), mach, k)
+    return cached("dlm", key, lambda: _dlm_threads(panels, mach, k, workers))
+
+
+def _arrays(grid: dict) -> dict:
+    """The arrays of panelaero's aerogrid (its inputs), for the cache key."""
+    return {name: value for name, value in grid.items() if name != "n"}
+
+
+def _dlm_threads(panels: PanelGrid, mach: float, k: np.ndarray, workers: int | None) -> np.ndarray:
     n = max(1, min(k.size, cpu_cores() if workers is None else int(workers)))
     if n == 1:
         return _dlm(DLM, panels, mach, k)

@@ -1,0 +1,148 @@
+"""Aerodynamic influence matrices computed once: an on-disk cache by content.
+
+The DLM is most of a campaign's set-up (tens of Mach numbers, each a
+matrix per reduced frequency), and the same panels at the same Mach number
+and frequencies give the same matrices on every run. `vlm_aic` and
+`dlm_aic` keep each result in a cache folder under a key that hashes
+exactly what panelaero is given (the panel geometry in its axes, the Mach
+number, the reduced frequencies), the kind of matrix, panelaero's version
+and this cache's `FORMAT`. Any change of an input is another key; an entry
+is never trusted beyond its key.
+
+- Folder: `$FLEXJAX_AERO_CACHE`, else `$XDG_CACHE_HOME/flexjax/aero`, else
+  `~/.cache/flexjax/aero`. `FLEXJAX_AERO_CACHE=off` bypasses the cache
+  (nothing read or written).
+- Size: at most `$FLEXJAX_AERO_CACHE_MAX_GB` (default `MAX_GB`); after a
+  write, the least recently used entries are removed until it fits.
+- Safe under concurrent runs: an entry is written to a new temporary file
+  (`O_EXCL`) and renamed into place, so a reader sees a whole entry or none;
+  two runs that compute one entry both rename the same content.
+- Safe to read: entries are `.npy` files read with `allow_pickle=False`.
+  A damaged entry is warned of, computed afresh and replaced. A folder that
+  cannot be written is warned of once; the results are then computed as
+  without a cache.
+"""
+
+import hashlib
+import os
+import pathlib
+import tempfile
+import warnings
+from collections.abc import Callable
+from importlib.metadata import version
+
+import numpy as np
+
+FORMAT = 1
+"""The layout of an entry; part of every key."""
+
+MAX_GB = 4.0
+"""The default size bound of the cache folder [GB]."""
+
+_PANELAERO = version("panelaero")
+_warned: set[str] = set()
+
+
+def cache_folder() -> pathlib.Path | None:
+    """The cache folder, or `None` where `FLEXJAX_AERO_CACHE=off`."""
+    value = os.environ.get("FLEXJAX_AERO_CACHE", "").strip()
+    if value.lower() in ("off", "0", "false", "no"):
+        return None
+    if value:
+        return pathlib.Path(value).expanduser()
+    base = os.environ.get("XDG_CACHE_HOME") or pathlib.Path.home() / ".cache"
+    return pathlib.Path(base) / "flexjax" / "aero"
+
+
+def entry_key(kind: str, inputs: dict, mach: float, k_per_m=None) -> str:
+    """The hash of everything that determines a matrix: `kind` ("vlm",
+    "dlm"), panelaero's `inputs` (its aerogrid), `mach`, `k_per_m` [1/m],
+    panelaero's version and `FORMAT`."""
+    h = hashlib.blake2b(digest_size=20)
+    h.update(f"flexjax-aero {FORMAT} {kind} panelaero {_PANELAERO}".encode())
+    for name in sorted(inputs):
+        a = np.ascontiguousarray(np.asarray(inputs[name], np.float64))
+        h.update(f"|{name}{a.shape}".encode())
+        h.update(a.tobytes())
+    h.update(np.float64(mach).tobytes())
+    if k_per_m is not None:
+        k = np.ascontiguousarray(np.atleast_1d(np.asarray(k_per_m, np.float64)))
+        h.update(f"|k{k.shape}".encode())
+        h.update(k.tobytes())
+    return h.hexdigest()
+
+
+def cached(kind: str, key: str, compute: Callable[[], np.ndarray]) -> np.ndarray:
+    """The entry `key` of the cache, else `compute()`, stored under it."""
+    folder = cache_folder()
+    if folder is None:
+        return compute()
+    path = folder / f"{kind}-{key}.npy"
+    try:
+        q = np.load(path, allow_pickle=False)
+    except (FileNotFoundError, NotADirectoryError, PermissionError):
+        pass  # no entry (or no folder to read): computed, and stored if the folder can be written
+    except (OSError, ValueError, EOFError) as error:
+        warnings.warn(f"aerodynamic cache: {path} is damaged ({error}); computed afresh and replaced",
+                      stacklevel=3)
+    else:
+        _touch(path)
+        return q
+    q = compute()
+    _store(folder, path, q)
+    return q
+
+
+def _touch(path: pathlib.Path) -> None:
+    """Mark an entry used (its time orders the removal of old entries)."""
+    try:
+        os.utime(path)
+    except OSError:
+        pass
+
+
+def _store(folder: pathlib.Path, path: pathlib.Path, q: np.ndarray) -> None:
+    tmp = None
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        handle, name = tempfile.mkstemp(prefix=".", suffix=".partial", dir=folder)
+        tmp = pathlib.Path(name)
+        with os.fdopen(handle, "wb") as f:
+            np.save(f, q, allow_pickle=False)
+        os.replace(tmp, path)
+        tmp = None
+        _evict(folder, _max_bytes())
+    except OSError as error:
+        if str(folder) not in _warned:
+            _warned.add(str(folder))
+            warnings.warn(f"aerodynamic cache: cannot write to {folder} ({error}); the matrices are computed "
+                          "without it (set FLEXJAX_AERO_CACHE to a writable folder, or to off)", stacklevel=4)
+    finally:
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+
+
+def _max_bytes() -> float:
+    try:
+        return float(os.environ.get("FLEXJAX_AERO_CACHE_MAX_GB", MAX_GB)) * 1e9
+    except ValueError:
+        return MAX_GB * 1e9
+
+
+def _evict(folder: pathlib.Path, max_bytes: float) -> None:
+    """Remove the least recently used entries until the folder's entries
+    hold at most `max_bytes` (the newest entry stays, however large)."""
+    entries = []
+    for path in folder.glob("*.npy"):
+        try:
+            stat = path.stat()
+        except FileNotFoundError:  # removed by another run meanwhile
+            continue
+        entries.append((stat.st_mtime, stat.st_size, path))
+    entries.sort()
+    total = sum(size for _, size, _ in entries)
+    for _, size, path in entries[:-1]:
+        if total <= max_bytes:
+            break
+        path.unlink(missing_ok=True)
+        total -= size
