@@ -35,7 +35,7 @@ def run_demo(out_dir, *, aero_mesh: str = "default", n_modes: int = 30, altitude
     # The file appears whole when both cases are in it; a rerun replaces only a demo's own results.
     check_overwrite(path, MODEL_GROUPS | {"cases"}, overwrite=False, writer="flexjax demo")
     with atomic_path(path) as partial:
-        save_model(model, partial)
+        save_model(model, partial, overwrite=True)  # the fresh temporary file is our own
         runs, trims = _fly(condition, aileron_deg, partial, say)
     table = _difference_table(model, runs)
     say("\nlargest coupled-vs-uncoupled differences of peak station loads (|peak| > 5 % of the component's maximum):")
