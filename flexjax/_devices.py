@@ -50,3 +50,22 @@ def use_cpu_cores(n: int | None = None) -> int:
         return have
     jax.config.update("jax_num_cpu_devices", n)
     return n
+
+
+_EMITTERS = "--xla_cpu_use_fusion_emitters=false"
+
+
+def compile_with_classic_emitters() -> bool:
+    """Have XLA compile CPU code with its classic fusion emitters (jax 0.10's
+    MLIR emitters take twice as long to compile a trim and a case, and the
+    compiled code runs as fast: the example campaign's 30 cases ran end to
+    end in 45 s against 55 s, the 512-gust sweep in 14.3 s against 14.0 s,
+    loads equal to 5e-14). A choice the user made in `XLA_FLAGS` is kept,
+    and nothing changes once JAX has started. **Returns:** whether the flag
+    was set."""
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_cpu_use_fusion_emitters" in flags or xla_bridge.backends_are_initialized():
+        return False
+    os.environ["XLA_FLAGS"] = f"{flags} {_EMITTERS}".strip()
+    return True
+

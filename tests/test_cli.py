@@ -1,5 +1,9 @@
 """The command line: every command answers --help; info, demo, gust-sweep and envelope run."""
 
+import os
+import subprocess
+import sys
+
 import h5py
 import numpy as np
 import pytest
@@ -221,3 +225,17 @@ def test_turbulence_command_writes_limit_loads_and_figures(capsys, tmp_path):
                                        rtol=1e-12, atol=1e-13 * np.abs(g["y_1g"][()]).max())
         assert 15.0 < U < 27.43  # U_sigma,ref at 6000 m times F_g
     assert len(list(tmp_path.glob("*.png"))) == 3
+
+
+@pytest.mark.parametrize("given", ["", "--xla_cpu_use_fusion_emitters=true"])
+def test_the_command_line_compiles_with_the_classic_emitters_unless_told_otherwise(given):
+    """The command line sets XLA's classic fusion emitters before JAX starts
+    (half the compile time on jax 0.10, the same run time); a choice in
+    XLA_FLAGS is kept, and once JAX has started nothing changes."""
+    script = ("import os, jax, flexjax; from flexjax._devices import compile_with_classic_emitters as c; "
+              "first = c(); jax.numpy.zeros(1).block_until_ready(); os.environ['XLA_FLAGS'] = ''; "
+              "print(first, c(), flexjax._devices.os.environ['XLA_FLAGS'] == '')")
+    env = dict(os.environ, XLA_FLAGS=given)
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split() == ([str(not given), "False", "True"])

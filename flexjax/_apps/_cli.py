@@ -9,6 +9,7 @@ import numpy as np
 
 import flexjax
 from flexjax import use_cpu_cores
+from flexjax._devices import compile_with_classic_emitters
 from flexjax.aero import ALTITUDE_RANGE_M, GRADIENT_RANGE_M
 from flexjax.campaign import CAMPAIGN_GRADIENTS, export_critical_loads, load_aircraft
 from flexjax.models import (
@@ -331,6 +332,7 @@ def main(argv=None) -> int:
     with warnings.catch_warnings():  # (called from Python after JAX has started: it keeps its devices)
         warnings.simplefilter("ignore")
         use_cpu_cores()  # before any JAX computation: sweeps shard their cases over every core
+        compile_with_classic_emitters()
 
     parser = argparse.ArgumentParser(
         prog="flexjax",
