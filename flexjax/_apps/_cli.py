@@ -9,7 +9,6 @@ import numpy as np
 
 import flexjax
 from flexjax import use_cpu_cores
-from flexjax._devices import compile_with_classic_emitters
 from flexjax.aero import ALTITUDE_RANGE_M, GRADIENT_RANGE_M
 from flexjax.campaign import CAMPAIGN_GRADIENTS, export_critical_loads, load_aircraft
 from flexjax.models import (
@@ -20,6 +19,7 @@ from flexjax.models import (
     transport_aircraft,
 )
 
+from .._devices import compile_with_classic_emitters
 from .._errors import FlexjaxError, InputError
 from ._demo import run_demo, update_readme
 from ._gust_sweep import run_gust_sweep, write_envelope
