@@ -68,4 +68,3 @@ def compile_with_classic_emitters() -> bool:
         return False
     os.environ["XLA_FLAGS"] = f"{flags} {_EMITTERS}".strip()
     return True
-

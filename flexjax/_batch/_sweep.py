@@ -49,7 +49,7 @@ from .._dynamics._inputs import check_inputs
 from .._dynamics._integrator import AbstractIntegrator, Adaptive
 from .._dynamics._simulate import output_times
 from .._errors import InputError, SweepMismatchError
-from .._files import exclusive_file, open_for_writing, replace_with, replaced_group, resolved, writer_lock
+from .._files import atomic_path, open_for_writing, replaced_group, resolved, writer_lock
 from .._model._io import write_model
 from .._model._model import Model
 from .._model._stations import Stations
@@ -429,12 +429,8 @@ class _Progress:
         data = {"state": state, "n_cases": self.n, "done": int((status == 1).sum()),
                 "failed": int((status == -1).sum()), "pending": int((status == 0).sum()),
                 "seconds": round(seconds, 3), "process": os.getpid(), "updated": time.time()}
-        tmp = exclusive_file(self.path, ".partial")
-        try:
+        with atomic_path(self.path) as tmp:
             tmp.write_text(json.dumps(data))
-            replace_with(tmp, self.path)
-        finally:
-            tmp.unlink(missing_ok=True)
 
 
 def progress_path(path) -> pathlib.Path:

@@ -55,8 +55,8 @@ def vlm_aic(panels: PanelGrid, mach: float) -> np.ndarray:
     """Steady VLM influence matrix `Q_jj` (P, P) at Mach `mach`."""
     if not 0.0 <= mach < 1.0:
         raise ValueError(f"mach = {mach}: the VLM/DLM are subsonic, 0 <= mach < 1")
-    grid = aerogrid(panels)
-    return cached("vlm", entry_key("vlm", _arrays(grid), mach), lambda: VLM.calc_Qjj(aerogrid(panels), mach)[0])
+    grid = aerogrid(panels)  # hashed before panelaero scales it in place
+    return cached("vlm", entry_key("vlm", _arrays(grid), mach), lambda: VLM.calc_Qjj(grid, mach)[0])
 
 
 def dlm_aic(panels: PanelGrid, mach: float, k_per_m, *, workers: int | None = None) -> np.ndarray:

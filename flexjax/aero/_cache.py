@@ -26,12 +26,13 @@ is never trusted beyond its key.
 import hashlib
 import os
 import pathlib
-import tempfile
 import warnings
 from collections.abc import Callable
 from importlib.metadata import version
 
 import numpy as np
+
+from .._files import exclusive_file
 
 FORMAT = 1
 """The layout of an entry; part of every key."""
@@ -105,9 +106,8 @@ def _store(folder: pathlib.Path, path: pathlib.Path, q: np.ndarray) -> None:
     tmp = None
     try:
         folder.mkdir(parents=True, exist_ok=True)
-        handle, name = tempfile.mkstemp(prefix=".", suffix=".partial", dir=folder)
-        tmp = pathlib.Path(name)
-        with os.fdopen(handle, "wb") as f:
+        tmp = exclusive_file(path, ".partial")
+        with open(tmp, "wb") as f:
             np.save(f, q, allow_pickle=False)
         os.replace(tmp, path)
         tmp = None
