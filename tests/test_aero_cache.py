@@ -1,12 +1,15 @@
-"""The on-disk cache of aerodynamic influence matrices (`flexjax/aero/_cache.py`):
+"""The on-disk cache of aerodynamic matrices and fits (`flexjax/aero/_cache.py`):
 a hit returns the computed matrices bit for bit without computing, any
-changed input misses, concurrent writers leave a whole entry, a damaged
-entry is recomputed, the size bound holds, and `off` bypasses it."""
+changed input misses, the same panels about another origin share an entry
+(and panelaero agrees that the matrices are the same), concurrent writers
+leave a whole entry, a damaged entry is recomputed, the size bound holds,
+and `off` bypasses it; the minimum-state fit likewise."""
 
 import threading
 
 import equinox as eqx
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -62,9 +65,34 @@ def test_any_changed_input_misses(coarse, folder, counted, change):
     elif change == "frequencies":
         k = K * (1.0 + 1e-12)
     else:
-        panels = eqx.tree_at(lambda p: p.corners, panels, panels.corners.at[0, 0, 0].add(1e-9))
+        panels = eqx.tree_at(lambda p: p.corners, panels, panels.corners.at[0, 0, 0].add(1e-6))
     _aic.dlm_aic(panels, mach, k, workers=1)
     assert counted["dlm"] == 2 and len(list(folder.glob("dlm-*.npy"))) == 2
+
+
+def _shifted(panels, offset):
+    """The panels, every point moved by `offset` [m] (as about another c.g.)."""
+    return eqx.tree_at(lambda p: (p.corners, p.control_point, p.load_point), panels,
+                       (panels.corners + offset[None, None], panels.control_point + offset[None],
+                        panels.load_point + offset[None]))
+
+
+def test_the_same_panels_about_another_origin_share_an_entry(coarse, folder, counted):
+    """The mass cases' body axes sit at their own c.g.: the panels are the
+    same, moved. One entry serves them, and it is what panelaero computes
+    for the moved panels as they are (to round-off: the kernels see only
+    differences of positions)."""
+    panels, offset = coarse.aero.panels, jnp.array([-0.71148327, 0.0, 0.13053704])
+    q = _aic.dlm_aic(panels, 0.6, K, workers=1)
+    moved = _aic.dlm_aic(_shifted(panels, offset), 0.6, K, workers=1)
+    assert counted["dlm"] == 1
+    np.testing.assert_array_equal(moved, q)
+    grid = _aic.aerogrid(panels)
+    for name in ("offset_j", "offset_l", "offset_k", "offset_P1", "offset_P3"):  # absolute, as panelaero had them
+        grid[name] = grid[name] + 23.7 + np.asarray(offset) * np.array([-1.0, 1.0, -1.0])
+    with np.errstate(all="ignore"):
+        direct = _aic.DLM.calc_Qjjs(grid, [0.6], K)[0]
+    np.testing.assert_allclose(moved, direct, rtol=0, atol=1e-9 * np.abs(direct).max())
 
 
 def test_concurrent_writers_of_one_entry_leave_it_whole(coarse, folder):
@@ -132,3 +160,86 @@ def test_a_second_rfa_fit_of_one_model_does_no_dlm(coarse_condition, folder, cou
     leaves = lambda rfa: jax.tree_util.tree_leaves(eqx.filter(rfa, eqx.is_array))
     for x, y in zip(leaves(a), leaves(b), strict=True):
         np.testing.assert_array_equal(x, y)
+
+
+def _fit_inputs(coarse_condition):
+    """The data of the nodal input-state fit of the coarse model: `H B`,
+    frequencies, semichord and poles (as `fit_model_rfa` builds them)."""
+    from flexjax.aero import _model_rfa, _rfa
+
+    model, system = coarse_condition.model, coarse_condition.aero
+    b = 0.5 * model.aero.chord_m
+    k = _rfa.default_reduced_frequencies(n=6)
+    Q = _aic.dlm_aic(model.aero.panels, float(system.mach), k / b, workers=1)
+    basis = _model_rfa.input_basis(system, k.max() / b)
+    HB = np.einsum("rp,kpq,qm->krm", _model_rfa.nodal_pressure_matrix(model), Q, basis)
+    return HB, k, b, _rfa.default_poles(4, k.max(), _rfa.INPUT_STATE_SPREAD)
+
+
+@pytest.fixture
+def fits(monkeypatch):
+    """Counts the minimum-state fits computed."""
+    from flexjax.aero import _rfa
+
+    calls = {"n": 0}
+    compute = _rfa._minimum_state
+
+    def counting(*args):
+        calls["n"] += 1
+        return compute(*args)
+
+    monkeypatch.setattr(_rfa, "_minimum_state", counting)
+    return calls
+
+
+def test_a_minimum_state_fit_is_computed_once_and_read_bit_for_bit(coarse_condition, folder, fits):
+    HB, k, b, poles = _fit_inputs(coarse_condition)
+    first = flexjax.aero.fit_minimum_state(HB, k, b, poles, 4)
+    again = flexjax.aero.fit_minimum_state(HB, k, b, poles, 4)
+    assert fits["n"] == 1 and len(list(folder.glob("msfit-*.npz"))) == 1
+    for x, y in zip(jax.tree_util.tree_leaves(first), jax.tree_util.tree_leaves(again), strict=True):
+        np.testing.assert_array_equal(x, y)
+    np.testing.assert_allclose(again.evaluate(k), HB, rtol=0, atol=2 * float(again.error.max()) * np.abs(HB).max())
+
+
+@pytest.mark.parametrize("change", ["data", "frequencies", "poles", "states", "iterations", "semichord"])
+def test_a_minimum_state_fit_of_other_inputs_misses(coarse_condition, folder, fits, change):
+    HB, k, b, poles = _fit_inputs(coarse_condition)
+    flexjax.aero.fit_minimum_state(HB, k, b, poles, 4)
+    states, iterations = 4, 100
+    if change == "data":
+        HB = HB.copy()
+        HB[np.unravel_index(np.argmax(np.abs(HB)), HB.shape)] *= 1.0 + 1e-12
+    elif change == "frequencies":
+        k = k * (1.0 + 1e-12)
+    elif change == "poles":
+        poles = poles * (1.0 + 1e-12)
+    elif change == "states":
+        states = 3
+    elif change == "iterations":
+        iterations = 99
+    else:
+        b = b * (1.0 + 1e-12)
+    flexjax.aero.fit_minimum_state(HB, k, b, poles, states, iterations=iterations)
+    assert fits["n"] == 2 and len(list(folder.glob("msfit-*.npz"))) == 2
+
+
+def test_a_damaged_fit_is_warned_of_and_fitted_again(coarse_condition, folder, fits):
+    HB, k, b, poles = _fit_inputs(coarse_condition)
+    first = flexjax.aero.fit_minimum_state(HB, k, b, poles, 4)
+    path = next(folder.glob("msfit-*.npz"))
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0xFF  # one flipped byte inside an array: the zip's CRC no longer holds
+    path.write_bytes(bytes(data))
+    with pytest.warns(UserWarning, match="is damaged"):
+        again = flexjax.aero.fit_minimum_state(HB, k, b, poles, 4)
+    assert fits["n"] == 2
+    np.testing.assert_array_equal(again.lag_inputs, first.lag_inputs)
+
+
+def test_a_singular_fit_is_not_cached(coarse_condition, folder):
+    HB, k, b, poles = _fit_inputs(coarse_condition)
+    padded = np.concatenate([HB[..., :3], np.zeros(HB.shape[:2] + (5,))], axis=-1)  # 3 inputs of 8 carry data
+    with pytest.raises(flexjax.InputError, match="singular"):
+        flexjax.aero.fit_minimum_state(padded, k, b, poles, 4)
+    assert list(folder.glob("msfit-*")) == []

@@ -32,15 +32,28 @@ np.seterr(**_saved)
 _TO_AERO = np.array([-1.0, 1.0, -1.0])
 
 
+# Panel positions are handed to panelaero relative to the grid's own corner and rounded to this [m]: the
+# influence coefficients depend only on differences of positions, so the same panels placed about another
+# origin (the body axes sit at each mass case's c.g.) give the same inputs bit for bit, and one entry of the
+# on-disk cache serves every mass case and c.g. variant. A nanometre is far below any panel's size.
+POSITION_RESOLUTION_M = 1e-9
+
+
 def aerogrid(panels: PanelGrid) -> dict:
-    """panelaero's `aerogrid` dict for the panels, in its axes."""
-    c = np.asarray(panels.corners) * _TO_AERO
-    p1, p2, p3, p4 = (c[:, i] for i in range(4))
+    """panelaero's `aerogrid` dict for the panels, in its axes, with the
+    positions measured from the grid's smallest corner coordinates
+    (rounded to `POSITION_RESOLUTION_M`)."""
+    origin = (np.asarray(panels.corners) * _TO_AERO).reshape(-1, 3).min(axis=0)
+
+    def at(points):  # in panelaero's axes, from the origin, on the resolution
+        return np.round((np.asarray(points) * _TO_AERO - origin) / POSITION_RESOLUTION_M) * POSITION_RESOLUTION_M
+
+    p1, p2, p3, p4 = (at(panels.corners)[:, i] for i in range(4))
     l_m = 0.5 * ((p2 - p1) + (p3 - p4))
     b1 = p4 - p1
     return {
-        "offset_j": np.asarray(panels.control_point) * _TO_AERO,
-        "offset_l": np.asarray(panels.load_point) * _TO_AERO,
+        "offset_j": at(panels.control_point),
+        "offset_l": at(panels.load_point),
         "offset_k": p1 + 0.5 * l_m + 0.5 * b1,
         "offset_P1": p1 + 0.25 * (p2 - p1),
         "offset_P3": p4 + 0.25 * (p3 - p4),

@@ -1,13 +1,16 @@
-"""Aerodynamic influence matrices computed once: an on-disk cache by content.
+"""Aerodynamic matrices computed once: an on-disk cache by content.
 
-The DLM is most of a campaign's set-up (tens of Mach numbers, each a
-matrix per reduced frequency), and the same panels at the same Mach number
-and frequencies give the same matrices on every run. `vlm_aic` and
-`dlm_aic` keep each result in a cache folder under a key that hashes
-exactly what panelaero is given (the panel geometry in its axes, the Mach
-number, the reduced frequencies), the kind of matrix, panelaero's version
-and this cache's `FORMAT`. Any change of an input is another key; an entry
-is never trusted beyond its key.
+The DLM and the rational function fits are most of a campaign's set-up
+(tens of Mach numbers, each a matrix per reduced frequency, and a fit per
+mass case and Mach number), and the same inputs give the same results on
+every run. `vlm_aic` and `dlm_aic` keep each result in a cache folder under
+a key that hashes exactly what panelaero is given (the panel geometry in
+its axes, relative to the grid's corner, so that the panels of every mass
+case share it; the Mach number, the reduced frequencies), the kind of
+matrix, panelaero's version and this cache's `FORMAT`; `fit_minimum_state`
+keeps its fit under a key of the data it fits and every setting of the fit
+(`fit_key`). Any change of an input is another key; an entry is never
+trusted beyond its key.
 
 - Folder: `$FLEXJAX_AERO_CACHE`, else `$XDG_CACHE_HOME/flexjax/aero`, else
   `~/.cache/flexjax/aero`. `FLEXJAX_AERO_CACHE=off` bypasses the cache
@@ -17,7 +20,8 @@ is never trusted beyond its key.
 - Safe under concurrent runs: an entry is written to a new temporary file
   (`O_EXCL`) and renamed into place, so a reader sees a whole entry or none;
   two runs that compute one entry both rename the same content.
-- Safe to read: entries are `.npy` files read with `allow_pickle=False`.
+- Safe to read: entries are `.npy` (one matrix) or `.npz` files (named
+  arrays), read with `allow_pickle=False`.
   A damaged entry is warned of, computed afresh and replaced. A folder that
   cannot be written is warned of once; the results are then computed as
   without a cache.
@@ -27,6 +31,7 @@ import hashlib
 import os
 import pathlib
 import warnings
+import zipfile
 from collections.abc import Callable
 from importlib.metadata import version
 
@@ -36,6 +41,8 @@ from .._files import exclusive_file
 
 FORMAT = 1
 """The layout of an entry; part of every key."""
+
+_SUFFIXES = (".npy", ".npz")
 
 MAX_GB = 4.0
 """The default size bound of the cache folder [GB]."""
@@ -61,37 +68,70 @@ def entry_key(kind: str, inputs: dict, mach: float, k_per_m=None) -> str:
     panelaero's version and `FORMAT`."""
     h = hashlib.blake2b(digest_size=20)
     h.update(f"flexjax-aero {FORMAT} {kind} panelaero {_PANELAERO}".encode())
-    for name in sorted(inputs):
-        a = np.ascontiguousarray(np.asarray(inputs[name], np.float64))
-        h.update(f"|{name}{a.shape}".encode())
-        h.update(a.tobytes())
+    _update(h, inputs)
     h.update(np.float64(mach).tobytes())
     if k_per_m is not None:
-        k = np.ascontiguousarray(np.atleast_1d(np.asarray(k_per_m, np.float64)))
-        h.update(f"|k{k.shape}".encode())
-        h.update(k.tobytes())
+        _update(h, {"k": np.atleast_1d(k_per_m)})
     return h.hexdigest()
+
+
+def fit_key(kind: str, arrays: dict, settings: dict) -> str:
+    """The hash of a fit: `kind` and the version of its method, the
+    `arrays` it fits (complex or real) and its `settings` (numbers and
+    strings), with `FORMAT`."""
+    h = hashlib.blake2b(digest_size=20)
+    h.update(f"flexjax-fit {FORMAT} {kind}".encode())
+    _update(h, arrays)
+    h.update(repr(sorted((name, repr(value)) for name, value in settings.items())).encode())
+    return h.hexdigest()
+
+
+def _update(h, arrays: dict) -> None:
+    """Feed named arrays to a hash: name, dtype, shape and bytes of each."""
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        a = a.astype(np.complex128 if np.iscomplexobj(a) else np.float64, copy=False)
+        h.update(f"|{name}{a.dtype.str}{a.shape}".encode())
+        h.update(a.tobytes())
 
 
 def cached(kind: str, key: str, compute: Callable[[], np.ndarray]) -> np.ndarray:
     """The entry `key` of the cache, else `compute()`, stored under it."""
+    return _cached(kind, key, compute, ".npy")
+
+
+def cached_arrays(kind: str, key: str, compute: Callable[[], dict]) -> dict:
+    """The entry `key` (named arrays) of the cache, else `compute()` (a dict
+    of arrays), stored under it."""
+    return _cached(kind, key, compute, ".npz")
+
+
+def _cached(kind: str, key: str, compute: Callable, suffix: str):
     folder = cache_folder()
     if folder is None:
         return compute()
-    path = folder / f"{kind}-{key}.npy"
+    path = folder / f"{kind}-{key}{suffix}"
     try:
-        q = np.load(path, allow_pickle=False)
+        value = _read(path)
     except (FileNotFoundError, NotADirectoryError, PermissionError):
-        pass  # no entry (or no folder to read): computed, and stored if the folder can be written
-    except (OSError, ValueError, EOFError) as error:
+        value = None  # no entry (or no folder to read): computed, and stored if the folder can be written
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as error:
+        value = None
         warnings.warn(f"aerodynamic cache: {path} is damaged ({error}); computed afresh and replaced",
-                      stacklevel=3)
-    else:
+                      stacklevel=4)
+    if value is not None:
         _touch(path)
-        return q
-    q = compute()
-    _store(folder, path, q)
-    return q
+        return value
+    value = compute()
+    _store(folder, path, value)
+    return value
+
+
+def _read(path: pathlib.Path) -> np.ndarray | dict:
+    if path.suffix == ".npy":
+        return np.load(path, allow_pickle=False)
+    with np.load(path, allow_pickle=False) as entry:
+        return {name: entry[name] for name in entry.files}  # every array read (and its CRC checked) here
 
 
 def _touch(path: pathlib.Path) -> None:
@@ -102,13 +142,16 @@ def _touch(path: pathlib.Path) -> None:
         pass
 
 
-def _store(folder: pathlib.Path, path: pathlib.Path, q: np.ndarray) -> None:
+def _store(folder: pathlib.Path, path: pathlib.Path, value: np.ndarray | dict) -> None:
     tmp = None
     try:
         folder.mkdir(parents=True, exist_ok=True)
         tmp = exclusive_file(path, ".partial")
         with open(tmp, "wb") as f:
-            np.save(f, q, allow_pickle=False)
+            if isinstance(value, dict):
+                np.savez(f, **value)
+            else:
+                np.save(f, value, allow_pickle=False)
         os.replace(tmp, path)
         tmp = None
         _evict(folder, _max_bytes())
@@ -133,7 +176,7 @@ def _evict(folder: pathlib.Path, max_bytes: float) -> None:
     """Remove the least recently used entries until the folder's entries
     hold at most `max_bytes` (the newest entry stays, however large)."""
     entries = []
-    for path in folder.glob("*.npy"):
+    for path in (p for p in folder.iterdir() if p.suffix in _SUFFIXES):
         try:
             stat = path.stat()
         except FileNotFoundError:  # removed by another run meanwhile
