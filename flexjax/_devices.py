@@ -1,4 +1,6 @@
-"""One JAX device per CPU core, so that a sweep runs on every core.
+"""How JAX is set up for a job: one device per CPU core, so that a sweep
+runs on every core, XLA's classic CPU emitters, and a persistent
+compilation cache.
 
 JAX shows a CPU as a single device, and XLA runs one compiled call mostly
 on one core: a sweep (whose case axis is sharded over `jax.devices()`)
@@ -7,6 +9,7 @@ then leaves the other cores idle (`docs/performance.md`,
 """
 
 import os
+import pathlib
 import re
 import warnings
 
@@ -68,3 +71,34 @@ def compile_with_classic_emitters() -> bool:
         return False
     os.environ["XLA_FLAGS"] = f"{flags} {_EMITTERS}".strip()
     return True
+
+
+COMPILE_CACHE_MIN_SECONDS = 0.5
+"""Compilations that take longer than this [s] are kept by
+`use_compilation_cache` (JAX's default, 1 s, leaves the trims' solver
+pieces out)."""
+
+
+def use_compilation_cache() -> pathlib.Path | None:
+    """Keep compiled code on disk, so that a rerun of a job (a restart, the
+    next campaign) loads its trims and sweeps instead of compiling them:
+    JAX's persistent compilation cache in `$FLEXJAX_JAX_CACHE`, else
+    `$XDG_CACHE_HOME/flexjax/jax`, else `~/.cache/flexjax/jax`
+    (`FLEXJAX_JAX_CACHE=off`: none). A folder the user chose already
+    (`JAX_COMPILATION_CACHE_DIR` or `jax_compilation_cache_dir`) is kept.
+    Entries are keyed by JAX on the program, its shapes, the compiler
+    options and the versions, so a stale one is never used; JAX does not
+    bound the folder's size: remove it at will. **Returns:** the folder
+    (`None` where off)."""
+    if jax.config.jax_compilation_cache_dir:
+        return pathlib.Path(jax.config.jax_compilation_cache_dir)
+    value = os.environ.get("FLEXJAX_JAX_CACHE", "").strip()
+    if value.lower() in ("off", "0", "false", "no"):
+        return None
+    if value:
+        folder = pathlib.Path(value).expanduser()
+    else:
+        folder = pathlib.Path(os.environ.get("XDG_CACHE_HOME") or pathlib.Path.home() / ".cache") / "flexjax" / "jax"
+    jax.config.update("jax_compilation_cache_dir", str(folder))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", COMPILE_CACHE_MIN_SECONDS)
+    return folder

@@ -239,3 +239,26 @@ def test_the_command_line_compiles_with_the_classic_emitters_unless_told_otherwi
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.split() == ([str(not given), "False", "True"])
+
+
+@pytest.mark.parametrize("setting", ["flexjax", "off", "user"])
+def test_the_command_line_keeps_compiled_code_in_a_cache_folder(tmp_path, setting):
+    """`use_compilation_cache` (called by the command line) points JAX's
+    persistent cache at FLEXJAX_JAX_CACHE (and it fills), `off` leaves it
+    unset, and a folder the user gave JAX is kept."""
+    script = ("import jax, pathlib, sys; from flexjax._devices import use_compilation_cache; "
+              "folder = use_compilation_cache(); print(folder); "
+              "jax.config.update('jax_persistent_cache_min_compile_time_secs', 0); "
+              "jax.jit(lambda x: jax.numpy.sin(x) * 3.0)(jax.numpy.ones(7)).block_until_ready(); "
+              "print(jax.config.jax_compilation_cache_dir)")
+    env = {k: v for k, v in os.environ.items() if k not in ("JAX_COMPILATION_CACHE_DIR", "FLEXJAX_JAX_CACHE")}
+    env["FLEXJAX_JAX_CACHE"] = "off" if setting == "off" else str(tmp_path / "ours")
+    if setting == "user":
+        env["JAX_COMPILATION_CACHE_DIR"] = str(tmp_path / "theirs")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    expected = {"flexjax": tmp_path / "ours", "off": None, "user": tmp_path / "theirs"}[setting]
+    assert out.stdout.split() == [str(expected)] * 2
+    if expected is not None:
+        assert any(expected.iterdir())  # the compiled function is there
+    assert not (tmp_path / "ours").exists() or setting == "flexjax"

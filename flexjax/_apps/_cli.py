@@ -19,7 +19,7 @@ from flexjax.models import (
     transport_aircraft,
 )
 
-from .._devices import compile_with_classic_emitters
+from .._devices import compile_with_classic_emitters, use_compilation_cache
 from .._errors import FlexjaxError, InputError
 from ._demo import run_demo, update_readme
 from ._gust_sweep import run_gust_sweep, write_envelope
@@ -333,6 +333,7 @@ def main(argv=None) -> int:
         warnings.simplefilter("ignore")
         use_cpu_cores()  # before any JAX computation: sweeps shard their cases over every core
         compile_with_classic_emitters()
+    use_compilation_cache()
 
     parser = argparse.ArgumentParser(
         prog="flexjax",
