@@ -153,10 +153,20 @@ def damaged(error: OSError) -> bool:
     return "truncated file" in text or "file signature not found" in text or "bad object header" in text
 
 
-def open_for_writing(path: str | os.PathLike, **kwargs) -> h5py.File:
-    """`h5py.File(path, "a")`, with a clear error where another process
-    holds the file, and refused (`FileConflictError`) where the file reaches
-    outside itself (`outside_links`): a write there would change other files."""
+@contextlib.contextmanager
+def open_for_writing(path: str | os.PathLike, **kwargs) -> Iterator[h5py.File]:
+    """`h5py.File(path, "a")`, as a context, with a clear error where
+    another process holds the file, and refused (`FileConflictError`) where
+    the file reaches outside itself (`outside_links`): a write there would
+    change other files.
+
+    The walk over the file's objects is skipped where this process has
+    checked or written the file and it is unchanged since (the same inode,
+    size and times), so that a campaign's later writers (the envelope, the
+    export) do not walk the sweep's tens of thousands of datasets again."""
+    key = str(resolved(path))
+    before = _stat_signature(key)  # (before opening: HDF5 marks a file it opens for writing)
+    unchanged = before is not None and _CHECKED.get(key) == before
     try:
         f = h5py.File(path, "a", **kwargs)
     except OSError as error:
@@ -166,31 +176,49 @@ def open_for_writing(path: str | os.PathLike, **kwargs) -> h5py.File:
                 "there and run again. A running sweep's progress is in its .progress.json file "
                 "(flexjax.sweep_progress)") from None
         raise
-    outside = outside_links(f)
-    if outside:
-        f.close()
-        raise FileConflictError(f"{path} reaches outside itself ({'; '.join(outside[:3])}): flexjax writes only "
-                                "into files that hold their own data. Write to another file")
-    return f
+    with f:
+        if not unchanged:
+            outside = outside_links(f)
+            if outside:
+                raise FileConflictError(f"{path} reaches outside itself ({'; '.join(outside[:3])}): flexjax "
+                                        "writes only into files that hold their own data. Write to another file")
+        yield f
+    _CHECKED[key] = _stat_signature(key)
 
 
-def outside_links(group: h5py.Group, seen: set | None = None) -> list[str]:
-    """The objects of `group` (recursively) that lead outside its file:
-    external links, and datasets whose data lie in external files (HDF5's
-    external storage), each as 'name: what'."""
-    found, seen = [], set() if seen is None else seen
-    seen.add(group.id)  # hard links may make cycles
-    for name in group:
-        link = group.get(name, getlink=True)
-        path = f"{group.name.rstrip('/')}/{name}"
-        if isinstance(link, h5py.ExternalLink):
-            found.append(f"{path}: a link to {link.filename}:{link.path}")
-        elif isinstance(link, h5py.HardLink):
-            item = group[name]
-            if isinstance(item, h5py.Group) and item.id not in seen:
-                found += outside_links(item, seen)
-            elif isinstance(item, h5py.Dataset) and item.external:
-                found.append(f"{path}: data stored in {item.external[0][0]!r}")
+# Files this process has checked or written, with their `_stat_signature` then.
+_CHECKED: dict[str, tuple] = {}
+
+
+def _stat_signature(path: str) -> tuple | None:
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns
+
+
+def outside_links(f: h5py.File) -> list[str]:
+    """The objects of the file `f` that lead outside it: external links,
+    and datasets whose data lie in external files (HDF5's external
+    storage), each as 'name: what'. Walks the links and then the objects
+    (each once, whatever the hard links) with HDF5's own visitors, opening
+    only the datasets' creation properties."""
+    found = []
+
+    def link(name: bytes, info) -> None:
+        if info.type == h5py.h5l.TYPE_EXTERNAL:
+            target = f.get(name.decode(), getlink=True)
+            found.append(f"/{name.decode()}: a link to {target.filename}:{target.path}")
+
+    def stored(name: bytes, info) -> None:
+        if info.type == h5py.h5o.TYPE_DATASET:
+            external = h5py.h5d.open(f.id, name).get_create_plist().get_external_count()
+            if external:
+                found.append(f"/{name.decode()}: data stored in {f[name.decode()].external[0][0]!r}")
+
+    f.id.links.visit(link, info=True)
+    h5py.h5o.visit(f.id, stored, info=True)
     return found
 
 

@@ -162,84 +162,87 @@ def test_a_second_rfa_fit_of_one_model_does_no_dlm(coarse_condition, folder, cou
         np.testing.assert_array_equal(x, y)
 
 
-def _fit_inputs(coarse_condition):
-    """The data of the nodal input-state fit of the coarse model: `H B`,
-    frequencies, semichord and poles (as `fit_model_rfa` builds them)."""
-    from flexjax.aero import _model_rfa, _rfa
-
-    model, system = coarse_condition.model, coarse_condition.aero
-    b = 0.5 * model.aero.chord_m
-    k = _rfa.default_reduced_frequencies(n=6)
-    Q = _aic.dlm_aic(model.aero.panels, float(system.mach), k / b, workers=1)
-    basis = _model_rfa.input_basis(system, k.max() / b)
-    HB = np.einsum("rp,kpq,qm->krm", _model_rfa.nodal_pressure_matrix(model), Q, basis)
-    return HB, k, b, _rfa.default_poles(4, k.max(), _rfa.INPUT_STATE_SPREAD)
+K_FIT = np.concatenate([[0.0], np.geomspace(0.012, 1.2, 5)])  # few frequencies: a quick fit
 
 
 @pytest.fixture
 def fits(monkeypatch):
-    """Counts the minimum-state fits computed."""
-    from flexjax.aero import _rfa
+    """Counts the RFA fits computed and the DLM matrices `fit_model_rfa` asks for."""
+    from flexjax.aero import _model_rfa
 
-    calls = {"n": 0}
-    compute = _rfa._minimum_state
+    calls = {"fit": 0, "dlm": 0}
+    fit, dlm = _model_rfa._fit, _model_rfa.dlm_aic
 
-    def counting(*args):
-        calls["n"] += 1
-        return compute(*args)
+    def counting_fit(*args):
+        calls["fit"] += 1
+        return fit(*args)
 
-    monkeypatch.setattr(_rfa, "_minimum_state", counting)
+    def counting_dlm(*args, **kwargs):
+        calls["dlm"] += 1
+        return dlm(*args, **kwargs)
+
+    monkeypatch.setattr(_model_rfa, "_fit", counting_fit)
+    monkeypatch.setattr(_model_rfa, "dlm_aic", counting_dlm)
     return calls
 
 
-def test_a_minimum_state_fit_is_computed_once_and_read_bit_for_bit(coarse_condition, folder, fits):
-    HB, k, b, poles = _fit_inputs(coarse_condition)
-    first = flexjax.aero.fit_minimum_state(HB, k, b, poles, 4)
-    again = flexjax.aero.fit_minimum_state(HB, k, b, poles, 4)
-    assert fits["n"] == 1 and len(list(folder.glob("msfit-*.npz"))) == 1
-    for x, y in zip(jax.tree_util.tree_leaves(first), jax.tree_util.tree_leaves(again), strict=True):
+def _leaves(rfa):
+    return jax.tree_util.tree_leaves(eqx.filter(rfa, eqx.is_array))
+
+
+def test_a_fit_is_computed_once_and_read_bit_for_bit_without_the_dlm(coarse_condition, folder, fits):
+    model, system = coarse_condition.model, coarse_condition.aero
+    first = flexjax.aero.fit_model_rfa(model, system, nodal=True, k_reduced=K_FIT)
+    assert fits == {"fit": 1, "dlm": 1} and len(list(folder.glob("rfa-*.npz"))) == 1
+    again = flexjax.aero.fit_model_rfa(model, system, nodal=True, k_reduced=K_FIT)
+    assert fits == {"fit": 1, "dlm": 1}  # read: neither fitted nor the DLM read
+    for x, y in zip(_leaves(first), _leaves(again), strict=True):
         np.testing.assert_array_equal(x, y)
-    np.testing.assert_allclose(again.evaluate(k), HB, rtol=0, atol=2 * float(again.error.max()) * np.abs(HB).max())
+    assert float(again.error.max()) < 0.05
 
 
-@pytest.mark.parametrize("change", ["data", "frequencies", "poles", "states", "iterations", "semichord"])
-def test_a_minimum_state_fit_of_other_inputs_misses(coarse_condition, folder, fits, change):
-    HB, k, b, poles = _fit_inputs(coarse_condition)
-    flexjax.aero.fit_minimum_state(HB, k, b, poles, 4)
-    states, iterations = 4, 100
-    if change == "data":
-        HB = HB.copy()
-        HB[np.unravel_index(np.argmax(np.abs(HB)), HB.shape)] *= 1.0 + 1e-12
-    elif change == "frequencies":
-        k = k * (1.0 + 1e-12)
-    elif change == "poles":
-        poles = poles * (1.0 + 1e-12)
+@pytest.mark.parametrize("change", ["mach", "kinematics", "rows", "states", "poles", "frequencies", "matrices"])
+def test_a_fit_of_other_inputs_misses(coarse_condition, folder, fits, change):
+    model, system = coarse_condition.model, coarse_condition.aero
+    flexjax.aero.fit_model_rfa(model, system, nodal=True, k_reduced=K_FIT)
+    options = dict(nodal=True, k_reduced=K_FIT)
+    if change == "mach":
+        system = eqx.tree_at(lambda s: s.mach, system, system.mach + 1e-9)
+    elif change == "kinematics":  # other mode shapes, or another c.g.: another input basis
+        system = eqx.tree_at(lambda s: s.n_dot_u, system, system.n_dot_u * (1.0 + 1e-12))
+    elif change == "rows":
+        options["nodal"] = False
+        options["states"] = "inputs"
     elif change == "states":
-        states = 3
-    elif change == "iterations":
-        iterations = 99
-    else:
-        b = b * (1.0 + 1e-12)
-    flexjax.aero.fit_minimum_state(HB, k, b, poles, states, iterations=iterations)
-    assert fits["n"] == 2 and len(list(folder.glob("msfit-*.npz"))) == 2
+        options["states_per_pole"] = 4
+    elif change == "poles":
+        options["n_poles"] = 6
+    elif change == "frequencies":
+        options["k_reduced"] = K_FIT * (1.0 + 1e-12)
+    else:  # the matrices given instead of the DLM's
+        b = 0.5 * model.aero.chord_m
+        options["Q_k"] = _aic.dlm_aic(model.aero.panels, float(system.mach), K_FIT / b) * (1.0 + 1e-12)
+    flexjax.aero.fit_model_rfa(model, system, **options)
+    assert fits["fit"] == 2 and len(list(folder.glob("rfa-*.npz"))) == 2
 
 
 def test_a_damaged_fit_is_warned_of_and_fitted_again(coarse_condition, folder, fits):
-    HB, k, b, poles = _fit_inputs(coarse_condition)
-    first = flexjax.aero.fit_minimum_state(HB, k, b, poles, 4)
-    path = next(folder.glob("msfit-*.npz"))
+    model, system = coarse_condition.model, coarse_condition.aero
+    first = flexjax.aero.fit_model_rfa(model, system, nodal=True, k_reduced=K_FIT)
+    path = next(folder.glob("rfa-*.npz"))
     data = bytearray(path.read_bytes())
     data[len(data) // 2] ^= 0xFF  # one flipped byte inside an array: the zip's CRC no longer holds
     path.write_bytes(bytes(data))
     with pytest.warns(UserWarning, match="is damaged"):
-        again = flexjax.aero.fit_minimum_state(HB, k, b, poles, 4)
-    assert fits["n"] == 2
-    np.testing.assert_array_equal(again.lag_inputs, first.lag_inputs)
+        again = flexjax.aero.fit_model_rfa(model, system, nodal=True, k_reduced=K_FIT)
+    assert fits["fit"] == 2
+    for x, y in zip(_leaves(first), _leaves(again), strict=True):
+        np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-12 * float(np.abs(np.asarray(x)).max()))
 
 
-def test_a_singular_fit_is_not_cached(coarse_condition, folder):
-    HB, k, b, poles = _fit_inputs(coarse_condition)
-    padded = np.concatenate([HB[..., :3], np.zeros(HB.shape[:2] + (5,))], axis=-1)  # 3 inputs of 8 carry data
+def test_a_fit_that_is_refused_is_not_cached(folder):
+    model = flexjax.models.goland_wing(n_span=6, n_chord=3, n_modes=2)
+    system = flexjax.aero.AeroSystem.from_model(model, 0.1)
     with pytest.raises(flexjax.InputError, match="singular"):
-        flexjax.aero.fit_minimum_state(padded, k, b, poles, 4)
-    assert list(folder.glob("msfit-*")) == []
+        flexjax.aero.fit_model_rfa(model, system, nodal=True, states_per_pole=12, k_reduced=K_FIT)
+    assert list(folder.glob("rfa-*")) == []

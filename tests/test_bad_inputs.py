@@ -406,6 +406,29 @@ def test_a_file_that_reaches_outside_itself_is_not_written_into(coarse_trim, tmp
     assert (elsewhere.read_bytes() if elsewhere.exists() else None) == before
 
 
+def test_a_file_this_process_wrote_is_not_walked_again_unless_it_changed(coarse_trim, tmp_path, monkeypatch):
+    """A campaign's envelope and export walked the sweep file's tens of
+    thousands of datasets again after the sweep had (2 s each). Unchanged
+    since this process wrote it: no walk; changed by anyone else (here an
+    external link added): walked, and refused."""
+    from flexjax import _files
+
+    walks = []
+    walk = _files.outside_links
+    monkeypatch.setattr(_files, "outside_links", lambda f: walks.append(f.filename) or walk(f))
+    path = tmp_path / "results.h5"
+    case = flexjax.cases.gust_encounter(coarse_trim, gradient_m=30.0, duration=0.3, label="gust")
+    result = flexjax.run_case(case, n_out=7, integrator=flexjax.FixedStep(DT))
+    result.save(path)
+    result.save(path, name="again")
+    assert len(walks) == 1
+    with h5py.File(path, "a") as f:
+        f["elsewhere"] = h5py.ExternalLink(str(tmp_path / "other.h5"), "/")
+    with pytest.raises(flexjax.FileConflictError, match="reaches outside itself"):
+        result.save(path, name="third")
+    assert len(walks) == 2
+
+
 def test_a_sweep_whose_file_creation_failed_is_made_afresh_by_the_next_run(coarse_trim, tmp_path, monkeypatch):
     """After a failure while the sweep file was made (a full disk, a bad
     value), the rerun took the half-made group for the sweep, computed, and

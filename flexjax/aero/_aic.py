@@ -87,8 +87,13 @@ def dlm_aic(panels: PanelGrid, mach: float, k_per_m, *, workers: int | None = No
     if not 0.0 <= mach < 1.0:
         raise ValueError(f"mach = {mach}: the VLM/DLM are subsonic, 0 <= mach < 1")
     k = np.atleast_1d(np.asarray(k_per_m, float))
-    key = entry_key("dlm", _arrays(aerogrid(panels)), mach, k)
-    return cached("dlm", key, lambda: _dlm_threads(panels, mach, k, workers))
+    return cached("dlm", dlm_key(panels, mach, k), lambda: _dlm_threads(panels, mach, k, workers))
+
+
+def dlm_key(panels: PanelGrid, mach: float, k_per_m) -> str:
+    """The cache key of `dlm_aic(panels, mach, k_per_m)`: what determines
+    the matrices, without computing or reading them."""
+    return entry_key("dlm", _arrays(aerogrid(panels)), mach, np.atleast_1d(np.asarray(k_per_m, float)))
 
 
 def _arrays(grid: dict) -> dict:

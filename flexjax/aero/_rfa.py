@@ -47,7 +47,6 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .._errors import InputError
-from ._cache import cached_arrays, fit_key
 from ._patterns import motion_patterns
 
 
@@ -263,42 +262,18 @@ def fit_minimum_state(H: np.ndarray, k_reduced, semichord_m: float, poles, state
     the relative error that `error` reports. Where `states_per_pole` reaches
     the inputs, this is Roger's fit itself (`E` stacked identities).
 
-    The fit is kept in the on-disk cache of `flexjax/aero/_cache.py` under
-    a key of `H`, the frequencies, the semichord, the poles, the states and
-    the iterations: a second fit of the same data (a rerun, a restart, a
-    resumed sweep on another number of cores) reads it, bit for bit.
-
     Set `A0` and `basis` on the result (`fit_model_rfa`)."""
-    H = np.asarray(H)
-    k_reduced, poles = np.asarray(k_reduced, float), np.asarray(poles, float)
-    key = fit_key("minimum-state", {"H": H, "k_reduced": k_reduced, "poles": poles},
-                  {"semichord_m": float(semichord_m), "states_per_pole": int(states_per_pole),
-                   "iterations": int(iterations), "method": _MINIMUM_STATE_METHOD})
-    fit = cached_arrays("msfit", key, lambda: _minimum_state(H, k_reduced, semichord_m, poles, states_per_pole,
-                                                             iterations))
-    return RationalApproximation(jnp.asarray(fit["A0"]), jnp.asarray(fit["A1"]), jnp.asarray(fit["D"]),
-                                 jnp.asarray(fit["beta"]), float(semichord_m), k_reduced, fit["error"],
-                                 lag_inputs=jnp.asarray(fit["E"]))
-
-
-# The version of `_minimum_state`'s method, part of its cache key: raise it with any change of what it computes.
-_MINIMUM_STATE_METHOD = 1
-
-
-def _minimum_state(H: np.ndarray, k_reduced: np.ndarray, semichord_m: float, poles: np.ndarray,
-                   states_per_pole: int, iterations: int) -> dict:
-    """`fit_minimum_state`'s fit, computed: the arrays `A0`, `A1`, `D`, `E`,
-    `beta` (the pole of each lag state) and `error`; an `InputError` where
-    the fit is singular (nothing is cached then)."""
     roger = fit_rfa(H, k_reduced, semichord_m, poles=poles)
     A, poles = np.asarray(roger.A), np.asarray(roger.poles)
     L, R, m = A.shape
     r = min(int(states_per_pole), m)
     if r < 1:
         raise ValueError(f"fit_minimum_state: states_per_pole={states_per_pole}, expected at least 1")
+    if r < m:  # a pole's lag matrix (R, m) has at most R directions: fewer rows than states (generalised rows)
+        r = min(r, R)
     # Input directions that carry anything (the input basis pads with zero columns): more lag states per
     # pole than these make the alternation's normal equations singular.
-    H_in = H.reshape(-1, m)
+    H_in = np.asarray(H).reshape(-1, m)
     active = int(np.sum(np.linalg.norm(H_in, axis=0) > 1e-12 * max(float(np.linalg.norm(H_in)), 1e-300)))
     if r < m and r > active:
         raise InputError(f"fit_minimum_state: states_per_pole={states_per_pole}, but the rows have only {active} "
@@ -311,7 +286,8 @@ def _minimum_state(H: np.ndarray, k_reduced: np.ndarray, semichord_m: float, pol
         U, sv, Vt = np.linalg.svd(A, full_matrices=False)
         D = (U[..., :r] * sv[:, None, :r]).transpose(1, 0, 2).reshape(R, -1)
         E = Vt[:, :r].reshape(-1, m)
-        k = k_reduced
+        k = np.asarray(k_reduced, float)
+        H = np.asarray(H)
         weight = 1.0 / np.maximum(np.linalg.norm(H.reshape(len(k), -1), axis=1), 1e-300)
 
         def real(z):  # (K, ...) complex -> (2K, ...) real, weighted per frequency
@@ -330,11 +306,9 @@ def _minimum_state(H: np.ndarray, k_reduced: np.ndarray, semichord_m: float, pol
         A1 = (np.einsum("a,ari->ri", a1, data) - (D * (a1 @ lags)) @ E) / (a1 @ a1)
     rfa = RationalApproximation(roger.A0, jnp.asarray(A1), jnp.asarray(D), jnp.asarray(beta), float(semichord_m),
                                 roger.k_reduced, roger.error, lag_inputs=jnp.asarray(E))
-    error = _fit_error(rfa.evaluate(roger.k_reduced), H)
-    _finite(eqx.tree_at(lambda f: f.error, rfa, error), f"fit_minimum_state ({r} states per pole, {len(poles)} poles)",
-            f"fewer states per pole (states_per_pole < {r}) or fewer poles")
-    return {"A0": np.asarray(roger.A0), "A1": np.asarray(A1), "D": np.asarray(D), "E": np.asarray(E),
-            "beta": np.asarray(beta), "error": error}
+    rfa = eqx.tree_at(lambda f: f.error, rfa, _fit_error(rfa.evaluate(roger.k_reduced), H))
+    return _finite(rfa, f"fit_minimum_state ({r} states per pole, {len(poles)} poles)",
+                   f"fewer states per pole (states_per_pole < {r}) or fewer poles")
 
 
 def _finite(rfa: RationalApproximation, what: str, fix: str) -> RationalApproximation:

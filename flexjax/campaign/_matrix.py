@@ -10,10 +10,8 @@ import equinox as eqx
 import numpy as np
 
 from .._errors import InputError
-from ..aero._aic import dlm_aic
 from ..aero._gust import GRADIENT_RANGE_M
 from ..aero._model_rfa import fit_model_rfa
-from ..aero._rfa import default_reduced_frequencies
 from ..cases._condition import FlightCondition
 from ..cases._maneuvers import balanced_maneuver, gust_encounter, roll_maneuver, still_air, yaw_maneuver
 from ..cases._trim import TrimError, trim
@@ -198,7 +196,7 @@ def campaign_cases(aircraft: Aircraft, matrix: CaseMatrix, *, quasi_steady: bool
     if flight_control not in (None, "laws", "gla"):
         raise InputError(f"campaign: flight_control = {flight_control!r}: None, 'laws' or 'gla'")
     cases, params, models, kinds = [], {k: [] for k in PARAMETERS}, [], []
-    aics, dlms, rfas, trims, sensor = {}, {}, {}, {}, None
+    aics, rfas, trims, sensor = {}, {}, {}, None
     for spec in matrix.cases:
         model = aircraft.model(spec.mass_case, spec.cg)
         if not any(model is m for m in models):
@@ -212,11 +210,8 @@ def campaign_cases(aircraft: Aircraft, matrix: CaseMatrix, *, quasi_steady: bool
         if not quasi_steady:
             key = (spec.mass_case, spec.cg, spec.mach)
             if key not in rfas:
-                t0 = time.perf_counter()
-                if spec.mach not in dlms:
-                    dlms[spec.mach] = dlm_aic(model.aero.panels, spec.mach,
-                                              default_reduced_frequencies() / (0.5 * model.aero.chord_m))
-                rfas[key] = fit_model_rfa(model, tr.condition.aero, Q_k=dlms[spec.mach], nodal=True)
+                t0 = time.perf_counter()  # (the DLM once per Mach number, the fit once: both kept on disk)
+                rfas[key] = fit_model_rfa(model, tr.condition.aero, nodal=True)
                 say(f"unsteady aerodynamics, {spec.mass_case} {spec.cg} c.g., Mach {spec.mach:.3f}: DLM and RFA in "
                     f"{time.perf_counter() - t0:.1f} s, max fit error {float(rfas[key].error.max()):.4f}")
             rfa = rfas[key]
