@@ -1,26 +1,38 @@
 """The generic transport as a loads engineer meets it: balance and trim of
-every mass case and c.g. variant, and the full CS-25 campaign.
+every mass case and c.g. variant, and the CS-25 campaign end to end.
 
-Run: python benchmarks/bench_campaign.py [--coarse] [--balance-only] [--quasi-steady] [--kinds 1,3]
-     [--out FILE.json]
+Run: python benchmarks/bench_campaign.py [--mode slice|full|balance] [--runs cold,warm] [--coarse]
+     [--quasi-steady] [--out FILE.json]
 
-1. Balance (default mesh, 20 modes): per mass case and c.g. variant the
-   c.g. and the neutral point in % MAC (panels alone, and with the example
-   aerodynamic database at cruise), the static margin, the 1 g cruise trim
-   (Mach 0.83, 10,668 m: alpha, stabiliser, elevator, thrust, tail load as
-   a share of the weight, L/D) and the CS 25.337 trims at V_C, 3000 m.
-2. The campaign of `flexjax campaign` with its defaults (3 mass cases x 3
-   c.g. x 4 altitudes x V_A/V_B/V_C/V_D x 10 gradients x 4 directions, plus
-   the balanced maneuvers, rolls and yaws), through the sweep machinery:
-   cases, points left out, set-up and sweep times, per case, and the
-   envelope's critical cases. Unsteady aerodynamics (the command's
-   default) unless `--quasi-steady`; `--kinds` flies only those kinds of
-   case (0 gusts, 1 balanced maneuvers, 2 rolls, 3 yaws) and skips the
-   balance.
+- `slice` (default): `flexjax campaign` on two mass cases (MTOW, MZFW),
+  two altitudes (0, 8000 m) and two gradients (9, 107 m), every c.g.
+  variant, speed and maneuver, default mesh: 504 cases.
+- `full`: `flexjax campaign` with its defaults (3 mass cases x 3 c.g. x 4
+  altitudes x V_A/V_B/V_C/V_D x 10 gradients x 4 directions, plus the
+  balanced maneuvers, rolls and yaws): 3864 cases.
+
+  Each run is the command as a user runs it, in a fresh process, timed from
+  process start to its exit (envelope and figures written), against the
+  time of its own sweep (the command's "swept in"): `cold` with empty
+  aerodynamic and compilation caches (in a temporary folder), `warm` the
+  same command again on the caches the cold run left. The critical cases
+  of a few stations are read from the warm run's sweep file.
+- `balance` (default mesh, 20 modes): per mass case and c.g. variant the
+  c.g. and the neutral point in % MAC (panels alone, and with the example
+  aerodynamic database at cruise), the static margin, the 1 g cruise trim
+  (Mach 0.83, 10,668 m: alpha, stabiliser, elevator, thrust, tail load as
+  a share of the weight, L/D) and the CS 25.337 trims at V_C, 3000 m.
+
+The record goes to `benchmarks/results/bench_campaign_<mode>.json`
+(tracked).
 """
 
 import argparse
+import os
 import pathlib
+import re
+import subprocess
+import sys
 import tempfile
 import time
 
@@ -96,74 +108,83 @@ def markdown_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def campaign(mesh: str, quasi_steady: bool, kinds=None) -> dict:
-    from flexjax.campaign import CAMPAIGN_GRADIENTS, KINDS, SPEEDS, campaign_cases, case_matrix
+SLICE = ["--mass-cases", "mtow,mzfw", "--altitudes", "0,8000", "--gradients", "9,107"]
+STATIONS = ("wing_right_00", "htp_right_root", "vtp_root", "fuselage_08")
 
-    left_out = []
 
-    def say(text):  # trims as they go, on one line each; points left out kept for the record
-        print(text, flush=True)
-        if text.startswith("left out"):
-            left_out.append(text)
-
+def run_command(arguments: list[str], caches: pathlib.Path, out: pathlib.Path) -> dict:
+    """`flexjax campaign --out OUT ARGUMENTS` in a fresh process with its
+    caches in `caches`: wall time from start to exit, the sweep's own time
+    and the set-up's messages."""
+    env = dict(os.environ, FLEXJAX_AERO_CACHE=str(caches / "aero"), FLEXJAX_JAX_CACHE=str(caches / "jax"))
+    command = [sys.executable, "-m", "flexjax", "campaign", "--out", str(out), *arguments]
     t0 = time.perf_counter()
-    aircraft = flexjax.models.transport_aircraft(n_modes=20, aero_mesh=mesh)
-    matrix = case_matrix(aircraft, gradients=CAMPAIGN_GRADIENTS, altitudes=(0.0, 4000.0, 8000.0, 12000.0),
-                         mass_cases=("mtow", "mzfw", "oew"), speeds=SPEEDS, cgs=("forward", "mid", "aft"),
-                         maneuvers=True, say=say)
-    if kinds is not None:
-        matrix = matrix.select(kind=tuple(KINDS[k] for k in kinds))
-    cases, params, _ = campaign_cases(aircraft, matrix, quasi_steady=quasi_steady, say=say)
-    setup = time.perf_counter() - t0
-    with tempfile.TemporaryDirectory() as d:
-        t0 = time.perf_counter()
-        print(f"set-up {setup:.0f} s; sweeping {len(cases)} cases", flush=True)
-        out = flexjax.sweep(cases, pathlib.Path(d) / "campaign.h5", parameters=params, chunk_size=64, n_out=121,
-                            integrator=flexjax.FixedStep(5e-3), progress=True)
-        seconds = time.perf_counter() - t0
-        data = flexjax.SweepFile.read(pathlib.Path(d) / "campaign.h5")
-        env = data.envelope()
-        names = data.station_names
-    kind = np.asarray(params["kind"])
+    done = subprocess.run(command, env=env, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if done.returncode != 0:
+        raise RuntimeError(f"{' '.join(command)} failed:\n{done.stderr[-3000:]}")
+    lines = done.stdout.splitlines()
+    swept = next(float(re.search(r"swept in ([0-9.]+) s", line).group(1)) for line in lines if "swept in" in line)
+    aero = [float(re.search(r"RFA in ([0-9.]+) s", line).group(1)) for line in lines if "RFA in" in line]
+    return {"end_to_end_s": wall, "sweep_s": swept, "ratio": wall / swept, "set_up_and_rest_s": wall - swept,
+            "fits": len(aero), "aero_s": sum(aero), "trims": sum(line.startswith("trim ") for line in lines),
+            "points_left_out": [line for line in lines if line.startswith("left out")],
+            "cases_line": next((line for line in lines if " cases (" in line), "")}
+
+
+def critical_cases(path: pathlib.Path) -> dict:
+    """Envelope values and critical cases of a few stations of a sweep file."""
+    data = flexjax.SweepFile.read(path)
+    env, names, labels = data.envelope(), data.station_names, data.case_names
     critical = {}
-    for station in ("wing_right_00", "htp_right_root", "vtp_root", "fuselage_08"):
+    for station in STATIONS:
         for component, axis in (("Fz", 2), ("Mx", 3), ("Fy", 1)):
             for side in ("max", "min"):
                 c = int(env[side]["case"][names.index(station), axis])
                 critical[f"{station} {component} {side}"] = {
                     "value": float(env[side]["value"][names.index(station), axis]),
-                    "n_z": float(env[side]["load_factor"][names.index(station), axis, 2]),
-                    **{k: float(np.asarray(v)[c]) for k, v in params.items()}}
-    result = {"quasi_steady": quasi_steady, "cases": len(cases),
-              **{name: int(np.sum(kind == k)) for k, name in enumerate(("gusts", "balanced_maneuvers", "rolls", "yaws"))},
-              "points_left_out": left_out, "setup_s": setup, "sweep_s": seconds,
-              "sweep_s_per_case": seconds / len(cases), "failed": list(out["failed"]), "critical": critical}
-    print(f"campaign ({'quasi-steady' if quasi_steady else 'unsteady'}): {result['cases']} cases ({result['gusts']} "
-          f"gusts, {result['balanced_maneuvers']} balanced maneuvers, {result['rolls']} rolls, {result['yaws']} yaws), "
-          f"{len(left_out)} points left out; set-up (models, trims, RFAs) {setup:.0f} s, sweep {seconds:.0f} s "
-          f"({1e3 * result['sweep_s_per_case']:.0f} ms per case, compile included)")
-    for key, row in critical.items():
-        print(f"  {key:22s} {row['value']:12.4g}  kind {row['kind']:.0f} speed {row['speed']:.0f} mass "
-              f"{row['mass_case']:.0f} c.g. {row['cg']:.0f} altitude {row['altitude_m']:.0f} m H {row['gradient_m']:.0f} "
-              f"n_z {row['n_z']:.2f}")
+                    "n_z": float(env[side]["load_factor"][names.index(station), axis, 2]), "case": labels[c]}
+    return {"cases": len(labels), "failed": int(np.sum(np.asarray(data.status) == -1)), "critical": critical}
+
+
+def campaign(mode: str, mesh: str, quasi_steady: bool, runs: list[str]) -> dict:
+    """The runs of `mode` ("slice", "full"), one after the other on one set
+    of caches."""
+    arguments = (SLICE if mode == "slice" else []) + (["--coarse"] if mesh == "coarse" else []) \
+        + (["--quasi-steady"] if quasi_steady else [])
+    result = {"arguments": arguments, "quasi_steady": quasi_steady}
+    with tempfile.TemporaryDirectory() as d:
+        caches = pathlib.Path(d) / "caches"
+        for run in runs:
+            out = pathlib.Path(d) / run
+            result[run] = run_command(arguments, caches, out)
+            r = result[run]
+            print(f"{mode} {run}: end to end {r['end_to_end_s']:.1f} s, sweep {r['sweep_s']:.1f} s, ratio "
+                  f"{r['ratio']:.2f}; {r['trims']} trims, {r['fits']} fits in {r['aero_s']:.1f} s; {r['cases_line']}",
+                  flush=True)
+        result["envelope"] = critical_cases(out / "sweep.h5")
+    for key, row in result["envelope"]["critical"].items():
+        print(f"  {key:22s} {row['value']:12.4g}  n_z {row['n_z']:5.2f}  {row['case']}")
     return result
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--mode", choices=("slice", "full", "balance"), default="slice")
+    parser.add_argument("--runs", choices=("cold,warm", "cold"), default="cold,warm",
+                        help="the runs of the campaign: a cold one on empty caches, then a warm one on them")
     parser.add_argument("--coarse", action="store_true")
-    parser.add_argument("--balance-only", action="store_true")
     parser.add_argument("--quasi-steady", action="store_true")
-    parser.add_argument("--kinds", help="kinds of case to fly, comma separated (default all)")
-    parser.add_argument("--out", default=str(pathlib.Path(__file__).parent / "results" / "bench_campaign.json"))
+    parser.add_argument("--out", help="default benchmarks/results/bench_campaign_<mode>.json")
     args = parser.parse_args()
     mesh = "coarse" if args.coarse else "default"
-    kinds = None if args.kinds is None else [int(k) for k in args.kinds.split(",")]
-    figures = {"mesh": mesh} if kinds else {"mesh": mesh, "balance": balance(mesh)}
-    if not args.balance_only:
-        figures["campaign"] = campaign(mesh, args.quasi_steady, kinds)
-        figures["campaign"]["kinds"] = kinds
-    write_result(args.out, "bench_campaign", figures)
+    out = args.out or str(pathlib.Path(__file__).parent / "results" / f"bench_campaign_{args.mode}.json")
+    runs = args.runs.split(",")
+    if args.mode == "balance":
+        figures = {"mesh": mesh, "balance": balance(mesh)}
+    else:
+        figures = {"mesh": mesh, "mode": args.mode, "campaign": campaign(args.mode, mesh, args.quasi_steady, runs)}
+    write_result(out, "bench_campaign", figures)
 
 
 if __name__ == "__main__":
