@@ -151,6 +151,18 @@ def test_restart_replaces_a_finished_sweep_and_the_file_holds_its_model(gusts, c
     assert flexjax.sweep_progress(path)["state"] == "finished"
 
 
+def test_cases_rebuilt_by_tree_at_share_their_stored_model(gusts, tmp_path):
+    """`eqx.tree_at` on a case (the campaign pads schedules and sets a
+    controller) rebuilds every node, its model's too: the sweep stored one
+    model per case (the slice campaign's 6 models 504 times, 340 MB)."""
+    rebuilt = [eqx.tree_at(lambda c: c.schedule.times, c, c.schedule.times + 0.0) for c in gusts[:2]]
+    assert rebuilt[0].trim.condition.model is not gusts[0].trim.condition.model
+    run(rebuilt + gusts[2:4], tmp_path / "s.h5")
+    with h5py.File(tmp_path / "s.h5") as f:
+        assert list(f["sweep/models"]) == ["0"]
+        np.testing.assert_array_equal(f["sweep/model_index"][()], [0, 0, 0, 0])
+
+
 def test_progress_file_follows_an_interrupted_sweep(gusts, tmp_path):
     path = tmp_path / "s.h5"
     seen = []

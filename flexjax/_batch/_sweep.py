@@ -307,10 +307,15 @@ def _models(cases, given) -> tuple[list, np.ndarray]:
         if not isinstance(model, Model):
             index.append(-1)
             continue
-        if id(model) not in where:
-            where[id(model)] = len(models)
+        # One model by its arrays, not by the object: `eqx.tree_at` on a case (a padded schedule, a
+        # controller) rebuilds every node of it, the model's too, and keeps the arrays. By object the
+        # slice campaign stored its 6 models 504 times (340 MB, 4 s to write).
+        leaves, tree = jax.tree_util.tree_flatten(model)
+        key = (tree, tuple(id(leaf) for leaf in leaves))
+        if key not in where:
+            where[key] = len(models)
             models.append(model if model.aero is None else eqx.tree_at(lambda m: m.aero.aic, model, ()))
-        index.append(where[id(model)])
+        index.append(where[key])
     return models, np.array(index, np.int64)
 
 
