@@ -47,6 +47,21 @@ def test_no_trim_raises_with_the_limit(coarse_condition):
         flexjax.trim(slow)
 
 
+def test_a_condition_at_another_load_factor_trims_as_one_built_for_it(coarse_condition):
+    """`with_load_factor` keeps the systems (the campaign builds one
+    condition per flight point and trims it at each load factor) and trims
+    as a condition built afresh at that load factor."""
+    model = coarse_condition.model
+    fresh = flexjax.FlightCondition(model, 0.5, 0.0, load_factor=2.0, extra_loads=coarse_condition.extra_loads)
+    kept = coarse_condition.with_load_factor(2.0)
+    assert kept.aero is coarse_condition.aero and float(kept.load_factor) == 2.0
+    a, b = flexjax.trim(fresh), flexjax.trim(kept)
+    for x, y in ((a.alpha, b.alpha), (a.pitch, b.pitch), (a.thrust_N, b.thrust_N)):
+        np.testing.assert_allclose(float(y), float(x), rtol=1e-10, atol=1e-12)
+    with pytest.raises(flexjax.InputError, match="load_factor"):
+        coarse_condition.with_load_factor(float("nan"))
+
+
 def test_trim_needs_a_control_setup(coarse):
     bare = flexjax.Model(coarse.structure, coarse.modes, coarse.stiffness, "bare", aero=coarse.aero)
     with pytest.raises(ValueError, match="no ControlSetup"):

@@ -6,7 +6,6 @@ import dataclasses
 import time
 from collections.abc import Callable
 
-import equinox as eqx
 import numpy as np
 
 from .._errors import InputError
@@ -196,13 +195,13 @@ def campaign_cases(aircraft: Aircraft, matrix: CaseMatrix, *, quasi_steady: bool
     if flight_control not in (None, "laws", "gla"):
         raise InputError(f"campaign: flight_control = {flight_control!r}: None, 'laws' or 'gla'")
     cases, params, models, kinds = [], {k: [] for k in PARAMETERS}, [], []
-    aics, rfas, trims, sensor = {}, {}, {}, None
+    aics, conditions, rfas, trims, sensor = {}, {}, {}, {}, None
     for spec in matrix.cases:
         model = aircraft.model(spec.mass_case, spec.cg)
         if not any(model is m for m in models):
             models.append(model)
         if spec.point not in trims:
-            trims[spec.point] = _trimmed(aircraft, model, spec, aics, say)
+            trims[spec.point] = _trimmed(aircraft, model, spec, aics, conditions, say)
         tr = trims[spec.point]
         if tr is None:
             continue
@@ -237,7 +236,8 @@ def campaign_cases(aircraft: Aircraft, matrix: CaseMatrix, *, quasi_steady: bool
     kinds = [kinds[i] for i in order]
     if cases:
         n_times = max(c.schedule.times.shape[0] for c in cases)
-        cases = [eqx.tree_at(lambda c: c.schedule, c, c.schedule.padded(n_times)) for c in cases]
+        # (replaced, not `eqx.tree_at`, which rebuilds every node: the cases of a trim keep sharing it)
+        cases = [dataclasses.replace(c, schedule=c.schedule.padded(n_times)) for c in cases]
     if cases and flight_control is None:
         # Open loop the yaws hold the wings level (CS 25.351 assumes it; left alone the sideslip rolls the
         # aircraft over), so every case carries the same controller, with zero gains where it flies open loop.
@@ -245,18 +245,22 @@ def campaign_cases(aircraft: Aircraft, matrix: CaseMatrix, *, quasi_steady: bool
                  for c, kind in zip(cases, kinds)]
     if cases and flight_control is not None:  # the pilots' schedules too
         n_times = max(c.flight_control.pilot.times.shape[0] for c in cases)
-        cases = [eqx.tree_at(lambda c: c.flight_control.pilot, c, c.flight_control.pilot.padded(n_times))
-                 for c in cases]
+        cases = [dataclasses.replace(c, flight_control=dataclasses.replace(
+            c.flight_control, pilot=c.flight_control.pilot.padded(n_times))) for c in cases]
     return cases, params, models
 
 
-def _trimmed(aircraft: Aircraft, model, spec: LoadCase, aics: dict, say):
+def _trimmed(aircraft: Aircraft, model, spec: LoadCase, aics: dict, conditions: dict, say):
     """The trim of `spec`'s flight point, or `None` (reported) where there is none."""
-    loads = aircraft.extra_loads(model, spec.mach, spec.altitude_m)
-    # One influence matrix per Mach number, shared by every mass case and load factor.
-    condition = FlightCondition(model, spec.mach, spec.altitude_m, load_factor=spec.load_factor, extra_loads=loads,
-                                aic=aics.get(spec.mach))
-    aics.setdefault(spec.mach, condition.aero.Q)
+    # One influence matrix per Mach number, shared by every mass case and load factor; one condition per
+    # mass case, c.g., altitude and Mach number, trimmed at each load factor.
+    point = spec.point[:-1]
+    if point not in conditions:
+        loads = aircraft.extra_loads(model, spec.mach, spec.altitude_m)
+        conditions[point] = FlightCondition(model, spec.mach, spec.altitude_m, extra_loads=loads,
+                                            aic=aics.get(spec.mach))
+        aics.setdefault(spec.mach, conditions[point].aero.Q)
+    condition = conditions[point].with_load_factor(spec.load_factor)
     where = f"{spec.mass_case} {spec.cg} c.g. at {spec.altitude_m:.0f} m, {spec.speed}"
     try:
         tr = trim(condition, alpha_limit_deg=aircraft.alpha_limit_deg)

@@ -11,6 +11,7 @@ takes its aerodynamics from there: a case cannot be paired with another
 model's aerodynamics.
 """
 
+import copy
 import warnings
 
 import equinox as eqx
@@ -100,6 +101,17 @@ class FlightCondition(eqx.Module):
             self.elevator_gains = jnp.asarray(setup.gains("pitch", self.aero.control_names)) if setup.trim else None
             self.engine_rows = jnp.asarray(model.structure.index_of(list(setup.engine_grids)), dtype=int)
         self.extra_loads = extra_loads
+
+    def with_load_factor(self, load_factor: float) -> "FlightCondition":
+        """The same condition trimmed at another `load_factor` `n_z` [-]:
+        the systems and influence matrices are kept, not built again."""
+        if not np.isfinite(float(load_factor)):
+            raise InputError(f"FlightCondition: load_factor = {load_factor}: must be finite")
+        # A shallow copy with one field set: `eqx.tree_at` would rebuild every node (the systems' too), and the
+        # cases of a sweep tell shared parts apart by object.
+        new = copy.copy(self)
+        object.__setattr__(new, "load_factor", _f64(load_factor))
+        return new
 
     def with_model(self, model: Model) -> "FlightCondition":
         """The same condition for another design of the same model (same

@@ -21,6 +21,8 @@ aerodynamics need come from the state alone. With zero gains it is the
 open-loop case, state for state.
 """
 
+import dataclasses
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -121,4 +123,6 @@ def hold_wings_level(case: Maneuver, *, K_phi: float = 1.0, K_p: float = 1.0, ta
     hold = RollHold(case.schedule, case.trim.controls, roll, K_phi, K_p, case.trim.state.Omega[0],
                     np.radians(limit_deg), tau_s)
     quiet = ControlSchedule(case.schedule.times, jnp.zeros_like(case.schedule.values))
-    return eqx.tree_at(lambda c: (c.schedule, c.flight_control), case, (quiet, hold), is_leaf=lambda x: x is None)
+    # (replaced, not `eqx.tree_at`: that rebuilds every node of the case, its trim and model too, so that cases of
+    # one trim no longer share it, and it costs a flattening of the whole case)
+    return dataclasses.replace(case, schedule=quiet, flight_control=hold)
