@@ -6,10 +6,13 @@ The example loads deck (`flexjax.models.write_example_deck`: 113 grids, 134
 RBE2 spar grids, 1048 boxes on 16 CAERO1, 55 MONPNT1; `--coarse`: 124 boxes)
 is read, trimmed at Mach 0.8, 7000 m, its DLM nodal RFA fitted, one
 unsteady 1-cos gust flown with loads (compilation included, then again
-warm), and six gusts swept. Each stage is timed apart.
+warm), and six gusts swept. Each stage is timed apart. The unsteady set-up
+(the condition with its VLM, the DLM and the nodal RFA) is timed on an
+empty aerodynamic cache and then again on the cache it filled (a rerun).
 """
 
 import argparse
+import os
 import pathlib
 import tempfile
 import time
@@ -40,9 +43,15 @@ def main():
             d / "deck", boxes="coarse" if args.coarse else "fine"))
         model = timed("read_nastran (20 modes)", lambda: flexjax.read_nastran(
             deck.bulk, matrices=deck.matrices, n_modes=20, control_setup=deck.control_setup))
-        condition = flexjax.FlightCondition(model, mach=0.8, altitude_m=7000.0)
+        os.environ["FLEXJAX_AERO_CACHE"] = str(d / "aero")  # empty: the first set-up computes everything
+
+        def unsteady_setup():
+            condition = flexjax.FlightCondition(model, mach=0.8, altitude_m=7000.0)
+            return condition, flexjax.aero.fit_model_rfa(model, condition.aero, nodal=True)
+
+        condition, rfa = timed("unsteady set-up, cold cache", unsteady_setup)
+        timed("unsteady set-up, warm cache", unsteady_setup)
         trim = timed("trim (VLM, flexible)", lambda: flexjax.trim(condition))
-        rfa = timed("DLM + nodal RFA fit", lambda: flexjax.aero.fit_model_rfa(model, condition.aero, nodal=True))
         gusts = [flexjax.cases.gust_encounter(trim, gradient_m=H, negative=neg, rfa=rfa, duration=1.5)
                  for H in (30.0, 60.0, 107.0) for neg in (False, True)]
         run = timed("first gust (with compile)", lambda: flexjax.run_case(gusts[0]))

@@ -23,9 +23,8 @@ import numpy as np
 from _common import write_result
 
 import flexjax
-from flexjax.aero import dlm_aic, fit_model_rfa, vlm_aic
-from flexjax.aero._rfa import default_reduced_frequencies
-from flexjax.campaign._rules import design_mach, gust_alleviation
+from flexjax.aero import default_reduced_frequencies, dlm_aic, fit_model_rfa, vlm_aic
+from flexjax.campaign import design_mach, gust_alleviation
 from flexjax.models import transport_aircraft
 
 OFFSETS = (0.0, 0.001, 0.0025, 0.005, 0.01)
