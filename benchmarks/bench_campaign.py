@@ -126,7 +126,9 @@ def run_command(arguments: list[str], caches: pathlib.Path, out: pathlib.Path) -
     lines = done.stdout.splitlines()
     swept = next(float(re.search(r"swept in ([0-9.]+) s", line).group(1)) for line in lines if "swept in" in line)
     aero = [float(re.search(r"RFA in ([0-9.]+) s", line).group(1)) for line in lines if "RFA in" in line]
+    setup = [float(re.search(r"set up in ([0-9.]+) s", line).group(1)) for line in lines if "set up in" in line]
     return {"end_to_end_s": wall, "sweep_s": swept, "ratio": wall / swept, "set_up_and_rest_s": wall - swept,
+            "set_up_s": setup[0] if setup else None,
             "fits": len(aero), "aero_s": sum(aero), "trims": sum(line.startswith("trim ") for line in lines),
             "points_left_out": [line for line in lines if line.startswith("left out")],
             "cases_line": next((line for line in lines if " cases (" in line), "")}

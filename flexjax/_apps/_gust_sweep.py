@@ -4,6 +4,7 @@ direction x altitude x mass case, swept, enveloped and plotted), and the
 envelope and figures of any sweep file."""
 
 import pathlib
+import time
 
 import numpy as np
 
@@ -30,6 +31,7 @@ def run_gust_sweep(out_dir, *, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.
     and figures (the envelope along the aircraft's `stations`). The
     parameter `speed` is the index into `speeds` (0 for a fixed Mach). A
     `sweep.h5` of other cases is refused unless `restart`."""
+    started = time.perf_counter()
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "sweep.h5"
@@ -45,7 +47,7 @@ def run_gust_sweep(out_dir, *, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.
         raise ValueError("the campaign has no case: no point of it could be trimmed (see the messages above)")
     kinds = np.bincount(np.asarray(params["kind"], dtype=int), minlength=4)
     say(f"{len(cases)} cases ({kinds[0]} gusts, {kinds[1]} balanced maneuvers, {kinds[2]} rolls, {kinds[3]} yaws), "
-        f"chunks of {chunk_size}")
+        f"chunks of {chunk_size}; set up in {time.perf_counter() - started:.1f} s (models, trims, aerodynamics)")
     result = sweep(cases, path, parameters=params, chunk_size=chunk_size, n_out=N_OUT,
                    integrator=FixedStep(dt), restart=restart)
     record_campaign(path, aircraft, recipe, quasi_steady=quasi_steady, flight_control=flight_control, dt=dt,
