@@ -149,9 +149,10 @@ def critical_cases(path: pathlib.Path) -> dict:
     return {"cases": len(labels), "failed": int(np.sum(np.asarray(data.status) == -1)), "critical": critical}
 
 
-def campaign(mode: str, mesh: str, quasi_steady: bool, runs: list[str]) -> dict:
+def campaign(mode: str, mesh: str, quasi_steady: bool, runs: list[str], record=lambda result: None) -> dict:
     """The runs of `mode` ("slice", "full"), one after the other on one set
-    of caches."""
+    of caches; `record(result)` after each (a long run's cold figures are
+    kept if the warm one is stopped)."""
     arguments = (SLICE if mode == "slice" else []) + (["--coarse"] if mesh == "coarse" else []) \
         + (["--quasi-steady"] if quasi_steady else [])
     result = {"arguments": arguments, "quasi_steady": quasi_steady}
@@ -164,6 +165,7 @@ def campaign(mode: str, mesh: str, quasi_steady: bool, runs: list[str]) -> dict:
             print(f"{mode} {run}: end to end {r['end_to_end_s']:.1f} s, sweep {r['sweep_s']:.1f} s, ratio "
                   f"{r['ratio']:.2f}; {r['trims']} trims, {r['fits']} fits in {r['aero_s']:.1f} s; {r['cases_line']}",
                   flush=True)
+            record(result)
         result["envelope"] = critical_cases(out / "sweep.h5")
     for key, row in result["envelope"]["critical"].items():
         print(f"  {key:22s} {row['value']:12.4g}  n_z {row['n_z']:5.2f}  {row['case']}")
@@ -185,7 +187,9 @@ def main():
     if args.mode == "balance":
         figures = {"mesh": mesh, "balance": balance(mesh)}
     else:
-        figures = {"mesh": mesh, "mode": args.mode, "campaign": campaign(args.mode, mesh, args.quasi_steady, runs)}
+        head = {"mesh": mesh, "mode": args.mode}
+        figures = {**head, "campaign": campaign(args.mode, mesh, args.quasi_steady, runs,
+                                                lambda r: write_result(out, "bench_campaign", {**head, "campaign": r}))}
     write_result(out, "bench_campaign", figures)
 
 
