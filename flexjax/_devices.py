@@ -16,6 +16,8 @@ import warnings
 import jax
 from jax._src import xla_bridge
 
+from ._files import cache_folder
+
 _FLAG = re.compile(r"--xla_force_host_platform_device_count=(\d+)")
 
 
@@ -92,13 +94,9 @@ def use_compilation_cache() -> pathlib.Path | None:
     (`None` where off)."""
     if jax.config.jax_compilation_cache_dir:
         return pathlib.Path(jax.config.jax_compilation_cache_dir)
-    value = os.environ.get("FLEXJAX_JAX_CACHE", "").strip()
-    if value.lower() in ("off", "0", "false", "no"):
+    folder = cache_folder("FLEXJAX_JAX_CACHE", "jax")
+    if folder is None:
         return None
-    if value:
-        folder = pathlib.Path(value).expanduser()
-    else:
-        folder = pathlib.Path(os.environ.get("XDG_CACHE_HOME") or pathlib.Path.home() / ".cache") / "flexjax" / "jax"
     jax.config.update("jax_compilation_cache_dir", str(folder))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", COMPILE_CACHE_MIN_SECONDS)
     return folder

@@ -63,6 +63,18 @@ def check_overwrite(path: str | os.PathLike, owned: set[str], *, overwrite: bool
             "would delete it. Write to a new file, or pass overwrite=True to replace the whole file")
 
 
+def cache_folder(variable: str, name: str) -> pathlib.Path | None:
+    """A cache folder of flexjax: `$variable`, else
+    `$XDG_CACHE_HOME/flexjax/<name>`, else `~/.cache/flexjax/<name>`;
+    `None` where `$variable` is `off` (or 0, false, no)."""
+    value = os.environ.get(variable, "").strip()
+    if value.lower() in ("off", "0", "false", "no"):
+        return None
+    if value:
+        return pathlib.Path(value).expanduser()
+    return pathlib.Path(os.environ.get("XDG_CACHE_HOME") or pathlib.Path.home() / ".cache") / "flexjax" / name
+
+
 def resolved(path: str | os.PathLike) -> pathlib.Path:
     """`path`, or the file a symbolic link there points to."""
     path = pathlib.Path(path)

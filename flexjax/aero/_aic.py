@@ -48,7 +48,7 @@ def aerogrid(panels: PanelGrid) -> dict:
     def at(points):  # in panelaero's axes, from the origin, on the resolution
         return np.round((np.asarray(points) * _TO_AERO - origin) / POSITION_RESOLUTION_M) * POSITION_RESOLUTION_M
 
-    p1, p2, p3, p4 = (at(panels.corners)[:, i] for i in range(4))
+    p1, p2, p3, p4 = np.moveaxis(at(panels.corners), 1, 0)
     l_m = 0.5 * ((p2 - p1) + (p3 - p4))
     b1 = p4 - p1
     return {

@@ -7,8 +7,8 @@ every run. `vlm_aic` and `dlm_aic` keep each result in a cache folder under
 a key that hashes exactly what panelaero is given (the panel geometry in
 its axes, relative to the grid's corner, so that the panels of every mass
 case share it; the Mach number, the reduced frequencies), the kind of
-matrix, panelaero's version and this cache's `FORMAT`; `fit_minimum_state`
-keeps its fit under a key of the data it fits and every setting of the fit
+matrix, panelaero's version and this cache's `FORMAT`; `fit_model_rfa`
+keeps its fit under a key of what it fits and every setting of the fit
 (`fit_key`). Any change of an input is another key; an entry is never
 trusted beyond its key.
 
@@ -37,7 +37,7 @@ from importlib.metadata import version
 
 import numpy as np
 
-from .._files import exclusive_file
+from .._files import cache_folder as user_cache_folder, exclusive_file
 
 FORMAT = 1
 """The layout of an entry; part of every key."""
@@ -53,13 +53,7 @@ _warned: set[str] = set()
 
 def cache_folder() -> pathlib.Path | None:
     """The cache folder, or `None` where `FLEXJAX_AERO_CACHE=off`."""
-    value = os.environ.get("FLEXJAX_AERO_CACHE", "").strip()
-    if value.lower() in ("off", "0", "false", "no"):
-        return None
-    if value:
-        return pathlib.Path(value).expanduser()
-    base = os.environ.get("XDG_CACHE_HOME") or pathlib.Path.home() / ".cache"
-    return pathlib.Path(base) / "flexjax" / "aero"
+    return user_cache_folder("FLEXJAX_AERO_CACHE", "aero")
 
 
 def entry_key(kind: str, inputs: dict, mach: float, k_per_m=None) -> str:

@@ -29,6 +29,11 @@ from ..aero._forces import AeroSystem, Thrust
 _f64 = lambda x: jnp.asarray(x, dtype=float)
 
 
+def _check_load_factor(load_factor) -> None:
+    if not np.isfinite(float(load_factor)):
+        raise InputError(f"FlightCondition: load_factor = {load_factor}: must be finite")
+
+
 class FlightCondition(eqx.Module):
     """A mass case at a flight condition (see module docs).
 
@@ -86,8 +91,7 @@ class FlightCondition(eqx.Module):
         if not low <= float(altitude_m) <= high:
             raise InputError(f"FlightCondition: altitude_m = {altitude_m}: the ISA model holds for "
                              f"{low:g}..{high:g} m (geopotential altitude, metres)")
-        if not np.isfinite(float(load_factor)):
-            raise InputError(f"FlightCondition: load_factor = {load_factor}: must be finite")
+        _check_load_factor(load_factor)
         self.model = model
         self.mach, self.altitude_m, self.load_factor = mach, altitude_m, load_factor
         self.airspeed = _airspeed(mach, altitude_m, airspeed_m_s, eas_m_s)
@@ -105,8 +109,7 @@ class FlightCondition(eqx.Module):
     def with_load_factor(self, load_factor: float) -> "FlightCondition":
         """The same condition trimmed at another `load_factor` `n_z` [-]:
         the systems and influence matrices are kept, not built again."""
-        if not np.isfinite(float(load_factor)):
-            raise InputError(f"FlightCondition: load_factor = {load_factor}: must be finite")
+        _check_load_factor(load_factor)
         # A shallow copy with one field set: `eqx.tree_at` would rebuild every node (the systems' too), and the
         # cases of a sweep tell shared parts apart by object.
         new = copy.copy(self)
