@@ -193,11 +193,13 @@ def test_input_state_rfa_fit(unsteady, input_states, dlm):
     truncated = aero.fit_minimum_state(H, k_fit, b, poles, 16, iterations=0)
     alternated = aero.fit_minimum_state(H, k_fit, b, poles, 16, iterations=100)
     assert float(np.max(alternated.error)) < float(np.max(truncated.error))
-    # The same fit: the alternation is still moving (about 1e-4 of the error per step here), so two fits
-    # of round-off-different H agree to a fraction of one step, not to round-off.
+    # The same fit (the same alternation, 100 steps): the alternation is still moving (about 1e-4 of the
+    # error per step here) and amplifies round-off (the fixture's H is formed in another order, under
+    # XLA's optimisation level: 0.1-0.25 of a step apart), so the fixture's fit is told apart from the
+    # 99-step one by being nearer the 100-step fit than half a step, not by round-off.
     step = np.linalg.norm(np.asarray(alternated.error) - np.asarray(
         aero.fit_minimum_state(H, k_fit, b, poles, 16, iterations=99).error))
-    assert np.linalg.norm(np.asarray(nodal.error) - np.asarray(alternated.error)) < 0.1 * step
+    assert np.linalg.norm(np.asarray(nodal.error) - np.asarray(alternated.error)) < 0.5 * step
     # The gust patterns: a vertical gust's delayed normalwash at the highest
     # fitted frequency lies in the span of the input directions.
     k = 1.2 / (0.5 * model.aero.chord_m)

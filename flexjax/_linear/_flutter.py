@@ -180,9 +180,11 @@ def _tracked(model, points, x, rfa, coupling, trimmed) -> Flutter:
         about = trim(flown, coupling=coupling) if trimmed else straight_flight(flown, coupling)
         linear = linearize(about, coupling=coupling, rfa=rfa)
         rows = [linear.state_names.index(f"eta[{a}]") for a in range(n)]
-        lam, vec = np.linalg.eig(np.asarray(linear.A))
+        A = np.asarray(linear.A)
+        lam = np.linalg.eigvals(A)
         keep = lam.imag >= -1e-9 * np.abs(lam).max()  # one root of each conjugate pair
-        lam, part = lam[keep], vec[rows][:, keep]
+        lam = lam[keep]
+        part = _eigenvectors(A, lam)[rows]
         mac = _mac(shapes, part)
         distance = np.abs(lam[None, :] - previous[:, None]) / np.maximum(np.abs(previous), floor)[:, None]
         cost = distance + (1 - mac)
@@ -234,6 +236,28 @@ def _tracked(model, points, x, rfa, coupling, trimmed) -> Flutter:
 def _kind(root) -> str:
     """"divergence" for a real root, else "flutter"."""
     return "divergence" if abs(root.imag) < 1e-6 * abs(root) else "flutter"
+
+
+def _eigenvectors(A, lam) -> np.ndarray:
+    """Unit eigenvectors `(n, K)` of `A` for its roots `lam (K,)`, by two
+    steps of inverse iteration at each root.
+
+    Not LAPACK's eigenvectors: with the RFA's lag states (each pole
+    repeated once per input direction, a nearly defective block) their
+    basis has a condition of 1e18-1e25, the vectors of well-separated
+    elastic roots have residuals `|A v - lam v|` of order |A|, and round-off
+    (XLA's optimisation level) decides whether their modal parts vanish.
+    The eigenvalues themselves are accurate; inverse iteration at a shift
+    of one part in 1e10 from each gives its vector to the solve's
+    round-off (residual ~1e-9 of |A| on the Goland wing)."""
+    n = A.shape[0]
+    shift = lam + 1e-10 * np.maximum(np.abs(lam), 1.0) * (1 + 1j)
+    shifted = A[None, :, :] - shift[:, None, None] * np.eye(n)[None]
+    x = np.broadcast_to(np.sin(np.arange(1.0, n + 1.0)), (lam.size, n)).astype(complex)  # not orthogonal to any
+    for _ in range(2):
+        x = np.linalg.solve(shifted, x[..., None])[..., 0]
+        x /= np.linalg.norm(x, axis=1, keepdims=True)
+    return x.T
 
 
 def _mac(shapes, part) -> np.ndarray:
