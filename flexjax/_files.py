@@ -15,14 +15,17 @@
   points to and leaves the link a link (`written_file`); a read-only file
   is refused, not replaced; the lock and temporary files are created with
   `O_EXCL`/`O_NOFOLLOW`, so a link planted in their place is never followed.
-  The lock of a file is that of the file the name resolves to, so two
-  sweeps on one file through two names exclude each other.
+  The lock of a file is that of the file the name resolves to, and a
+  second lock is keyed on the file's identity (`identity_lock`), so two
+  sweeps on one file through two names, links or hard links, exclude each
+  other.
 """
 
 import contextlib
 import errno
 import os
 import pathlib
+import stat
 import tempfile
 from collections.abc import Iterator
 
@@ -188,14 +191,30 @@ def open_for_writing(path: str | os.PathLike, **kwargs) -> Iterator[h5py.File]:
                 "there and run again. A running sweep's progress is in its .progress.json file "
                 "(flexjax.sweep_progress)") from None
         raise
-    with f:
-        if not unchanged:
-            outside = outside_links(f)
-            if outside:
-                raise FileConflictError(f"{path} reaches outside itself ({'; '.join(outside[:3])}): flexjax "
-                                        "writes only into files that hold their own data. Write to another file")
-        yield f
+    try:
+        with f:
+            if not unchanged:
+                try:
+                    outside = outside_links(f)
+                except (RuntimeError, OSError) as error:  # HDF5's visitors on structure it cannot follow
+                    raise FileConflictError(
+                        f"{path} is damaged ({' '.join(str(error).split())[:120]}): its structure refers to data "
+                        "it does not hold (a write stopped by a full disk?). flexjax does not write into it; "
+                        "what it holds may still be read. Rerun into a new file") from None
+                if outside:
+                    raise FileConflictError(f"{path} reaches outside itself ({'; '.join(outside[:3])}): flexjax "
+                                            "writes only into files that hold their own data. Write to another file")
+            yield f
+    except OSError as error:
+        if error.errno not in _NO_SPACE:
+            raise
+        raise FileConflictError(f"{path}: the disk is full (or the file size limit reached) while writing it "
+                                f"({os.strerror(error.errno)}); the write did not complete and the file may now be "
+                                "damaged. Free space and rerun into a new file") from None
     _CHECKED[key] = _stat_signature(key)
+
+
+_NO_SPACE = {errno.ENOSPC, errno.EFBIG, getattr(errno, "EDQUOT", errno.ENOSPC)}
 
 
 # Files this process has checked or written, with their `_stat_signature` then.
@@ -237,11 +256,59 @@ def outside_links(f: h5py.File) -> list[str]:
 @contextlib.contextmanager
 def writer_lock(path: str | os.PathLike) -> Iterator[None]:
     """An exclusive lock on `path` for one writing process, held on the hidden
-    side file `.<name>.lock` (kept; the lock itself is released by the operating system when the process
-    ends, however it ends). Independent of HDF5's own file locking, which a
-    user may have turned off (`HDF5_USE_FILE_LOCKING=FALSE`)."""
+    side file `.<name>.lock` (kept; the lock itself is released by the
+    operating system when the process ends, however it ends). Independent
+    of HDF5's own file locking, which a user may have turned off
+    (`HDF5_USE_FILE_LOCKING=FALSE`). The name is that of the file a link
+    resolves to; a second name of the same file (a hard link) is caught by
+    `identity_lock`, which a writer takes once the file exists."""
     path = written_file(path)
-    lock = path.with_name(f".{path.name}.lock")
+    with _locked(path.with_name(f".{path.name}.lock"), path):
+        yield
+
+
+@contextlib.contextmanager
+def identity_lock(path: str | os.PathLike) -> Iterator[None]:
+    """An exclusive lock on the existing file `path` by its identity (device
+    and inode), so that two names of one file (hard links, or a folder
+    mounted twice) still exclude each other's writers on this machine.
+
+    Held on `<device>-<inode>.lock` in a folder of this user's own
+    (`<tmp>/flexjax-locks-<uid>`, mode 0700, refused if another user owns
+    it or others may write it); the lock files are kept (an unlink would race
+    with a process that just opened one) and are empty but for the holder's
+    process id. Across machines, the name lock of `writer_lock` is the
+    guard. Rejected: a lock on the HDF5 file itself, which would conflict
+    with HDF5's own `flock` (emulated with `fcntl` locks on network
+    filesystems, which a second descriptor of the same process drops)."""
+    identity = os.stat(path)
+    folder = _lock_folder()
+    if folder is None:
+        yield
+        return
+    with _locked(folder / f"{identity.st_dev}-{identity.st_ino}.lock", pathlib.Path(path)):
+        yield
+
+
+def _lock_folder() -> pathlib.Path | None:
+    """This user's private folder of identity locks (`None` off POSIX)."""
+    if not hasattr(os, "getuid"):
+        return None
+    folder = pathlib.Path(tempfile.gettempdir()) / f"flexjax-locks-{os.getuid()}"
+    with contextlib.suppress(FileExistsError):
+        os.mkdir(folder, 0o700)
+    info = os.lstat(folder)
+    if not stat.S_ISDIR(info.st_mode) or info.st_uid != os.getuid() or info.st_mode & 0o022:
+        raise FileConflictError(f"{folder}, flexjax's folder of file locks, is not a private folder of this user (a "
+                                "link, another user's, or writable by others); remove it and run again")
+    return folder
+
+
+@contextlib.contextmanager
+def _locked(lock: pathlib.Path, path: pathlib.Path) -> Iterator[None]:
+    """`flock` of the side file `lock` (never followed through a link) for
+    writing `path`; `FileConflictError` naming the holder where another
+    process has it."""
     try:
         import fcntl
     except ImportError:  # not POSIX: HDF5's own file locking is the only guard

@@ -25,7 +25,7 @@ if __name__ == "__main__":
     cases = [flexjax.cases.gust_encounter(trim, gradient_m=H, duration=0.6, label="gust") for H in (20.0, 50.0, 90.0,
                                                                                                     107.0)]
     try:
-        out = flexjax.sweep(cases, path, chunk_size=2, n_out=7, integrator=flexjax.FixedStep(5e-3),
+        out = flexjax.sweep(cases, path, chunk_size=2, n_out=13, integrator=flexjax.FixedStep(5e-3),
                             progress=stop if interrupt else False)
     except Interrupt:
         print(json.dumps({"interrupted": True}))

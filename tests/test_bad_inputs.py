@@ -264,11 +264,41 @@ def test_one_output_time_is_refused(coarse_trim, tmp_path):
         flexjax.run_case(gust, n_out=1)
 
 
+@pytest.mark.parametrize("make", ["9 m gust", "roll"])
+def test_output_times_that_miss_the_case_s_events_are_refused(coarse_trim, tmp_path, make):
+    """`n_out` outputs spaced wider than a quarter of a 9 m gust (2 H / V =
+    106 ms here) or of a control ramp (0.5 s in the roll) lost most of its
+    peak (12 % at four outputs in a gust, 42 % at two): refused by sweep and
+    run_case, naming the count that resolves it; that count runs. The
+    campaign's count puts 16 outputs in the shortest event."""
+    case = {"9 m gust": lambda: flexjax.cases.gust_encounter(coarse_trim, gradient_m=9.0, duration=0.6),
+            "roll": lambda: flexjax.cases.roll_maneuver(coarse_trim, duration=2.0)}[make]()
+    event = min(case.event_durations_s())
+    assert event == pytest.approx(2 * 9.0 / float(coarse_trim.condition.airspeed) if make == "9 m gust" else 0.5)
+    coarse_n = int(np.floor(float(case.t_end) / (event / 2))) + 1  # two outputs per event
+    with pytest.raises(flexjax.InputError, match=r"do not resolve .*shortest event lasts") as refused:
+        flexjax.sweep([case], tmp_path / "s.h5", n_out=coarse_n, integrator=flexjax.FixedStep(DT), progress=False)
+    assert not (tmp_path / "s.h5").exists()
+    need = int(re.search(r"Give n_out >= (\d+)", str(refused.value)).group(1))
+    assert (need - 1) * event / float(case.t_end) >= 4 > (need - 2) * event / float(case.t_end)  # four in it
+    with pytest.raises(flexjax.InputError, match=rf"Give n_out >= {need}"):
+        flexjax.run_case(case, n_out=need - 1, integrator=flexjax.FixedStep(DT))
+    run = flexjax.run_case(case, n_out=need, integrator=flexjax.FixedStep(DT))
+    assert run.t.shape == (need,)
+    n = flexjax.campaign.output_count([case], DT, at_least=2)
+    assert float(case.t_end) / (n - 1) <= max(event / 16, DT) * (1 + 1e-12)
+    assert flexjax.campaign.output_count([case], DT, at_least=10_000) == 10_000
+    calm = flexjax.cases.FreeFlight(V0=[150.0, 0, 0], Omega0=[0.0, 0, 0], eta0=jnp.zeros(coarse_trim.condition.model.n_modes),
+                                    eta_dot0=jnp.zeros(coarse_trim.condition.model.n_modes), t_end=0.5)
+    assert calm.event_durations_s() == ()  # no events of its own: two outputs are the user's choice
+
+
 def test_a_stored_envelope_is_of_the_results_beside_it(coarse_trim, tmp_path, capsys):
     """The envelope written on a sweep stopped at 2 of 4 cases stayed that
     envelope after the sweep finished. Now the stored envelope records the
     sweep's signature and counts and says it is partial (so does the
-    command's printout), and resuming the sweep removes it."""
+    command's printout), and resuming the sweep removes it; a report
+    records them too, and `made_from` says when a derived file is stale."""
     import h5py
 
     from flexjax.cli import main
@@ -291,13 +321,30 @@ def test_a_stored_envelope_is_of_the_results_beside_it(coarse_trim, tmp_path, ca
     with h5py.File(path, "r") as f:
         assert f["envelope"].attrs["partial"] and f["envelope"].attrs["n_done"] == 2
         assert f["envelope"].attrs["signature"] == f["sweep"].attrs["signature"]
+    # A report of the partial sweep says so, and records what it is of.
+    assert main(["report", "--sweep", str(path), "--out", str(tmp_path / "report")]) == 0
+    report = tmp_path / "report" / "report.md"
+    assert "**PARTIAL**: 2 of 4 cases finished" in report.read_text()
+    assert flexjax.campaign.made_from(report, path)["done"] == 2
+    assert flexjax.campaign.made_from(path)["partial"]
     flexjax.sweep(cases, path, chunk_size=2, n_out=7, integrator=flexjax.FixedStep(5e-3),
                   progress=False)  # resumed: finishes the rest
     with h5py.File(path, "r") as f:
         assert "envelope" not in f
+    with pytest.raises(flexjax.SweepMismatchError, match=r"stale: it was made from 2 of 4 finished cases"):
+        flexjax.campaign.made_from(report, path)
     flexjax.SweepFile.read(path).write_envelope()
     with h5py.File(path, "r") as f:
         assert not f["envelope"].attrs["partial"] and f["envelope"].attrs["n_done"] == 4
+    assert flexjax.campaign.made_from(path)["done"] == 4
+    # Another sweep in the same file: the record's signature no longer matches.
+    flexjax.sweep(cases[:2], path, chunk_size=2, n_out=7, integrator=flexjax.FixedStep(5e-3), progress=False,
+                  restart=True)
+    with pytest.raises(flexjax.SweepMismatchError, match="another sweep"):
+        flexjax.campaign.made_from(report, path)
+    report.write_text("# a report by hand\n")
+    with pytest.raises(flexjax.InputError, match="no record of the sweep it was made from"):
+        flexjax.campaign.made_from(report)
 
 
 def test_a_sweep_s_labels_and_parameters_are_as_given_now(coarse_trim, tmp_path):
@@ -365,6 +412,52 @@ def test_two_sweeps_on_one_file_through_a_link_exclude_each_other(tmp_path):
         with pytest.raises(flexjax.FileConflictError, match="is being written"):
             with writer_lock(tmp_path / "link.h5"):
                 pass
+
+
+def test_two_sweeps_on_one_file_through_a_hard_link_exclude_each_other(coarse_trim, tmp_path):
+    """Two names of one file (a hard link) had two name locks; the sweep's
+    second lock is keyed on the file's device and inode. A second sweep
+    started through the other name while the first runs is refused before
+    it opens the file, and the first finishes whole."""
+    import os
+
+    cases = [flexjax.cases.gust_encounter(coarse_trim, gradient_m=H, duration=0.3, label=f"H{H:g}")
+             for H in (20.0, 40.0, 60.0, 80.0)]
+    path, other = tmp_path / "s.h5", tmp_path / "hard.h5"
+    refused = []
+
+    def second_sweep(done, total):
+        if not other.exists():  # after the first chunk
+            os.link(path, other)
+            with pytest.raises(flexjax.FileConflictError, match="is being written by process"):
+                flexjax.sweep(cases, other, chunk_size=1, n_out=7, integrator=flexjax.FixedStep(DT), progress=False)
+            refused.append(True)
+
+    flexjax.sweep(cases, path, chunk_size=1, n_out=7, integrator=flexjax.FixedStep(DT), progress=second_sweep)
+    assert refused and flexjax.SweepFile.read(other).valid.all()  # one file, finished by the first sweep
+
+
+@pytest.mark.skipif(not hasattr(__import__("signal"), "SIGXFSZ"), reason="POSIX file size limits")
+def test_a_write_stopped_by_a_full_disk_is_named_and_the_next_write_works(tmp_path):
+    """After an envelope write failed on a full disk (here: the file size
+    limit), h5py's error was raw, the next write into the file failed with
+    HDF5's "len not positive after adjustment for EOA", and the process's
+    next save_model could crash. Now the failure names the full disk, the
+    next write in the process works, the sweep's results still read, and a
+    write into the file it left damaged is refused as damaged (or, where
+    the failed write left it whole, made)."""
+    import json
+    import pathlib
+    import subprocess
+    import sys
+
+    script = pathlib.Path(__file__).with_name("full_disk_write.py")
+    run = subprocess.run([sys.executable, str(script), str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-3000:]
+    out = json.loads(run.stdout.strip().splitlines()[-1])
+    assert "the disk is full" in out["full"] and "may now be damaged" in out["full"], out
+    assert out["model"] == 4 and out["results"], out
+    assert out["again"] == "written" or "is damaged" in out["again"], out
 
 
 def test_a_link_planted_as_the_lock_or_progress_file_is_never_followed(coarse_trim, tmp_path):

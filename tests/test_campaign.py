@@ -105,6 +105,9 @@ def test_the_example_deck_s_aircraft_file_flies_every_job(tmp_path, capsys):
     assert main(["export-loads", str(camp / "sweep.h5"), "--out", str(tmp_path / "loads.bdf")]) == 0
     assert "flown again: mtow-mid-h0-VC-gust-" in capsys.readouterr().out
     _check_load_sets(tmp_path / "loads.bdf", data)
+    for derived in ("loads.bdf", "loads.csv"):  # each records the sweep it is of
+        record = flexjax.campaign.made_from(tmp_path / derived, camp / "sweep.h5")
+        assert record["done"] == record["cases"] == 4 and not record["partial"]
     assert main(["flutter", "--aircraft", str(aircraft), "--out", str(tmp_path / "flutter"), "--n-modes", "4",
                  "--speeds", "200,260"]) == 0
     with h5py.File(tmp_path / "flutter" / "flutter.h5") as f:
@@ -121,6 +124,7 @@ def test_the_example_deck_s_aircraft_file_flies_every_job(tmp_path, capsys):
     for heading in ("## Envelope", "## Critical cases", "## Flutter", "## Continuous turbulence"):
         assert heading in text
     assert "| WR00 | Mx | max |" in text and "`mtow-mid-h0-VC-gust-" in text and "PARTIAL" not in text
+    assert flexjax.campaign.made_from(tmp_path / "report" / "report.md", camp / "sweep.h5")["done"] == 4
     for figure in ("station_envelope.png", "potato_Fz_My.png", "report_flutter.png", "report_a_bar.png"):
         assert f"({figure})" in text and (tmp_path / "report" / figure).stat().st_size > 1000
 
@@ -156,7 +160,7 @@ def _check_load_sets(bdf, data):
                 scale_m += np.linalg.norm(vector)
         assert np.linalg.norm(force) < 1e-6 * scale_f and np.linalg.norm(moment) < 1e-6 * scale_m, sid
     with open(bdf.with_suffix(".csv")) as f:
-        rows = list(csv.DictReader(f))
+        rows = list(csv.DictReader(line for line in f if not line.startswith("#")))
     assert len(rows) == 2 * 6 * len(data.station_names)
     assert {r["label"] for r in rows} <= set(data.case_names)
     assert {int(r["load_set"]) for r in rows} == set(deck.loads)

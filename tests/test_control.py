@@ -50,7 +50,7 @@ def test_the_laws_hold_the_trim_and_the_actuator_rate_is_the_state_rate(coarse_t
     # At a disturbed state (t = 0.5 s of a full-stick roll):
     rolling = roll_maneuver(coarse_trim, duration=1.0, flight_control=laws)
     y = jax.tree_util.tree_map(lambda a: a[-1], flexjax.run_case(rolling, integrator=flexjax.FixedStep(DT),
-                                                                 n_out=3).result.states)
+                                                                 n_out=11).result.states)
     system = coarse_trim.condition.eom
     acc = (jnp.zeros(3), jnp.zeros(3), jnp.zeros_like(y.eta))
     g_b = jnp.array([0.0, 0.0, 9.80665])
@@ -253,7 +253,7 @@ def test_bank_angle_protection_switches_from_hold_to_return(coarse_trim):
         laws = control_laws(coarse_trim, gains=gains).flown_by(pilot)
         case = eqx.tree_at(lambda c: c.flight_control, roll_maneuver(coarse_trim, duration=12.0,
                                                                          flight_control=laws), laws)
-        run = flexjax.run_case(case, integrator=flexjax.FixedStep(DT), n_out=25)
+        run = flexjax.run_case(case, integrator=flexjax.FixedStep(DT), n_out=121)
         banks[label] = np.degrees(np.asarray(flexjax.euler_from_quaternion(run.result.quaternion))[:, 0])
     assert banks["free"][-1] > 40.0, banks["free"]
     assert abs(banks["protected"][-1] - 33.0) < 3.0, banks["protected"]

@@ -113,7 +113,7 @@ def test_a_campaign_of_the_own_aircraft_with_two_mass_cases(tmp_path):
     u = {(lab.split("-")[3], lab.split("-", 4)[4]): float(c.gust.velocity) for lab, c in zip(labels, cases)
          if lab.startswith("loaded") and "gust" in lab}
     np.testing.assert_allclose(u[("VD", "gust-vertical-H20")], 0.5 * u[("VC", "gust-vertical-H20")], rtol=1e-12)
-    out = flexjax.sweep(cases, tmp_path / "campaign.h5", parameters=params, chunk_size=8, n_out=21,
+    out = flexjax.sweep(cases, tmp_path / "campaign.h5", parameters=params, chunk_size=8, n_out=49,
                         integrator=flexjax.FixedStep(5e-3),
                         progress=False)
     assert out["failed"] == []

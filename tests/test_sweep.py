@@ -26,7 +26,7 @@ def gusts(coarse_trim):
 
 
 def run(cases, path, **kwargs):
-    out = flexjax.sweep(cases, path, chunk_size=2, n_out=31, integrator=flexjax.FixedStep(DT),
+    out = flexjax.sweep(cases, path, chunk_size=2, n_out=61, integrator=flexjax.FixedStep(DT),
                         **{"progress": False, **kwargs})
     with h5py.File(path) as f:
         return out, {k: f[f"sweep/{k}"][()] for k in ("station_loads", "time", "status")}
@@ -36,7 +36,7 @@ def test_swept_case_equals_its_single_run(gusts, tmp_path):
     out, data = run(gusts, tmp_path / "s.h5")
     assert out["failed"] == [] and (data["status"] == 1).all()
     for i in (0, 3, 5):
-        single = flexjax.run_case(gusts[i], n_out=31, integrator=flexjax.FixedStep(DT))
+        single = flexjax.run_case(gusts[i], n_out=61, integrator=flexjax.FixedStep(DT))
         S = np.asarray(single.station_loads)
         np.testing.assert_allclose(data["station_loads"][i], S, rtol=1e-9, atol=1e-9 * np.abs(S).max())
         np.testing.assert_allclose(data["time"][i], single.t, rtol=1e-14)
@@ -66,7 +66,7 @@ def test_cases_of_two_durations_sweep_by_diffrax_loop_and_equal_their_single_run
     out, data = run(mixed, tmp_path / "mixed.h5")
     assert out["failed"] == []
     for i, case in enumerate(mixed):
-        S = np.asarray(flexjax.run_case(case, n_out=31, integrator=flexjax.FixedStep(DT)).station_loads)
+        S = np.asarray(flexjax.run_case(case, n_out=61, integrator=flexjax.FixedStep(DT)).station_loads)
         np.testing.assert_allclose(data["station_loads"][i], S, rtol=1e-9, atol=1e-9 * np.abs(S).max())
 
 
@@ -103,7 +103,7 @@ def test_resume_refuses_a_different_sweep(gusts, tmp_path):
     with pytest.raises(Interrupt):
         run(gusts, tmp_path / "s.h5", progress=stop_after_first_chunk)
     with pytest.raises(ValueError, match="different sweep"):
-        flexjax.sweep(gusts, tmp_path / "s.h5", chunk_size=2, n_out=21, integrator=flexjax.FixedStep(DT),
+        flexjax.sweep(gusts, tmp_path / "s.h5", chunk_size=2, n_out=49, integrator=flexjax.FixedStep(DT),
                       progress=False)
 
 
@@ -114,7 +114,7 @@ CHANGES = {
                                                                     label="gust")
                                        for H in (15.0, 50.0, 90.0) for lat in (False, True)], {}, "cases"),
     "other step": (lambda g, tr: g, {"integrator": flexjax.FixedStep(DT / 2)}, "solver"),
-    "other output count": (lambda g, tr: g, {"n_out": 21}, "output times"),
+    "other output count": (lambda g, tr: g, {"n_out": 49}, "output times"),
     "other coupling": (lambda g, tr: g, {"coupling": "none"}, "coupling"),
 }
 
@@ -126,7 +126,7 @@ def test_resume_refuses_other_cases_naming_what_differs(change, gusts, coarse_tr
     build, settings, differs = CHANGES[change]
     with pytest.raises(flexjax.SweepMismatchError, match=rf"different sweep \({differs} differ\).*restart=True"):
         flexjax.sweep(build(gusts, coarse_trim), tmp_path / "s.h5", progress=False,
-                      **{"chunk_size": 2, "n_out": 31, "integrator": flexjax.FixedStep(DT), **settings})
+                      **{"chunk_size": 2, "n_out": 61, "integrator": flexjax.FixedStep(DT), **settings})
     partial = flexjax.SweepFile.read(tmp_path / "s.h5")  # left as it was
     assert (partial.status[:2] == 1).all() and (partial.status[2:] == 0).all()
 
@@ -139,7 +139,7 @@ def test_restart_replaces_a_finished_sweep_and_the_file_holds_its_model(gusts, c
         run(other, path)
     out, data = run(other, path, restart=True)
     assert out["pending"] == 0 and (data["status"] == 1).all()
-    ref = np.asarray(flexjax.run_case(other[1], n_out=31, integrator=flexjax.FixedStep(DT)).station_loads)
+    ref = np.asarray(flexjax.run_case(other[1], n_out=61, integrator=flexjax.FixedStep(DT)).station_loads)
     np.testing.assert_allclose(data["station_loads"][1], ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
     # The model swept is in the file, and loads as the one flown.
     stored = flexjax.SweepFile.read(path).model(0)
@@ -214,7 +214,7 @@ def test_physical_coupling_sweeps_with_the_coupled_force_summation(coarse, gusts
     """`coupling="physical"` solves the same equations as "full" by grid sums
     and owns the same (coupled) loads: identical station loads, and nodal
     loads that satisfy the identities."""
-    out = flexjax.sweep(gusts[:2], tmp_path / "p.h5", coupling="physical", chunk_size=2, n_out=31,
+    out = flexjax.sweep(gusts[:2], tmp_path / "p.h5", coupling="physical", chunk_size=2, n_out=61,
                         integrator=flexjax.FixedStep(DT),
                         progress=False)
     assert out["failed"] == []
@@ -223,7 +223,7 @@ def test_physical_coupling_sweeps_with_the_coupled_force_summation(coarse, gusts
     _, full = run(gusts[:2], tmp_path / "f.h5")
     np.testing.assert_allclose(physical.station_loads, full["station_loads"], rtol=1e-9,
                                atol=1e-9 * np.abs(full["station_loads"]).max())
-    single = flexjax.run_case(gusts[0], coupling="physical", n_out=31, integrator=flexjax.FixedStep(DT))
+    single = flexjax.run_case(gusts[0], coupling="physical", n_out=61, integrator=flexjax.FixedStep(DT))
     assert float(single.residual_elastic.max()) < 1e-8 and float(single.residual_rigid.max()) < 1e-8
 
 
@@ -253,19 +253,19 @@ def test_mass_cases_sweep_together(coarse, coarse_trim, tmp_path):
                                         extra_loads=flexjax.models.transport_aero_correction(light, 0.5))
     cases = [flexjax.cases.gust_encounter(tr, gradient_m=40.0, duration=1.2, label="gust")
              for tr in (coarse_trim, flexjax.trim(condition))]
-    out = flexjax.sweep(cases, tmp_path / "m.h5", chunk_size=2, n_out=31, integrator=flexjax.FixedStep(DT),
+    out = flexjax.sweep(cases, tmp_path / "m.h5", chunk_size=2, n_out=61, integrator=flexjax.FixedStep(DT),
                         progress=False)
     assert out["failed"] == []
     S = flexjax.SweepFile.read(tmp_path / "m.h5").station_loads
     for i, case in enumerate(cases):
-        ref = np.asarray(flexjax.run_case(case, n_out=31, integrator=flexjax.FixedStep(DT)).station_loads)
+        ref = np.asarray(flexjax.run_case(case, n_out=61, integrator=flexjax.FixedStep(DT)).station_loads)
         np.testing.assert_allclose(S[i], ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
     root = coarse.stations.index("wing_right_00")
     assert not np.allclose(S[0, :, root], S[1, :, root])  # the mass cases differ
 
 
 def test_single_case_sweep(gusts, tmp_path):
-    out = flexjax.sweep(gusts[:1], tmp_path / "one.h5", n_out=11, integrator=flexjax.FixedStep(DT), progress=False)
+    out = flexjax.sweep(gusts[:1], tmp_path / "one.h5", n_out=61, integrator=flexjax.FixedStep(DT), progress=False)
     assert out["failed"] == [] and out["pending"] == 0
 
 
@@ -406,6 +406,6 @@ def test_a_sweep_chunk_calls_no_lapack_kernel(coarse_trim, coarse_condition, tmp
     calm = flexjax.cases.still_air(coarse_trim)
     cases = [flexjax.cases.roll_maneuver(coarse_trim, aileron_deg=a, gust=calm, rfa=rfa, label="roll") for a in (-15.0, 15.0)]
     with pytest.raises(Lowered):
-        flexjax.sweep(cases, tmp_path / "s.h5", chunk_size=2, n_out=21, progress=False)
+        flexjax.sweep(cases, tmp_path / "s.h5", chunk_size=2, n_out=61, progress=False)
     assert len(texts) == 1 and "stablehlo.while" in texts[0]  # the lowered chunk, with diffrax's loop
     assert "lapack" not in texts[0].lower(), sorted(set(re.findall(r"lapack_\w+", texts[0])))

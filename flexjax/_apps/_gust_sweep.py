@@ -9,7 +9,7 @@ import time
 import numpy as np
 
 from flexjax import FixedStep, SweepFile, sweep
-from flexjax.campaign import Aircraft, campaign_cases, case_matrix, record_campaign
+from flexjax.campaign import Aircraft, campaign_cases, case_matrix, output_count, record_campaign
 from flexjax.models import transport_aircraft
 
 from ._plots import correlated_loads, spanwise_envelope
@@ -45,13 +45,15 @@ def run_gust_sweep(out_dir, *, gradients=(9.0, 30.0, 60.0, 107.0), altitudes=(0.
                                       say=say)
     if not cases:
         raise ValueError("the campaign has no case: no point of it could be trimmed (see the messages above)")
+    n_out = output_count(cases, dt, at_least=N_OUT)
     kinds = np.bincount(np.asarray(params["kind"], dtype=int), minlength=4)
     say(f"{len(cases)} cases ({kinds[0]} gusts, {kinds[1]} balanced maneuvers, {kinds[2]} rolls, {kinds[3]} yaws), "
-        f"chunks of {chunk_size}; set up in {time.perf_counter() - started:.1f} s (models, trims, aerodynamics)")
-    result = sweep(cases, path, parameters=params, chunk_size=chunk_size, n_out=N_OUT,
+        f"chunks of {chunk_size}, {n_out} output times each; set up in {time.perf_counter() - started:.1f} s "
+        "(models, trims, aerodynamics)")
+    result = sweep(cases, path, parameters=params, chunk_size=chunk_size, n_out=n_out,
                    integrator=FixedStep(dt), restart=restart)
     record_campaign(path, aircraft, recipe, quasi_steady=quasi_steady, flight_control=flight_control, dt=dt,
-                    n_out=N_OUT)
+                    n_out=n_out)
     say(f"swept in {result['seconds']:.1f} s; failed cases: {result['failed']}")
     figures = write_envelope(path, out, stations=aircraft.stations or None, say=say)
     return {**result, "figures": figures}

@@ -30,7 +30,7 @@ def write_report(out_dir, *, sweep, flutter=None, turbulence=None, stations=None
     env = data.write_envelope()
     figures = [pathlib.Path(p) for p in envelope_figures(data, env, out, stations=names)]
     done, total = int(data.valid.sum()), len(data.valid)
-    lines = [f"# Loads report: {pathlib.Path(sweep).name}", ""]
+    lines = [data.record_line("<!--").rstrip("\n"), f"# Loads report: {pathlib.Path(sweep).name}", ""]
     if done < total:
         lines += [f"**PARTIAL**: {done} of {total} cases finished; the envelope and the critical cases below are "
                   "of the finished cases only.", ""]

@@ -1,6 +1,7 @@
 """Reading sweep files back (the layout `flexjax.sweep` writes)."""
 
 import dataclasses
+import json
 import os
 
 import h5py
@@ -10,6 +11,10 @@ from .._errors import FileConflictError
 from .._files import damaged, decoded, held_elsewhere, open_for_writing, replaced_group
 from .._model._io import load_model
 from ._envelope import envelope
+
+RECORD_MARK = "flexjax made from: "
+"""What begins the record of a sweep in a text file made from it
+(`SweepFile.record_line`, `flexjax.campaign.made_from`)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -22,7 +27,7 @@ class SweepFile:
     `coupling`, `loads_method`, `station_points (S, 3)` [m] where the file
     also holds the model's stations (else `None`), and `load_factor (C, T,
     3)` (n_x, n_y, n_z at the c.g.; `None` in files written before it was
-    stored).
+    stored), `signature`: the sweep's identity (its inputs, `flexjax.sweep`).
     """
 
     path: str
@@ -36,6 +41,7 @@ class SweepFile:
     loads_method: str
     station_points: np.ndarray | None
     load_factor: np.ndarray | None = None
+    signature: str = ""
 
     @classmethod
     def read(cls, path: str | os.PathLike) -> "SweepFile":
@@ -68,7 +74,7 @@ class SweepFile:
             return cls(str(path), g["station_loads"][()], g["time"][()], g["status"][()], names, case_names,
                        {k: v[()] for k, v in g["parameters"].items()}, str(g.attrs["coupling"]),
                        str(g.attrs["loads_method"]), points,
-                       g["load_factor"][()] if "load_factor" in g else None)
+                       g["load_factor"][()] if "load_factor" in g else None, str(g.attrs.get("signature", "")))
 
     def model(self, index: int = 0):
         """The `index`-th model the sweep flew (`/sweep/models/<index>`; the
@@ -105,6 +111,21 @@ class SweepFile:
         envelope is then of the finished cases only."""
         return not bool(self.valid.all())
 
+    @property
+    def provenance(self) -> dict:
+        """What a file made from this sweep records of it: `{"sweep"` (the
+        file's name), `"signature"`, the `counts` and `"partial"}`; see
+        `flexjax.campaign.made_from`."""
+        return {"sweep": os.path.basename(self.path), "signature": self.signature, **self.counts,
+                "partial": self.partial}
+
+    def record_line(self, comment: str) -> str:
+        """`provenance` as one line of a text file made from the sweep,
+        after the format's `comment` marker (`$` in a deck, `#` in a table,
+        `<!--` in Markdown, closed there)."""
+        end = " -->" if comment == "<!--" else ""
+        return f"{comment} {RECORD_MARK}{json.dumps(self.provenance, sort_keys=True)}{end}\n"
+
     def write_envelope(self) -> dict:
         """Compute the envelope and write it to `/envelope` of the file
         (`{max,min}/{value, case, time, correlated, load_factor}`,
@@ -114,7 +135,7 @@ class SweepFile:
         beside it."""
         env = self.envelope()
         with open_for_writing(self.path) as f, replaced_group(f, "envelope") as g:
-            g.attrs.update(signature=str(f["sweep"].attrs.get("signature", "")), partial=self.partial,
+            g.attrs.update(signature=self.signature, partial=self.partial,
                            **{f"n_{k}": v for k, v in self.counts.items()})
             g.create_dataset("station_names", data=list(self.station_names), dtype=h5py.string_dtype())
             for kind in ("max", "min"):

@@ -47,9 +47,10 @@ from .._dynamics._case import case_system, lean, unlabelled
 from .._dynamics._eom import AbstractCoupling, CouplingName, EOMSystem, get_coupling
 from .._dynamics._inputs import check_inputs
 from .._dynamics._integrator import AbstractIntegrator, Adaptive
+from .._dynamics._resolution import check_all
 from .._dynamics._simulate import output_times
 from .._errors import InputError, SweepMismatchError
-from .._files import atomic_path, open_for_writing, replaced_group, resolved, writer_lock
+from .._files import atomic_path, identity_lock, open_for_writing, replaced_group, resolved, writer_lock
 from .._model._io import write_model
 from .._model._model import Model
 from .._model._stations import Stations
@@ -224,6 +225,7 @@ def sweep(
     if int(n_out) < 2:
         raise InputError(f"sweep: n_out = {n_out!r}: at least two output times (t = 0 and t_end); one keeps only "
                          "the trim, so its envelope would be the 1 g loads")
+    check_all(cases, n_out, "sweep")
     for key, values in (parameters or {}).items():
         if np.ndim(values) != 1 or len(values) != n:
             raise InputError(f"sweep: parameters[{key!r}] has {np.shape(values)} values for {n} cases: give one "
@@ -263,7 +265,12 @@ def sweep(
         f, status, differs = None, np.zeros(n, np.int8), ""
         if writer:
             stack.enter_context(writer_lock(path))
+            existed = resolved(path).exists()
+            if existed:  # its other names (hard links) too, held until the file is closed
+                stack.enter_context(identity_lock(path))
             f = stack.enter_context(open_for_writing(path))  # open for the whole run: one writer
+            if not existed:
+                stack.enter_context(identity_lock(path))
             g = f.get("sweep")
             if g is not None and restart:
                 del f["sweep"]

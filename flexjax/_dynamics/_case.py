@@ -52,6 +52,13 @@ class AbstractCase(eqx.Module):
     def initial_state(self, system: EOMSystem) -> State:
         """State at t = 0."""
 
+    @abc.abstractmethod
+    def event_durations_s(self) -> tuple[float, ...]:
+        """The durations [s] of what the case does (a gust's length over the
+        airspeed, the ramps of a control schedule), `()` for none: the
+        output times must resolve the shortest (`n_out`, see
+        `flexjax/_dynamics/_resolution.py`). Concrete numbers only."""
+
 
 def unlabelled(case):
     """The case with an empty label. Labels are static (they name files and

@@ -23,6 +23,7 @@ from ._eom import AbstractCoupling, CouplingName, EOMSystem, VectorFieldArgs, ge
 from ._guard import MAX_RATE, deflection_bound, diverged
 from ._inputs import check_inputs
 from ._integrator import AbstractIntegrator, AbstractPath, Adaptive
+from ._resolution import check_resolution
 
 
 class SimulationError(FlexjaxError, RuntimeError):
@@ -158,12 +159,14 @@ def _simulate(system, case, coupling, forcing, ts, path):
 
 
 def output_times(case: AbstractCase, t_out, n_out: int) -> Float[Array, " T"]:
-    """`t_out` [s], or `n_out` points over `[0, t_end]`."""
+    """`t_out` [s], or `n_out` points over `[0, t_end]`, enough of them
+    within the case's shortest event (`check_resolution`)."""
     if t_out is not None:
         return jnp.asarray(t_out, dtype=float)
     if int(n_out) < 2:
         raise InputError(f"n_out = {n_out!r}: at least two output times (t = 0 and t_end); one keeps only the "
                          "initial state")
+    check_resolution(case, n_out, case.name)
     return jnp.linspace(0.0, jnp.asarray(case.t_end, dtype=float), n_out)
 
 

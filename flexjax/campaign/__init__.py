@@ -18,7 +18,9 @@ from ._matrix import (
     LoadCase as LoadCase,
     campaign_cases as campaign_cases,
     case_matrix as case_matrix,
+    output_count as output_count,
 )
+from ._provenance import made_from as made_from
 from ._rules import (
     CAMPAIGN_GRADIENTS as CAMPAIGN_GRADIENTS,
     GUST_SPEEDS as GUST_SPEEDS,

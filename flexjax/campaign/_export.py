@@ -84,9 +84,11 @@ def export_critical_loads(sweep_path: str | os.PathLike, out: str | os.PathLike,
     writes the model), with a comment naming the case, the time and the
     stations and components it is critical for; and `out` with `.csv`: the
     table of the critical instants (label, time, n_z, value and the
-    correlated loads). `aircraft`: the campaign's (default: the aircraft
-    file the sweep records). **Returns:** `{"bdf", "csv", "sets",
-    "partial"}`."""
+    correlated loads). Both begin with the record of the sweep they are of
+    (its signature and case counts, `made_from`); the table's is a line
+    of its own before the header (`pandas.read_csv(path, comment="#")`).
+    `aircraft`: the campaign's (default: the aircraft file the sweep
+    records). **Returns:** `{"bdf", "csv", "sets", "partial"}`."""
     data = SweepFile.read(sweep_path)
     with h5py.File(sweep_path, "r") as f:
         if "campaign" not in f:
@@ -95,7 +97,7 @@ def export_critical_loads(sweep_path: str | os.PathLike, out: str | os.PathLike,
                              "CaseResult.nodal_loads)")
         recipe = json.loads(f["campaign"].attrs["recipe"])
     aircraft = _aircraft_of(recipe, sweep_path) if aircraft is None else aircraft
-    partial = not data.valid.all()
+    partial = data.partial
     if partial:
         say(f"{sweep_path}: {int(data.valid.sum())} of {len(data.valid)} cases finished: the envelope, and so these "
             "critical loads, are of the finished cases only (PARTIAL)")
@@ -124,13 +126,14 @@ def export_critical_loads(sweep_path: str | os.PathLike, out: str | os.PathLike,
             f.write(f"$ flexjax critical loads of {pathlib.Path(sweep_path).name}"
                     f"{' (PARTIAL: finished cases only)' if partial else ''}\n"
                     "$ force-summation nodal loads [N, N m] in basic (x aft, y starboard, z up); each set is\n"
-                    "$ self-equilibrated for the free aircraft (inertia relief)\n")
+                    "$ self-equilibrated for the free aircraft (inertia relief)\n" + data.record_line("$"))
             for sid, ((label, k), rows) in enumerate(sets.items(), start=1001):
                 run = results[label]
                 grid_ids = np.asarray(by_label[label].trim.condition.model.structure.grid_id)
                 f.write(_load_set(sid, label, float(run.t[k]), rows, np.asarray(run.nodal_loads[k]), grid_ids))
     with atomic_path(table) as partial_csv:
         with open(partial_csv, "w", newline="") as f:
+            f.write(data.record_line("#"))
             writer = csv.writer(f)
             writer.writerow(["load_set", "station", "component", "kind", "value", "label", "case", "time_s", "n_z",
                              *(f"correlated_{c}" for c in COMPONENTS)])

@@ -8,6 +8,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .._dynamics._resolution import SAMPLES, resolving_n_out
 from .._errors import InputError
 from ..aero._gust import GRADIENT_RANGE_M
 from ..aero._model_rfa import fit_model_rfa
@@ -248,6 +249,15 @@ def campaign_cases(aircraft: Aircraft, matrix: CaseMatrix, *, quasi_steady: bool
         cases = [dataclasses.replace(c, flight_control=dataclasses.replace(
             c.flight_control, pilot=c.flight_control.pilot.padded(n_times))) for c in cases]
     return cases, params, models
+
+
+def output_count(cases, dt: float, *, at_least: int = 121) -> int:
+    """The campaign's output times per case: `at_least`, or more where a
+    case's shortest event (a short gust at high speed, a control ramp)
+    needs them for 16 outputs within it (peaks within about 1.5 %,
+    `flexjax/_dynamics/_resolution.py`), but no finer than the
+    integration step `dt` [s]."""
+    return max([int(at_least)] + [resolving_n_out(c, SAMPLES, step_s=dt) for c in cases])
 
 
 def _trimmed(aircraft: Aircraft, model, spec: LoadCase, aics: dict, conditions: dict, say):

@@ -60,6 +60,9 @@ class FreeFlight(AbstractCase):
                 "must both have shape (n_modes,)"
             )
 
+    def event_durations_s(self) -> tuple[float, ...]:
+        return ()  # its external loads' own time scales are the user's (give t_out or n_out to resolve them)
+
     def initial_state(self, system: EOMSystem) -> State:
         n = system.n_modes
         if self.eta0.shape != (n,):

@@ -156,6 +156,16 @@ class Maneuver(AbstractCase):
     def initial_state(self, system):
         return self.trim.state
 
+    def event_durations_s(self) -> tuple[float, ...]:
+        # The case's own schedule and any its flight control flies (a pilot's, a wings-level hold's).
+        schedules = [x for x in jax.tree_util.tree_leaves((self.schedule, self.flight_control),
+                                                          is_leaf=lambda x: isinstance(x, ControlSchedule))
+                     if isinstance(x, ControlSchedule)]
+        events = [d for schedule in schedules for d in _ramps(schedule)]
+        if isinstance(self.gust, OneMinusCosineGust) and float(self.gust.velocity) != 0.0:
+            events.append(2.0 * float(self.gust.gradient_m) / float(self.gust.airspeed))
+        return tuple(events)
+
     @property
     def aero_system(self) -> AeroSystem:
         return self.trim.condition.aero
@@ -194,6 +204,13 @@ class Maneuver(AbstractCase):
     @property
     def name(self) -> str:
         return self.label
+
+
+def _ramps(schedule: ControlSchedule) -> list[float]:
+    """The durations [s] of a schedule's intervals in which a command moves."""
+    times, values = np.asarray(schedule.times, float), np.asarray(schedule.values, float)
+    moving = np.any(values[1:] != values[:-1], axis=-1)
+    return [float(d) for d in np.diff(times)[moving]]
 
 
 def _schedule(trim: Trim, times, commands: dict[str, np.ndarray]) -> ControlSchedule:
