@@ -209,7 +209,7 @@ def test_a_fit_of_other_inputs_misses(coarse_condition, folder, fits, change):
     if change == "mach":
         system = eqx.tree_at(lambda s: s.mach, system, system.mach + 1e-9)
     elif change == "kinematics":  # other mode shapes, or another c.g.: another input basis
-        system = eqx.tree_at(lambda s: s.n_dot_u, system, system.n_dot_u * (1.0 + 1e-12))
+        system = eqx.tree_at(lambda s: s.n_dot_u, system, system.n_dot_u * (1.0 + 1e-3))
     elif change == "rows":
         options["nodal"] = False
         options["states"] = "inputs"
@@ -221,9 +221,23 @@ def test_a_fit_of_other_inputs_misses(coarse_condition, folder, fits, change):
         options["k_reduced"] = K_FIT * (1.0 + 1e-12)
     else:  # the matrices given instead of the DLM's
         b = 0.5 * model.aero.chord_m
-        options["Q_k"] = _aic.dlm_aic(model.aero.panels, float(system.mach), K_FIT / b) * (1.0 + 1e-12)
+        options["Q_k"] = _aic.dlm_aic(model.aero.panels, float(system.mach), K_FIT / b) * (1.0 + 1e-3)
     flexjax.aero.fit_model_rfa(model, system, **options)
     assert fits["fit"] == 2 and len(list(folder.glob("rfa-*.npz"))) == 2
+
+
+def test_round_off_of_a_fit_s_derived_inputs_hits(coarse_condition, folder, fits):
+    """The input directions come from the mode shapes, whose last bits
+    change with the core count; the minimum-state fit amplifies them to
+    tens of percent in its coefficients, so an exact key missed on another
+    core count and an unsteady sweep resumed there was refused. Round-off
+    (here 1e-13) of the derived inputs reads the fit; 1e-3 misses (above)."""
+    model, system = coarse_condition.model, coarse_condition.aero
+    first = flexjax.aero.fit_model_rfa(model, system, nodal=True, k_reduced=K_FIT)
+    wobbled = eqx.tree_at(lambda s: s.n_dot_u, system, system.n_dot_u * (1.0 + 1e-13))
+    again = flexjax.aero.fit_model_rfa(model, wobbled, nodal=True, k_reduced=K_FIT)
+    assert fits["fit"] == 1
+    np.testing.assert_array_equal(np.asarray(again.A), np.asarray(first.A))
 
 
 def test_a_damaged_fit_is_warned_of_and_fitted_again(coarse_condition, folder, fits):

@@ -369,16 +369,24 @@ def test_a_resume_takes_round_off_in_derived_arrays_and_refuses_a_real_change(gu
 @pytest.mark.slow
 @pytest.mark.skipif(not shutil.which("taskset") or len(os.sched_getaffinity(0)) < 2,
                     reason="needs taskset and two cores")
-def test_a_sweep_started_on_one_core_resumes_on_two(tmp_path):
+@pytest.mark.parametrize("aerodynamics", ["quasi-steady", "unsteady"])
+def test_a_sweep_started_on_one_core_resumes_on_two(tmp_path, aerodynamics):
     """The reported case: the same sweep, started under `taskset -c 0` and
     resumed on every core (trims and mode shapes then differ in their last
-    bits), resumes instead of being refused as another sweep."""
+    bits), resumes instead of being refused as another sweep. Unsteady: the
+    nodal RFA's minimum-state fit turns that round-off into coefficients
+    tens of percent apart; the resumed run reads the first run's fit from
+    the aerodynamic cache (a fresh one here), whose key rounds the fit's
+    derived inputs (`flexjax/aero/_cache.py`, `fit_key`)."""
     script = pathlib.Path(__file__).with_name("core_count_sweep.py")
     path = tmp_path / "s.h5"
-    one = subprocess.run(["taskset", "-c", "0", sys.executable, str(script), str(path), "--interrupt"],
-                         capture_output=True, text=True, timeout=300)
+    flags = ["--unsteady"] if aerodynamics == "unsteady" else []
+    env = {**os.environ, "FLEXJAX_AERO_CACHE": str(tmp_path / "aero")}
+    one = subprocess.run(["taskset", "-c", "0", sys.executable, str(script), str(path), "--interrupt", *flags],
+                         capture_output=True, text=True, timeout=300, env=env)
     assert one.returncode == 0 and '"interrupted": true' in one.stdout, one.stderr[-2000:]
-    both = subprocess.run([sys.executable, str(script), str(path)], capture_output=True, text=True, timeout=300)
+    both = subprocess.run([sys.executable, str(script), str(path), *flags], capture_output=True, text=True,
+                          timeout=300, env=env)
     assert both.returncode == 0, both.stderr[-2000:]
     assert '"pending": 0, "failed": []' in both.stdout, both.stdout
 

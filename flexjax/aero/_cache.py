@@ -9,8 +9,10 @@ its axes, relative to the grid's corner, so that the panels of every mass
 case share it; the Mach number, the reduced frequencies), the kind of
 matrix, panelaero's version and this cache's `FORMAT`; `fit_model_rfa`
 keeps its fit under a key of what it fits and every setting of the fit
-(`fit_key`). Any change of an input is another key; an entry is never
-trusted beyond its key.
+(`fit_key`: exact, but for the inputs computed from the model, which are
+rounded to 6e-5 of their largest value so that their round-off, which
+changes with the core count, reads the same fit). Any other change of an
+input is another key; an entry is never trusted beyond its key.
 
 - Folder: `$FLEXJAX_AERO_CACHE`, else `$XDG_CACHE_HOME/flexjax/aero`, else
   `~/.cache/flexjax/aero`. `FLEXJAX_AERO_CACHE=off` bypasses the cache
@@ -69,22 +71,52 @@ def entry_key(kind: str, inputs: dict, mach: float, k_per_m=None) -> str:
     return h.hexdigest()
 
 
-def fit_key(kind: str, arrays: dict, settings: dict) -> str:
+FIT_KEY_BITS = 14
+"""The resolution of a fit's derived inputs in its key: each array to
+`2**-FIT_KEY_BITS` (6e-5) of the power of two above its largest value."""
+
+
+def fit_key(kind: str, arrays: dict, settings: dict, derived: dict | None = None) -> str:
     """The hash of a fit: `kind` and the version of its method, the
-    `arrays` it fits (complex or real) and its `settings` (numbers and
-    strings), with `FORMAT`."""
+    `arrays` it fits (complex or real; exactly), the `derived` arrays (to
+    `FIT_KEY_BITS`) and its `settings` (numbers and strings), with
+    `FORMAT`.
+
+    `derived`: inputs that are themselves results (pressure rows and input
+    directions from the mode shapes, matrices given): their last bits
+    change with XLA's thread count and LAPACK's blocking, and the
+    minimum-state fit amplifies such round-off to tens of percent in its
+    coefficients, so an exact key would miss on another core count and a
+    sweep resumed there would be refused as another. Rounded, round-off
+    (1e-16 to 1e-12 of the values) hits, and a change of an input that
+    moves the fit by more than about 6e-5, far below a fit's error, misses.
+    A value on a rounding boundary may still miss (refitted: safe)."""
     h = hashlib.blake2b(digest_size=20)
     h.update(f"flexjax-fit {FORMAT} {kind}".encode())
     _update(h, arrays)
+    if derived:
+        h.update(f"|derived to {FIT_KEY_BITS} bits".encode())
+        _update(h, {name: _rounded(value) for name, value in derived.items()})
     h.update(repr(sorted((name, repr(value)) for name, value in settings.items())).encode())
     return h.hexdigest()
+
+
+def _rounded(a) -> np.ndarray:
+    """`a` (real and imaginary parts) as integers in units of
+    `2**-FIT_KEY_BITS` of the power of two above its largest magnitude."""
+    x = np.ascontiguousarray(a)
+    x = x.view(np.float64) if np.iscomplexobj(x) else x.astype(np.float64)
+    top = float(np.max(np.abs(x), initial=0.0))
+    scale = 2.0 ** np.ceil(np.log2(top)) if top > 0 else 1.0
+    return np.round(x * (2.0**FIT_KEY_BITS / scale)).astype(np.int64)
 
 
 def _update(h, arrays: dict) -> None:
     """Feed named arrays to a hash: name, dtype, shape and bytes of each."""
     for name in sorted(arrays):
         a = np.ascontiguousarray(arrays[name])
-        a = a.astype(np.complex128 if np.iscomplexobj(a) else np.float64, copy=False)
+        if a.dtype != np.int64:
+            a = a.astype(np.complex128 if np.iscomplexobj(a) else np.float64, copy=False)
         h.update(f"|{name}{a.dtype.str}{a.shape}".encode())
         h.update(a.tobytes())
 

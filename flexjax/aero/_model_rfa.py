@@ -136,11 +136,12 @@ def fit_model_rfa(model: Model, system: AeroSystem, *, k_reduced=None, n_poles: 
         poles = default_poles(8 if n_poles is None else n_poles, k_reduced.max(), INPUT_STATE_SPREAD)
     # The key: the aerodynamics (the matrices given, else the DLM's own key, so that a hit reads no DLM),
     # the rows, what the input basis is built from, and every setting of the fit.
-    arrays = {"rows": rows, "k_reduced": k_reduced}
+    # Exact: what the user sets (frequencies, poles); rounded (`fit_key`): what is computed from the model.
+    arrays, derived = {"k_reduced": k_reduced}, {"rows": rows}
     if Q_k is not None:
-        arrays["Q_k"] = np.asarray(Q_k)
+        derived["Q_k"] = np.asarray(Q_k)
     if states == "inputs":
-        arrays |= {f"basis_{name}": value for name, value in _basis_inputs(system).items()}
+        derived |= {f"basis_{name}": value for name, value in _basis_inputs(system).items()}
     if poles is not None:
         arrays["poles"] = np.asarray(poles, float)
     settings = {"states": states, "semichord_m": float(b), "n_poles": n_poles, "states_per_pole": states_per_pole,
@@ -152,7 +153,7 @@ def fit_model_rfa(model: Model, system: AeroSystem, *, k_reduced=None, n_poles: 
         return _arrays(_fit(rows, Q, system, k_reduced, b, states, n_poles, poles, states_per_pole))
 
     rfa = RationalApproximation(**{name: jnp.asarray(value) for name, value in
-                                   cached_arrays("rfa", fit_key("model-rfa", arrays, settings), fit).items()},
+                                   cached_arrays("rfa", fit_key("model-rfa", arrays, settings, derived), fit).items()},
                                 semichord_m=float(b))
     return rfa.with_projection(None, system) if not nodal else project_nodal_rfa(rfa, model, system)
 
