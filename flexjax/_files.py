@@ -25,6 +25,7 @@ import contextlib
 import errno
 import os
 import pathlib
+import shutil
 import stat
 import tempfile
 from collections.abc import Iterator
@@ -288,6 +289,27 @@ def identity_lock(path: str | os.PathLike) -> Iterator[None]:
         return
     with _locked(folder / f"{identity.st_dev}-{identity.st_ino}.lock", pathlib.Path(path)):
         yield
+
+
+SPACE_MARGIN = 1.2
+"""Free space a write needs, as a multiple of what it writes (HDF5's own
+structure, the models and names beside the data)."""
+
+
+def check_space(path: str | os.PathLike, need_bytes: float | int, what: str) -> None:
+    """Refuse (`FileConflictError`) a write of about `need_bytes` into
+    `path` where its filesystem has less than `SPACE_MARGIN` times that
+    free: HDF5 stopped by a full disk leaves the file damaged and its own
+    state broken for the rest of the process, so a write that cannot fit
+    does not start."""
+    folder = resolved(path).parent
+    try:
+        free = shutil.disk_usage(folder if folder.exists() else pathlib.Path.cwd()).free
+    except OSError:  # unknown: HDF5's own error decides
+        return
+    if free < SPACE_MARGIN * need_bytes:
+        raise FileConflictError(f"{path}: {what} needs about {need_bytes / 1e6:.4g} MB, and its disk has "
+                                f"{free / 1e6:.4g} MB free; free space (or write elsewhere) and run again")
 
 
 def _lock_folder() -> pathlib.Path | None:

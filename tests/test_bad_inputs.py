@@ -460,6 +460,30 @@ def test_a_write_stopped_by_a_full_disk_is_named_and_the_next_write_works(tmp_pa
     assert out["again"] == "written" or "is damaged" in out["again"], out
 
 
+def test_a_write_that_cannot_fit_on_the_disk_does_not_start(coarse_trim, tmp_path, monkeypatch):
+    """A real full disk stops HDF5 inside the file (above). A sweep's file
+    is allocated in full when it is made, and an envelope's size is known:
+    where the disk has less free space than they need, they are refused
+    before anything is written, and the file stays as it was."""
+    import collections
+
+    from flexjax import _files
+
+    cases = [flexjax.cases.gust_encounter(coarse_trim, gradient_m=H, duration=0.3, label=f"H{H:g}")
+             for H in (20.0, 40.0)]
+    path = tmp_path / "s.h5"
+    flexjax.sweep(cases, path, chunk_size=2, n_out=7, integrator=flexjax.FixedStep(DT), progress=False)
+    before = path.read_bytes()
+    usage = collections.namedtuple("usage", "total used free")
+    monkeypatch.setattr(_files.shutil, "disk_usage", lambda folder: usage(10**9, 10**9 - 1000, 1000))
+    with pytest.raises(flexjax.FileConflictError, match=r"the envelope needs about .* MB, and its disk has 0.001 MB"):
+        flexjax.SweepFile.read(path).write_envelope()
+    assert path.read_bytes() == before
+    with pytest.raises(flexjax.FileConflictError, match=r"a sweep of 2 cases needs about"):
+        flexjax.sweep(cases, tmp_path / "new.h5", n_out=7, integrator=flexjax.FixedStep(DT), progress=False)
+    assert not (tmp_path / "new.h5").exists()
+
+
 def test_a_link_planted_as_the_lock_or_progress_file_is_never_followed(coarse_trim, tmp_path):
     """The sweep's lock and progress files followed symlinks: a planted
     link truncated another file."""

@@ -8,7 +8,7 @@ import h5py
 import numpy as np
 
 from .._errors import FileConflictError
-from .._files import damaged, decoded, held_elsewhere, open_for_writing, replaced_group
+from .._files import check_space, damaged, decoded, held_elsewhere, open_for_writing, replaced_group
 from .._model._io import load_model
 from ._envelope import envelope
 
@@ -134,6 +134,8 @@ class SweepFile:
         removes a stored envelope, so a stored one always is of the results
         beside it."""
         env = self.envelope()
+        check_space(self.path, sum(np.asarray(v).nbytes for e in env.values() if isinstance(e, dict)
+                                   for v in e.values()), "the envelope")
         with open_for_writing(self.path) as f, replaced_group(f, "envelope") as g:
             g.attrs.update(signature=self.signature, partial=self.partial,
                            **{f"n_{k}": v for k, v in self.counts.items()})

@@ -50,7 +50,7 @@ from .._dynamics._integrator import AbstractIntegrator, Adaptive
 from .._dynamics._resolution import check_all
 from .._dynamics._simulate import output_times
 from .._errors import InputError, SweepMismatchError
-from .._files import atomic_path, identity_lock, open_for_writing, replaced_group, resolved, writer_lock
+from .._files import atomic_path, check_space, identity_lock, open_for_writing, replaced_group, resolved, writer_lock
 from .._model._io import write_model
 from .._model._model import Model
 from .._model._stations import Stations
@@ -266,6 +266,9 @@ def sweep(
         if writer:
             stack.enter_context(writer_lock(path))
             existed = resolved(path).exists()
+            need = 8.0 * n * int(n_out) * (6 * stations.n_stations + 4)  # allocated in full when made
+            if not existed:  # a sweep whose file cannot fit does not start (nor leaves an empty file)
+                check_space(path, need, f"a sweep of {n} cases")
             if existed:  # its other names (hard links) too, held until the file is closed
                 stack.enter_context(identity_lock(path))
             f = stack.enter_context(open_for_writing(path))  # open for the whole run: one writer
@@ -276,6 +279,8 @@ def sweep(
                 del f["sweep"]
                 g = None
             if g is None:
+                if existed:
+                    check_space(path, need, f"a sweep of {n} cases")
                 g = _create(f, identity, sig, coupling, n, chunk, n_out, stations, cases, parameters, models,
                             model_index)
             else:
