@@ -159,6 +159,7 @@ def _sweep_speeds(values, what: str) -> np.ndarray:
 
 # A modal part below this fraction of its (unit) eigenvector has no shape to correlate: MAC 0.
 _MAC_FLOOR = 1e-12
+_CANDIDATES = 4  # roots nearest to each tracked one whose shapes are compared
 # Below this damping ratio a root counts as unstable at the first speed (round-off of `eig` is far below).
 _UNSTABLE = -1e-9
 
@@ -184,9 +185,13 @@ def _tracked(model, points, x, rfa, coupling, trimmed) -> Flutter:
         lam = np.linalg.eigvals(A)
         keep = lam.imag >= -1e-9 * np.abs(lam).max()  # one root of each conjugate pair
         lam = lam[keep]
-        part = _eigenvectors(A, lam)[rows]
-        mac = _mac(shapes, part)
         distance = np.abs(lam[None, :] - previous[:, None]) / np.maximum(np.abs(previous), floor)[:, None]
+        # Shapes of the roots near a tracked one only (each solve is O(n^3)); a root that is near none
+        # keeps MAC 0, so it is taken only where no near root is left.
+        near = np.unique(np.argsort(distance, axis=1)[:, :_CANDIDATES])
+        part = np.zeros((len(rows), lam.size), complex)
+        part[:, near] = _eigenvectors(A, lam[near])[rows]
+        mac = _mac(shapes, part)
         cost = distance + (1 - mac)
         if not np.all(np.isfinite(cost)):
             raise FloatingPointError(f"flutter tracking at {float(flown.airspeed):.2f} m/s: the linearised system "
