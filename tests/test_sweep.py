@@ -369,7 +369,9 @@ def test_a_resume_takes_round_off_in_derived_arrays_and_refuses_a_real_change(gu
 @pytest.mark.slow
 @pytest.mark.skipif(not shutil.which("taskset") or len(os.sched_getaffinity(0)) < 2,
                     reason="needs taskset and two cores")
-@pytest.mark.parametrize("aerodynamics", ["quasi-steady", "unsteady"])
+# The unsteady sweep has the quasi-steady one's derived arrays (trims, modes) and the fit besides: CI runs
+# that one (each takes about 40 s of subprocesses).
+@pytest.mark.parametrize("aerodynamics", [pytest.param("quasi-steady", marks=pytest.mark.long), "unsteady"])
 def test_a_sweep_started_on_one_core_resumes_on_two(tmp_path, aerodynamics):
     """The reported case: the same sweep, started under `taskset -c 0` and
     resumed on every core (trims and mode shapes then differ in their last
