@@ -267,12 +267,12 @@ def sweep(
             stack.enter_context(writer_lock(path))
             existed = resolved(path).exists()
             need = 8.0 * n * int(n_out) * (6 * stations.n_stations + 4)  # allocated in full when made
-            if not existed:  # a sweep whose file cannot fit does not start (nor leaves an empty file)
-                check_space(path, need, f"a sweep of {n} cases")
             if existed:  # its other names (hard links) too, held until the file is closed
                 stack.enter_context(identity_lock(path))
+            else:  # a sweep whose file cannot fit does not start (nor leaves an empty file)
+                check_space(path, need, f"a sweep of {n} cases")
             f = stack.enter_context(open_for_writing(path))  # open for the whole run: one writer
-            if not existed:
+            if not existed:  # the new file exists now
                 stack.enter_context(identity_lock(path))
             g = f.get("sweep")
             if g is not None and restart:

@@ -56,6 +56,7 @@ from .._dynamics._case import lean
 from .._dynamics._eom import get_coupling
 from .._dynamics._inputs import check_inputs
 from .._dynamics._integrator import AbstractIntegrator, AbstractPath, FixedStep
+from .._dynamics._resolution import check_all
 from .._dynamics._simulate import SimulationError, output_times
 from .._errors import InputError
 from .._model._model import Model
@@ -156,6 +157,7 @@ class LoadsProblem(eqx.Module):
             names += [f"{k}/{c.name}" for c in flown]
             durations += [float(c.t_end) for c in flown]
             outputs += [np.asarray(output_times(c, None, n_out)) for c in flown]
+            check_all(flown, n_out, f"LoadsProblem, FlightCondition {k}")
         self.model, self.templates = model, tuple(templates)
         self.items, self.stations, self.coupling = items, stations, coupling
         self.integrator, self.n_out = integrator, int(n_out)

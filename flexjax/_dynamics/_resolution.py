@@ -29,12 +29,14 @@ gust's loss is set by the structure's response rather than by the gust:
 
 import math
 
-import numpy as np
+import jax
 
 from .._errors import InputError
 
 MIN_SAMPLES = 4
 SAMPLES = 16
+# A case whose numbers are traced (under a user's jit or grad) is checked where they are concrete.
+_TRACED = (jax.errors.ConcretizationTypeError, jax.errors.TracerArrayConversionError)
 
 
 def output_spacing_s(case, n_out: int) -> float | None:
@@ -42,7 +44,7 @@ def output_spacing_s(case, n_out: int) -> float | None:
     its duration is traced)."""
     try:
         return float(case.t_end) / (int(n_out) - 1)
-    except Exception:  # traced
+    except _TRACED:
         return None
 
 
@@ -51,7 +53,7 @@ def shortest_event_s(case) -> float | None:
     any (a free flight, a steady maneuver) or one whose numbers are traced."""
     try:
         events = [float(e) for e in case.event_durations_s()]
-    except Exception:  # traced: checked where concrete
+    except _TRACED:
         return None
     events = [e for e in events if e > 0]
     return min(events) if events else None
@@ -84,11 +86,7 @@ def check_resolution(case, n_out: int, where: str) -> None:
 
 
 def check_all(cases, n_out: int, where: str) -> None:
-    """`check_resolution` of the case whose shortest event holds the
-    fewest of its outputs (all share `n_out`)."""
-    ratios = []
-    for case in cases:
-        event, spacing = shortest_event_s(case), output_spacing_s(case, n_out)
-        ratios.append(0.0 if event is None or spacing is None else spacing / event)
-    if ratios:
-        check_resolution(cases[int(np.argmax(ratios))], n_out, where)
+    """`check_resolution` of the case that needs the most outputs (all
+    share `n_out`)."""
+    if cases:
+        check_resolution(max(cases, key=lambda c: resolving_n_out(c, MIN_SAMPLES)), n_out, where)

@@ -159,14 +159,13 @@ def _simulate(system, case, coupling, forcing, ts, path):
 
 
 def output_times(case: AbstractCase, t_out, n_out: int) -> Float[Array, " T"]:
-    """`t_out` [s], or `n_out` points over `[0, t_end]`, enough of them
-    within the case's shortest event (`check_resolution`)."""
+    """`t_out` [s], or `n_out` points over `[0, t_end]` (whether they
+    resolve the case is checked before tracing, `check_resolution`)."""
     if t_out is not None:
         return jnp.asarray(t_out, dtype=float)
     if int(n_out) < 2:
         raise InputError(f"n_out = {n_out!r}: at least two output times (t = 0 and t_end); one keeps only the "
                          "initial state")
-    check_resolution(case, n_out, case.name)
     return jnp.linspace(0.0, jnp.asarray(case.t_end, dtype=float), n_out)
 
 
@@ -220,6 +219,8 @@ def flown(model, case, coupling, t_out, n_out: int, integrator: AbstractIntegrat
         raise InputError(f"integrator = {integrator!r}: give flexjax.Adaptive(rtol, atol) or flexjax.FixedStep(dt)")
     check_inputs(system, case, integrator=integrator, t_out=t_out)
     ts = output_times(case, t_out, n_out)
+    if t_out is None:
+        check_resolution(case, n_out, case.name)
     return system, case, coupling, ts, integrator.path([float(case.t_end)], [np.asarray(ts)], "case")
 
 

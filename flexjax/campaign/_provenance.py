@@ -36,10 +36,10 @@ def made_from(path: str | os.PathLike, sweep: str | os.PathLike | SweepFile | No
     (other cases, or a partial sweep since resumed), so a stale envelope or
     load set is never taken for the current one."""
     path = pathlib.Path(path)
-    record = _stored_record(path)
-    if sweep is None and record.get("_stored_in_sweep"):
+    in_sweep = h5py.is_hdf5(path)  # a sweep file's own envelope
+    record = _envelope_record(path) if in_sweep else _text_record(path)
+    if sweep is None and in_sweep:
         sweep = path
-    record.pop("_stored_in_sweep", None)
     if sweep is None:
         return record
     now = sweep if isinstance(sweep, SweepFile) else SweepFile.read(sweep)
@@ -56,17 +56,18 @@ def made_from(path: str | os.PathLike, sweep: str | os.PathLike | SweepFile | No
     return record
 
 
-def _stored_record(path: pathlib.Path) -> dict:
-    """The record in `path`: `/envelope`'s attributes of an HDF5 file, else
-    the record line among a text file's first lines."""
-    if h5py.is_hdf5(path):
-        with h5py.File(path, "r") as f:
-            if "envelope" not in f or "signature" not in f["envelope"].attrs:
-                raise InputError(f"{path}: no stored envelope with its record (write one with flexjax envelope)")
-            attrs = f["envelope"].attrs
-            return {"sweep": path.name, "signature": str(attrs["signature"]),
-                    **{k: int(attrs[f"n_{k}"]) for k in COUNTS}, "partial": bool(attrs["partial"]),
-                    "_stored_in_sweep": True}
+def _envelope_record(path: pathlib.Path) -> dict:
+    """The record in `/envelope`'s attributes of a sweep file."""
+    with h5py.File(path, "r") as f:
+        if "envelope" not in f or "signature" not in f["envelope"].attrs:
+            raise InputError(f"{path}: no stored envelope with its record (write one with flexjax envelope)")
+        attrs = f["envelope"].attrs
+        return {"sweep": path.name, "signature": str(attrs["signature"]),
+                **{k: int(attrs[f"n_{k}"]) for k in COUNTS}, "partial": bool(attrs["partial"])}
+
+
+def _text_record(path: pathlib.Path) -> dict:
+    """The record line among a text file's first lines."""
     with open(path, encoding="utf-8", errors="replace") as f:
         for _, line in zip(range(_HEAD_LINES), f):
             if MARK in line:
