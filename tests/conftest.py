@@ -63,7 +63,8 @@ def _memory_maps() -> tuple[int, int]:
 # The test files that take longest, longest first: pytest-xdist hands out whole files in collection
 # order, so starting with these leaves the short ones to fill both workers at the end (measured: with
 # alphabetical order one worker ran four minutes longer than the other).
-LONGEST_FIRST = ("test_sensitivity.py", "test_sizing.py", "test_cli.py", "test_linear.py", "test_flutter.py",
+LONGEST_FIRST = ("test_sensitivity.py", "test_sizing.py", "test_cli.py", "test_cli_campaign.py",
+                 "test_linear.py", "test_flutter.py",
                  "test_sweep.py", "test_nastran.py", "test_control.py", "test_loads.py", "test_unsteady.py", "test_eom.py",
                  "test_transport.py")
 

@@ -220,7 +220,7 @@ def test_pitch_and_yaw_maneuvers_fly_through_the_laws_and_save_their_commands(co
                                flight_control=laws)
 
 
-@pytest.mark.long  # 60 s; the campaign command with its laws: test_cli.py::test_campaign_command_flies_every_dimension
+@pytest.mark.long  # 60 s; the campaign command with its laws: test_cli_campaign.py::test_campaign_command_flies_every_dimension
 def test_a_campaign_flies_through_the_laws(tmp_path):
     """`campaign_cases(flight_control="gla")`: gusts, balanced maneuvers,
     rolls and yaws of two mass cases all flown through the laws stack into

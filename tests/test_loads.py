@@ -189,7 +189,7 @@ def test_results_file_is_self_contained(coarse, roll, tmp_path):
 
 
 def test_checked_pitch_maneuver_pitches_nose_up(coarse_trim):
-    # (Yaws both ways and lateral gusts: test_cli.py::test_campaign_command_flies_every_dimension.)
+    # (Yaws both ways and lateral gusts: test_cli_campaign.py::test_campaign_command_flies_every_dimension.)
     pitch = flexjax.simulate(flexjax.cases.checked_pitch_maneuver(coarse_trim, duration=3.0), n_out=31)
     assert float(pitch.Omega[:, 1].max()) > 0.02  # nose-up pitch rate
 
