@@ -147,6 +147,7 @@ from ._model._structure import (
     AbstractStiffness as AbstractStiffness,
     DenseStiffness as DenseStiffness,
     ElementStiffness as ElementStiffness,
+    SparseStiffness as SparseStiffness,
     Structure as Structure,
     combine_mass_elements as combine_mass_elements,
     mass_matrix as mass_matrix,

@@ -29,6 +29,22 @@ def cpu_cores() -> int:
         return os.cpu_count() or 1
 
 
+def available_memory_bytes() -> int | None:
+    """The memory this machine can give a new allocation without swapping
+    (Linux's `MemAvailable`; else the free pages), or `None` if unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
 def use_cpu_cores(n: int | None = None) -> int:
     """Show the CPU to JAX as `n` devices (default: one per core this
     process may use), so that `flexjax.sweep` shards its cases over all of

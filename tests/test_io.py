@@ -17,7 +17,7 @@ def assert_models_equal(a, b):
         assert np.array_equal(np.asarray(x), np.asarray(y))
 
 
-@pytest.mark.parametrize("kind", ["elements", "dense", "modes_only"])
+@pytest.mark.parametrize("kind", ["elements", "dense", "sparse", "modes_only"])
 def test_round_trip_is_exact(kind, transport, tmp_path):
     if kind == "elements":
         model = transport
@@ -25,6 +25,10 @@ def test_round_trip_is_exact(kind, transport, tmp_path):
         model = flexjax.Model(
             transport.structure, transport.modes, flexjax.DenseStiffness(transport.K_gg()), "dense"
         )
+    elif kind == "sparse":
+        model = flexjax.Model(transport.structure, transport.modes,
+                              flexjax.SparseStiffness.from_scipy(transport.stiffness.to_scipy(transport.n_grids)),
+                              "sparse")
     else:
         model = make_random_model(0, stiffness=False)
     path = tmp_path / "model.h5"

@@ -1,3 +1,4 @@
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -214,3 +215,68 @@ def test_failed_eigen_solutions_name_the_grids():
     # 5 point masses: 15 DOFs with mass, 9 elastic modes at most.
     with pytest.raises(flexjax.ModelError, match="only 15 DOFs with mass .* at most 9 elastic modes"):
         flexjax.free_free_modes(point, k.matrix(s.n_grids), 10)
+
+
+def test_a_sparse_stiffness_gives_the_dense_methods_modes(transport):
+    """`free_free_modes` of a `scipy.sparse` stiffness (shift-invert Lanczos,
+    the rigid-body modes deflated as in the dense method) gives the dense
+    method's modes on the transport, to the round-off of either solver."""
+    n = transport.n_grids
+    K = transport.stiffness.to_scipy(n)
+    dense = flexjax.free_free_modes(transport.structure, transport.K_gg(), 20)
+    sparse = flexjax.free_free_modes(transport.structure, K, 20)
+    np.testing.assert_allclose(sparse.frequency_hz, dense.frequency_hz, rtol=1e-10)
+    scale = np.abs(np.asarray(dense.shapes)).max()
+    np.testing.assert_allclose(sparse.shapes, dense.shapes, rtol=0, atol=1e-8 * scale)
+    phi = np.asarray(sparse.shapes).reshape(6 * n, 20)
+    M = np.asarray(flexjax.mass_matrix(transport.structure))
+    R = np.asarray(flexjax.rigid_body_modes(transport.structure)).reshape(6 * n, 6)
+    np.testing.assert_allclose(phi.T @ M @ phi, np.eye(20), atol=1e-10)
+    assert np.abs(R.T @ M @ phi).max() < 1e-10 * np.abs(R.T @ M @ R).max()
+
+
+def test_a_sparse_stiffness_with_massless_dofs_and_a_mechanism():
+    """Point masses without inertia and a massless grid (the sparse solver's
+    massless DOFs have infinite eigenvalues, far from its shift): the
+    statically condensed reference; a rigid roll without mass and an
+    unconnected DOF are named."""
+    import scipy.sparse
+
+    s, k, _ = uniform_beam(n_el=12)
+    n = s.n_grids
+    mass = np.asarray(s.mass).copy()
+    mass[5] = 0.0
+    offset = np.zeros((n, 3))
+    offset[8] = [0.0, 0.3, 0.1]  # else a roll about the beam has no mass
+    st = flexjax.Structure(s.grid_id, s.position, jnp.asarray(mass), jnp.asarray(offset), jnp.zeros((n, 3, 3)))
+    K = np.array(k.matrix(n))
+    modes = flexjax.free_free_modes(st, scipy.sparse.csc_array(K), 8)
+    M = np.asarray(flexjax.mass_matrix(st))
+    np.testing.assert_allclose(modes.frequency_hz, condensed_reference_frequencies(K, M, 8), rtol=1e-8)
+    phi = np.asarray(modes.shapes).reshape(6 * n, 8)
+    np.testing.assert_allclose(phi.T @ M @ phi, np.eye(8), atol=1e-10)
+    line = flexjax.Structure(s.grid_id, s.position, jnp.asarray(mass), s.mass_offset, jnp.zeros((n, 3, 3)))
+    with pytest.raises(flexjax.ModelError, match="rigid motion has no mass"):
+        flexjax.free_free_modes(line, scipy.sparse.csc_array(K), 3)
+    K[6 * 2 + 4, :] = K[:, 6 * 2 + 4] = 0.0
+    with pytest.raises(flexjax.ModelError, match="no stiffness at grid 2 R2"):
+        flexjax.free_free_modes(st, scipy.sparse.csc_array(K), 3)
+
+
+def test_each_stiffness_gives_the_assembled_generalised_stiffness(transport):
+    """`modal(phi)` of the element, dense and sparse stiffness equals
+    `phi' K_gg phi` of the assembled matrix; the sparse one differentiates
+    in its entries as `d(phi_k' K phi_k) / dK_rc = phi_rk phi_ck`."""
+    n = transport.n_grids
+    K = np.asarray(transport.K_gg())
+    phi = np.asarray(transport.modes.shapes).reshape(6 * n, -1)[:, :6]
+    expected = phi.T @ K @ phi
+    sparse = flexjax.SparseStiffness.from_scipy(transport.stiffness.to_scipy(n))
+    for stiffness in (transport.stiffness, flexjax.DenseStiffness(jnp.asarray(K)), sparse):
+        np.testing.assert_allclose(stiffness.modal(jnp.asarray(phi)), expected, rtol=0,
+                                   atol=1e-12 * np.abs(expected).max())
+    np.testing.assert_allclose(sparse.matrix(n), K, rtol=0, atol=1e-12 * np.abs(K).max())
+    grad = jax.grad(lambda v: jnp.trace(eqx.tree_at(lambda s: s.values, sparse, v).modal(jnp.asarray(phi))))(
+        sparse.values)
+    rows, cols = np.asarray(sparse.rows), np.asarray(sparse.columns)
+    np.testing.assert_allclose(grad, np.sum(phi[rows] * phi[cols], axis=1), rtol=1e-12, atol=1e-15)

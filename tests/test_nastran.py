@@ -11,7 +11,7 @@ from test_modes import condensed_reference_frequencies
 
 import flexjax
 from flexjax._geometry import skew
-from flexjax.nastran import _matrices
+from flexjax.nastran import _matrices, _read
 
 pytest.importorskip("pyNastran")
 pytestmark = pytest.mark.filterwarnings("ignore:MONPNT1 PYLON")
@@ -273,14 +273,15 @@ def test_matrix_formats_agree(small_deck, tmp_path):
     from pyNastran.op4.op4 import OP4
 
     model, deck, mats, _ = small_deck
-    dense = _matrices.read_h5(mats)
+    dense = {name: a.toarray() for name, a in _matrices.read_h5(mats).items()}  # read sparse
     _matrices.write_dmig(tmp_path / "m.pch", dense, GRIDS)
     op4 = OP4(debug=False)
     op4.write_op4(str(tmp_path / "m.op4"), {name: (2, a) for name, a in dense.items()}, is_binary=False)
     for path in (tmp_path / "m.pch", tmp_path / "m.op4"):
         other = _matrices.read_matrices(path, np.array(GRIDS))
         for name in ("KGG", "MGG"):
-            np.testing.assert_allclose(other[name], dense[name], rtol=0, atol=1e-13 * np.abs(dense[name]).max())
+            np.testing.assert_allclose(other[name].toarray(), dense[name], rtol=0,
+                                       atol=1e-13 * np.abs(dense[name]).max())
     read = flexjax.read_nastran(deck, matrices=tmp_path / "m.pch", n_modes=8)
     np.testing.assert_allclose(read.modes.frequency_hz, model.modes.frequency_hz, rtol=1e-10)
 
@@ -632,3 +633,46 @@ def test_a_centre_of_gravity_outside_the_structure_is_warned_of():
         _check_mass(500.0, np.array([1.0, 0.0, 0.2]), grids)
     with pytest.warns(UserWarning, match=r"centre of gravity \[1000.0, 0.0, 0.2\] m lies outside"):
         _check_mass(500.0, np.array([1000.0, 0.0, 0.2]), grids)
+
+
+def test_a_large_deck_is_read_sparse_and_gives_the_dense_methods_modes(tmp_path):
+    """A grillage deck above `DENSE_MODES_MAX_DOF`: the import keeps KGG
+    sparse (its entries a few per cent of the dense matrix), its modes come
+    from shift-invert Lanczos and equal the dense method's on the same
+    stiffness; a consistent generated deck gives no plausibility warning."""
+    pytest.importorskip("pyNastran")
+    deck = flexjax.models.write_grillage_deck(tmp_path, grids=524)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        model = flexjax.read_nastran(deck.bulk, matrices=deck.matrices, n_modes=12)
+    n = model.n_grids
+    assert n == deck.grids and 6 * n > _read.DENSE_MODES_MAX_DOF
+    assert isinstance(model.stiffness, flexjax.SparseStiffness)
+    assert model.stiffness.values.size < 0.02 * (6 * n) ** 2
+    K = model.K_gg()
+    dense = flexjax.free_free_modes(model.structure, K, 12, damping_ratio=0.02)
+    # Either method's round-off: eps times the spread of the eigenvalues (the stiffest DOF's K/M against the
+    # first mode's omega^2: 1.4e8 here, the short beam elements' axial stiffness).
+    k_d, m_d = np.diagonal(np.asarray(K)), np.diagonal(np.asarray(flexjax.mass_matrix(model.structure)))
+    rtol = np.finfo(float).eps * (k_d[m_d > 0] / m_d[m_d > 0]).max() / float(dense.omega[0]) ** 2
+    np.testing.assert_allclose(model.modes.frequency_hz, dense.frequency_hz, rtol=rtol)
+    np.testing.assert_allclose(model.modes.shapes, dense.shapes, rtol=0,
+                               atol=rtol * np.abs(np.asarray(dense.shapes)).max())
+    assert 0.5 < float(model.modes.frequency_hz[0]) < 2.0  # the wing's first bending, about 1 Hz
+    assert model.aero.panels.n_panels == 480 and model.stations.n_stations == 10
+    np.testing.assert_allclose(float(model.structure.total_mass), 40_000.0, rtol=1e-12)
+
+
+def test_a_deck_too_large_for_memory_is_refused_before_its_matrices_are_read(small_deck, monkeypatch):
+    """The import's memory estimate (grids, the matrix files' entries from
+    their headers or sizes, the modes) against what the machine has: a
+    refusal naming both, before any matrix is read."""
+    _, deck, mats, _ = small_deck
+    monkeypatch.setattr(_read, "available_memory_bytes", lambda: 1000)
+    read = []
+    monkeypatch.setattr(_read, "read_matrices", lambda *a: read.append(a))
+    with pytest.raises(flexjax.ModelError, match=r"needs about .* GB, and this machine has 1e-06 GB available"):
+        flexjax.read_nastran(deck, matrices=mats, n_modes=8)
+    assert not read
+    entries = sum(a.nnz for a in _matrices.read_h5(mats).values())
+    assert _matrices.stored_entries(mats) == entries

@@ -137,12 +137,10 @@ def coupling_tensors(model: Model) -> CouplingTensors:
             mass_matrix(model.structure), model.structure.position, model.modes.shapes)
     else:
         total, c0, S, J0, J1, J2, H0, H1, M_EE = _element_tensors(MassElements.from_model(model))
-    K_gg = model.K_gg()
-    if K_gg is None:
+    if model.stiffness is None:
         K_EE = jnp.diag(model.modes.omega**2 * jnp.diagonal(M_EE))
     else:
-        phi = model.modes.shapes.reshape(6 * model.n_grids, model.n_modes)
-        K_EE = phi.T @ K_gg @ phi
+        K_EE = model.stiffness.modal(model.modes.shapes.reshape(6 * model.n_grids, model.n_modes))
     B_EE = jnp.diag(
         2 * model.modes.damping_ratio * jnp.sqrt(jnp.diagonal(M_EE) * jnp.diagonal(K_EE))
     )

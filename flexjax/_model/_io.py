@@ -12,7 +12,7 @@ Layout, format version 1 (file attributes `format = "flexjax.model"`,
     /modes/shapes           (N, 6, n)   float64 T1 T2 T3 [m] R1 R2 R3 [rad] per grid
     /modes/frequency_hz     (n,)        float64 [Hz]
     /modes/damping_ratio    (n,)        float64 [-]
-    /stiffness              optional; attribute kind = "elements" or "dense"
+    /stiffness              optional; attribute kind = "elements", "dense" or "sparse"
       kind = "elements":
       /stiffness/connectivity (E, 2)      int64   grid ids of the element nodes
       /stiffness/matrices     (E, 12, 12) float64 element K_e in body axes [SI]
@@ -21,6 +21,10 @@ Layout, format version 1 (file attributes `format = "flexjax.model"`,
       /stiffness/group_names  (G,)        str     element group names
       kind = "dense":
       /stiffness/K_gg         (6N, 6N)    float64
+      kind = "sparse" (K_gg[rows, columns] += values):
+      /stiffness/rows         (nnz,)      int64   DOF index 6 i + c (grid row i, T1..R3)
+      /stiffness/columns      (nnz,)      int64
+      /stiffness/values       (nnz,)      float64 [SI]
 
     /aero                   optional; attributes area_m2, chord_m, span_m
       /aero/panels/{corners (P,4,3), load_point (P,3), control_point (P,3),
@@ -64,7 +68,7 @@ from ._modes import Modes
 from ._panels import PanelGrid
 from ._spline import RigidSpline
 from ._stations import Stations
-from ._structure import DenseStiffness, ElementStiffness, Structure
+from ._structure import DenseStiffness, ElementStiffness, SparseStiffness, Structure
 from ._validate import check_free_free_modes, check_grid_ids, validate_model
 
 FORMAT = "flexjax.model"
@@ -124,6 +128,12 @@ def write_model(f: h5py.Group, model: Model, *, aic: bool = True) -> None:
         g = f.create_group("stiffness")
         g.attrs["kind"] = "dense"
         _write(g, "K_gg", k.K_gg)
+    elif isinstance(k, SparseStiffness):
+        g = f.create_group("stiffness")
+        g.attrs["kind"] = "sparse"
+        _write(g, "rows", k.rows, np.int64)
+        _write(g, "columns", k.columns, np.int64)
+        _write(g, "values", k.values)
     elif k is not None:
         raise TypeError(f"cannot write stiffness of type {type(k).__name__}")
     if model.aero is not None:
@@ -373,9 +383,16 @@ def read_model(f: h5py.Group) -> Model:
             )
         elif kind == "dense":
             stiffness = DenseStiffness(jnp.asarray(_read(f, "stiffness/K_gg", 2)))
+        elif kind == "sparse":
+            rows, columns = (_read(f, f"stiffness/{name}", 1, "i") for name in ("rows", "columns"))
+            values = _read(f, "stiffness/values", 1)
+            if not rows.shape == columns.shape == values.shape:
+                raise ModelError(f"stiffness/rows, columns and values have lengths {len(rows)}, {len(columns)}, "
+                                 f"{len(values)}: one entry each")
+            stiffness = SparseStiffness(jnp.asarray(rows), jnp.asarray(columns), jnp.asarray(values), 6 * len(grid_id))
         else:
             raise ModelError(
-                f"stiffness: attribute kind = {kind!r}, expected 'elements' or 'dense'"
+                f"stiffness: attribute kind = {kind!r}, expected 'elements', 'dense' or 'sparse'"
             )
     aero = _read_aero(f, grid_id) if "aero" in f else None
     stations = None

@@ -23,10 +23,12 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+import scipy.sparse
 from jaxtyping import Array, Float
 
 from .._errors import ModelError
-from ._structure import Structure, mass_matrix, rigid_body_modes
+from ._sparse_modes import block_mass_matrix, lowest_modes
+from ._structure import Structure, mass_blocks, mass_matrix, rigid_body_modes
 
 
 class Modes(eqx.Module):
@@ -144,11 +146,11 @@ def _free_free_modes(structure, K_gg, M_gg, n_modes, damping_ratio):
 
 def free_free_modes(
     structure: Structure,
-    K_gg: Float[Array, "dof dof"],
+    K_gg: Float[Array, "dof dof"] | scipy.sparse.sparray,
     n_modes: int,
     *,
     damping_ratio: float | Float[Array, " n"] = 0.02,
-    M_gg: Float[Array, "dof dof"] | None = None,
+    M_gg: Float[Array, "dof dof"] | scipy.sparse.sparray | None = None,
 ) -> Modes:
     """Lowest `n_modes` elastic free-free modes of `K phi = omega^2 M phi`.
 
@@ -171,7 +173,10 @@ def free_free_modes(
     **Arguments:**
 
     - `structure`: grids and mass elements.
-    - `K_gg`: grid stiffness [SI], `(6N, 6N)`.
+    - `K_gg`: grid stiffness [SI], `(6N, 6N)`: a dense array, or a
+      `scipy.sparse` matrix (a large deck's), solved by shift-invert Lanczos
+      with the same deflation of the rigid-body modes (`_sparse_modes`; on
+      the host, not differentiable, `M_gg` sparse or default).
     - `n_modes`: number of elastic modes to keep.
     - `damping_ratio`: modal damping ratio, scalar or per mode.
     - `M_gg`: the grid mass matrix; default `mass_matrix(structure)`.
@@ -190,6 +195,8 @@ def free_free_modes(
             f"n_modes = {n_modes}: must be between 1 and {n_dof - 6} "
             f"(6 x {structure.n_grids} grids - 6 rigid-body modes)"
         )
+    if scipy.sparse.issparse(K_gg):
+        return _sparse_free_free_modes(structure, K_gg, n_modes, damping_ratio, M_gg)
     M_gg = mass_matrix(structure) if M_gg is None else M_gg
     concrete = not any(isinstance(a, jax.core.Tracer) for a in (K_gg, M_gg))
     if concrete:
@@ -201,13 +208,30 @@ def free_free_modes(
     return modes
 
 
+def _sparse_free_free_modes(structure, K_gg, n_modes, damping_ratio, M_gg) -> Modes:
+    """`free_free_modes` of a `scipy.sparse` stiffness (`_sparse_modes`)."""
+    if M_gg is None:
+        M_gg = block_mass_matrix(np.asarray(mass_blocks(structure)))
+        if structure.coupled_mass is not None:
+            M_gg = M_gg + scipy.sparse.csc_array(np.asarray(structure.coupled_mass))
+    _check_connected(structure, K_gg)
+    rigid = np.asarray(rigid_body_modes(structure)).reshape(-1, 6)
+    omega2, phi = lowest_modes(K_gg, M_gg, rigid, n_modes)
+    phi = jnp.asarray(phi)
+    phi = phi * _sign(phi)[None, :]
+    zeta = jnp.broadcast_to(jnp.asarray(damping_ratio, dtype=phi.dtype), (n_modes,))
+    return Modes(phi.reshape(structure.n_grids, 6, n_modes), jnp.asarray(np.sqrt(omega2) / (2 * np.pi)), zeta)
+
+
 DOF_NAMES = ("T1", "T2", "T3", "R1", "R2", "R3")
 
 
 def _check_connected(structure, K) -> None:
     """Every DOF must have stiffness: an unconnected DOF is a mechanism."""
     ids = np.asarray(structure.grid_id)
-    free = np.flatnonzero(np.abs(K).max(axis=1) <= 1e-12 * np.abs(K).max(initial=0.0))
+    size = abs(K).max(axis=1)  # dense or sparse
+    size = size.toarray().ravel() if scipy.sparse.issparse(size) else np.asarray(size).ravel()
+    free = np.flatnonzero(size <= 1e-12 * size.max(initial=0.0))
     if free.size:
         listed = ", ".join(f"grid {ids[i // 6]} {DOF_NAMES[i % 6]}" for i in free[:8])
         more = f" and {free.size - 8} more" if free.size > 8 else ""

@@ -20,6 +20,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+import scipy.sparse
 from jaxtyping import Array, Float, Int
 
 from .._errors import ModelError
@@ -203,6 +204,16 @@ class AbstractStiffness(eqx.Module):
     def matrix(self, n_grids: int) -> Float[Array, "dof dof"]:
         """Grid stiffness matrix `K_gg` [N/m, N, N m/rad] in body axes."""
 
+    @abc.abstractmethod
+    def modal(self, phi: Float[Array, "dof n"]) -> Float[Array, "n n"]:
+        """The generalised stiffness `Phi' K_gg Phi` of shapes `phi (6N, n)`
+        (theory §4), without assembling `K_gg` where the data need not."""
+
+    @abc.abstractmethod
+    def to_scipy(self, n_grids: int):
+        """`K_gg` as a `scipy.sparse.csc_array` (host, not traced), for
+        writing and for the sparse eigensolver."""
+
 
 class DenseStiffness(AbstractStiffness):
     """A given dense grid stiffness matrix `K_gg`, `(6N, 6N)`, symmetric."""
@@ -223,6 +234,66 @@ class DenseStiffness(AbstractStiffness):
                 f"{(6 * n_grids,) * 2} for {n_grids} grids"
             )
         return self.K_gg
+
+    def modal(self, phi: Float[Array, "dof n"]) -> Float[Array, "n n"]:
+        return phi.T @ self.K_gg @ phi
+
+    def to_scipy(self, n_grids: int):
+        return scipy.sparse.csc_array(np.asarray(self.matrix(n_grids)))
+
+
+class SparseStiffness(AbstractStiffness):
+    """A given sparse grid stiffness `K_gg` in coordinate form, as a Nastran
+    deck's KGG comes: `K_gg[rows[k], columns[k]] += values[k]`, symmetric.
+
+    A production deck's KGG has thousands of grids and some tens of entries
+    per row; dense, 5000 grids would take 7 GB. `modal` forms
+    `Phi' K_gg Phi` from the entries (and differentiates in `values`);
+    `matrix` assembles the dense matrix, for small models only.
+
+    **Arguments:**
+
+    - `rows`, `columns`: DOF indices `6 i + c` (grid row `i` of the
+      `Structure`, component `c` in T1..R3) of each entry, `(nnz,)`.
+    - `values`: the entries [N/m, N, N m/rad] in body axes, `(nnz,)`.
+    - `n_dof`: `6 N`.
+    """
+
+    rows: Int[Array, " nnz"]
+    columns: Int[Array, " nnz"]
+    values: Float[Array, " nnz"]
+    n_dof: int = eqx.field(static=True)
+
+    def __check_init__(self):
+        shapes = {"rows": self.rows.shape, "columns": self.columns.shape, "values": self.values.shape}
+        if len(set(shapes.values())) != 1 or len(self.values.shape) != 1:
+            raise ModelError(f"stiffness: rows, columns and values must be vectors of one length, got {shapes}")
+        if self.n_dof % 6:
+            raise ModelError(f"stiffness/n_dof = {self.n_dof}: must be 6 N (six DOFs per grid)")
+
+    @classmethod
+    def from_scipy(cls, a) -> "SparseStiffness":
+        """From a `scipy.sparse` matrix (duplicates summed, zeros dropped)."""
+        coo = a.tocoo()
+        coo.sum_duplicates()
+        keep = coo.data != 0
+        return cls(jnp.asarray(coo.row[keep].astype(np.int64)), jnp.asarray(coo.col[keep].astype(np.int64)),
+                   jnp.asarray(coo.data[keep].astype(np.float64)), int(a.shape[0]))
+
+    def to_scipy(self, n_grids: int):
+        if self.n_dof != 6 * n_grids:
+            raise ModelError(f"stiffness/n_dof = {self.n_dof}, expected {6 * n_grids} for {n_grids} grids")
+        return scipy.sparse.csc_array((np.asarray(self.values), (np.asarray(self.rows), np.asarray(self.columns))),
+                                      shape=(self.n_dof, self.n_dof))
+
+    def matrix(self, n_grids: int) -> Float[Array, "dof dof"]:
+        if self.n_dof != 6 * n_grids:
+            raise ModelError(f"stiffness/n_dof = {self.n_dof}, expected {6 * n_grids} for {n_grids} grids")
+        return jnp.zeros((self.n_dof, self.n_dof), self.values.dtype).at[self.rows, self.columns].add(self.values)
+
+    def modal(self, phi: Float[Array, "dof n"]) -> Float[Array, "n n"]:
+        k_phi = jax.ops.segment_sum(self.values[:, None] * phi[self.columns], self.rows, num_segments=self.n_dof)
+        return phi.T @ k_phi
 
 
 class ElementStiffness(AbstractStiffness):
@@ -274,6 +345,18 @@ class ElementStiffness(AbstractStiffness):
         k = jnp.zeros((6 * n_grids, 6 * n_grids), dtype=self.matrices.dtype)
         contributions = self.scale[:, None, None] * self.matrices
         return k.at[dofs[:, :, None], dofs[:, None, :]].add(contributions)
+
+    def modal(self, phi: Float[Array, "dof n"]) -> Float[Array, "n n"]:
+        dofs = (6 * self.connectivity[:, :, None] + jnp.arange(6)[None, None, :]).reshape(-1, 12)
+        pe = phi[dofs]  # (E, 12, n): the element DOFs of both nodes
+        return jnp.einsum("eik,e,eij,ejl->kl", pe, self.scale, self.matrices, pe)
+
+    def to_scipy(self, n_grids: int):
+        dofs = (6 * np.asarray(self.connectivity)[:, :, None] + np.arange(6)).reshape(-1, 12)
+        rows, cols = np.broadcast_arrays(dofs[:, :, None], dofs[:, None, :])
+        values = np.asarray(self.scale)[:, None, None] * np.asarray(self.matrices)
+        return scipy.sparse.csc_array((values.ravel(), (rows.ravel(), cols.ravel())),
+                                      shape=(6 * n_grids, 6 * n_grids))
 
     def with_scale(self, scale: Float[Array, " E"]) -> "ElementStiffness":
         """The same elements with new scale factors `p_e`."""

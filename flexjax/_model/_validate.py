@@ -4,10 +4,11 @@ Shapes are checked when a Module is built; values here, on concrete arrays,
 because a model may also be built from traced arrays inside `jit` or `grad`.
 """
 
+import jax.numpy as jnp
 import numpy as np
 
 from .._errors import ModelError
-from ._structure import DenseStiffness, ElementStiffness, mass_blocks, rigid_body_modes
+from ._structure import DenseStiffness, ElementStiffness, SparseStiffness, mass_blocks, rigid_body_modes
 
 
 def _first_bad(mask: np.ndarray) -> tuple[int, ...]:
@@ -135,6 +136,16 @@ def validate_model(model):
             )
     elif isinstance(k, DenseStiffness):
         _symmetric("stiffness/K_gg", _finite("stiffness/K_gg", k.K_gg))
+    elif isinstance(k, SparseStiffness):
+        _finite("stiffness/values", k.values)
+        if k.n_dof != 6 * s.n_grids:
+            raise ModelError(f"stiffness/n_dof = {k.n_dof}, expected {6 * s.n_grids} for {s.n_grids} grids")
+        for name in ("rows", "columns"):
+            index = np.asarray(getattr(k, name))
+            out = (index < 0) | (index >= k.n_dof)
+            if out.any():
+                i = _first_bad(out)
+                raise ModelError(f"stiffness/{name}{_index(i)} = {index[i]}: DOF index out of range 0..{k.n_dof - 1}")
     if model.control_setup is not None:
         unknown = [g for g in model.control_setup.engine_grids if g not in set(grid_id.tolist())]
         if unknown:
@@ -278,13 +289,7 @@ def check_free_free_modes(model, tolerance: float = MODE_TOLERANCE) -> None:
     k = model.stiffness
     if k is None:
         return
-    if isinstance(k, ElementStiffness):
-        conn = np.asarray(k.connectivity)
-        pe = phi[conn].reshape(conn.shape[0], 12, -1)  # element DOFs of both nodes
-        k_ee = np.einsum("eik,eij,ejk->k", pe, np.asarray(k.matrices) * np.asarray(k.scale)[:, None, None], pe)
-    else:
-        flat = phi.reshape(-1, phi.shape[2])
-        k_ee = np.einsum("ik,ij,jk->k", flat, np.asarray(k.K_gg), flat)
+    k_ee = np.diagonal(np.asarray(k.modal(jnp.asarray(phi.reshape(-1, phi.shape[2])))))
     omega2 = (2 * np.pi * np.asarray(model.modes.frequency_hz)) ** 2
     error = np.abs(k_ee / d_e - omega2) / omega2
     a = int(np.argmax(error))

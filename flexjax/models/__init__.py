@@ -9,6 +9,7 @@ from ._goland import (
     GOLAND_FLUTTER_SPEED_M_S as GOLAND_FLUTTER_SPEED_M_S,
     goland_wing as goland_wing,
 )
+from ._grid_deck import write_grillage_deck as write_grillage_deck
 from ._transport import (
     CONTROL_SETUP as CONTROL_SETUP,
     DESIGN_SPEEDS as DESIGN_SPEEDS,

@@ -155,7 +155,8 @@ def spline_rows(deck, box_ids, centres_basic, grid_ids, position_basic, dependen
     row = {int(g): i for i, g in enumerate(grid_ids)}
     n_row = {int(i): k for k, i in enumerate(indep_rows)}
     box_row = {int(b): i for i, b in enumerate(box_ids)}
-    candidate_set = [None] * len(box_ids)  # None: all grids
+    spline_of = np.full(len(box_ids), -1)  # the spline (index into `sets`) carrying each box; -1: all grids
+    sets = []
     for eid, s in sorted(deck.splines.items()):
         what = f"{s.type} {eid}"
         if s.type in ("SPLINE1", "SPLINE2"):
@@ -170,13 +171,14 @@ def spline_rows(deck, box_ids, centres_basic, grid_ids, position_basic, dependen
         unknown = [g for g in grids if g not in row]
         if unknown:
             raise ModelError(f"SET1 {s.setg} ({what} field SETG): grid {unknown[0]} is not a GRID of the deck")
-        for c in covered:
-            candidate_set[c] = grids
+        spline_of[covered] = len(sets)
+        sets.append(grids)
     usable = [int(g) for g in grid_ids if int(g) not in dependents or dependents[int(g)][2] is not None]
+    usable_set = set(usable)
     owner = np.empty(len(box_ids), dtype=np.int64)
-    for key in set(map(lambda c: None if c is None else tuple(c), candidate_set)):
-        sel = np.array([i for i, c in enumerate(candidate_set) if (None if c is None else tuple(c)) == key])
-        grids = sorted(usable if key is None else [g for g in key if g in usable])
+    for key in np.unique(spline_of):
+        sel = np.flatnonzero(spline_of == key)
+        grids = sorted(usable if key < 0 else [g for g in sets[key] if g in usable_set])
         if not grids:
             raise ModelError(f"boxes {box_ids[sel[:3]].tolist()}...: their spline has no grid to hang on")
         rows = np.array([row[g] for g in grids])

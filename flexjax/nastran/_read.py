@@ -6,24 +6,28 @@ from collections.abc import Sequence
 
 import jax.numpy as jnp
 import numpy as np
+import scipy.sparse
+import scipy.sparse.linalg
 
+from .._devices import available_memory_bytes
 from .._errors import ModelError
 from .._model._controls import ControlSetup
 from .._model._model import Model, center_at_cg
 from .._model._modes import free_free_modes
-from .._model._structure import DenseStiffness, Structure
+from .._model._sparse_modes import GUARD
+from .._model._structure import SparseStiffness, Structure, rigid_modes_at
 from .._model._validate import validate_model
 from ._aero import aero_model
 from ._deck import BASIC_TO_BODY, MASS_CARDS, grid_table, read_deck
-from ._matrices import check_square, read_matrices
+from ._matrices import check_square, read_matrices, stored_entries
 from ._monitor import stations as monitor_stations
 from ._reduce import NotLumped, block_rotation, card_mass_matrix, dependent_grids, lumped_elements, reduction, to_body
 
 
-def _check_rigid_mass(M: np.ndarray, n: int) -> None:
+def _check_rigid_mass(M: scipy.sparse.sparray, n: int) -> None:
     """A rigid translation must see the same mass in x, y and z."""
     T = np.kron(np.ones((n, 1)), np.vstack([np.eye(3), np.zeros((3, 3))]))
-    m_tt = T.T @ M @ T
+    m_tt = T.T @ (M @ T)
     m = np.trace(m_tt) / 3
     if m <= 0 or np.abs(m_tt - m * np.eye(3)).max() > 1e-9 * m:
         raise ModelError(f"the mass of a rigid translation is {np.diag(m_tt)} kg in x, y, z: a directional mass "
@@ -82,6 +86,7 @@ def read_nastran(
     if matrices is None:
         raise ModelError("read_nastran: matrices= is required: flexjax does not assemble elements; give the KGG "
                          "(and MGG, GM) of a Nastran run, e.g. HDF5OUT MTX YES with CRDB_MTX KGG, or DMIG punch")
+    _check_memory(len(ids), stored_entries(matrices), n_modes)
     mats = read_matrices(matrices, ids)
     if "KGG" not in mats:
         raise ModelError(f"matrices: no KGG among {sorted(mats)}: the g-set stiffness is required")
@@ -118,17 +123,24 @@ def read_nastran(
         coupled = None
     except NotLumped as why:
         # A mass that couples grids or directions: the general grid-mass route.
+        N = len(n_ids)
+        if 6 * N > COUPLED_MASS_MAX_DOF:
+            raise ModelError(f"read_nastran: {why}; flexjax keeps such a mass as a dense grid mass matrix, which "
+                             f"for {N} grids would take {(6 * N) ** 2 * 8 / 1e9:.1f} GB: lump the mass (CONM2 per "
+                             "grid) or reduce the deck") from None
         warnings.warn(f"read_nastran: {why}; the model keeps the whole grid mass matrix "
                       "(Structure.coupled_mass, theory §4b)", stacklevel=2)
-        N = len(n_ids)
-        m, s, J, coupled = np.zeros(N), np.zeros((N, 3)), np.zeros((N, 3, 3)), jnp.asarray(0.5 * (M_n + M_n.T))
+        coupled = jnp.asarray((0.5 * (M_n + M_n.T)).toarray())
+        m, s, J = np.zeros(N), np.zeros((N, 3)), np.zeros((N, 3, 3))
     structure = Structure(jnp.asarray(n_ids), jnp.asarray(position), jnp.asarray(m), jnp.asarray(s), jnp.asarray(J),
                           coupled)
     _check_mass(float(structure.total_mass), np.asarray(structure.center_of_gravity), np.asarray(position))
     centered = center_at_cg(structure)
     shift = np.asarray(centered.position[0] - structure.position[0])
-    K_n = 0.5 * (K_n + K_n.T)
-    modes = free_free_modes(centered, jnp.asarray(K_n), n_modes, damping_ratio=damping_ratio)
+    K_n = scipy.sparse.csc_array(0.5 * (K_n + K_n.T))
+    # The dense method below DENSE_MODES_MAX_DOF (exact, a fraction of a second), shift-invert Lanczos above.
+    modes = free_free_modes(centered, jnp.asarray(K_n.toarray()) if K_n.shape[0] <= DENSE_MODES_MAX_DOF else K_n,
+                            n_modes, damping_ratio=damping_ratio)
     names = meta.get("names", {})
     aero, _ = aero_model(deck, ids, pos_basic, dependents, indep_rows, shift, names, downwash, reference_chord_m)
     stations = monitor_stations(deck, ids, dependents, indep_rows, shift, names)
@@ -141,10 +153,45 @@ def read_nastran(
         else:
             default = os.path.basename(os.path.dirname(os.path.abspath(os.fspath(list(bdf)[0]))))
         name = meta.get("name", default)
-    model = Model(centered, modes, DenseStiffness(jnp.asarray(K_n)), name=name, aero=aero, stations=stations,
+    model = Model(centered, modes, SparseStiffness.from_scipy(K_n), name=name, aero=aero, stations=stations,
                   control_setup=setup)
     _check_frequencies(np.asarray(modes.frequency_hz))
     return validate_model(model)
+
+
+DENSE_MODES_MAX_DOF = 3000
+"""Decks up to this many DOFs (500 grids) get their modes by the dense
+method; larger ones by shift-invert Lanczos on the sparse KGG (the two
+agree to 1e-10, tested). Dense, the eigen-solution grows with the cube."""
+
+COUPLED_MASS_MAX_DOF = 12_000
+"""A mass matrix that couples grids is kept dense (`Structure.coupled_mass`,
+1.2 GB at this size); a larger one is refused."""
+
+
+# Measured on the grillage decks (`bench_import_scale`): the import's peak memory above that of the
+# process before it is 0.35 GB at 5010 grids (243k stiffness entries) and 0.79 GB at 20020 (971k): the file's
+# arrays, the CSC copies in CD, basic and reduced axes, the factor, pyNastran's cards and the structure.
+BYTES_PER_ENTRY, BYTES_PER_GRID = 500, 20_000
+
+
+def import_bytes(n_grids: int, entries: int, n_modes: int) -> int:
+    """An estimate of the peak memory [bytes] of reading a deck of `n_grids`
+    grids whose matrices hold `entries` values. A mesh whose stiffness
+    factor fills in more than a lattice's needs more."""
+    lanczos = 8 * 6 * n_grids * (7 * (n_modes + GUARD) + 1)  # ARPACK's 2k + 1 vectors and the Ritz step's
+    return int(BYTES_PER_ENTRY * entries + BYTES_PER_GRID * n_grids + lanczos)
+
+
+def _check_memory(n_grids: int, entries: int, n_modes: int) -> None:
+    """Refuse a deck whose import would not fit in the memory available,
+    before its matrices are read."""
+    need, have = import_bytes(n_grids, entries, n_modes), available_memory_bytes()
+    if have is not None and need > have:
+        raise ModelError(f"read_nastran: the deck has {n_grids} grids and its matrices about {entries:.3g} values; "
+                         f"reading it needs about {need / 1e9:.3g} GB, and this machine has {have / 1e9:.3g} GB "
+                         "available: free memory, use a larger machine, or reduce the deck (e.g. Nastran's "
+                         "Guyan or modal reduction to the grids flexjax needs)")
 
 
 # A free structure's stiffness leaves rigid motion free to round-off (1e-15 on good decks); units or grid
@@ -152,17 +199,13 @@ def read_nastran(
 GROUNDING_TOLERANCE = 1e-8
 
 
-def _check_plausible(K: np.ndarray, position: np.ndarray) -> None:
+def _check_plausible(K: scipy.sparse.sparray, position: np.ndarray) -> None:
     """Warnings that name the likely unit error: a stiffness that does not
     leave the grids' rigid-body motion free (`||K Phi_R|| / (||K|| ||Phi_R||)`
     above `GROUNDING_TOLERANCE`), and a span outside 0.5-150 m."""
     n = len(position)
-    rigid = np.zeros((6 * n, 6))
-    for i, r in enumerate(position):
-        rigid[6 * i:6 * i + 3, :3] = np.eye(3)
-        rigid[6 * i:6 * i + 3, 3:] = -np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-        rigid[6 * i + 3:6 * i + 6, 3:] = np.eye(3)
-    scale = float(np.linalg.norm(K)) * float(np.linalg.norm(rigid))
+    rigid = np.asarray(rigid_modes_at(jnp.asarray(position))).reshape(6 * n, 6)
+    scale = float(scipy.sparse.linalg.norm(K)) * float(np.linalg.norm(rigid))
     residual = float(np.linalg.norm(K @ rigid)) / max(scale, 1e-300)
     if residual > GROUNDING_TOLERANCE:
         warnings.warn(f"read_nastran: KGG does not leave the rigid-body motion of the deck's grids free (relative "

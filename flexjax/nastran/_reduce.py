@@ -17,6 +17,7 @@
 """
 
 import numpy as np
+import scipy.sparse
 
 from .._errors import ModelError
 from ._deck import BASIC_TO_BODY, coordinate_axes
@@ -28,14 +29,11 @@ def skew(v) -> np.ndarray:
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
-def block_rotation(axes: np.ndarray) -> np.ndarray:
-    """`blockdiag(R_i, R_i)` over grids `(6G, 6G)` from `R (G, 3, 3)`."""
+def block_rotation(axes: np.ndarray) -> scipy.sparse.csc_array:
+    """`blockdiag(R_i, R_i)` over grids `(6G, 6G)` from `R (G, 3, 3)`, sparse."""
     g = axes.shape[0]
-    out = np.zeros((6 * g, 6 * g))
-    for k in range(2):
-        for i in range(g):
-            out[6 * i + 3 * k:6 * i + 3 * k + 3, 6 * i + 3 * k:6 * i + 3 * k + 3] = axes[i]
-    return out
+    blocks = np.repeat(np.asarray(axes, float), 2, axis=0)  # (2G, 3, 3): translations, rotations of each grid
+    return scipy.sparse.bsr_array((blocks, np.arange(2 * g), np.arange(2 * g + 1)), shape=(6 * g, 6 * g)).tocsc()
 
 
 def dependent_grids(deck, grid_ids) -> dict[int, tuple[str, int, int | None]]:
@@ -85,28 +83,30 @@ def independent_of(dependents, g: int) -> int:
     return g
 
 
-def reduction(deck, grid_ids, position_basic, dependents, GM=None, GM_axes=None) -> tuple[np.ndarray, np.ndarray]:
-    """`T (6G, 6N)` in basic, `u_g = T u_n`, and the rows of the independent
-    grids. `GM (6M, 6N)` from the matrix file is used where given (in the
-    grids' CD systems, `GM_axes = (R_m, R_n)`), else the RBE2 cards."""
+def reduction(deck, grid_ids, position_basic, dependents, GM=None, GM_axes=None):
+    """`T (6G, 6N)` in basic (sparse), `u_g = T u_n`, and the rows of the
+    independent grids. `GM (6M, 6N)` from the matrix file is used where given
+    (in the grids' CD systems, `GM_axes = (R_m, R_n)`), else the RBE2 cards."""
     grid_ids = np.asarray(grid_ids)
     row = {int(g): i for i, g in enumerate(grid_ids)}
-    indep = np.array([i for i, g in enumerate(grid_ids) if int(g) not in dependents], dtype=np.int64)
-    dep = np.array([i for i, g in enumerate(grid_ids) if int(g) in dependents], dtype=np.int64)
+    is_dep = np.array([int(g) in dependents for g in grid_ids], dtype=bool)
+    indep, dep = np.flatnonzero(~is_dep), np.flatnonzero(is_dep)
     col = {int(i): k for k, i in enumerate(indep)}
     G, N = len(grid_ids), len(indep)
-    T = np.zeros((6 * G, 6 * N))
-    for k, i in enumerate(indep):
-        T[6 * i:6 * i + 6, 6 * k:6 * k + 6] = np.eye(6)
+    # The independent grids' identity blocks: u_g[6 i + c] = u_n[6 k + c].
+    eye_rows = (6 * indep[:, None] + np.arange(6)).ravel()
+    eye_cols = np.arange(6 * N)
+    identity = scipy.sparse.csc_array((np.ones(6 * N), (eye_rows, eye_cols)), shape=(6 * G, 6 * N))
     if GM is not None:
         if GM.shape != (6 * len(dep), 6 * N):
             raise ModelError(f"matrix GM has shape {GM.shape}, expected ({6 * len(dep)}, {6 * N}): "
                              f"{len(dep)} dependent grids of the rigid elements x {N} independent grids, 6 DOFs each")
         R_m, R_n = GM_axes
-        GM_b = block_rotation(R_m) @ GM @ block_rotation(R_n).T
-        for a, i in enumerate(dep):
-            T[6 * i:6 * i + 6] = GM_b[6 * a:6 * a + 6]
-        return T, indep
+        GM_b = (block_rotation(R_m) @ scipy.sparse.csc_array(GM) @ block_rotation(R_n).T).tocoo()
+        dep_dof = (6 * dep[:, None] + np.arange(6)).ravel()
+        placed = scipy.sparse.csc_array((GM_b.data, (dep_dof[GM_b.row], GM_b.col)), shape=(6 * G, 6 * N))
+        return scipy.sparse.csc_array(identity + placed), indep
+    blocks, block_rows, block_cols = [], [], []
     for i in dep:
         g = int(grid_ids[i])
         if dependents[g][2] is None:
@@ -114,17 +114,29 @@ def reduction(deck, grid_ids, position_basic, dependents, GM=None, GM_axes=None)
             raise ModelError(f"{card} {eid}: without the matrix GM, flexjax builds only RBE2 constraints; "
                              "give matrices= with GM from the Nastran run")
         n = row[independent_of(dependents, g)]
-        arm = position_basic[i] - position_basic[n]
         block = np.eye(6)
-        block[:3, 3:] = -skew(arm)
-        T[6 * i:6 * i + 6, 6 * col[n]:6 * col[n] + 6] = block
-    return T, indep
+        block[:3, 3:] = -skew(position_basic[i] - position_basic[n])
+        blocks.append(block)
+        block_rows.append(6 * i)
+        block_cols.append(6 * col[n])
+    if not blocks:
+        return identity, indep
+    r, c = np.broadcast_arrays(np.array(block_rows)[:, None, None] + np.arange(6)[:, None],
+                               np.array(block_cols)[:, None, None] + np.arange(6)[None, :])  # (B, 6, 6) each
+    rigid = scipy.sparse.csc_array((np.array(blocks).ravel(), (r.ravel(), c.ravel())), shape=(6 * G, 6 * N))
+    return scipy.sparse.csc_array(identity + rigid), indep
 
 
-def card_mass_matrix(deck, grid_ids, position_basic, grid_axes) -> np.ndarray:
-    """The g-set mass matrix in basic from CONM2, CONM1 and CMASS2 cards."""
+def card_mass_matrix(deck, grid_ids, position_basic, grid_axes) -> scipy.sparse.csc_array:
+    """The g-set mass matrix in basic from CONM2, CONM1 and CMASS2 cards (sparse)."""
     row = {int(g): i for i, g in enumerate(np.asarray(grid_ids))}
-    M = np.zeros((6 * len(row), 6 * len(row)))
+    n = 6 * len(row)
+    values, rows, cols = [], [], []
+
+    def add(dofs_a, dofs_b, block):
+        values.append(np.asarray(block, float).ravel())
+        rows.append(np.repeat(dofs_a, len(dofs_b)))
+        cols.append(np.tile(dofs_b, len(dofs_a)))
 
     def grid_row(card, eid, g, field):
         if int(g) not in row:
@@ -144,15 +156,16 @@ def card_mass_matrix(deck, grid_ids, position_basic, grid_axes) -> np.ndarray:
             J = R @ np.array([[I11, -I21, -I31], [-I21, I22, -I32], [-I31, -I32, I33]]) @ R.T
             sk = skew(s)
             m = float(e.mass)
-            block = np.block([[m * np.eye(3), -m * sk], [m * sk, J + m * sk.T @ sk]])
-            M[6 * i:6 * i + 6, 6 * i:6 * i + 6] += block
+            dofs = 6 * i + np.arange(6)
+            add(dofs, dofs, np.block([[m * np.eye(3), -m * sk], [m * sk, J + m * sk.T @ sk]]))
         elif e.type == "CONM1":
             i = grid_row("CONM1", eid, e.nid, "G")
             _, R = coordinate_axes(deck, e.cid, f"CONM1 {eid} field CID")
             G = np.kron(np.eye(2), R)
-            M[6 * i:6 * i + 6, 6 * i:6 * i + 6] += G @ np.asarray(e.mass_matrix, float) @ G.T
+            dofs = 6 * i + np.arange(6)
+            add(dofs, dofs, G @ np.asarray(e.mass_matrix, float) @ G.T)
         elif e.type == "CMASS2":
-            v = np.zeros(6 * len(row))
+            dofs, v = [], []
             for g, c, sign in ((e.nodes[0], e.c1, 1.0), (e.nodes[1], e.c2, -1.0)):
                 if g in (None, 0):
                     continue
@@ -162,29 +175,38 @@ def card_mass_matrix(deck, grid_ids, position_basic, grid_axes) -> np.ndarray:
                     raise ModelError(f"CMASS2 {eid}: component {c} must be 1..6")
                 local = np.zeros(6)
                 local[c - 1] = 1.0
-                v[6 * i:6 * i + 6] += sign * np.kron(np.eye(2), grid_axes[i]) @ local
-            M += float(e.mass) * np.outer(v, v)
+                dofs.append(6 * i + np.arange(6))
+                v.append(sign * np.kron(np.eye(2), grid_axes[i]) @ local)
+            if dofs:
+                dofs, v = np.concatenate(dofs), np.concatenate(v)
+                add(dofs, dofs, float(e.mass) * np.outer(v, v))
         else:
             raise ModelError(f"{e.type} {eid}: mass card not supported (CONM2, CONM1, CMASS2 are)")
-    return M
+    if not values:
+        return scipy.sparse.csc_array((n, n))
+    return scipy.sparse.csc_array((np.concatenate(values), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
 
 
 class NotLumped(ValueError):
     """The mass matrix is not one mass element per grid (the message says where)."""
 
 
-def lumped_elements(M: np.ndarray, grid_ids, rtol: float = 1e-10):
+def lumped_elements(M, grid_ids, rtol: float = 1e-10):
     """`(mass (N,), offset (N, 3), inertia (N, 3, 3))` of a block-diagonal
-    grid mass matrix (body axes); `NotLumped` naming the grids it couples or
-    the grid whose block is no rigid mass element."""
+    grid mass matrix (body axes, dense or sparse); `NotLumped` naming the
+    grids it couples or the grid whose block is no rigid mass element."""
     n = len(grid_ids)
-    blocks = M.reshape(n, 6, n, 6)
-    scale = max(np.abs(M).max(initial=0.0), 1e-300)
-    off = np.abs(blocks).max(axis=(1, 3)) * (1 - np.eye(n)) > rtol * scale
+    coo = scipy.sparse.coo_array(M)
+    coo.sum_duplicates()
+    scale = max(float(np.abs(coo.data).max(initial=0.0)), 1e-300)
+    a, b = coo.row // 6, coo.col // 6
+    off = (a != b) & (np.abs(coo.data) > rtol * scale)
     if off.any():
-        i, j = np.argwhere(off)[0]
-        raise NotLumped(f"the mass matrix couples grids {grid_ids[i]} and {grid_ids[j]}")
-    diag = blocks[np.arange(n), :, np.arange(n), :]  # (N, 6, 6)
+        k = int(np.argmax(off))
+        raise NotLumped(f"the mass matrix couples grids {grid_ids[a[k]]} and {grid_ids[b[k]]}")
+    on = a == b
+    diag = np.zeros((n, 6, 6))
+    np.add.at(diag, (a[on], coo.row[on] % 6, coo.col[on] % 6), coo.data[on])
     mass = np.trace(diag[:, :3, :3], axis1=1, axis2=2) / 3
     offset = np.zeros((n, 3))
     inertia = np.zeros((n, 3, 3))
@@ -207,9 +229,8 @@ def lumped_elements(M: np.ndarray, grid_ids, rtol: float = 1e-10):
     return mass, offset, inertia
 
 
-def to_body(a: np.ndarray) -> np.ndarray:
-    """A matrix on grid DOFs (6N, 6N) from basic to body axes."""
-    c = np.kron(np.eye(a.shape[0] // 3), BASIC_TO_BODY)
-    return c @ a @ c
-
-
+def to_body(a):
+    """A matrix on grid DOFs (6N, 6N) from basic to body axes (dense or sparse, kept so)."""
+    c = scipy.sparse.diags_array(np.tile(np.diag(BASIC_TO_BODY), a.shape[0] // 3))
+    out = c @ a @ c
+    return scipy.sparse.csc_array(out) if scipy.sparse.issparse(a) else np.asarray(out)

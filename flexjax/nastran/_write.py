@@ -17,11 +17,13 @@ import os
 from pathlib import Path
 
 import numpy as np
+import scipy.sparse
 
 from .._errors import FileConflictError
 from .._files import atomic_path, written_file
 from .._model._model import Model
-from .._model._structure import mass_matrix
+from .._model._sparse_modes import block_mass_matrix
+from .._model._structure import mass_blocks
 from ._compat import pynastran
 from ._deck import BASIC_TO_BODY, METADATA_PREFIX
 from ._matrices import write_dmig, write_h5
@@ -81,8 +83,7 @@ def write_nastran(model: Model, path: str | os.PathLike, *, matrices: str = "h5"
                                 "it is left as it is: write the deck to another name (e.g. model.bdf)")
     for file in (path, out):
         written_file(file)  # a read-only deck or matrix file refused before either is written
-    K = model.K_gg()
-    if K is None:
+    if model.stiffness is None:
         raise ValueError("write_nastran: the model has no stiffness (modes only); Nastran needs KGG")
     s = model.structure
     ids = np.asarray(s.grid_id)
@@ -109,7 +110,10 @@ def write_nastran(model: Model, path: str | os.PathLike, *, matrices: str = "h5"
                                  "limits_deg": {n: [lo, hi] for n, lo, hi in cs.limits_deg}}
     header = [f"$ flexjax model {model.name!r}: bulk data in basic axes (x aft, z up), SI units\n",
               METADATA_PREFIX + json.dumps(meta) + "\n"]
-    mats = {"KGG": to_body(np.asarray(K)), "MGG": to_body(np.asarray(mass_matrix(s)))}
+    M = block_mass_matrix(np.asarray(mass_blocks(s)))
+    if s.coupled_mass is not None:
+        M = M + scipy.sparse.csc_array(np.asarray(s.coupled_mass))
+    mats = {"KGG": to_body(model.stiffness.to_scipy(model.n_grids)), "MGG": to_body(M)}
     if matrices == "h5":
         write_h5(out, mats)
     else:
