@@ -69,6 +69,8 @@ BAD_FILES = {
                       "MZFW <= MLW <= MTOW"),
     "speeds": (BASE.replace("mc = 0.45", "mc = 1.2") + '[mass_cases.a.mid]\nmodel = "own.h5"\n', "design_speeds"),
     "deck key": (BASE + '[mass_cases.a.mid]\nnastran = {bulk = "own.h5", n_mode = 4}\n', "unknown key .*n_mode"),
+    "station rule": (BASE + '[mass_cases.a.mid]\nnastran = {bulk = "own.h5", station_grids = "all"}\n',
+                     'station_grids = .all.: must be "set"'),
     "setup": (BASE + '[mass_cases.a.mid]\nnastran = {bulk = "own.h5", control_setup = {roll = ["A"]}}\n',
               "control_setup.pitch is missing"),
     "not TOML": ("name = \n", "not a valid TOML file"),

@@ -155,10 +155,23 @@ def small_deck(tmp_path_factory):
     return model, deck, mats, [str(w.message) for w in caught]
 
 
-def test_small_deck_structure_against_hand_sums_and_dense_eigh(small_deck):
-    model, *_ = small_deck
+@pytest.fixture(scope="module")
+def small_deck_cluster(small_deck):
+    """The small deck read with the station rule "cluster", and its warnings."""
+    _, deck, mats, _ = small_deck
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        model = flexjax.read_nastran(deck, matrices=mats, n_modes=8, station_grids="cluster")
+    return model, [str(w.message) for w in caught]
+
+
+@pytest.mark.parametrize("rule", ["set", "cluster"])
+def test_small_deck_structure_against_hand_sums_and_dense_eigh(rule, small_deck, small_deck_cluster):
+    model = small_deck[0] if rule == "set" else small_deck_cluster[0]
     s = model.structure
-    assert list(np.asarray(s.grid_id)) == BEAM  # 31, 32 reduced away
+    # The PYLON station's set takes grid 31 of grid 3's RBE2 cluster {3, 31, 32} and not the others: by the rule
+    # "set" the model keeps 31 and 32 as grids of their own, by "cluster" they are reduced away.
+    assert list(np.asarray(s.grid_id)) == (BEAM + [31, 32] if rule == "set" else BEAM)
     total = sum(m for _, m, _, _ in MASSES)
     np.testing.assert_allclose(float(s.total_mass), total, rtol=1e-14)
     cg_basic = sum(m * (POSITION[g] + np.asarray(o)) for g, m, o, _ in MASSES) / total
@@ -208,22 +221,65 @@ def test_small_deck_aero_boxes_controls_downwash(small_deck):
                                p.load_point, atol=1e-12)
 
 
-def test_small_deck_monitor_points(small_deck):
+def test_small_deck_monitor_points(small_deck, small_deck_cluster):
     model, _, _, caught = small_deck
     st = model.stations
     assert st.names == ("ROOT", "PYLON")
-    np.testing.assert_array_equal(np.asarray(st.outboard), [[0, 1, 1, 1, 1, 1], [0, 0, 1, 0, 0, 0]])
+    # Grids 1-6, 31, 32: the set's grids only (PYLON: the engine, not its nose cone 32 nor grid 3).
+    np.testing.assert_array_equal(np.asarray(st.outboard), [[0, 1, 1, 1, 1, 1, 1, 1], [0, 0, 0, 0, 0, 0, 1, 0]])
+    assert not any("cuts through an RBE2 cluster" in w for w in caught)
+    cluster, caught_cluster = small_deck_cluster
+    np.testing.assert_array_equal(np.asarray(cluster.stations.outboard), [[0, 1, 1, 1, 1, 1], [0, 0, 1, 0, 0, 0]])
+    assert any("PYLON" in w and "cuts through an RBE2 cluster" in w for w in caught_cluster)
     # Basic axes (CD = 0): the station's rows are basic x, y, z in body axes.
     np.testing.assert_allclose(st.axes[0], C, atol=1e-15)
-    assert any("PYLON" in w and "cuts through an RBE2 cluster" in w for w in caught)
     # A station sums the loads of its grids about its point, in its axes.
     rng = np.random.default_rng(0)
-    nodal = rng.normal(size=(6, 6))
+    nodal = rng.normal(size=(model.n_grids, 6))
     pos = np.asarray(model.structure.position)
     out = np.asarray(st.loads(jnp.asarray(pos), jnp.asarray(nodal)))
     F = nodal[1:, :3].sum(0)
     M = (nodal[1:, 3:] + np.cross(pos[1:] - np.asarray(st.point[0]), nodal[1:, :3])).sum(0)
     np.testing.assert_allclose(out[0], np.concatenate([C @ F, C @ M]), rtol=1e-12)
+
+
+@pytest.mark.parametrize("rule", ["set", "cluster"])
+def test_a_station_in_a_uniform_acceleration_carries_the_weight_of_its_grids_by_hand(rule, small_deck,
+                                                                                     small_deck_cluster):
+    """The loads of a uniform acceleration `a` (each mass element `m a` at its
+    c.g.) summed by the stations equal the hand sum over the CONM2 cards on
+    the grids each rule counts: the set's own (PYLON: the engine 31 alone)
+    or the whole RBE2 cluster (PYLON: 3, 31 and its nose cone 32); and the
+    two models have the same modes."""
+    model = small_deck[0] if rule == "set" else small_deck_cluster[0]
+    s = model.structure
+    a_basic = np.array([0.3, -0.2, -9.81])
+    a = C @ a_basic
+    m, offset = np.asarray(s.mass), np.asarray(s.mass_offset)
+    nodal = np.concatenate([m[:, None] * a, m[:, None] * np.cross(offset, a)], axis=1)
+    out = np.asarray(model.stations.loads(s.position, jnp.asarray(nodal)))
+    counted = {"ROOT": {2, 3, 4, 5, 6, 31, 32}, "PYLON": {31} if rule == "set" else {3, 31, 32}}
+    point = {"ROOT": np.array([0.0, 0.5, 0.0]), "PYLON": np.array([0.0, 2.0, 0.0])}
+    for k, name in enumerate(("ROOT", "PYLON")):
+        cards = [(POSITION[g] + np.asarray(o), mass) for g, mass, o, _ in MASSES if g in counted[name]]
+        F = sum(mass * a_basic for _, mass in cards)
+        M = sum(np.cross(r - point[name], mass * a_basic) for r, mass in cards)
+        np.testing.assert_allclose(out[k], np.concatenate([F, M]), rtol=1e-12, atol=1e-12 * np.abs(M).max())
+    np.testing.assert_allclose(small_deck[0].modes.frequency_hz, small_deck_cluster[0].modes.frequency_hz,
+                               rtol=1e-12)
+
+
+def test_a_model_with_kept_rigid_element_grids_is_not_written_without_them(small_deck, small_deck_cluster,
+                                                                            tmp_path):
+    """The grids kept for a station have no stiffness of their own (their
+    RBE2 holds them): `write_nastran` refuses rather than write a deck that
+    leaves them loose, and writes nothing; the "cluster" model writes."""
+    with pytest.raises(flexjax.ModelError, match=r"grids \[31, 32\] have no stiffness"):
+        flexjax.write_nastran(small_deck[0], tmp_path / "kept.bdf")
+    assert not list(tmp_path.iterdir())
+    deck, mats = flexjax.write_nastran(small_deck_cluster[0], tmp_path / "cluster.bdf")
+    again = flexjax.read_nastran(deck, matrices=mats, n_modes=8)
+    np.testing.assert_allclose(again.modes.frequency_hz, small_deck_cluster[0].modes.frequency_hz, rtol=1e-10)
 
 
 def test_deck_as_files_mass_from_cards_gm_from_matrix_agree(small_deck, tmp_path):

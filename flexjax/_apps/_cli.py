@@ -53,7 +53,7 @@ def _load(args):
             raise InputError("a Nastran deck needs --matrices (KGG, MGG, GM of the Nastran run)")
         return flexjax.read_nastran(args.model, matrices=args.matrices, n_modes=args.n_modes,
                                     control_setup=_setup(args), reference_chord_m=args.reference_chord,
-                                    downwash=False if args.no_camber else None)
+                                    downwash=False if args.no_camber else None, station_grids=args.station_grids)
     return flexjax.load_model(args.model[0])
 
 
@@ -132,6 +132,9 @@ def _deck_arguments(p, required: bool) -> None:
     p.add_argument("--reference-chord", type=float, metavar="M",
                    help="reference chord [m] of a deck without an AEROS card")
     p.add_argument("--no-camber", action="store_true", help="leave the deck's W2GJ camber and twist out")
+    p.add_argument("--station-grids", choices=("set", "cluster"), default="set",
+                   help="a MONPNT1 set that cuts an RBE2 cluster counts the set's grids only (set, as Nastran) "
+                        "or the whole cluster (cluster)")
 
 
 def _demo(args) -> int:

@@ -35,7 +35,7 @@ _LOW_SPEEDS = ("va_eas_m_s", "vb_eas_m_s")  # given instead of derived from cl_m
 
 _SOURCES = {"model", "nastran", "builtin"}
 _NASTRAN = {"bulk", "matrices", "n_modes", "mass", "damping_ratio", "control_setup", "name", "reference_chord_m",
-            "downwash"}
+            "downwash", "station_grids"}
 _SETUP = {"pitch", "roll", "yaw", "engine_grids", "trim", "limits_deg"}
 
 
@@ -145,7 +145,11 @@ def _source(spec: Mapping, defaults: Mapping, override: Mapping, folder: pathlib
         for file in bulk + (matrices or []):
             if not file.is_file():
                 raise InputError(f"{where}: {key}.nastran: no file {str(file)!r}")
-        options = {k: deck[k] for k in ("n_modes", "mass", "damping_ratio", "name", "reference_chord_m") if k in deck}
+        options = {k: deck[k] for k in ("n_modes", "mass", "damping_ratio", "name", "reference_chord_m",
+                                        "station_grids") if k in deck}
+        if options.get("station_grids", "set") not in ("set", "cluster"):
+            raise InputError(f"{where}: {key}.nastran.station_grids = {options['station_grids']!r}: must be \"set\" "
+                             "(a station counts its set's grids) or \"cluster\" (whole RBE2 clusters)")
         if "downwash" in deck:
             if deck["downwash"] is not False and not isinstance(deck["downwash"], str):
                 raise InputError(f"{where}: {key}.nastran.downwash must be false (none) or the name of a DMI, got "

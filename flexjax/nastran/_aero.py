@@ -38,7 +38,7 @@ from .._model._aero import AeroModel
 from .._model._panels import panels_from_corners
 from .._model._spline import RigidSpline
 from ._deck import BASIC_TO_BODY, coordinate_axes, set1_ids, to_basic
-from ._reduce import independent_of
+from ._reduce import carriers
 
 
 def _divisions(deck, caero, n_field: str, l_field: str) -> np.ndarray:
@@ -149,11 +149,13 @@ def downwash(deck, n_boxes: int, source) -> np.ndarray | None:
     return w
 
 
-def spline_rows(deck, box_ids, centres_basic, grid_ids, position_basic, dependents, indep_rows):
-    """Row (into the independent grids) of the grid carrying each box."""
+def spline_rows(deck, box_ids, centres_basic, grid_ids, position_basic, dependents, model_rows):
+    """Row (into the model grids, `model_rows` of the deck's) of the grid
+    carrying each box: the nearest grid of its spline's set, or the grid
+    that carries that one (`_reduce.carriers`)."""
     grid_ids = np.asarray(grid_ids)
     row = {int(g): i for i, g in enumerate(grid_ids)}
-    n_row = {int(i): k for k, i in enumerate(indep_rows)}
+    carrier = carriers(grid_ids, dependents, model_rows)
     box_row = {int(b): i for i, b in enumerate(box_ids)}
     spline_of = np.full(len(box_ids), -1)  # the spline (index into `sets`) carrying each box; -1: all grids
     sets = []
@@ -184,11 +186,11 @@ def spline_rows(deck, box_ids, centres_basic, grid_ids, position_basic, dependen
         rows = np.array([row[g] for g in grids])
         d = np.sum((centres_basic[sel, None, :] - position_basic[None, rows, :]) ** 2, axis=2)
         nearest = np.asarray(grids)[np.argmin(d, axis=1)]  # first minimum: lowest grid id
-        owner[sel] = [n_row[row[independent_of(dependents, int(g))]] for g in nearest]
+        owner[sel] = carrier[[row[int(g)] for g in nearest]]
     return owner
 
 
-def aero_model(deck, grid_ids, position_basic, dependents, indep_rows, shift, names, downwash_source,
+def aero_model(deck, grid_ids, position_basic, dependents, model_rows, shift, names, downwash_source,
                reference_chord_m=None):
     """The `AeroModel` of the deck's CAERO1 boxes in body axes (shifted by
     `shift` [m], the c.g. centring), or None without CAERO1 cards."""
@@ -205,8 +207,8 @@ def aero_model(deck, grid_ids, position_basic, dependents, indep_rows, shift, na
     panels = panels_from_corners(corners, surface, surface_names, masks, hinge_point, hinge_axis, control_names,
                                  downwash(deck, len(box_ids), downwash_source))
     centres = corners_basic.mean(axis=1)
-    grid_rows = spline_rows(deck, box_ids, centres, grid_ids, position_basic, dependents, indep_rows)
-    n_pos = position_basic[indep_rows] @ BASIC_TO_BODY + shift
+    grid_rows = spline_rows(deck, box_ids, centres, grid_ids, position_basic, dependents, model_rows)
+    n_pos = position_basic[model_rows] @ BASIC_TO_BODY + shift
     load = RigidSpline(jnp.asarray(grid_rows), jnp.asarray(np.asarray(panels.load_point) - n_pos[grid_rows]))
     control = RigidSpline(jnp.asarray(grid_rows), jnp.asarray(np.asarray(panels.control_point) - n_pos[grid_rows]))
     area, chord, span = _reference(deck, panels, reference_chord_m)

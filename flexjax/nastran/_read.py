@@ -13,15 +13,47 @@ from .._devices import available_memory_bytes
 from .._errors import ModelError
 from .._model._controls import ControlSetup
 from .._model._model import Model, center_at_cg
-from .._model._modes import free_free_modes
+from .._model._modes import Modes, free_free_modes
 from .._model._sparse_modes import GUARD
 from .._model._structure import SparseStiffness, Structure, rigid_modes_at
 from .._model._validate import validate_model
 from ._aero import aero_model
 from ._deck import BASIC_TO_BODY, MASS_CARDS, grid_table, read_deck
 from ._matrices import check_square, read_matrices, stored_entries
-from ._monitor import stations as monitor_stations
-from ._reduce import NotLumped, block_rotation, card_mass_matrix, dependent_grids, lumped_elements, reduction, to_body
+from ._monitor import kept_grids, stations as monitor_stations
+from ._reduce import (
+    NotLumped,
+    block_rotation,
+    card_mass_matrix,
+    dependent_grids,
+    lumped_elements,
+    lumping,
+    reduction,
+    to_body,
+)
+
+
+def _lumped(M, grid_ids, position, warn: bool) -> Structure:
+    """The structure of grid mass matrix `M` (body axes) on `grid_ids` at
+    `position`: a mass element per grid where `M` is block-diagonal, else
+    the whole matrix as `coupled_mass` (with a warning if `warn`)."""
+    try:
+        m, s, J = lumped_elements(M, grid_ids)
+        coupled = None
+    except NotLumped as why:
+        # A mass that couples grids or directions: the general grid-mass route.
+        N = len(grid_ids)
+        if 6 * N > COUPLED_MASS_MAX_DOF:
+            raise ModelError(f"read_nastran: {why}; flexjax keeps such a mass as a dense grid mass matrix, which "
+                             f"for {N} grids would take {(6 * N) ** 2 * 8 / 1e9:.1f} GB: lump the mass (CONM2 per "
+                             "grid) or reduce the deck") from None
+        if warn:
+            warnings.warn(f"read_nastran: {why}; the model keeps the whole grid mass matrix "
+                          "(Structure.coupled_mass, theory §4b)", stacklevel=3)
+        coupled = jnp.asarray((0.5 * (M + M.T)).toarray())
+        m, s, J = np.zeros(N), np.zeros((N, 3)), np.zeros((N, 3, 3))
+    return Structure(jnp.asarray(grid_ids), jnp.asarray(position), jnp.asarray(m), jnp.asarray(s), jnp.asarray(J),
+                     coupled)
 
 
 def _check_rigid_mass(M: scipy.sparse.sparray, n: int) -> None:
@@ -46,6 +78,7 @@ def read_nastran(
     control_setup: ControlSetup | dict | None = None,
     name: str | None = None,
     reference_chord_m: float | None = None,
+    station_grids: str = "set",
 ) -> Model:
     """Read a Nastran model: bulk data plus the stiffness (and mass) matrices
     of a SOL 103 run, as a `flexjax.Model` in body axes centred at its c.g.
@@ -77,6 +110,12 @@ def read_nastran(
     - `reference_chord_m`: the reference chord [m] of a deck without an
       `AEROS` card (required then: the RFA's reduced frequencies and the
       coefficients are relative to it; a deck with AEROS refuses it).
+    - `station_grids`: where a MONPNT1's set takes some grids of an RBE2
+      cluster and not others: `"set"` (default, as Nastran and the
+      established loads tools) counts the set's grids only, the model keeping
+      that cluster's grids as grids of their own (moved rigidly by the
+      modes); `"cluster"` counts the whole cluster (warned) on a model of the
+      independent grids only.
 
     What is done with each card, the axes and the reduction:
     `docs/nastran.md`. Errors name the card, its id and the field.
@@ -116,34 +155,33 @@ def read_nastran(
     K_n = to_body(T.T @ K @ T)
     M_n = to_body(T.T @ M @ T)
     _check_rigid_mass(M_n, len(indep_rows))
-    n_ids = ids[indep_rows]
-    position = pos_basic[indep_rows] @ BASIC_TO_BODY
-    try:
-        m, s, J = lumped_elements(M_n, n_ids)
-        coupled = None
-    except NotLumped as why:
-        # A mass that couples grids or directions: the general grid-mass route.
-        N = len(n_ids)
-        if 6 * N > COUPLED_MASS_MAX_DOF:
-            raise ModelError(f"read_nastran: {why}; flexjax keeps such a mass as a dense grid mass matrix, which "
-                             f"for {N} grids would take {(6 * N) ** 2 * 8 / 1e9:.1f} GB: lump the mass (CONM2 per "
-                             "grid) or reduce the deck") from None
-        warnings.warn(f"read_nastran: {why}; the model keeps the whole grid mass matrix "
-                      "(Structure.coupled_mass, theory §4b)", stacklevel=2)
-        coupled = jnp.asarray((0.5 * (M_n + M_n.T)).toarray())
-        m, s, J = np.zeros(N), np.zeros((N, 3)), np.zeros((N, 3, 3))
-    structure = Structure(jnp.asarray(n_ids), jnp.asarray(position), jnp.asarray(m), jnp.asarray(s), jnp.asarray(J),
-                          coupled)
-    _check_mass(float(structure.total_mass), np.asarray(structure.center_of_gravity), np.asarray(position))
+    # The modes are those of the independent grids; the model's grids may add dependent grids kept apart for
+    # the stations (`_monitor`), which the modes move rigidly (u_m = E u_n).
+    structure = _lumped(M_n, ids[indep_rows], pos_basic[indep_rows] @ BASIC_TO_BODY, warn=True)
+    _check_mass(float(structure.total_mass), np.asarray(structure.center_of_gravity), np.asarray(structure.position))
     centered = center_at_cg(structure)
     shift = np.asarray(centered.position[0] - structure.position[0])
     K_n = scipy.sparse.csc_array(0.5 * (K_n + K_n.T))
     # The dense method below DENSE_MODES_MAX_DOF (exact, a fraction of a second), shift-invert Lanczos above.
     modes = free_free_modes(centered, jnp.asarray(K_n.toarray()) if K_n.shape[0] <= DENSE_MODES_MAX_DOF else K_n,
                             n_modes, damping_ratio=damping_ratio)
+    kept = kept_grids(deck, dependents, station_grids)
+    model_rows = np.array([i for i, g in enumerate(ids) if int(g) not in dependents or int(g) in kept], np.int64)
+    stiffness = K_n
+    if kept:
+        T_m, E = lumping(T, model_rows, indep_rows)
+        structure = _lumped(to_body(T_m.T @ M @ T_m), ids[model_rows], pos_basic[model_rows] @ BASIC_TO_BODY,
+                            warn=False)
+        centered = structure.translated(jnp.asarray(shift))
+        K_m = to_body(T_m.T @ K @ T_m)
+        stiffness = scipy.sparse.csc_array(0.5 * (K_m + K_m.T))
+        flip_m, flip_n = (np.tile(np.diag(BASIC_TO_BODY), 2 * len(r)) for r in (model_rows, indep_rows))
+        E_body = scipy.sparse.diags_array(flip_m) @ E @ scipy.sparse.diags_array(flip_n)
+        phi = E_body @ np.asarray(modes.shapes).reshape(-1, modes.n_modes)
+        modes = Modes(jnp.asarray(phi.reshape(len(model_rows), 6, -1)), modes.frequency_hz, modes.damping_ratio)
     names = meta.get("names", {})
-    aero, _ = aero_model(deck, ids, pos_basic, dependents, indep_rows, shift, names, downwash, reference_chord_m)
-    stations = monitor_stations(deck, ids, dependents, indep_rows, shift, names)
+    aero, _ = aero_model(deck, ids, pos_basic, dependents, model_rows, shift, names, downwash, reference_chord_m)
+    stations = monitor_stations(deck, ids, dependents, model_rows, shift, names)
     setup = control_setup if control_setup is not None else meta.get("control_setup")
     if isinstance(setup, dict):
         setup = ControlSetup(**setup)
@@ -153,7 +191,7 @@ def read_nastran(
         else:
             default = os.path.basename(os.path.dirname(os.path.abspath(os.fspath(list(bdf)[0]))))
         name = meta.get("name", default)
-    model = Model(centered, modes, SparseStiffness.from_scipy(K_n), name=name, aero=aero, stations=stations,
+    model = Model(centered, modes, SparseStiffness.from_scipy(stiffness), name=name, aero=aero, stations=stations,
                   control_setup=setup)
     _check_frequencies(np.asarray(modes.frequency_hz))
     return validate_model(model)

@@ -127,6 +127,53 @@ def reduction(deck, grid_ids, position_basic, dependents, GM=None, GM_axes=None)
     return scipy.sparse.csc_array(identity + rigid), indep
 
 
+def carriers(grid_ids, dependents, model_rows) -> np.ndarray:
+    """Per grid of the deck, the index into `model_rows` of the model grid
+    that carries its loads and motion: itself where it is a model grid, else
+    the independent grid its RBE2 chain ends in; -1 for an RBE3 reference
+    grid that is not a model grid (it carries nothing of its own)."""
+    grid_ids = np.asarray(grid_ids)
+    row = {int(g): i for i, g in enumerate(grid_ids)}
+    at = {int(r): k for k, r in enumerate(model_rows)}
+    out = np.full(len(grid_ids), -1, dtype=np.int64)
+    for i, g in enumerate(grid_ids):
+        if i in at:
+            out[i] = at[i]
+        elif dependents[int(g)][2] is not None:
+            out[i] = at[row[independent_of(dependents, int(g))]]
+    return out
+
+
+def cluster_members(dependents) -> dict[int, list[int]]:
+    """`{independent grid: [its RBE2-dependent grids]}` (chains followed)."""
+    out: dict[int, list[int]] = {}
+    for g, (_, _, n) in sorted(dependents.items()):
+        if n is not None:
+            out.setdefault(independent_of(dependents, g), []).append(g)
+    return out
+
+
+def lumping(T, model_rows: np.ndarray, indep_rows: np.ndarray):
+    """`(T_m (6G, 6M), E (6M, 6N))`, sparse: the deck's motion from the model
+    grids' (`u_g = T_m u_m`) and the model grids' from the independent ones
+    (`u_m = E u_n`, so `T_m E = T`). The model grids are the independent
+    grids and the dependent grids kept as grids of their own (`model_rows`,
+    ascending); every other dependent grid rides on its independent grid,
+    so `T_m' M T_m` lumps its mass there and keeps the kept grids' apart."""
+    G, N, n_model = T.shape[0] // 6, len(indep_rows), len(model_rows)
+    at = {int(r): k for k, r in enumerate(model_rows)}
+    kept = np.setdiff1d(model_rows, indep_rows)
+    dofs = lambda rows: (6 * np.asarray(rows, dtype=np.int64)[:, None] + np.arange(6)).ravel()
+    Q = scipy.sparse.csc_array((np.ones(6 * N), (dofs(np.arange(N)), dofs([at[int(r)] for r in indep_rows]))),
+                               shape=(6 * N, 6 * n_model))  # u_n = Q u_m
+    free = np.ones(6 * G)
+    free[dofs(kept)] = 0.0
+    J = scipy.sparse.csc_array((np.ones(6 * len(kept)), (dofs(kept), dofs([at[int(r)] for r in kept]))),
+                               shape=(6 * G, 6 * n_model))
+    T_m = scipy.sparse.csc_array(scipy.sparse.diags_array(free) @ T @ Q + J)
+    return T_m, scipy.sparse.csc_array(scipy.sparse.csr_array(T)[dofs(model_rows)])
+
+
 def card_mass_matrix(deck, grid_ids, position_basic, grid_axes) -> scipy.sparse.csc_array:
     """The g-set mass matrix in basic from CONM2, CONM1 and CMASS2 cards (sparse)."""
     row = {int(g): i for i, g in enumerate(np.asarray(grid_ids))}

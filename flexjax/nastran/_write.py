@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse
 
-from .._errors import FileConflictError
+from .._errors import FileConflictError, ModelError
 from .._files import atomic_path, written_file
 from .._model._model import Model
 from .._model._sparse_modes import block_mass_matrix
@@ -110,10 +110,17 @@ def write_nastran(model: Model, path: str | os.PathLike, *, matrices: str = "h5"
                                  "limits_deg": {n: [lo, hi] for n, lo, hi in cs.limits_deg}}
     header = [f"$ flexjax model {model.name!r}: bulk data in basic axes (x aft, z up), SI units\n",
               METADATA_PREFIX + json.dumps(meta) + "\n"]
+    K = model.stiffness.to_scipy(model.n_grids)
+    loose = np.flatnonzero(abs(K).max(axis=1).toarray().ravel().reshape(-1, 6).max(axis=1) == 0)
+    if loose.size:
+        raise ModelError(f"write_nastran: grids {ids[loose][:6].tolist()} have no stiffness: the model moves them "
+                         "by its modes alone (the rigid-element grids read_nastran keeps for a station, "
+                         "station_grids='set'), and a deck without their rigid elements would leave them loose; "
+                         "write the original deck's rigid elements, or read it with station_grids='cluster'")
     M = block_mass_matrix(np.asarray(mass_blocks(s)))
     if s.coupled_mass is not None:
         M = M + scipy.sparse.csc_array(np.asarray(s.coupled_mass))
-    mats = {"KGG": to_body(model.stiffness.to_scipy(model.n_grids)), "MGG": to_body(M)}
+    mats = {"KGG": to_body(K), "MGG": to_body(M)}
     if matrices == "h5":
         write_h5(out, mats)
     else:
