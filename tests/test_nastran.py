@@ -526,7 +526,7 @@ def test_reading_leaves_the_users_numpy_as_it_was(small_deck, tmp_path, monkeypa
     model, *_ = small_deck
     monkeypatch.delattr(np, "in1d", raising=False)
     files, mats = write_deck(tmp_path)
-    again = flexjax.read_nastran(files, matrices=mats, n_modes=8)
+    again = flexjax.read_nastran(files, matrices=mats, n_modes=8, station_grids="cluster")  # (writable)
     flexjax.write_nastran(again, tmp_path / "out.bdf")
     np.testing.assert_allclose(again.modes.frequency_hz, model.modes.frequency_hz[:8], rtol=1e-10)
     assert not hasattr(np, "in1d")

@@ -89,15 +89,15 @@ def lowest_modes(K, M, rigid: np.ndarray, n_modes: int) -> tuple[np.ndarray, np.
     m_basis = M @ basis
     inv_red = m_basis.T @ deflate(factor.solve(m_basis))
     nu, y = scipy.linalg.eigh(0.5 * (inv_red + inv_red.T))
-    nu, y = nu[::-1], y[:, ::-1]  # the largest 1 / (omega^2 - sigma) first
-    if nu[0] <= 0:
-        raise ModelError("free_free_modes: the sparse eigensolver found no positive elastic eigenvalue")
+    nu, y = nu[::-1][:n_modes], y[:, ::-1][:, :n_modes]  # the largest 1 / (omega^2 - sigma) first
+    if nu[-1] <= 0:
+        raise ModelError(f"free_free_modes: the sparse eigensolver found fewer than {n_modes} elastic modes")
     omega2 = SHIFT + 1.0 / nu
     if omega2[0] <= 1e-12 * omega2[-1]:
         raise ModelError(f"free_free_modes: an elastic eigenvalue omega^2 = {omega2[0]:.3g} (rad/s)^2 is zero: the "
                          "structure has a mechanism or a disconnected part (a zero-energy deformation besides the "
                          "six rigid-body modes)")
-    return omega2[:n_modes], basis @ y[:, :n_modes]
+    return omega2, basis @ y
 
 
 def block_mass_matrix(blocks: np.ndarray):
