@@ -70,7 +70,7 @@ def test_example_deck_import_and_info(capsys, tmp_path):
     mats = str(tmp_path / "deck" / "example.mtx.h5")
     assert main(["import", *deck, "--matrices", mats, "--n-modes", "8", "--out", str(tmp_path / "m.h5"),
                  "--pitch", "ELEVR,ELEVL", "--roll", "AILOR:-1,AILOL:1", "--yaw", "RUDDER",
-                 "--engines", "4001,4002,4003,4004"]) == 0
+                 "--engines", "4001,4002,4003,4004", "--station-grids", "cluster"]) == 0
     model = flexjax.load_model(tmp_path / "m.h5")
     assert model.n_grids == 113 and model.n_modes == 8 and model.stations.n_stations == 55
     assert dict(model.control_setup.roll) == {"AILOR": -1.0, "AILOL": 1.0}

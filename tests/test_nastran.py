@@ -691,24 +691,26 @@ def test_a_centre_of_gravity_outside_the_structure_is_warned_of():
         _check_mass(500.0, np.array([1000.0, 0.0, 0.2]), grids)
 
 
-def test_a_large_deck_is_read_sparse_and_gives_the_dense_methods_modes(tmp_path):
-    """A grillage deck above `DENSE_MODES_MAX_DOF`: the import keeps KGG
-    sparse (its entries a few per cent of the dense matrix), its modes come
-    from shift-invert Lanczos and equal the dense method's on the same
+def test_a_large_deck_is_read_sparse_and_gives_the_dense_methods_modes(tmp_path, monkeypatch):
+    """A grillage deck above `DENSE_MODES_MAX_DOF` (lowered here, so that
+    the dense reference stays quick): the import keeps KGG sparse (its
+    entries a few per cent of the dense matrix), its modes come from
+    shift-invert Lanczos and equal the dense method's on the same
     stiffness; a consistent generated deck gives no plausibility warning."""
     pytest.importorskip("pyNastran")
-    deck = flexjax.models.write_grillage_deck(tmp_path, grids=524)
+    monkeypatch.setattr(_read, "DENSE_MODES_MAX_DOF", 600)
+    deck = flexjax.models.write_grillage_deck(tmp_path, grids=124)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         model = flexjax.read_nastran(deck.bulk, matrices=deck.matrices, n_modes=12)
     n = model.n_grids
     assert n == deck.grids and 6 * n > _read.DENSE_MODES_MAX_DOF
     assert isinstance(model.stiffness, flexjax.SparseStiffness)
-    assert model.stiffness.values.size < 0.02 * (6 * n) ** 2
+    assert model.stiffness.values.size < 0.1 * (6 * n) ** 2
     K = model.K_gg()
     dense = flexjax.free_free_modes(model.structure, K, 12, damping_ratio=0.02)
     # Either method's round-off: eps times the spread of the eigenvalues (the stiffest DOF's K/M against the
-    # first mode's omega^2: 1.4e8 here, the short beam elements' axial stiffness).
+    # first mode's omega^2, the short beam elements' axial stiffness).
     k_d, m_d = np.diagonal(np.asarray(K)), np.diagonal(np.asarray(flexjax.mass_matrix(model.structure)))
     rtol = np.finfo(float).eps * (k_d[m_d > 0] / m_d[m_d > 0]).max() / float(dense.omega[0]) ** 2
     np.testing.assert_allclose(model.modes.frequency_hz, dense.frequency_hz, rtol=rtol)
