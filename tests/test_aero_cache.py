@@ -5,6 +5,7 @@ changed input misses, the same panels about another origin share an entry
 leave a whole entry, a damaged entry is recomputed, the size bound holds,
 and `off` bypasses it; the minimum-state fit likewise."""
 
+import shutil
 import threading
 
 import equinox as eqx
@@ -201,10 +202,23 @@ def test_a_fit_is_computed_once_and_read_bit_for_bit_without_the_dlm(coarse_cond
     assert float(again.error.max()) < 0.05
 
 
+@pytest.fixture(scope="module")
+def filled_cache(tmp_path_factory, coarse_condition):
+    """A cache folder holding the fit of `K_FIT` (and its DLM), made once."""
+    path = tmp_path_factory.mktemp("filled") / "aero"
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("FLEXJAX_AERO_CACHE", str(path))
+        flexjax.aero.fit_model_rfa(coarse_condition.model, coarse_condition.aero, nodal=True, k_reduced=K_FIT)
+    return path
+
+
 @pytest.mark.parametrize("change", ["mach", "kinematics", "rows", "states", "poles", "frequencies", "matrices"])
-def test_a_fit_of_other_inputs_misses(coarse_condition, folder, fits, change):
+def test_a_fit_of_other_inputs_misses(coarse_condition, folder, filled_cache, fits, change):
+    """A cache that holds the fit of these inputs but one: that one is fitted
+    and stored beside it."""
     model, system = coarse_condition.model, coarse_condition.aero
-    flexjax.aero.fit_model_rfa(model, system, nodal=True, k_reduced=K_FIT)
+    shutil.copytree(filled_cache, folder, dirs_exist_ok=True)
+    assert len(list(folder.glob("rfa-*.npz"))) == 1
     options = dict(nodal=True, k_reduced=K_FIT)
     if change == "mach":
         system = eqx.tree_at(lambda s: s.mach, system, system.mach + 1e-9)
@@ -223,7 +237,7 @@ def test_a_fit_of_other_inputs_misses(coarse_condition, folder, fits, change):
         b = 0.5 * model.aero.chord_m
         options["Q_k"] = _aic.dlm_aic(model.aero.panels, float(system.mach), K_FIT / b) * (1.0 + 1e-3)
     flexjax.aero.fit_model_rfa(model, system, **options)
-    assert fits["fit"] == 2 and len(list(folder.glob("rfa-*.npz"))) == 2
+    assert fits["fit"] == 1 and len(list(folder.glob("rfa-*.npz"))) == 2
 
 
 def test_round_off_of_a_fit_s_derived_inputs_hits(coarse_condition, folder, fits):

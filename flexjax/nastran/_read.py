@@ -56,6 +56,22 @@ def _lumped(M, grid_ids, position, warn: bool) -> Structure:
                      coupled)
 
 
+def _with_kept_grids(T, K, M, ids, pos_basic, model_rows, indep_rows, shift, modes):
+    """`(structure, K, modes)` on the model grids `model_rows` (the
+    independent grids and the dependent ones kept apart, `_monitor`): each
+    kept grid with its own mass, `K_m = T_m' K T_m`, and the independent
+    grids' modes moved rigidly onto them, `Phi_m = E Phi_n` (`T_m E = T`, so
+    the generalised mass and stiffness are unchanged)."""
+    T_m, E = lumping(T, model_rows, indep_rows)
+    structure = _lumped(to_body(T_m.T @ M @ T_m), ids[model_rows], pos_basic[model_rows] @ BASIC_TO_BODY, warn=False)
+    K_m = to_body(T_m.T @ K @ T_m)
+    flip_m, flip_n = (np.tile(np.diag(BASIC_TO_BODY), 2 * len(r)) for r in (model_rows, indep_rows))
+    phi = (scipy.sparse.diags_array(flip_m) @ E @ scipy.sparse.diags_array(flip_n)
+           @ np.asarray(modes.shapes).reshape(-1, modes.n_modes))
+    return (structure.translated(jnp.asarray(shift)), scipy.sparse.csc_array(0.5 * (K_m + K_m.T)),
+            Modes(jnp.asarray(phi.reshape(len(model_rows), 6, -1)), modes.frequency_hz, modes.damping_ratio))
+
+
 def _check_rigid_mass(M: scipy.sparse.sparray, n: int) -> None:
     """A rigid translation must see the same mass in x, y and z."""
     T = np.kron(np.ones((n, 1)), np.vstack([np.eye(3), np.zeros((3, 3))]))
@@ -169,16 +185,7 @@ def read_nastran(
     model_rows = np.array([i for i, g in enumerate(ids) if int(g) not in dependents or int(g) in kept], np.int64)
     stiffness = K_n
     if kept:
-        T_m, E = lumping(T, model_rows, indep_rows)
-        structure = _lumped(to_body(T_m.T @ M @ T_m), ids[model_rows], pos_basic[model_rows] @ BASIC_TO_BODY,
-                            warn=False)
-        centered = structure.translated(jnp.asarray(shift))
-        K_m = to_body(T_m.T @ K @ T_m)
-        stiffness = scipy.sparse.csc_array(0.5 * (K_m + K_m.T))
-        flip_m, flip_n = (np.tile(np.diag(BASIC_TO_BODY), 2 * len(r)) for r in (model_rows, indep_rows))
-        E_body = scipy.sparse.diags_array(flip_m) @ E @ scipy.sparse.diags_array(flip_n)
-        phi = E_body @ np.asarray(modes.shapes).reshape(-1, modes.n_modes)
-        modes = Modes(jnp.asarray(phi.reshape(len(model_rows), 6, -1)), modes.frequency_hz, modes.damping_ratio)
+        centered, stiffness, modes = _with_kept_grids(T, K, M, ids, pos_basic, model_rows, indep_rows, shift, modes)
     names = meta.get("names", {})
     aero, _ = aero_model(deck, ids, pos_basic, dependents, model_rows, shift, names, downwash, reference_chord_m)
     stations = monitor_stations(deck, ids, dependents, model_rows, shift, names)
