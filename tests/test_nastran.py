@@ -734,3 +734,45 @@ def test_a_deck_too_large_for_memory_is_refused_before_its_matrices_are_read(sma
     assert not read
     entries = sum(a.nnz for a in _matrices.read_h5(mats).values())
     assert _matrices.stored_entries(mats) == entries
+
+
+def test_the_example_deck_as_a_partner_sends_it_imports_with_warnings_only(tmp_path, monkeypatch):
+    """The issue's acceptance: the example deck rearranged as decks arrive,
+    its parts behind nested relative INCLUDEs, a CONM2 with a stray field and
+    a malformed element card that flexjax does not use, and no AEROS card:
+    read from another working directory with the reference chord given, it
+    imports with warnings only (naming the cards left out), leaves no file
+    behind, and is the same model as the deck as written."""
+    deck = flexjax.models.write_example_deck(tmp_path / "sent", boxes="coarse")
+    grids, mass, aero, monitors = (p.read_text() for p in deck.bulk)
+    lines = aero.splitlines(keepends=True)
+    start = next(i for i, line in enumerate(lines) if line.startswith("AEROS"))
+    aero = "".join(lines[:start] + lines[start + 2:])  # AEROS* and its one continuation
+    stray = "CONM2   999991  1001    0       5.0\n" + " " * 8 + "".join(f"{'':8s}" for _ in range(7)) + "     1.0\n"
+    folder = tmp_path / "partner"
+    (folder / "parts" / "sub").mkdir(parents=True)
+    (folder / "grids.bdf").write_text(grids)
+    (folder / "parts" / "sub" / "mass.bdf").write_text(mass + stray + "CBAR    1       1       1       nope\n")
+    (folder / "parts" / "sub" / "aero.bdf").write_text(aero)
+    (folder / "parts" / "sub" / "monitors.bdf").write_text(monitors)
+    (folder / "parts" / "all.bdf").write_text("INCLUDE 'sub/mass.bdf'\nINCLUDE 'sub/aero.bdf'\n"
+                                               "INCLUDE 'sub/monitors.bdf'\n")
+    (folder / "model").mkdir()
+    top = folder / "model" / "top.bdf"
+    top.write_text("INCLUDE '../grids.bdf'\nINCLUDE '../parts/all.bdf'\n")
+    as_written = flexjax.read_nastran(deck.bulk, matrices=deck.matrices, n_modes=8)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    with pytest.raises(flexjax.ModelError, match="no AEROS card"):
+        flexjax.read_nastran(top, matrices=deck.matrices, n_modes=8)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        read = flexjax.read_nastran(top, matrices=deck.matrices, n_modes=8, reference_chord_m=as_written.aero.chord_m)
+    left = [str(w.message) for w in caught if "left out" in str(w.message)]
+    assert any("mass.bdf:" in m and "CONM2 999991" in m for m in left) and any("CBAR 1" in m for m in left)
+    assert list(elsewhere.iterdir()) == []
+    assert read.n_grids == as_written.n_grids and read.stations.names == as_written.stations.names
+    np.testing.assert_allclose(read.modes.frequency_hz, as_written.modes.frequency_hz, rtol=1e-12)
+    np.testing.assert_allclose(read.aero.panels.corners, as_written.aero.panels.corners, rtol=0, atol=1e-12)
+    assert read.aero.chord_m == as_written.aero.chord_m
