@@ -1,7 +1,7 @@
 """The generic transport as a loads engineer meets it: balance and trim of
 every mass case and c.g. variant, and the CS-25 campaign end to end.
 
-Run: python benchmarks/bench_campaign.py [--mode slice|full|balance] [--runs cold,warm] [--coarse]
+Run: python benchmarks/bench_campaign.py [--mode slice|full|balance|chunks] [--runs cold,warm] [--coarse]
      [--quasi-steady] [--out FILE.json]
 
 - `slice` (default): `flexjax campaign` on two mass cases (MTOW, MZFW),
@@ -17,6 +17,10 @@ Run: python benchmarks/bench_campaign.py [--mode slice|full|balance] [--runs col
   aerodynamic and compilation caches (in a temporary folder), `warm` the
   same command again on the caches the cold run left. The critical cases
   of a few stations are read from the warm run's sweep file.
+- `chunks`: a 216-case unsteady campaign on the coarse mesh (MTOW, two
+  c.g. variants, two altitudes, three gradients, every speed and
+  maneuver), once to fill the caches and then warm at each `--chunks`
+  size (default 16, 32, 64): the sweep's time against its chunk size.
 - `balance` (default mesh, 20 modes): per mass case and c.g. variant the
   c.g. and the neutral point in % MAC (panels alone, and with the example
   aerodynamic database at cruise), the static margin, the 1 g cruise trim
@@ -109,6 +113,9 @@ def markdown_table(rows: list[dict]) -> str:
 
 
 SLICE = ["--mass-cases", "mtow,mzfw", "--altitudes", "0,8000", "--gradients", "9,107"]
+# `--mode chunks`: a small unsteady campaign on the coarse mesh (216 cases of four durations).
+CHUNK_SLICE = ["--coarse", "--mass-cases", "mtow", "--cgs", "mid,aft", "--altitudes", "0,8000",
+               "--gradients", "9,30,107"]
 STATIONS = ("wing_right_00", "htp_right_root", "vtp_root", "fuselage_08")
 
 
@@ -172,9 +179,27 @@ def campaign(mode: str, mesh: str, quasi_steady: bool, runs: list[str], record=l
     return result
 
 
+def chunks(sizes: list[int], record=lambda result: None) -> dict:
+    """`CHUNK_SLICE` once to fill the caches, then warm at each chunk size:
+    a chunk runs as long as its longest case, so a larger chunk pads more
+    short cases to a long one's length, against fewer compiled calls."""
+    result = {"arguments": CHUNK_SLICE, "runs": {}}
+    with tempfile.TemporaryDirectory() as d:
+        caches = pathlib.Path(d) / "caches"
+        result["fill_caches"] = run_command(CHUNK_SLICE, caches, pathlib.Path(d) / "fill")
+        for size in sizes:
+            r = run_command(CHUNK_SLICE + ["--chunk", str(size)], caches, pathlib.Path(d) / f"chunk{size}")
+            result["runs"][str(size)] = r
+            print(f"chunk {size:3d}: end to end {r['end_to_end_s']:.1f} s, sweep {r['sweep_s']:.1f} s, set-up "
+                  f"{r['set_up_s']:.1f} s; {r['cases_line']}", flush=True)
+            record(result)
+    return result
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--mode", choices=("slice", "full", "balance"), default="slice")
+    parser.add_argument("--mode", choices=("slice", "full", "balance", "chunks"), default="slice")
+    parser.add_argument("--chunks", default="16,32,64", help="the chunk sizes of --mode chunks")
     parser.add_argument("--runs", choices=("cold,warm", "cold"), default="cold,warm",
                         help="the runs of the campaign: a cold one on empty caches, then a warm one on them")
     parser.add_argument("--coarse", action="store_true")
@@ -186,6 +211,9 @@ def main():
     runs = args.runs.split(",")
     if args.mode == "balance":
         figures = {"mesh": mesh, "balance": balance(mesh)}
+    elif args.mode == "chunks":
+        figures = {"mode": "chunks", "chunks": chunks([int(c) for c in args.chunks.split(",")],
+                                                      lambda r: write_result(out, "bench_campaign", {"chunks": r}))}
     else:
         head = {"mesh": mesh, "mode": args.mode}
         figures = {**head, "campaign": campaign(args.mode, mesh, args.quasi_steady, runs,
