@@ -27,8 +27,8 @@ import scipy.sparse
 from jaxtyping import Array, Float
 
 from .._errors import ModelError
-from ._sparse_modes import block_mass_matrix, lowest_modes
-from ._structure import Structure, mass_blocks, mass_matrix, rigid_body_modes
+from ._sparse_modes import lowest_modes
+from ._structure import Structure, mass_matrix, rigid_body_modes, sparse_mass_matrix
 
 
 class Modes(eqx.Module):
@@ -210,10 +210,7 @@ def free_free_modes(
 
 def _sparse_free_free_modes(structure, K_gg, n_modes, damping_ratio, M_gg) -> Modes:
     """`free_free_modes` of a `scipy.sparse` stiffness (`_sparse_modes`)."""
-    if M_gg is None:
-        M_gg = block_mass_matrix(np.asarray(mass_blocks(structure)))
-        if structure.coupled_mass is not None:
-            M_gg = M_gg + scipy.sparse.csc_array(np.asarray(structure.coupled_mass))
+    M_gg = sparse_mass_matrix(structure) if M_gg is None else M_gg
     _check_connected(structure, K_gg)
     rigid = np.asarray(rigid_body_modes(structure)).reshape(-1, 6)
     omega2, phi = lowest_modes(K_gg, M_gg, rigid, n_modes)
@@ -226,12 +223,18 @@ def _sparse_free_free_modes(structure, K_gg, n_modes, damping_ratio, M_gg) -> Mo
 DOF_NAMES = ("T1", "T2", "T3", "R1", "R2", "R3")
 
 
+def unconnected_dofs(K) -> np.ndarray:
+    """The DOFs (indices) of `K` (dense or sparse) without stiffness: every
+    entry of their row below 1e-12 of the largest."""
+    size = abs(K).max(axis=1)
+    size = size.toarray().ravel() if scipy.sparse.issparse(size) else np.asarray(size).ravel()
+    return np.flatnonzero(size <= 1e-12 * size.max(initial=0.0))
+
+
 def _check_connected(structure, K) -> None:
     """Every DOF must have stiffness: an unconnected DOF is a mechanism."""
     ids = np.asarray(structure.grid_id)
-    size = abs(K).max(axis=1)  # dense or sparse
-    size = size.toarray().ravel() if scipy.sparse.issparse(size) else np.asarray(size).ravel()
-    free = np.flatnonzero(size <= 1e-12 * size.max(initial=0.0))
+    free = unconnected_dofs(K)
     if free.size:
         listed = ", ".join(f"grid {ids[i // 6]} {DOF_NAMES[i % 6]}" for i in free[:8])
         more = f" and {free.size - 8} more" if free.size > 8 else ""

@@ -98,9 +98,3 @@ def lowest_modes(K, M, rigid: np.ndarray, n_modes: int) -> tuple[np.ndarray, np.
                          "structure has a mechanism or a disconnected part (a zero-energy deformation besides the "
                          "six rigid-body modes)")
     return omega2, basis @ y
-
-
-def block_mass_matrix(blocks: np.ndarray):
-    """The block-diagonal grid mass matrix of `(N, 6, 6)` blocks, sparse."""
-    n = blocks.shape[0]
-    return scipy.sparse.bsr_array((blocks, np.arange(n), np.arange(n + 1)), shape=(6 * n, 6 * n)).tocsc()

@@ -177,6 +177,17 @@ def mass_matrix(structure: Structure) -> Float[Array, "dof dof"]:
     return lumped if structure.coupled_mass is None else lumped + structure.coupled_mass
 
 
+def sparse_mass_matrix(structure: Structure):
+    """`mass_matrix` as a `scipy.sparse.csc_array` (host, not traced), for
+    large models: the blocks of `mass_blocks`, plus `coupled_mass`."""
+    n = structure.n_grids
+    lumped = scipy.sparse.bsr_array((np.asarray(mass_blocks(structure)), np.arange(n), np.arange(n + 1)),
+                                    shape=(6 * n, 6 * n)).tocsc()
+    if structure.coupled_mass is None:
+        return lumped
+    return scipy.sparse.csc_array(lumped + scipy.sparse.csc_array(np.asarray(structure.coupled_mass)))
+
+
 def rigid_body_modes(structure: Structure) -> Float[Array, "N 6 6"]:
     """Rigid-body modes `Phi_gR` per grid: unit translations and rotations about
     the body-frame origin ([R] eq. 27), built from geometry.
@@ -281,14 +292,16 @@ class SparseStiffness(AbstractStiffness):
                    jnp.asarray(coo.data[keep].astype(np.float64)), int(a.shape[0]))
 
     def to_scipy(self, n_grids: int):
-        if self.n_dof != 6 * n_grids:
-            raise ModelError(f"stiffness/n_dof = {self.n_dof}, expected {6 * n_grids} for {n_grids} grids")
+        self._check_size(n_grids)
         return scipy.sparse.csc_array((np.asarray(self.values), (np.asarray(self.rows), np.asarray(self.columns))),
                                       shape=(self.n_dof, self.n_dof))
 
-    def matrix(self, n_grids: int) -> Float[Array, "dof dof"]:
+    def _check_size(self, n_grids: int) -> None:
         if self.n_dof != 6 * n_grids:
             raise ModelError(f"stiffness/n_dof = {self.n_dof}, expected {6 * n_grids} for {n_grids} grids")
+
+    def matrix(self, n_grids: int) -> Float[Array, "dof dof"]:
+        self._check_size(n_grids)
         return jnp.zeros((self.n_dof, self.n_dof), self.values.dtype).at[self.rows, self.columns].add(self.values)
 
     def modal(self, phi: Float[Array, "dof n"]) -> Float[Array, "n n"]:
@@ -340,19 +353,23 @@ class ElementStiffness(AbstractStiffness):
     def n_elements(self) -> int:
         return self.connectivity.shape[0]
 
+    @property
+    def dofs(self) -> Int[Array, "E 12"]:
+        """The grid DOF indices of each element's two nodes (T1..R3 each)."""
+        return (6 * self.connectivity[:, :, None] + jnp.arange(6)[None, None, :]).reshape(-1, 12)
+
     def matrix(self, n_grids: int) -> Float[Array, "dof dof"]:
-        dofs = (6 * self.connectivity[:, :, None] + jnp.arange(6)[None, None, :]).reshape(-1, 12)
+        dofs = self.dofs
         k = jnp.zeros((6 * n_grids, 6 * n_grids), dtype=self.matrices.dtype)
         contributions = self.scale[:, None, None] * self.matrices
         return k.at[dofs[:, :, None], dofs[:, None, :]].add(contributions)
 
     def modal(self, phi: Float[Array, "dof n"]) -> Float[Array, "n n"]:
-        dofs = (6 * self.connectivity[:, :, None] + jnp.arange(6)[None, None, :]).reshape(-1, 12)
-        pe = phi[dofs]  # (E, 12, n): the element DOFs of both nodes
+        pe = phi[self.dofs]  # (E, 12, n): the element DOFs of both nodes
         return jnp.einsum("eik,e,eij,ejl->kl", pe, self.scale, self.matrices, pe)
 
     def to_scipy(self, n_grids: int):
-        dofs = (6 * np.asarray(self.connectivity)[:, :, None] + np.arange(6)).reshape(-1, 12)
+        dofs = np.asarray(self.dofs)
         rows, cols = np.broadcast_arrays(dofs[:, :, None], dofs[:, None, :])
         values = np.asarray(self.scale)[:, None, None] * np.asarray(self.matrices)
         return scipy.sparse.csc_array((values.ravel(), (rows.ravel(), cols.ravel())),

@@ -43,7 +43,7 @@ from ..nastran._compat import pynastran
 from ..nastran._deck import BASIC_TO_BODY as C
 from ..nastran._matrices import write_h5
 from ..nastran._reduce import block_rotation, skew
-from ..nastran._write import axes_with_y, card, conm2, cord2r
+from ..nastran._write import axes_with_y, card, conm2, cord2r, monpnt1
 from ._transport import (
     DESIGN_SPEEDS,
     ENGINE_GRIDS,
@@ -359,8 +359,7 @@ def _monitor_cards(model, ids, dependents, nose, frames) -> list[str]:
         point = (np.asarray(st.point[k]) - nose) @ C
         fam = 2 if name.startswith("wing_right") else 3 if name.startswith("wing_left") else None
         cd = frames[fam][0] if fam else 0
-        lines.append(f"MONPNT1 {short:<8s}{name[:56]}\n        123456  {short:<8s}       0"
-                     + "".join(_field8(v) for v in point) + f"{cd:>8d}\n")
+        lines.append(monpnt1(short, name, point, cd=cd))
     return lines
 
 
@@ -376,6 +375,3 @@ def _short_name(name: str) -> str:
         return f"HTP{part[1][0].upper()}"
     return part[0].upper()[:8]
 
-
-def _field8(x: float) -> str:
-    return pynastran("bdf.field_writer_8").print_float_8(float(x))

@@ -28,7 +28,7 @@ from .._model._beam import beam_stiffness
 from ..nastran._compat import pynastran
 from ..nastran._deck import BASIC_TO_BODY as C
 from ..nastran._matrices import write_h5
-from ..nastran._write import card
+from ..nastran._write import card, monpnt1
 
 SPAN_M, CHORD_M, MASS_KG = 40.0, 4.0, 40_000.0
 # The wing box as a whole [N m^2]: out-of-plane and in-plane bending, torsion; the ribs' stiffness.
@@ -114,7 +114,6 @@ def write_grillage_deck(directory, *, grids: int = 5000) -> GrillageDeck:
         lines.append(card(["SET1", 200 + k, *map(int, members)]))
         lines.append(card(["AECOMP", name, "SET1", 200 + k]))
         point = [0.25 * CHORD_M, float(y[station]), 0.0]
-        lines.append(f"MONPNT1 {name:<8s}right wing {eta:.2f}\n        123456  {name:<8s}       0"
-                     + "".join(f"{v:8.4f}" for v in point) + f"{0:>8d}\n")
+        lines.append(monpnt1(name, f"right wing {eta:.2f}", point))
     (out / "wing.bdf").write_text("".join(lines))
     return GrillageDeck(out / "wing.bdf", out / "wing.mtx.h5", len(ids))

@@ -175,7 +175,7 @@ def spline_rows(deck, box_ids, centres_basic, grid_ids, position_basic, dependen
             raise ModelError(f"SET1 {s.setg} ({what} field SETG): grid {unknown[0]} is not a GRID of the deck")
         spline_of[covered] = len(sets)
         sets.append(grids)
-    usable = [int(g) for g in grid_ids if int(g) not in dependents or dependents[int(g)][2] is not None]
+    usable = [int(g) for g, c in zip(grid_ids, carrier) if c >= 0]  # not an RBE3's reference grid
     usable_set = set(usable)
     owner = np.empty(len(box_ids), dtype=np.int64)
     for key in np.unique(spline_of):

@@ -78,6 +78,8 @@ def stations(deck, grid_ids, dependents, model_rows, shift, names) -> Stations |
     row = {int(g): i for i, g in enumerate(grid_ids)}
     carrier = carriers(grid_ids, dependents, model_rows)
     model_ids = grid_ids[model_rows]
+    # The dependent grids that ride on another model grid (not kept apart).
+    riders = [g for g, (_, _, n) in dependents.items() if n is not None and model_ids[carrier[row[g]]] != g]
     points, axes, masks, labels = [], [], [], []
     for mp, grids in _station_sets(deck):
         what = f"MONPNT1 {mp.name}"
@@ -100,7 +102,6 @@ def stations(deck, grid_ids, dependents, model_rows, shift, names) -> Stations |
             mask[carrier[row[g]]] = 1.0
         # A cluster cut by the set but not kept apart (the rule "cluster") is counted whole.
         chosen = set(grids)
-        riders = [g for g, (_, _, n) in dependents.items() if n is not None and model_ids[carrier[row[g]]] != g]
         split = sorted(int(g) for g in (*model_ids[mask > 0].tolist(), *riders)
                        if mask[carrier[row[int(g)]]] > 0 and int(g) not in chosen)
         if split:

@@ -17,13 +17,12 @@ import os
 from pathlib import Path
 
 import numpy as np
-import scipy.sparse
 
 from .._errors import FileConflictError, ModelError
 from .._files import atomic_path, written_file
 from .._model._model import Model
-from .._model._sparse_modes import block_mass_matrix
-from .._model._structure import mass_blocks
+from .._model._modes import unconnected_dofs
+from .._model._structure import sparse_mass_matrix
 from ._compat import pynastran
 from ._deck import BASIC_TO_BODY, METADATA_PREFIX
 from ._matrices import write_dmig, write_h5
@@ -49,6 +48,15 @@ def axes_with_y(y_axis, x_hint=(1.0, 0.0, 0.0)) -> np.ndarray:
         x = np.array([0.0, 0.0, 1.0]) - y[2] * y
     x /= np.linalg.norm(x)
     return np.stack([x, y, np.cross(x, y)], axis=1)
+
+
+def monpnt1(name: str, label: str, point, *, cp: int = 0, cd: int = 0) -> str:
+    """MONPNT1 `name` on the AECOMP of the same name, all six components,
+    at `point` (X, Y, Z in CP), in the axes of CD. Small field: Nastran
+    defines no large-field MONPNT1."""
+    print_float_8 = pynastran("bdf.field_writer_8").print_float_8
+    return (f"MONPNT1 {name:<8s}{label[:56]}\n        123456  {name:<8s}{cp:>8d}"
+            + "".join(print_float_8(float(v)) for v in point) + f"{cd:>8d}\n")
 
 
 def cord2r(cid, origin, R) -> str:
@@ -111,16 +119,13 @@ def write_nastran(model: Model, path: str | os.PathLike, *, matrices: str = "h5"
     header = [f"$ flexjax model {model.name!r}: bulk data in basic axes (x aft, z up), SI units\n",
               METADATA_PREFIX + json.dumps(meta) + "\n"]
     K = model.stiffness.to_scipy(model.n_grids)
-    loose = np.flatnonzero(abs(K).max(axis=1).toarray().ravel().reshape(-1, 6).max(axis=1) == 0)
+    loose = np.unique(unconnected_dofs(K) // 6)  # what read_nastran would refuse as unconnected
     if loose.size:
         raise ModelError(f"write_nastran: grids {ids[loose][:6].tolist()} have no stiffness: the model moves them "
                          "by its modes alone (the rigid-element grids read_nastran keeps for a station, "
                          "station_grids='set'), and a deck without their rigid elements would leave them loose; "
                          "write the original deck's rigid elements, or read it with station_grids='cluster'")
-    M = block_mass_matrix(np.asarray(mass_blocks(s)))
-    if s.coupled_mass is not None:
-        M = M + scipy.sparse.csc_array(np.asarray(s.coupled_mass))
-    mats = {"KGG": to_body(K), "MGG": to_body(M)}
+    mats = {"KGG": to_body(K), "MGG": to_body(sparse_mass_matrix(s))}
     if matrices == "h5":
         write_h5(out, mats)
     else:
@@ -194,6 +199,5 @@ def _station_cards(model, ids, names) -> list[str]:
         lines.append(card(["AECOMP", short, "SET1", 4_000_001 + k]))
         # MONPNT1 is small field only: the point is the origin of its own
         # system, written in large field, so it loses no digits.
-        lines.append(f"MONPNT1 {short:<8s}{label[:56]}\n        123456  {short:<8s}{cid:>8d}"
-                     f"{'0.':>8s}{'0.':>8s}{'0.':>8s}{cid:>8d}\n")
+        lines.append(monpnt1(short, label, (0.0, 0.0, 0.0), cp=cid, cd=cid))
     return lines
